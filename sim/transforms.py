@@ -1,0 +1,102 @@
+"""Small rigid-body helpers, vectorised over a leading axis.
+
+Rotation vectors are in rad, translations in mm. ``pose_error(measured, model)`` is the 6-D
+error used throughout: ``[t_meas - t_model (mm, 3), log(R_meas R_model^T) (rad, 3)]``, both
+in the frame the poses are expressed in (the tracker frame).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+
+def rotation_log(R: np.ndarray) -> np.ndarray:
+    """Rotation vectors of rotation matrices.
+
+    Parameters
+    ----------
+    R : ndarray, shape (..., 3, 3)
+        Rotation matrices.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        Axis times angle (rad), angle in [0, pi].
+
+    """
+    R = np.asarray(R, dtype=float)
+    vee = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0],
+                    R[..., 1, 0] - R[..., 0, 1]], axis=-1)
+    cos = np.clip((np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
+    sin = 0.5 * np.linalg.norm(vee, axis=-1)
+    angle = np.arctan2(sin, cos)
+    # angle / (2 sin angle), with its series near zero
+    with np.errstate(divide="ignore", invalid="ignore"):
+        factor = np.where(sin > 1e-8, angle / (2.0 * np.where(sin > 1e-8, sin, 1.0)),
+                          0.5 + angle**2 / 12.0)
+    out = factor[..., None] * vee
+    near_pi = cos < -0.99
+    if np.any(near_pi):
+        out[near_pi] = Rotation.from_matrix(R[near_pi]).as_rotvec()
+    return out
+
+
+def rotation_exp(w: np.ndarray) -> np.ndarray:
+    """Rotation matrices of rotation vectors ``w`` (..., 3) in rad -> (..., 3, 3)."""
+    w = np.asarray(w, dtype=float)
+    shape = w.shape[:-1]
+    return Rotation.from_rotvec(w.reshape(-1, 3)).as_matrix().reshape(*shape, 3, 3)
+
+
+def pose_error(measured: np.ndarray, model: np.ndarray) -> np.ndarray:
+    """6-D error of measured poses against model poses.
+
+    Parameters
+    ----------
+    measured, model : ndarray, shape (n, 4, 4)
+        Homogeneous transforms in the same frame (mm).
+
+    Returns
+    -------
+    ndarray, shape (n, 6)
+        ``[dx, dy, dz]`` (mm) and the rotation vector of ``R_meas R_model^T`` (rad).
+
+    """
+    dt = measured[:, :3, 3] - model[:, :3, 3]
+    dw = rotation_log(measured[:, :3, :3] @ np.swapaxes(model[:, :3, :3], -1, -2))
+    return np.concatenate([dt, dw], axis=1)
+
+
+def quaternion_to_matrix(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrices from unit quaternions, scalar first (NDI order q0, qx, qy, qz).
+
+    Parameters
+    ----------
+    quat : ndarray, shape (n, 4)
+        Unit quaternions ``(q0, qx, qy, qz)``.
+
+    Returns
+    -------
+    ndarray, shape (n, 3, 3)
+
+    """
+    quat = np.asarray(quat, dtype=float)
+    return Rotation.from_quat(quat[:, [1, 2, 3, 0]]).as_matrix()
+
+
+def matrix_to_quaternion(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions, scalar first and non-negative, from rotation matrices (n, 3, 3)."""
+    q = Rotation.from_matrix(np.asarray(R, dtype=float)).as_quat()[:, [3, 0, 1, 2]]
+    q[q[:, 0] < 0] *= -1.0
+    return q
+
+
+def homogeneous(R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Stack rotations (n, 3, 3) and translations (n, 3) into transforms (n, 4, 4)."""
+    n = R.shape[0]
+    T = np.zeros((n, 4, 4))
+    T[:, :3, :3] = R
+    T[:, :3, 3] = t
+    T[:, 3, 3] = 1.0
+    return T

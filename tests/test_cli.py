@@ -1,0 +1,43 @@
+import json
+import subprocess
+import sys
+
+import pytest
+
+from study.cli import main
+
+
+def test_model_json(capsys):
+    assert main(["model", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["model"] == "paper18"
+    assert out["n_parameters"] == 18 == len(out["parameters"])
+    assert out["rank"] == 18
+    assert out["identifiable_full"] == 22
+    assert set(out["parameters"][0]) >= {"name", "unit", "nominal"}
+
+
+def test_model_full_table(capsys):
+    assert main(["model", "--model", "full"]) == 0
+    text = capsys.readouterr().out
+    assert "rank of 'full': 22 of 22" in text
+    assert "| alpha1" in text
+
+
+def test_bad_arguments_give_one_line_errors(capsys):
+    assert main(["model", "--poses", "0"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "error: --poses must be a positive integer, got 0"
+    with pytest.raises(SystemExit) as exc:
+        main(["model", "--model", "nope"])
+    assert exc.value.code == 2
+
+
+def test_help_lists_commands():
+    out = subprocess.run([sys.executable, "-m", "study", "--help"], capture_output=True,
+                         text=True, check=True).stdout
+    for command in ("model", "bench"):
+        assert command in out
+    sub = subprocess.run([sys.executable, "-m", "study", "model", "--help"],
+                         capture_output=True, text=True, check=True).stdout
+    assert "--json" in sub
