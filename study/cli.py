@@ -84,11 +84,89 @@ def cmd_bench(args: argparse.Namespace) -> int:
     print(f"benchmark: {result.name}")
     for row in result.rows:
         print(f"  {row['case']}")
-        print(f"    median {row['median_s'] * 1e3:.3f} ms | reference median "
-              f"{row['reference_median_s'] * 1e3:.1f} ms | ratio {row['speedup']:.0f}x | "
-              f"target {row['target']}: {'met' if row['meets_target'] else 'NOT met'}")
+        verdict = f"target {row['target']}: {'met' if row['meets_target'] else 'NOT met'}"
+        if "peak_mb" in row:
+            peaks = ", ".join(f"{v:.1f}" for v in row["peak_mb"])
+            print(f"    peak {peaks} MB | {verdict}")
+            continue
+        ref = row["reference_median_s"]
+        ref_text = (f" | reference {ref * 1e3:.1f} ms | ratio {row['speedup']:.0f}x"
+                    if np.isfinite(ref) else "")
+        print(f"    median {row['median_s'] * 1e3:.3f} ms{ref_text} | {verdict}")
     for note in result.notes:
         print(f"  note: {note}")
+    return 0
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on stderr (exit status 2)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"error: {message} (see {self.prog} --help)\n")
+
+
+def _load_blocks(path: str) -> np.ndarray:
+    try:
+        arr = np.load(path, allow_pickle=False)
+    except FileNotFoundError:
+        raise UsageError(f"blocks file {path!r} not found") from None
+    except (ValueError, OSError) as exc:
+        raise UsageError(f"blocks file {path!r} is not a readable .npy array ({exc})") from None
+    if not isinstance(arr, np.ndarray) or arr.ndim != 3:
+        shape = getattr(arr, "shape", None)
+        raise UsageError(f"blocks file {path!r} must hold an array of shape (n_poses, "
+                         f"rows_per_pose, n_params), got shape {shape}")
+    if not np.issubdtype(arr.dtype, np.floating) and not np.issubdtype(arr.dtype, np.integer):
+        raise UsageError(f"blocks file {path!r} must hold numbers, got dtype {arr.dtype}")
+    return arr.astype(float)
+
+
+def cmd_select(args: argparse.Namespace) -> int:
+    """Select poses from blocks (a .npy file or a data set folder)."""
+    from study.indices import check_criterion, check_spectrum
+    from study.selection import SEARCHES, select
+
+    criterion = check_criterion(args.criterion)
+    check_spectrum(args.spectrum)
+    if args.search not in SEARCHES:
+        raise UsageError(f"unknown search {args.search!r}; choose one of {list(SEARCHES)}")
+    if args.blocks and args.dataset:
+        raise UsageError("give either --blocks FILE.npy or a data set folder, not both")
+    if args.blocks:
+        blocks, source = _load_blocks(args.blocks), args.blocks
+        conventions = "blocks used as given"
+    elif args.dataset:
+        from study.datasets import dataset_blocks
+
+        ij = dataset_blocks(args.dataset, model=args.model, row_weighting=args.row_weighting,
+                            column_scaling=args.column_scaling)
+        blocks, source, conventions = ij.blocks, args.dataset, ij.describe()
+    else:
+        raise UsageError("no input: give --blocks FILE.npy or a data set folder")
+    if args.export_blocks:
+        np.save(args.export_blocks, blocks)
+    if args.iterations < 1:
+        raise UsageError(f"--iterations must be >= 1, got {args.iterations}")
+    rng = np.random.default_rng(args.seed)
+    result = select(blocks, args.k, criterion, args.search, rng=rng,
+                    iterations=args.iterations, spectrum=args.spectrum,
+                    with_bound=not args.no_bound, progress=not args.json)
+    out = result.to_dict()
+    out.update({"source": source, "conventions": conventions, "seed": args.seed})
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"{result.search} search, {criterion} ({args.spectrum} spectrum), {args.k} of "
+          f"{result.n_poses} poses from {source}; {conventions}")
+    print(f"  value {result.value:.6g} (rank {result.rank})"
+          + (f", certified bound {result.bound:.6g}, gap {100 * result.gap:.3f}%"
+             if result.gap is not None else ""))
+    print(f"  selected (0-based): {out['selected']}")
+    label = "removed in order" if result.search == "elimination" else "not selected"
+    print(f"  {label} (0-based): {out['removed']}")
+    print(f"  {result.seconds * 1e3:.1f} ms, {result.evaluations} spectra evaluated")
+    if args.export_blocks:
+        print(f"  blocks written to {args.export_blocks} (shape {blocks.shape})")
     return 0
 
 
@@ -96,12 +174,13 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
     from study.bench import BENCHMARKS
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="python -m study",
         description="Kinematic calibration and pose-selection study harness "
                     "(Horne & Notash 4-DOF wire-actuated manipulator).")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                                parser_class=_Parser)
 
     p = sub.add_parser("model", help="parameter table and identifiability of a model",
                        description="Print the calibration model's parameters (name, unit, "
@@ -113,6 +192,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the random poses")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_model)
+
+    p = sub.add_parser(
+        "select", help="choose calibration poses by an observability index",
+        description="Choose k poses from per-pose identification Jacobian blocks, from a "
+                    ".npy file (used as given) or a data set folder (blocks at nominal).")
+    p.add_argument("dataset", nargs="?", help="data set folder with poses.csv")
+    p.add_argument("--blocks", metavar="FILE.npy",
+                   help="float array (n_poses, rows_per_pose, n_params)")
+    p.add_argument("-k", type=int, required=True, help="number of poses to select")
+    p.add_argument("--criterion", default="O1", help="O1|O2|O3|O4|O5 (default: %(default)s)")
+    p.add_argument("--search", default="elimination",
+                   help="elimination|random|exhaustive|greedy|exchange (default: %(default)s)")
+    p.add_argument("--iterations", type=int, default=100,
+                   help="random subsets drawn by --search random (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the numpy Generator")
+    p.add_argument("--spectrum", default="singular",
+                   help="singular (definitions as written) | gram (eigenvalues of J^T J, "
+                        "the paper's scaling); default: %(default)s")
+    p.add_argument("--model", choices=sorted(MODELS), default=DEFAULT_MODEL,
+                   help="parameters of the blocks computed from a data set")
+    p.add_argument("--row-weighting", default="none", help="none|noise (data set only)")
+    p.add_argument("--column-scaling", default="none",
+                   help="none|unit|expected (data set only)")
+    p.add_argument("--no-bound", action="store_true",
+                   help="skip the certified relaxation bound (O1, O3, O5)")
+    p.add_argument("--export-blocks", metavar="FILE.npy", help="also write the blocks used")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_select)
 
     p = sub.add_parser("bench", help="speed benchmarks (medians, ratio to a reference)",
                        description="Time a part of the harness against a plain reference "

@@ -1,0 +1,103 @@
+"""Exchange search (Fedorov-style swaps).
+
+From a start subset, swap a member for a non-member while that improves the criterion; stop
+when no single swap improves it.
+
+Members are visited in ascending order; for each, the best replacement among all non-members
+is found exactly (Rayleigh bounds skip most candidates) and taken if it improves the value by
+more than ``IMPROVE_RTOL`` (so rounding cannot make it cycle). The result is never worse than
+the start.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from study.selection.core import Problem, SelectionResult
+
+IMPROVE_RTOL = 1e-10
+
+
+def exchange(problem: Problem, k: int, rng: np.random.Generator | None = None,
+             start: Any = "greedy", max_swaps: int = 100_000) -> SelectionResult:
+    """Swap search from ``start``.
+
+    Parameters
+    ----------
+    problem : Problem
+        Blocks and criterion.
+    k : int
+        Subset size.
+    rng : numpy.random.Generator, optional
+        Draws the start subset when ``start="random"``.
+    start : {"greedy", "random"} or array_like of int
+        Start subset: the greedy solution, a random full-rank k-subset, or given positions.
+    max_swaps : int
+        Safety cap on the number of swaps.
+
+    Returns
+    -------
+    SelectionResult
+        ``trace`` holds the start value and the value after each swap; ``info`` has
+        ``start`` (positions), ``start_value`` and ``swaps`` (pairs ``(out, in)``).
+    """
+    from study.selection.greedy import greedy
+
+    start_time = time.perf_counter()
+    k = problem.check_k(k)
+    evaluations0 = problem.evaluations
+    if isinstance(start, str) and start == "greedy":
+        members = greedy(problem, k).selected.copy()
+    elif isinstance(start, str) and start == "random":
+        if rng is None:
+            raise ValueError("exchange with start='random' needs a numpy Generator (rng)")
+        members = np.sort(rng.choice(problem.n_poses, size=k, replace=False))
+    elif isinstance(start, str):
+        raise ValueError(f"unknown exchange start {start!r}; use 'greedy', 'random' or ids")
+    else:
+        members = np.unique(np.asarray(start, dtype=np.intp))
+        if members.size != k or members.min() < 0 or members.max() >= problem.n_poses:
+            raise ValueError(f"exchange start must be {k} distinct positions in "
+                             f"[0, {problem.n_poses}), got {np.asarray(start).tolist()}")
+    start_members = members.copy()
+    value, rank = problem.value_of(members)
+    key = value if np.isfinite(value) else -np.inf
+    trace, swaps = [value], []
+    improved = True
+    while improved and len(swaps) < max_swaps:
+        improved = False
+        for position in range(k):
+            info = problem.subset_info(members)
+            outside = np.setdiff1d(np.arange(problem.n_poses), members)
+            if outside.size == 0:
+                break
+            lam, vec = problem.eig(info)
+            proj_out = problem.projections(vec, outside)
+            leaving = members[position]
+            base = info - problem.info[leaving]
+            d = (lam - problem.projections(vec, members[[position]])[0])[None, :] + proj_out
+
+            def build(idx: np.ndarray, base: np.ndarray = base,
+                      outside: np.ndarray = outside) -> np.ndarray:
+                return base[None] + problem.info[outside[idx]]
+
+            j, cand_key, cand_rank, _ = problem.best_candidate(d, build)
+            threshold = key + IMPROVE_RTOL * abs(key) if np.isfinite(key) else -np.inf
+            if cand_key > threshold:
+                entering = int(outside[j])
+                swaps.append((int(leaving), entering))
+                members[position] = entering
+                key, rank = cand_key, cand_rank
+                trace.append(float(key))
+                improved = True
+        members = np.sort(members)
+    members = np.sort(members)
+    value, rank = problem.value_of(members)
+    info_out = {"start": start_members.tolist(), "start_value": trace[0], "swaps": swaps}
+    return SelectionResult("exchange", problem.criterion, problem.spectrum, problem.n_poses, k,
+                           members, sorted(set(range(problem.n_poses)) - set(members.tolist())),
+                           trace, value, rank, time.perf_counter() - start_time,
+                           problem.evaluations - evaluations0, info=info_out)

@@ -1,0 +1,85 @@
+"""Forward greedy addition: from the empty set, add the pose that most improves the criterion.
+
+While no candidate can complete the rank the criterion is undefined: the pose that most
+raises the rank is added, ties broken by the largest sum of log non-zero eigenvalues (the
+pseudo log-determinant), then by the lowest index. From the first step at which some
+candidate gives full rank, the candidate with the best criterion is added.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from study.indices import eigenvalues, ranks, single_criterion_from_sorted
+from study.selection.core import Problem, SelectionResult
+
+
+def _start_rank(problem: Problem, info: np.ndarray, candidates: np.ndarray) -> int:
+    lam = eigenvalues(info[None] + problem.info[candidates])
+    problem.evaluations += candidates.size
+    rank = ranks(lam, problem.rtol)
+    if rank.max() == problem.n_params:
+        values, _ = single_criterion_from_sorted(lam, problem.column, problem.spectrum,
+                                                 problem.rtol)
+        return int(np.argmax(np.where(np.isnan(values), -np.inf, values)))
+    smax = np.sqrt(lam.max(axis=1, keepdims=True))
+    nonzero = np.sqrt(lam) > problem.rtol * smax
+    pseudo = np.where(nonzero, np.log(np.where(nonzero, lam, 1.0)), 0.0).sum(axis=1)
+    best = np.lexsort((np.arange(candidates.size), -pseudo, -rank))[0]
+    return int(best)
+
+
+def greedy(problem: Problem, k: int, rng: np.random.Generator | None = None,
+           ) -> SelectionResult:
+    """Forward greedy selection of ``k`` poses.
+
+    Parameters
+    ----------
+    problem : Problem
+        Blocks and criterion.
+    k : int
+        Poses to select.
+    rng : numpy.random.Generator, optional
+        Unused (deterministic); accepted for a uniform interface.
+
+    Returns
+    -------
+    SelectionResult
+        ``order`` lists poses in the order added; ``trace`` the value after each addition
+        (NaN while rank deficient).
+    """
+    start_time = time.perf_counter()
+    k = problem.check_k(k)
+    evaluations0 = problem.evaluations
+    p = problem.n_params
+    chosen: list[int] = []
+    available = np.ones(problem.n_poses, dtype=bool)
+    info = np.zeros((p, p))
+    trace: list[float] = []
+    rank = 0
+    while len(chosen) < k:
+        candidates = np.flatnonzero(available)
+        if rank < p:
+            j = _start_rank(problem, info, candidates)
+        else:
+            lam, vec = problem.eig(info)
+            d = lam[None, :] + problem.projections(vec, candidates)
+
+            def build(idx: np.ndarray, info: np.ndarray = info,
+                      candidates: np.ndarray = candidates) -> np.ndarray:
+                return info[None] + problem.info[candidates[idx]]
+
+            j, _, _, _ = problem.best_candidate(d, build)
+        pose = int(candidates[j])
+        chosen.append(pose)
+        available[pose] = False
+        info = info + problem.info[pose]
+        value, rank = problem.value_of(np.array(chosen))
+        trace.append(value)
+    selected = np.sort(np.array(chosen))
+    value, rank = problem.value_of(selected)
+    return SelectionResult("greedy", problem.criterion, problem.spectrum, problem.n_poses, k,
+                           selected, chosen, trace, value, rank,
+                           time.perf_counter() - start_time, problem.evaluations - evaluations0)

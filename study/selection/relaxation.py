@@ -1,0 +1,143 @@
+"""Certified upper bounds on the best achievable O1, O3 and O5 from a convex relaxation.
+
+Relax "choose k poses" to weights ``w`` in ``[0, 1]^n`` with ``sum(w) = k`` and
+``M(w) = sum_i w_i M_i``. Each of these criteria is a monotone function of a concave
+function ``phi`` of ``M``:
+
+- O1: ``phi = log det M``;
+- O3: ``phi = softmin_beta(lambda(M)) = -log(sum exp(-beta lambda_j)) / beta``, which is
+  concave and satisfies ``lambda_min <= phi + log(p) / beta``;
+- O5: ``phi = -tr(M^(-1/2))`` (singular spectrum) or ``-tr(M^(-1))`` (gram).
+
+For concave ``phi`` and any weights ``w_t``, ``phi(w) <= phi(w_t) + g_t^T (w - w_t)`` with
+``g_t`` its gradient; maximising the right side over the capped simplex (the k largest
+``g_t``) gives a certified upper bound on the relaxation, hence on every k-subset. The
+weights are improved by projected gradient ascent with backtracking; the bound reported is
+the smallest over the iterations. Inexact optimisation can only make the bound looser,
+never wrong.
+
+Solver choice: a first-order method written here rather than cvxpy. The problem has one
+p x p matrix and n box-constrained weights; O5 with the singular spectrum
+(``tr(M^(-1/2))``) has no cvxpy atom, the bound is certified by the linearisation whatever
+the solver's accuracy, and each iteration is one p x p eigendecomposition plus one
+``n x p^2`` product, which scales to pools of 10,000 candidates.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from study.selection.core import Problem
+
+BOUNDED_CRITERIA: tuple[str, ...] = ("O1", "O3", "O5")
+
+
+def project_capped_simplex(v: np.ndarray, k: float) -> np.ndarray:
+    """Euclidean projection of ``v`` (n,) onto ``{0 <= w <= 1, sum(w) = k}``."""
+    lo, hi = v.min() - 1.0, v.max()
+    for _ in range(100):
+        tau = 0.5 * (lo + hi)
+        if np.clip(v - tau, 0.0, 1.0).sum() > k:
+            lo = tau
+        else:
+            hi = tau
+    return np.clip(v - 0.5 * (lo + hi), 0.0, 1.0)
+
+
+def _phi_and_gradient(problem: Problem, w: np.ndarray, beta: float,
+                      ) -> tuple[float, np.ndarray]:
+    p = problem.n_params
+    M = np.tensordot(w, problem.info, axes=1)
+    lam, V = np.linalg.eigh(M)
+    if lam[0] <= 0:
+        return -np.inf, np.zeros_like(w)
+    c = problem.criterion
+    if c == "O1":
+        phi = float(np.sum(np.log(lam)))
+        G = (V / lam) @ V.T
+    elif c == "O3":
+        shifted = -beta * (lam - lam[0])
+        weights = np.exp(shifted)
+        total = weights.sum()
+        phi = float(lam[0] - np.log(total) / beta)
+        G = (V * (weights / total)) @ V.T
+    else:
+        power = 0.5 if problem.spectrum == "singular" else 1.0
+        phi = float(-np.sum(lam**-power))
+        G = (V * (power * lam ** (-power - 1.0))) @ V.T
+    grad = problem.info.reshape(problem.n_poses, p * p) @ G.reshape(p * p)
+    return phi, grad
+
+
+def _to_index(problem: Problem, phi_bound: float, beta: float) -> float:
+    p = problem.n_params
+    singular = problem.spectrum == "singular"
+    c = problem.criterion
+    if c == "O1":
+        return float(np.exp(phi_bound / (2 * p if singular else p)) / np.sqrt(p))
+    if c == "O3":
+        lam_min = max(phi_bound + np.log(p) / beta, 0.0)
+        return float(np.sqrt(lam_min) if singular else lam_min)
+    return float(1.0 / -phi_bound) if phi_bound < 0 else float("inf")
+
+
+def relaxation_bound(problem: Problem, k: int, iterations: int = 300, rtol: float = 1e-4,
+                     ) -> tuple[float, np.ndarray, dict]:
+    """Certified upper bound on the best k-subset value of O1, O3 or O5.
+
+    Parameters
+    ----------
+    problem : Problem
+        Blocks and criterion (``O1``, ``O3`` or ``O5``).
+    k : int
+        Subset size.
+    iterations : int
+        Maximum projected-gradient iterations.
+    rtol : float
+        Stop when the certified bound is within this relative distance of the relaxed value.
+
+    Returns
+    -------
+    bound : float
+        Upper bound on the criterion of any k-subset.
+    weights : ndarray, shape (n_poses,)
+        Relaxed weights at the last iterate.
+    info : dict
+        ``iterations``, ``relaxed_value`` (index at the relaxed weights) and ``seconds``.
+    """
+    if problem.criterion not in BOUNDED_CRITERIA:
+        raise ValueError(f"no relaxation bound for {problem.criterion}; bounds exist for "
+                         f"{list(BOUNDED_CRITERIA)} (O2 and O4 are not concave)")
+    start_time = time.perf_counter()
+    k = problem.check_k(k)
+    n = problem.n_poses
+    w = np.full(n, k / n)
+    lam0 = np.linalg.eigvalsh(np.tensordot(w, problem.info, axes=1))
+    # softmin temperature: its gap log(p)/beta is 1% of the uniform design's lambda_min
+    beta = np.log(problem.n_params) / (0.01 * max(lam0[0], 1e-300))
+    phi, grad = _phi_and_gradient(problem, w, beta)
+    best_bound = np.inf
+    step = 1.0 / max(np.abs(grad).max(), 1e-300)
+    used = 0
+    for used in range(1, iterations + 1):  # noqa: B007 (reported after the loop)
+        top = np.sort(grad)[-k:].sum()
+        best_bound = min(best_bound, phi + top - grad @ w)
+        if best_bound - phi <= rtol * max(abs(phi), 1e-300):
+            break
+        while True:
+            w_new = project_capped_simplex(w + step * grad, k)
+            phi_new, grad_new = _phi_and_gradient(problem, w_new, beta)
+            if phi_new >= phi + 1e-4 * grad @ (w_new - w) or step < 1e-30:
+                break
+            step *= 0.5
+        if np.allclose(w_new, w, rtol=0, atol=1e-15):
+            break
+        w, phi, grad = w_new, phi_new, grad_new
+        step *= 2.0
+    bound = _to_index(problem, best_bound, beta)
+    relaxed = _to_index(problem, phi, beta) if problem.criterion != "O3" else float(
+        np.sqrt(max(phi, 0)) if problem.spectrum == "singular" else phi)
+    return bound, w, {"iterations": used, "relaxed_value": relaxed,
+                      "seconds": time.perf_counter() - start_time}

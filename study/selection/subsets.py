@@ -1,0 +1,46 @@
+"""Evaluate many explicit subsets at once.
+
+An indicator-matrix GEMM gives the information matrices, then batched ``eigvalsh`` is split
+over threads (LAPACK releases the GIL, so both cores work).
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from study.indices import criteria_from_eigenvalues, eigenvalues
+from study.selection.core import Problem
+
+#: Threads for batched eigenvalue problems (both cores of the target machine).
+N_THREADS = max(1, min(4, os.cpu_count() or 1))
+_MIN_PER_THREAD = 2048
+
+
+def subset_information(problem: Problem, subsets: np.ndarray) -> np.ndarray:
+    """Information matrices ``(c, p, p)`` of subsets given as positions ``(c, k)``."""
+    c = subsets.shape[0]
+    indicator = np.zeros((c, problem.n_poses))
+    np.put_along_axis(indicator, subsets, 1.0, axis=1)
+    p = problem.n_params
+    return (indicator @ problem.info.reshape(problem.n_poses, p * p)).reshape(c, p, p)
+
+
+def batched_eigenvalues(info: np.ndarray, threads: int = N_THREADS) -> np.ndarray:
+    """``eigenvalues(info)`` for ``(c, p, p)``, split over threads when it pays."""
+    c = info.shape[0]
+    if threads <= 1 or c < 2 * _MIN_PER_THREAD:
+        return eigenvalues(info)
+    parts = np.array_split(info, threads)
+    with ThreadPoolExecutor(threads) as pool:
+        return np.concatenate(list(pool.map(eigenvalues, parts)))
+
+
+def evaluate_subsets(problem: Problem, subsets: np.ndarray) -> np.ndarray:
+    """All five index values ``(c, 5)`` of subsets ``(c, k)``; NaN where rank deficient."""
+    lam = batched_eigenvalues(subset_information(problem, np.asarray(subsets, dtype=np.intp)))
+    problem.evaluations += lam.shape[0]
+    values, _ = criteria_from_eigenvalues(lam, problem.spectrum, problem.rtol)
+    return values
