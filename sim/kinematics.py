@@ -67,7 +67,28 @@ def _p(name: str, coef: float = 1.0) -> tuple[int, float]:
     return (CHAIN_INDEX[name], coef)
 
 
-def _build_chain() -> tuple[_Op, ...]:
+def _revolute(axis_tilt: tuple[float, float] | None, const: float,
+              params: tuple[tuple[int, float], ...],
+              joints: tuple[tuple[int, float], ...]) -> list[_Op]:
+    """Ops of a revolute joint about local z, or about a tilted axis.
+
+    A tilted joint rotates about ``a = Rx(tx) Ry(ty) z`` and keeps the link geometry at zero
+    joint angle: ``Rot(a, q) Rz(const) = R_t Rz(q) R_t^T Rz(const)``.
+    """
+    if axis_tilt is None:
+        return [_Op(_ROT, 2, const, params, joints)]
+    tilt = _rot(0, axis_tilt[0]) @ _rot(1, axis_tilt[1])
+    return [_Op(_FIXED, 0, matrix=tilt), _Op(_ROT, 2, 0.0, params, joints),
+            _Op(_FIXED, 0, matrix=tilt.T), _Op(_ROT, 2, const)]
+
+
+def build_chain(j1_tilt: tuple[float, float] | None = None,
+                j4_tilt: tuple[float, float] | None = None) -> tuple[_Op, ...]:
+    """Elementary ops of the chain; with axis tilts of J1 and J4 for a true robot (rad).
+
+    Joint index 4 (beyond the four encoders) is an extra angle of the passive J3: zero for
+    the ideal parallelogram, the loop-closure correction for a real one.
+    """
     x, y, z = 0, 1, 2
     r, t = _ROT, _TRANS
     ops = [
@@ -78,18 +99,19 @@ def _build_chain() -> tuple[_Op, ...]:
         _Op(r, x, params=(_p("base_rx"),)), _Op(r, y, params=(_p("base_ry"),)),
         _Op(r, z, params=(_p("base_rz"),)),
         # J1 + DH link 1: Rz(theta1) Tz(d1) Tx(a1) Rx(alpha1)
-        _Op(r, z, THETA_CONST["J1"], (_p("offset1"),), ((0, 1.0),)),
+        *_revolute(j1_tilt, THETA_CONST["J1"], (_p("offset1"),), ((0, 1.0),)),
         _Op(t, z, params=(_p("d1"),)), _Op(t, x, params=(_p("a1"),)),
         _Op(r, x, params=(_p("alpha1"),)),
         # J2 + Hayati bar (ideal planar parallelogram: alpha2 = beta2 = 0): Rz(theta2) Tx(a2)
         _Op(r, z, THETA_CONST["J2"], (_p("offset2"),), ((1, 1.0),)),
         _Op(t, x, params=(_p("a2"),)),
-        # passive J3 = -theta2 + theta3, then DH coupler: Rz Tz(d3) Tx(a3) Rx(alpha3)
-        _Op(r, z, -THETA_CONST["J2"], (_p("offset2", -1.0), _p("theta3")), ((1, -1.0),)),
+        # passive J3 = -theta2 + theta3 (+ loop correction), then DH coupler
+        _Op(r, z, -THETA_CONST["J2"], (_p("offset2", -1.0), _p("theta3")),
+            ((1, -1.0), (4, 1.0))),
         _Op(t, z, params=(_p("d3"),)), _Op(t, x, params=(_p("a3"),)),
         _Op(r, x, params=(_p("alpha3"),)),
         # J4 + Hayati link 4: Rz(theta4) Tx(a4) Rx(alpha4) Ry(beta4)
-        _Op(r, z, THETA_CONST["J4"], (_p("offset4"),), ((2, 1.0),)),
+        *_revolute(j4_tilt, THETA_CONST["J4"], (_p("offset4"),), ((2, 1.0),)),
         _Op(t, x, params=(_p("a4"),)), _Op(r, x, params=(_p("alpha4"),)),
         _Op(r, y, params=(_p("beta4"),)),
         # J5
@@ -104,7 +126,7 @@ def _build_chain() -> tuple[_Op, ...]:
     return tuple(ops)
 
 
-CHAIN_OPS = _build_chain()
+CHAIN_OPS = build_chain()
 #: Index of the first op after the base transform (frame 0 starts here).
 FIRST_JOINT_OP = 7
 
@@ -159,12 +181,18 @@ def _op_matrices(op: _Op, value: np.ndarray) -> np.ndarray:
     return m
 
 
-def _frames(q: np.ndarray, p: np.ndarray, first_op: int = 0) -> list[np.ndarray]:
-    """Cumulative frames before each op and after the last, each ``(n, 4, 4)``."""
+def _frames(q: np.ndarray, p: np.ndarray, first_op: int = 0,
+            ops: tuple[_Op, ...] = CHAIN_OPS) -> list[np.ndarray]:
+    """Cumulative frames before each op and after the last, each ``(n, 4, 4)``.
+
+    ``q`` is ``(n, 4)`` (encoders) or ``(n, 5)`` (plus the extra J3 angle).
+    """
     n = q.shape[0]
+    if q.shape[1] == 4:
+        q = np.concatenate([q, np.zeros((n, 1))], axis=1)
     frame = np.broadcast_to(np.eye(4), (n, 4, 4)).copy()
     frames = []
-    for op in CHAIN_OPS[first_op:]:
+    for op in ops[first_op:]:
         frames.append(frame)
         if op.kind == _FIXED:
             frame = frame @ op.matrix
@@ -263,6 +291,8 @@ def joint_jacobian(q: np.ndarray, params: Parameters | np.ndarray | None = None)
         axis = before[:, :3, op.axis]
         lin = np.cross(axis, end - before[:, :3, 3])
         for j, c in op.joints:
+            if j >= 4:
+                continue
             jac[:, :3, j] += c * lin
             jac[:, 3:, j] += c * axis
     return jac

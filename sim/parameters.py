@@ -241,6 +241,11 @@ class Parameters:
         """The design geometry."""
         return cls([spec.nominal for spec in CHAIN])
 
+    @staticmethod
+    def nominal_specs() -> tuple[ParameterSpec, ...]:
+        """Specifications of the chain parameters, in chain order."""
+        return CHAIN
+
     @classmethod
     def from_vector(cls, vector: Sequence[float] | np.ndarray,
                     model: str | CalibrationModel | None = None,

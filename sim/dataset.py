@@ -1,0 +1,202 @@
+"""Data sets on disk: ``poses.csv``, ``verification.csv`` and (simulated only) ``truth.json``.
+
+``poses.csv`` / ``verification.csv`` have one row per pose:
+
+| column | unit | meaning |
+|---|---|---|
+| ``id`` | - | pose id (unique integer within the file) |
+| ``j1_deg``, ``j2_deg``, ``j4_deg``, ``j5_deg`` | deg | encoder readings |
+| ``tx_mm``, ``ty_mm``, ``tz_mm`` | mm | tracker translation of the marker body |
+| ``q0``, ``qx``, ``qy``, ``qz`` | - | tracker rotation, unit quaternion, scalar first (NDI) |
+| ``error_mm`` | mm | tracker fit error (RMS marker residual) |
+| ``m1x_mm`` ... ``m3z_mm`` | mm | optional raw marker positions |
+
+The loader validates every file and rejects a bad one with a message naming the file, the
+row (1-based, as a spreadsheet shows it after the header) and the column. Nothing is
+altered silently; quaternions are renormalised only when their norm is within 1e-6 of 1.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from sim.transforms import homogeneous, quaternion_to_matrix
+
+ENCODER_COLUMNS = ("j1_deg", "j2_deg", "j4_deg", "j5_deg")
+POSE_COLUMNS = ("tx_mm", "ty_mm", "tz_mm", "q0", "qx", "qy", "qz")
+REQUIRED_COLUMNS = ("id", *ENCODER_COLUMNS, *POSE_COLUMNS, "error_mm")
+MARKER_COLUMNS = tuple(f"m{i}{a}_mm" for i in (1, 2, 3) for a in "xyz")
+FLOAT_FORMAT = "%.10g"
+
+
+class DataSetError(ValueError):
+    """A data file that cannot be used; the message names file, row and column."""
+
+
+@dataclass
+class DataSet:
+    """A calibration pool, an optional verification set and optional ground truth.
+
+    Attributes
+    ----------
+    poses : pandas.DataFrame
+        The calibration pool (columns as in the module docstring).
+    verification : pandas.DataFrame or None
+        Independent poses of the same robot.
+    truth : dict or None
+        Contents of ``truth.json`` (simulated data only).
+    """
+
+    poses: pd.DataFrame
+    verification: pd.DataFrame | None = None
+    truth: dict[str, Any] | None = None
+
+
+def encoder_angles(frame: pd.DataFrame) -> np.ndarray:
+    """Encoder readings ``(n, 4)`` in rad from a poses table."""
+    return np.radians(frame[list(ENCODER_COLUMNS)].to_numpy(dtype=float))
+
+
+def measured_poses(frame: pd.DataFrame) -> np.ndarray:
+    """Tracker poses ``(n, 4, 4)`` (mm) from a poses table."""
+    quat = frame[["q0", "qx", "qy", "qz"]].to_numpy(dtype=float)
+    t = frame[["tx_mm", "ty_mm", "tz_mm"]].to_numpy(dtype=float)
+    return homogeneous(quaternion_to_matrix(quat), t)
+
+
+def validate_poses(frame: pd.DataFrame, source: str) -> pd.DataFrame:
+    """Check a poses table; return it with typed columns or raise :class:`DataSetError`."""
+    missing = [c for c in REQUIRED_COLUMNS if c not in frame.columns]
+    if missing:
+        raise DataSetError(f"{source}: missing column(s) {missing}; expected at least "
+                           f"{list(REQUIRED_COLUMNS)}")
+    if len(frame) == 0:
+        raise DataSetError(f"{source}: no poses (the file has a header only)")
+    out = frame.copy()
+    numeric = [c for c in frame.columns if c in REQUIRED_COLUMNS or c in MARKER_COLUMNS]
+    for column in numeric:
+        values = pd.to_numeric(frame[column], errors="coerce")
+        bad = values.isna() & frame[column].notna()
+        bad |= frame[column].isna() if column in REQUIRED_COLUMNS else False
+        bad |= ~np.isfinite(values.fillna(0.0))
+        if bad.any():
+            row = int(np.flatnonzero(bad.to_numpy())[0])
+            raise DataSetError(f"{source}, row {row + 2}, column {column}: "
+                               f"{frame[column].iloc[row]!r} is not a finite number")
+        out[column] = values.astype(float)
+    ids = out["id"]
+    if not np.all(ids == np.round(ids)):
+        row = int(np.flatnonzero(ids != np.round(ids))[0])
+        raise DataSetError(f"{source}, row {row + 2}, column id: {ids.iloc[row]!r} is not an "
+                           "integer")
+    out["id"] = ids.astype(np.int64)
+    duplicated = out["id"].duplicated()
+    if duplicated.any():
+        row = int(np.flatnonzero(duplicated.to_numpy())[0])
+        raise DataSetError(f"{source}, row {row + 2}, column id: id {out['id'].iloc[row]} "
+                           "appears twice; ids must be unique")
+    norm = np.linalg.norm(out[["q0", "qx", "qy", "qz"]].to_numpy(), axis=1)
+    off = np.abs(norm - 1.0) > 1e-6
+    if off.any():
+        row = int(np.flatnonzero(off)[0])
+        raise DataSetError(f"{source}, row {row + 2}, columns q0..qz: quaternion norm "
+                           f"{norm[row]:.6g} is not 1; the rotation is not valid")
+    for column in ENCODER_COLUMNS:
+        big = np.abs(out[column]) > 360.0
+        if big.any():
+            row = int(np.flatnonzero(big.to_numpy())[0])
+            raise DataSetError(f"{source}, row {row + 2}, column {column}: "
+                               f"{out[column].iloc[row]} deg is outside [-360, 360]")
+    return out
+
+
+def read_poses(path: Path | str) -> pd.DataFrame:
+    """Read and validate a poses CSV."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path} not found")
+    try:
+        frame = pd.read_csv(path)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise DataSetError(f"{path}: not a readable CSV file ({str(exc).strip()})") from None
+    return validate_poses(frame, str(path))
+
+
+def load_dataset(directory: Path | str, require_verification: bool = False) -> DataSet:
+    """Load a data set folder.
+
+    Parameters
+    ----------
+    directory : path
+        Folder with ``poses.csv`` and optionally ``verification.csv`` and ``truth.json``.
+    require_verification : bool
+        Raise if ``verification.csv`` is missing.
+    """
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise FileNotFoundError(f"data set folder {directory} not found")
+    poses = read_poses(directory / "poses.csv")
+    ver_path = directory / "verification.csv"
+    if ver_path.exists():
+        verification = read_poses(ver_path)
+    elif require_verification:
+        raise FileNotFoundError(f"{ver_path} not found; this command needs verification poses")
+    else:
+        verification = None
+    truth_path = directory / "truth.json"
+    truth = None
+    if truth_path.exists():
+        try:
+            truth = json.loads(truth_path.read_text())
+        except json.JSONDecodeError as exc:
+            raise DataSetError(f"{truth_path}: not valid JSON ({exc})") from None
+        for key in ("scenario", "seed", "true", "nominal"):
+            if key not in truth:
+                raise DataSetError(f"{truth_path}: missing key {key!r}")
+    return DataSet(poses, verification, truth)
+
+
+def write_dataset(dataset: DataSet, directory: Path | str) -> list[Path]:
+    """Write ``poses.csv``, ``verification.csv`` and ``truth.json`` (those present)."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name, frame in (("poses.csv", dataset.poses), ("verification.csv",
+                                                        dataset.verification)):
+        if frame is None:
+            continue
+        path = directory / name
+        frame.to_csv(path, index=False, float_format=FLOAT_FORMAT, lineterminator="\n")
+        written.append(path)
+    if dataset.truth is not None:
+        path = directory / "truth.json"
+        path.write_text(json.dumps(dataset.truth, indent=2, sort_keys=True) + "\n")
+        written.append(path)
+    return written
+
+
+def poses_table(ids: np.ndarray, readings: np.ndarray, poses: np.ndarray,
+                fit_error: np.ndarray, markers: np.ndarray | None = None) -> pd.DataFrame:
+    """Build a poses table from arrays (readings rad, poses (n, 4, 4) mm, markers mm)."""
+    from sim.transforms import matrix_to_quaternion
+
+    quat = matrix_to_quaternion(poses[:, :3, :3])
+    data: dict[str, Any] = {"id": np.asarray(ids, dtype=np.int64)}
+    for k, column in enumerate(ENCODER_COLUMNS):
+        data[column] = np.degrees(readings[:, k])
+    for k, column in enumerate(("tx_mm", "ty_mm", "tz_mm")):
+        data[column] = poses[:, k, 3]
+    for k, column in enumerate(("q0", "qx", "qy", "qz")):
+        data[column] = quat[:, k]
+    data["error_mm"] = fit_error
+    if markers is not None:
+        flat = markers.reshape(markers.shape[0], 9)
+        for k, column in enumerate(MARKER_COLUMNS):
+            data[column] = flat[:, k]
+    return pd.DataFrame(data)

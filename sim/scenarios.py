@@ -1,0 +1,163 @@
+"""Named error budgets: what differs between the true robot and the nominal one, and how.
+
+Each scenario draws a :class:`~sim.truth.TrueRobot` from a seeded Generator and says how it
+is measured (placement, encoders, tracker). ``noise_scale`` (see :func:`sim.simulate`)
+scales every *random measurement* error (tracker noise and outliers, encoder resolution and
+backlash); it does not change the true robot.
+
+- ``clean``: only the parameters of the ``paper18`` model differ from nominal, placement is
+  exact, the tool definition is right; tracker noise only. The calibration model is exact,
+  so identified parameters can be compared with the truth and their reported standard
+  deviations checked.
+- ``paper``: the sources a real prototype has: encoder offsets of about a degree (they
+  dominate the initial error), millimetre length errors, the J1/J4 misalignments and axis
+  tilts the 18-parameter model ignores, a longer second parallelogram bar, compliant servos
+  holding the platform against gravity, encoder resolution and backlash, marker-definition
+  errors. Tuned so the simulated study lands near the paper's magnitudes (Table 8).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sim.encoders import EncoderModel
+from sim.mjcf import ModelOptions
+from sim.parameters import DEG, MODELS, Parameters
+from sim.tracker import TrackerModel
+from sim.truth import TrueRobot
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """An error budget (standard deviations of zero-mean Gaussian draws).
+
+    Attributes
+    ----------
+    name, description : str
+    perturbed : tuple of str
+        Chain parameters that differ from nominal.
+    offset_std_deg : float
+        Encoder offsets.
+    length_std_mm : float
+        Link lengths and translation parameters.
+    angle_std_deg : float
+        Twist/tilt angle parameters and base/tool rotations.
+    misalignment_std_deg : float
+        The four J1/J4 misalignment parameters (if perturbed).
+    axis_tilt_std_deg : float
+        J1 and J4 axis tilts (not in any model).
+    bar2_delta_std_mm : float
+        Second-bar length mismatch.
+    marker_error_std_mm : float
+        Marker-definition errors: size of the errors' non-rigid part, i.e. the fit error
+        they alone cause (mm). Drawn in a random direction and scaled to exactly this, so
+        the tracker's fit-error floor does not change from seed to seed.
+    compliant : bool
+        Servo-held placement (else exact).
+    model_options : ModelOptions
+        Servo gains of the compliant placement.
+    encoder : EncoderModel
+    tracker : TrackerModel
+    """
+
+    name: str
+    description: str
+    perturbed: tuple[str, ...]
+    offset_std_deg: float = 1.0
+    length_std_mm: float = 2.0
+    angle_std_deg: float = 0.5
+    misalignment_std_deg: float = 0.0
+    axis_tilt_std_deg: float = 0.0
+    bar2_delta_std_mm: float = 0.0
+    marker_error_std_mm: float = 0.0
+    compliant: bool = False
+    model_options: ModelOptions = field(default_factory=ModelOptions)
+    encoder: EncoderModel = field(default_factory=lambda: EncoderModel(resolution_deg=0.0))
+    tracker: TrackerModel = field(default_factory=TrackerModel)
+
+    def sample_truth(self, rng: np.random.Generator) -> TrueRobot:
+        """Draw a true robot.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The only source of randomness; the draw order is fixed.
+
+        Returns
+        -------
+        TrueRobot
+        """
+        nominal = Parameters.nominal()
+        values = nominal.vector.copy()
+        misaligned = set(MODELS["full"].parameter_names) - set(MODELS["paper18"].parameter_names)
+        draws = rng.standard_normal(len(values))
+        for i, spec in enumerate(Parameters.nominal_specs()):
+            if spec.name not in self.perturbed:
+                continue
+            if spec.name.startswith("offset"):
+                std = self.offset_std_deg * DEG
+            elif spec.name in misaligned:
+                std = self.misalignment_std_deg * DEG
+            elif spec.kind == "length":
+                std = self.length_std_mm
+            else:
+                std = self.angle_std_deg * DEG
+            values[i] += std * draws[i]
+        tilt = rng.standard_normal(4) * self.axis_tilt_std_deg * DEG
+        bar2 = float(rng.standard_normal() * self.bar2_delta_std_mm)
+        markers = _marker_errors(rng.standard_normal((3, 3)), self.marker_error_std_mm)
+        return TrueRobot(Parameters(values), (float(tilt[0]), float(tilt[1])),
+                         (float(tilt[2]), float(tilt[3])), bar2, markers)
+
+    def summary(self) -> dict:
+        """The budget as a JSON-ready dict (for truth.json and reports)."""
+        return {
+            "name": self.name, "perturbed": list(self.perturbed),
+            "offset_std_deg": self.offset_std_deg, "length_std_mm": self.length_std_mm,
+            "angle_std_deg": self.angle_std_deg,
+            "misalignment_std_deg": self.misalignment_std_deg,
+            "axis_tilt_std_deg": self.axis_tilt_std_deg,
+            "bar2_delta_std_mm": self.bar2_delta_std_mm,
+            "marker_error_std_mm": self.marker_error_std_mm, "compliant": self.compliant,
+            "servo_kp": self.model_options.servo_kp,
+            "encoder_resolution_deg": self.encoder.resolution_deg,
+            "encoder_backlash_deg": self.encoder.backlash_deg,
+            "tracker": {k: getattr(self.tracker, k) for k in self.tracker.__dataclass_fields__},
+        }
+
+
+def _marker_errors(direction: np.ndarray, fit_floor_mm: float) -> np.ndarray:
+    """Scale a random error pattern (3, 3) so that its rigid-fit residual is the floor."""
+    from sim.tracker import rigid_fit
+    from sim.truth import TOOL_DEFINITION
+
+    if fit_floor_mm == 0:
+        return np.zeros((3, 3))
+    _, rms = rigid_fit(TOOL_DEFINITION, (TOOL_DEFINITION + direction)[None])
+    return direction * fit_floor_mm / rms[0]
+
+
+SCENARIOS: dict[str, Scenario] = {
+    "clean": Scenario(
+        "clean", "calibration model exact (paper18 parameters perturbed), exact placement, "
+        "tracker noise only (Gaussian, no outliers)", MODELS["paper18"].parameter_names,
+        tracker=TrackerModel(outlier_probability=0.0)),
+    "paper": Scenario(
+        "paper", "the prototype's error sources, tuned to the paper's magnitudes",
+        MODELS["full"].parameter_names, offset_std_deg=1.0, length_std_mm=2.0,
+        angle_std_deg=0.5, misalignment_std_deg=1.0, axis_tilt_std_deg=0.7,
+        bar2_delta_std_mm=1.0, marker_error_std_mm=0.2, compliant=True,
+        model_options=ModelOptions(servo_kp=3000.0),
+        encoder=EncoderModel(backlash_deg=0.05)),
+}
+
+
+def get_scenario(name: str) -> Scenario:
+    """Scenario by name, or a one-line error listing the known ones."""
+    try:
+        return SCENARIOS[name]
+    except KeyError:
+        raise ValueError(f"unknown scenario {name!r}; choose one of {sorted(SCENARIOS)}") \
+            from None

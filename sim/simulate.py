@@ -1,0 +1,206 @@
+"""Synthetic data sets: from a scenario and a seed, a true robot measured at many poses.
+
+Pipeline for each candidate pose (drawn in rounds until enough are kept):
+
+1. commanded joint angles from a seeded Latin hypercube over the joint ranges
+   (well spread);
+2. placement of the true mechanism in MuJoCo: exact, or servo-held and settled (``paper``);
+3. wire tension feasibility (the wires can only pull);
+4. encoder readings (offset, resolution, backlash);
+5. tracker: noisy markers, volume and visibility, rigid fit, fit error;
+6. the fit-error cut-off (0.30 mm by default).
+
+Rejected candidates are counted by reason, never kept. The pool and the verification poses
+are independent draws of the same robot. Randomness: ``SeedSequence(seed).spawn(3)`` gives
+independent streams for the true robot, the workspace and the measurement noise, so the
+same seed gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.stats import qmc
+
+from sim.dataset import DataSet, poses_table
+from sim.kinematics import JOINT_RANGES
+from sim.placement import Mechanism
+from sim.scenarios import Scenario, get_scenario
+from sim.tracker import measure, rigid_fit
+from sim.truth import TrueRobot
+
+log = logging.getLogger(__name__)
+
+VERSION = "0.1.0"
+
+
+@dataclass
+class Measurements:
+    """Kept poses of one batch, with the rejection counts."""
+
+    readings: np.ndarray
+    poses: np.ndarray
+    fit_error: np.ndarray
+    markers: np.ndarray
+    theta: np.ndarray
+    rejected: dict[str, int] = field(default_factory=dict)
+
+
+def spread_joint_angles(n: int, rng: np.random.Generator) -> np.ndarray:
+    """Latin-hypercube joint angles ``(n, 4)`` (rad) over the joint ranges, seeded."""
+    sampler = qmc.LatinHypercube(d=4, rng=rng)
+    unit = sampler.random(n)
+    return JOINT_RANGES[:, 0] + unit * (JOINT_RANGES[:, 1] - JOINT_RANGES[:, 0])
+
+
+def measure_poses(mechanism: Mechanism, scenario: Scenario, commanded: np.ndarray,
+                  rng: np.random.Generator, noise_scale: float = 1.0) -> Measurements:
+    """Place, check, read and track a batch of commanded poses; keep the good ones."""
+    n = commanded.shape[0]
+    if scenario.compliant:
+        placement = mechanism.place_compliant(commanded)
+        theta = placement.qpos[:, [0, 1, 3, 4]]
+    else:
+        placement = mechanism.place_exact(commanded)
+        theta = commanded
+    reasons = list(placement.reasons)
+    _, feasible = mechanism.wire_tensions(placement.qpos)
+    for i in np.flatnonzero(~feasible):
+        reasons[i] = reasons[i] or "no feasible wire tension"
+    readings = scenario.encoder.read(commanded, mechanism.truth.offsets, rng, noise_scale)
+    markers = placement.markers
+    finite = np.all(np.isfinite(markers), axis=(1, 2))
+    body = np.full((n, 4, 4), np.nan)
+    if finite.any():
+        body[finite], _ = rigid_fit(mechanism.truth.markers, markers[finite])
+    tracked = measure(markers, body, rng, scenario.tracker, noise_scale)
+    for i in np.flatnonzero(~tracked.visible):
+        reasons[i] = reasons[i] or "not visible to the tracker"
+    over = tracked.visible & ~tracked.passes_filter(scenario.tracker.cutoff_mm)
+    for i in np.flatnonzero(over):
+        reasons[i] = reasons[i] or "fit error above the cut-off"
+    keep = np.array([r == "" for r in reasons])
+    counts: dict[str, int] = {}
+    for r in reasons:
+        if r:
+            counts[r] = counts.get(r, 0) + 1
+    return Measurements(readings[keep], tracked.poses[keep], tracked.fit_error[keep],
+                        tracked.markers[keep], theta[keep], counts)
+
+
+def collect(mechanism: Mechanism, scenario: Scenario, count: int,
+            workspace_rng: np.random.Generator, noise_rng: np.random.Generator,
+            noise_scale: float = 1.0, batch: int | None = None,
+            max_rounds: int = 50) -> Measurements:
+    """Measure candidates in rounds until ``count`` poses are kept.
+
+    Raises
+    ------
+    RuntimeError
+        If ``max_rounds`` rounds do not give enough poses (the message gives the counts).
+    """
+    parts: list[Measurements] = []
+    kept, rejected = 0, {}
+    size = batch or max(16, int(1.3 * count))
+    for _ in range(max_rounds):
+        if kept >= count:
+            break
+        commanded = spread_joint_angles(size, workspace_rng)
+        part = measure_poses(mechanism, scenario, commanded, noise_rng, noise_scale)
+        parts.append(part)
+        kept += part.readings.shape[0]
+        for k, v in part.rejected.items():
+            rejected[k] = rejected.get(k, 0) + v
+    if kept < count:
+        raise RuntimeError(f"only {kept} of {count} poses kept after {max_rounds} rounds; "
+                           f"rejected: {rejected}")
+    cat = {name: np.concatenate([getattr(p, name) for p in parts])[:count]
+           for name in ("readings", "poses", "fit_error", "markers", "theta")}
+    return Measurements(**cat, rejected=rejected)
+
+
+def truth_record(scenario: Scenario, seed: int, truth: TrueRobot, noise_scale: float,
+                 rejected: dict[str, dict[str, int]]) -> dict:
+    """Contents of ``truth.json``."""
+    from sim.parameters import Parameters
+
+    record = truth.to_dict()
+    return {
+        "scenario": scenario.name, "seed": int(seed), "noise_scale": float(noise_scale),
+        "version": VERSION, "true": record["parameters"],
+        "nominal": Parameters.nominal().to_dict(),
+        "extra_errors": {k: v for k, v in record.items() if k != "parameters"},
+        "error_budget": scenario.summary(), "rejected": rejected,
+        "units": "lengths mm, angles deg",
+    }
+
+
+def simulate(scenario: str | Scenario, n_poses: int, n_verification: int = 0, seed: int = 0,
+             noise_scale: float = 1.0) -> DataSet:
+    """Simulate a data set.
+
+    Parameters
+    ----------
+    scenario : str or Scenario
+        ``"clean"``, ``"paper"`` or a custom :class:`~sim.scenarios.Scenario`.
+    n_poses : int
+        Calibration pool size (after all filters).
+    n_verification : int
+        Independent verification poses of the same robot.
+    seed : int
+        Root seed.
+    noise_scale : float
+        Scales every random measurement error (0: noise-free data).
+
+    Returns
+    -------
+    DataSet
+        With ``truth`` set.
+    """
+    sc = scenario if isinstance(scenario, Scenario) else get_scenario(scenario)
+    if n_poses < 1 or n_verification < 0:
+        raise ValueError(f"need at least one pose and no negative counts, got poses={n_poses}, "
+                         f"verification={n_verification}")
+    if not (noise_scale >= 0 and np.isfinite(noise_scale)):
+        raise ValueError(f"noise scale must be a finite number >= 0, got {noise_scale}")
+    truth_seq, workspace_seq, noise_seq = np.random.SeedSequence(seed).spawn(3)
+    truth = sc.sample_truth(np.random.default_rng(truth_seq))
+    mechanism = Mechanism(truth, sc.model_options)
+    workspace_rng = np.random.default_rng(workspace_seq)
+    noise_rng = np.random.default_rng(noise_seq)
+    pool = collect(mechanism, sc, n_poses, workspace_rng, noise_rng, noise_scale)
+    poses = poses_table(np.arange(n_poses), pool.readings, pool.poses, pool.fit_error,
+                        pool.markers)
+    verification = None
+    rejected = {"poses": pool.rejected}
+    if n_verification:
+        ver = collect(mechanism, sc, n_verification, workspace_rng, noise_rng, noise_scale)
+        verification = poses_table(np.arange(n_verification), ver.readings, ver.poses,
+                                   ver.fit_error, ver.markers)
+        rejected["verification"] = ver.rejected
+    log.info("simulated %d + %d poses (%s, seed %d); rejected %s", n_poses, n_verification,
+             sc.name, seed, rejected)
+    return DataSet(poses, verification, truth_record(sc, seed, truth, noise_scale, rejected))
+
+
+def raw_fit_errors(scenario: str | Scenario, n_poses: int, seed: int = 0,
+                   noise_scale: float = 1.0) -> np.ndarray:
+    """Tracker fit errors (mm) of ``n_poses`` visible poses *before* the cut-off filter.
+
+    The paper's reported spread (about 0.1-1.5 mm, mean 0.23 mm) is of this quantity.
+    """
+    sc = scenario if isinstance(scenario, Scenario) else get_scenario(scenario)
+    truth_seq, workspace_seq, noise_seq = np.random.SeedSequence(seed).spawn(3)
+    truth = sc.sample_truth(np.random.default_rng(truth_seq))
+    mechanism = Mechanism(truth, sc.model_options)
+    commanded = spread_joint_angles(int(1.2 * n_poses) + 10, np.random.default_rng(workspace_seq))
+    placement = mechanism.place_exact(commanded)
+    body, _ = rigid_fit(truth.markers, placement.markers)
+    tracked = measure(placement.markers, body, np.random.default_rng(noise_seq), sc.tracker,
+                      noise_scale)
+    errors = tracked.fit_error[tracked.visible]
+    if errors.size < n_poses:
+        raise RuntimeError(f"only {errors.size} visible poses of {commanded.shape[0]}")
+    return errors[:n_poses]
