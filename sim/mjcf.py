@@ -125,7 +125,6 @@ def platform_xml(truth: TrueRobot | None = None, options: ModelOptions | None = 
     f = body_frames(truth)
     world = f["frame0"] @ np.block([[R_BASE_FRAME0[:3, :3].T, np.zeros((3, 1))],
                                     [np.zeros((1, 3)), np.ones((1, 1))]])
-    inv_world = np.linalg.inv(world)
 
     def placement(parent: np.ndarray, child: np.ndarray) -> str:
         rel = _relative(parent, child)
@@ -182,6 +181,8 @@ def platform_xml(truth: TrueRobot | None = None, options: ModelOptions | None = 
     wire_actuators = "\n".join(
         f'    <motor name="wire{i + 1}_tension" tendon="wire{i + 1}" forcerange="-400 0" '
         f'ctrlrange="-400 0"/>' for i in range(len(FRAME_CORNERS)))
+    wire_sensors = "\n".join(f'    <tendonpos name="wire{i + 1}_length" tendon="wire{i + 1}"/>'
+                             for i in range(len(FRAME_CORNERS)))
     servos = "\n".join(
         f'    <position name="{j}_servo" joint="{j}" kp="{opt.servo_kp}" kv="{opt.servo_kv}"/>'
         for j in ENCODER_JOINT_NAMES)
@@ -255,7 +256,7 @@ def platform_xml(truth: TrueRobot | None = None, options: ModelOptions | None = 
 {chr(10).join(f'    <jointpos name="{j}_angle" joint="{j}"/>' for j in ENCODER_JOINT_NAMES)}
     <jointpos name="J3_angle" joint="J3"/>
 {chr(10).join(f'    <framepos name="{m}_pos" objtype="site" objname="{m}"/>' for m in MARKER_SITES)}
-{chr(10).join(f'    <tendonpos name="wire{i + 1}_length" tendon="wire{i + 1}"/>' for i in range(len(FRAME_CORNERS)))}
+{wire_sensors}
   </sensor>
 </mujoco>
 """
@@ -278,7 +279,7 @@ def scene_xml() -> str:
   <worldbody>
     <light name="key_light" pos="0.5 -1.5 2.5" dir="-0.2 0.6 -1"/>
     <geom name="floor" type="plane" size="2 2 0.01" pos="0 0 -0.2" material="floor_material"/>
-    <camera name="overview" pos="1.9 -1.9 1.4" xyaxes="0.7 0.7 0 -0.3 0.3 0.9"/>
+    <camera name="overview" pos="1.3 -1.3 1.1" xyaxes="0.79 0.61 0 -0.209 0.271 0.935"/>
   </worldbody>
 </mujoco>
 """

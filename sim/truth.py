@@ -137,6 +137,7 @@ def true_tool_poses(theta: np.ndarray, truth: TrueRobot) -> np.ndarray:
     theta : ndarray, shape (n, 4)
         Physical angles of J1, J2, J4, J5 (rad).
     truth : TrueRobot
+        The mechanism.
 
     Returns
     -------

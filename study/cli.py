@@ -170,6 +170,54 @@ def cmd_select(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """Simulate a data set and write it to a folder."""
+    from sim.dataset import write_dataset
+    from sim.scenarios import get_scenario
+    from sim.simulate import simulate
+
+    scenario = get_scenario(args.scenario)
+    if args.poses < 1 or args.verification < 0:
+        raise UsageError("--poses must be >= 1 and --verification >= 0")
+    if not np.isfinite(args.noise_scale) or args.noise_scale < 0:
+        raise UsageError(f"--noise-scale must be >= 0, got {args.noise_scale}")
+    data = simulate(scenario, args.poses, args.verification, args.seed, args.noise_scale)
+    written = write_dataset(data, args.out)
+    errors = data.poses["error_mm"]
+    print(f"scenario {scenario.name} (seed {args.seed}, noise scale {args.noise_scale:g}): "
+          f"{len(data.poses)} calibration + {args.verification} verification poses")
+    print(f"  tracker fit error of kept poses: mean {errors.mean():.3f} mm, range "
+          f"{errors.min():.3f}-{errors.max():.3f} mm")
+    print(f"  rejected: {data.truth['rejected']}")
+    for path in written:
+        print(f"  wrote {path}")
+    return 0
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    """Calibrate on a data set; verify and compare with the truth when available."""
+    from study.datasets import parse_ids
+    from study.report_calibration import calibration_report, format_report
+
+    ids = parse_ids(args.poses) if args.poses else None
+    report = calibration_report(args.dataset, ids, args.model)
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        print(format_report(report))
+    return 0
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    """Draw the mechanism into a PNG (headless)."""
+    from study.render import render_png
+
+    path = render_png(args.out, np.array(args.pose, dtype=float), width=args.width,
+                      height=args.height)
+    print(f"wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
     from study.bench import BENCHMARKS
@@ -220,6 +268,39 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--export-blocks", metavar="FILE.npy", help="also write the blocks used")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_select)
+
+    p = sub.add_parser("simulate", help="simulate a data set of the true robot",
+                       description="Write poses.csv, verification.csv and truth.json of a "
+                                   "simulated robot (see the README for the columns).")
+    p.add_argument("--scenario", default="paper", help="clean|paper (default: %(default)s)")
+    p.add_argument("--poses", type=int, default=20, help="calibration pool size")
+    p.add_argument("--verification", type=int, default=110, help="verification poses")
+    p.add_argument("--seed", type=int, default=0, help="root seed")
+    p.add_argument("--noise-scale", type=float, default=1.0,
+                   help="scales every random measurement error; 0 = noise-free")
+    p.add_argument("--out", required=True, help="output folder")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("calibrate", help="calibrate, verify and (simulated data) compare "
+                                         "with the truth",
+                       description="Nonlinear least-squares calibration on DIR/poses.csv; "
+                                   "verification on DIR/verification.csv if present; "
+                                   "recovery and true accuracy if DIR/truth.json exists.")
+    p.add_argument("dataset", help="data set folder")
+    p.add_argument("--poses", help="pose ids to calibrate on, e.g. 0,2,5-9 (default: all)")
+    p.add_argument("--model", choices=sorted(MODELS), default=DEFAULT_MODEL,
+                   help="calibration model (default: %(default)s)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_calibrate)
+
+    p = sub.add_parser("render", help="draw the mechanism into a PNG (headless)",
+                       description="Render the nominal mechanism with MuJoCo (MUJOCO_GL=egl).")
+    p.add_argument("--out", required=True, help="PNG file to write")
+    p.add_argument("--pose", nargs=4, type=float, default=[20.0, 15.0, -25.0, 10.0],
+                   metavar=("J1", "J2", "J4", "J5"), help="joint angles in degrees")
+    p.add_argument("--width", type=int, default=960)
+    p.add_argument("--height", type=int, default=720)
+    p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("bench", help="speed benchmarks (medians, ratio to a reference)",
                        description="Time a part of the harness against a plain reference "

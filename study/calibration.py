@@ -1,0 +1,315 @@
+"""Nonlinear least-squares calibration of the chain from measured poses.
+
+Residuals (per pose, rows as in :mod:`study.jacobian`): ``model(x) - measured`` in
+translation (mm) and ``log(R_model R_meas^T)`` in rotation (rad), multiplied by row weights
+``1 / sigma`` (one sigma per row component). The Jacobian is analytic: the chain's screw
+Jacobian times the inverse left Jacobian of SO(3) for the rotation rows, so it is exact
+even where the rotation residual is not small.
+
+Solver: scipy's ``least_squares`` with ``method="lm"`` (MINPACK Levenberg-Marquardt). The
+problem is small, dense, unconstrained and smooth, which is what LM is for; it converges in a
+handful of iterations from nominal and needs no bounds (a bound would bias the estimate and
+its covariance). ``x_scale`` is the parameters' expected deviations, so millimetres and
+radians are balanced.
+
+Weights: ``weights="estimated"`` (default) solves once with the default tracker noise
+(0.2 mm, 0.3 deg), estimates the standard deviation of each of the six residual components
+from those residuals (``sqrt(sum r^2 / (N - p / 6))`` per component), and solves again with
+them, so translation and rotation rows, and the tracker's depth axis, are weighted by their
+own noise. A tuple ``(sigma_mm, sigma_deg)`` or an array of six sigmas fixes them.
+
+Covariance: ``s^2 (J^T W J)^-1`` at the solution, with ``s^2 = ||r_w||^2 / (6n - p)``.
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.optimize import OptimizeResult, least_squares
+
+from sim.kinematics import check_joint_angles, forward_kinematics, pose_and_jacobian
+from sim.parameters import (
+    DEG,
+    CalibrationModel,
+    Parameters,
+    expected_deviations,
+    get_model,
+)
+from sim.transforms import rotation_log
+from study.identifiability import normalise_columns
+
+log = logging.getLogger(__name__)
+
+#: Default tracker noise for the first weighting pass: translation mm, rotation deg.
+DEFAULT_SIGMA = (0.2, 0.3)
+#: Condition number (unit-norm columns) above which the start is reported ill-conditioned.
+ILL_CONDITIONED = 1e8
+
+
+class StopReason(enum.Enum):
+    """Why the solver stopped (scipy's ``status``)."""
+
+    IMPROPER_INPUT = -1
+    MAX_EVALUATIONS = 0
+    GTOL = 1
+    FTOL = 2
+    XTOL = 3
+    FTOL_AND_XTOL = 4
+
+    @property
+    def converged(self) -> bool:
+        """Whether this reason means convergence."""
+        return self.value > 0
+
+
+@dataclass
+class Rms:
+    """RMS pose error: translation (mm) and rotation (deg) over poses."""
+
+    translation_mm: float
+    rotation_deg: float
+
+    def to_dict(self) -> dict[str, float]:
+        """``{"translation_mm": ..., "rotation_deg": ...}``."""
+        return {"translation_mm": float(self.translation_mm),
+                "rotation_deg": float(self.rotation_deg)}
+
+
+def rms_of(errors: np.ndarray) -> Rms:
+    """RMS of 6-D errors ``(n, 6)`` (mm, rad): sqrt of the mean squared norm of each part."""
+    if errors.shape[0] == 0:
+        return Rms(float("nan"), float("nan"))
+    t = np.sqrt(np.mean(np.sum(errors[:, :3] ** 2, axis=1)))
+    r = np.sqrt(np.mean(np.sum(errors[:, 3:] ** 2, axis=1))) / DEG
+    return Rms(float(t), float(r))
+
+
+def model_errors(q: np.ndarray, measured: np.ndarray, params: Parameters) -> np.ndarray:
+    """``model - measured`` per pose, ``(n, 6)``: translation (mm), rotation vector (rad)."""
+    T = forward_kinematics(q, params)
+    dt = T[:, :3, 3] - measured[:, :3, 3]
+    dw = rotation_log(T[:, :3, :3] @ np.swapaxes(measured[:, :3, :3], 1, 2))
+    return np.concatenate([dt, dw], axis=1)
+
+
+def _inverse_left_jacobian(phi: np.ndarray) -> np.ndarray:
+    """Inverse left Jacobian of SO(3) at rotation vectors ``(n, 3)`` -> ``(n, 3, 3)``."""
+    theta = np.linalg.norm(phi, axis=1)
+    K = np.zeros((phi.shape[0], 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -phi[:, 2], phi[:, 1], -phi[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = phi[:, 2], -phi[:, 1], phi[:, 0]
+    small = theta < 1e-6
+    safe = np.where(small, 1.0, theta)
+    coef = np.where(small, 1.0 / 12.0,
+                    1.0 / safe**2 - (1 + np.cos(safe)) / (2 * safe * np.sin(safe)))
+    return np.eye(3) - 0.5 * K + coef[:, None, None] * (K @ K)
+
+
+@dataclass
+class CalibrationResult:
+    """What :func:`calibrate` found.
+
+    Attributes
+    ----------
+    model : CalibrationModel
+    parameters : Parameters
+        Identified chain parameters (parameters outside the model at their start values).
+    x : ndarray, shape (p,)
+        Identified model parameters (mm, rad).
+    std : ndarray, shape (p,)
+        Standard deviations (mm, rad); NaN if the covariance is singular.
+    covariance : ndarray, shape (p, p)
+    converged : bool
+    reason : StopReason
+    message : str
+        scipy's message.
+    iterations : int
+        Jacobian evaluations of the final solve.
+    function_evaluations : int
+    sigma : ndarray, shape (6,)
+        Row sigmas used (mm x3, rad x3).
+    residual_variance : float
+        ``s^2`` of the weighted residuals.
+    condition_number : float
+        Of the weighted Jacobian with unit-norm columns, at the start.
+    ill_conditioned : bool
+    initial, final : Rms
+        Nominal and identified parameters on the calibration poses.
+    residuals : ndarray, shape (n, 6)
+        ``model - measured`` at the solution (mm, rad).
+    seconds : float
+    scipy_result : OptimizeResult
+    """
+
+    model: CalibrationModel
+    parameters: Parameters
+    x: np.ndarray
+    std: np.ndarray
+    covariance: np.ndarray
+    converged: bool
+    reason: StopReason
+    message: str
+    iterations: int
+    function_evaluations: int
+    sigma: np.ndarray
+    residual_variance: float
+    condition_number: float
+    ill_conditioned: bool
+    initial: Rms
+    final: Rms
+    residuals: np.ndarray
+    seconds: float
+    scipy_result: OptimizeResult = field(repr=False)
+
+
+def _check_inputs(q: Any, measured: Any, model: CalibrationModel) -> tuple[np.ndarray,
+                                                                          np.ndarray]:
+    q = check_joint_angles(q)
+    measured = np.asarray(measured, dtype=float)
+    if measured.shape != (q.shape[0], 4, 4):
+        raise ValueError(f"measured poses must have shape ({q.shape[0]}, 4, 4), got "
+                         f"{measured.shape}")
+    bad = ~np.all(np.isfinite(measured), axis=(1, 2))
+    if bad.any():
+        raise ValueError(f"measured poses contain NaN or inf at pose(s) "
+                         f"{np.flatnonzero(bad)[:10].tolist()} (0-based); drop them")
+    if 6 * q.shape[0] < model.n_parameters:
+        need = -(-model.n_parameters // 6)
+        raise ValueError(f"too few poses for model {model.name!r}: {q.shape[0]} poses x 6 rows "
+                         f"< {model.n_parameters} parameters; use at least {need} poses")
+    return q, measured
+
+
+def _sigma_rows(weights: Any) -> np.ndarray:
+    arr = np.asarray(weights, dtype=float).ravel()
+    if arr.size == 2:
+        arr = np.array([arr[0]] * 3 + [arr[1] * DEG] * 3)
+    elif arr.size == 6:
+        arr = np.concatenate([arr[:3], arr[3:] * DEG])
+    else:
+        raise ValueError(f"weights must be 'estimated', (sigma_mm, sigma_deg) or six sigmas, "
+                         f"got {weights!r}")
+    if not np.all(arr > 0):
+        raise ValueError(f"row sigmas must be positive, got {weights!r}")
+    return arr
+
+
+def _solve(q: np.ndarray, measured: np.ndarray, model: CalibrationModel, start: Parameters,
+           sigma: np.ndarray, max_nfev: int) -> OptimizeResult:
+    idx = model.indices
+    weights = 1.0 / sigma
+    base = start.vector.copy()
+    cache: dict[str, Any] = {}
+
+    def evaluate(x: np.ndarray) -> None:
+        if cache.get("x") is not None and np.array_equal(cache["x"], x):
+            return
+        vec = base.copy()
+        vec[idx] = x
+        T, jac = pose_and_jacobian(q, vec)
+        dt = T[:, :3, 3] - measured[:, :3, 3]
+        phi = rotation_log(T[:, :3, :3] @ np.swapaxes(measured[:, :3, :3], 1, 2))
+        J = jac[:, :, idx]
+        J_rot = _inverse_left_jacobian(phi) @ J[:, 3:, :]
+        cache["x"] = x.copy()
+        cache["r"] = (np.concatenate([dt, phi], axis=1) * weights).ravel()
+        cache["J"] = (np.concatenate([J[:, :3, :], J_rot], axis=1)
+                      * weights[None, :, None]).reshape(-1, idx.size)
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        evaluate(x)
+        return cache["r"]
+
+    def jac(x: np.ndarray) -> np.ndarray:
+        evaluate(x)
+        return cache["J"]
+
+    return least_squares(fun, base[idx], jac=jac, method="lm", x_scale=expected_deviations(
+        model), ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=max_nfev)
+
+
+def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel = "paper18",
+              start: Parameters | None = None, weights: Any = "estimated",
+              max_nfev: int = 200) -> CalibrationResult:
+    """Identify the model's parameters from encoder angles and tracker poses.
+
+    Parameters
+    ----------
+    q : array_like, shape (n, 4)
+        Encoder readings (rad).
+    measured : array_like, shape (n, 4, 4)
+        Tracker poses of the marker body (mm).
+    model : str or CalibrationModel
+        ``paper18`` (default) or ``full``.
+    start : Parameters, optional
+        Start (default nominal); parameters outside the model keep these values.
+    weights : "estimated", (sigma_mm, sigma_deg) or array of six sigmas
+        Row weighting (see the module docstring).
+    max_nfev : int
+        Function-evaluation cap per solve.
+
+    Returns
+    -------
+    CalibrationResult
+
+    Raises
+    ------
+    ValueError
+        Bad shapes, NaN, too few poses, or a rank-deficient design (the message says which
+        parameters cannot be told apart and what to do).
+    """
+    t0 = time.perf_counter()
+    m = get_model(model)
+    q, measured = _check_inputs(q, measured, m)
+    start = start or Parameters.nominal()
+    sigma = _sigma_rows(DEFAULT_SIGMA if isinstance(weights, str) else weights)
+    if isinstance(weights, str) and weights != "estimated":
+        raise ValueError(f"unknown weights {weights!r}; use 'estimated', (sigma_mm, sigma_deg) "
+                         "or six sigmas")
+    _, jac0 = pose_and_jacobian(q, start)
+    stacked = (jac0[:, :, m.indices] / sigma[None, :, None]).reshape(-1, m.n_parameters)
+    sv = np.linalg.svd(normalise_columns(stacked), compute_uv=False)
+    rank = int(np.sum(sv > 1e-8 * sv[0]))
+    if rank < m.n_parameters:
+        raise ValueError(f"rank-deficient design: these {q.shape[0]} poses identify only {rank} "
+                         f"of the {m.n_parameters} parameters of {m.name!r}; add poses that "
+                         "move every joint, or use a smaller model")
+    condition = float(sv[0] / sv[-1])
+    if condition > ILL_CONDITIONED:
+        log.warning("identification Jacobian is ill-conditioned at the start (condition "
+                    "number %.3g > %.0e): some parameters are barely identifiable from these "
+                    "poses", condition, ILL_CONDITIONED)
+    result = _solve(q, measured, m, start, sigma, max_nfev)
+    if isinstance(weights, str):
+        r = result.fun.reshape(-1, 6) * sigma
+        n = r.shape[0]
+        dof = max(n - m.n_parameters / 6.0, 1.0)
+        estimated = np.sqrt(np.sum(r**2, axis=0) / dof)
+        if np.all(estimated > 1e-12 * np.maximum(sigma, 1.0)):
+            sigma = estimated
+            result = _solve(q, measured, m, Parameters.from_vector(result.x, m, base=start),
+                            sigma, max_nfev)
+    J = result.jac
+    dof = J.shape[0] - m.n_parameters
+    s2 = float(result.fun @ result.fun / dof) if dof > 0 else float("nan")
+    try:
+        cov = s2 * np.linalg.inv(J.T @ J)
+        std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    except np.linalg.LinAlgError:
+        cov = np.full((m.n_parameters, m.n_parameters), np.nan)
+        std = np.full(m.n_parameters, np.nan)
+    reason = StopReason(int(result.status))
+    if not reason.converged:
+        log.warning("calibration did not converge: %s (%s)", reason.name, result.message)
+    identified = Parameters.from_vector(result.x, m, base=start)
+    residuals = model_errors(q, measured, identified)
+    return CalibrationResult(
+        m, identified, result.x.copy(), std, cov, reason.converged, reason,
+        str(result.message), int(result.njev or 0), int(result.nfev), sigma, s2, condition,
+        condition > ILL_CONDITIONED, rms_of(model_errors(q, measured, start)),
+        rms_of(residuals), residuals, time.perf_counter() - t0, result)

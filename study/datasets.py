@@ -1,0 +1,49 @@
+"""Data-set helpers for the study side: blocks at nominal, pose subsets by id."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from sim.dataset import encoder_angles, load_dataset
+from study.jacobian import IdentificationJacobian, identification_jacobian
+
+
+def dataset_blocks(directory: Path | str, model: str = "paper18", row_weighting: str = "none",
+                   column_scaling: str = "none") -> IdentificationJacobian:
+    """Identification blocks of a data set's pool at nominal parameters (rows = poses.csv)."""
+    data = load_dataset(directory)
+    return identification_jacobian(encoder_angles(data.poses), None, model, row_weighting,
+                                   column_scaling)
+
+
+def parse_ids(text: str) -> list[int]:
+    """Pose ids from ``"0,3,5-9"`` (ranges inclusive)."""
+    ids: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        try:
+            if "-" in part[1:]:
+                lo, hi = part.split("-", 1) if not part.startswith("-") else (part, part)
+                ids.extend(range(int(lo), int(hi) + 1))
+            else:
+                ids.append(int(part))
+        except ValueError:
+            raise ValueError(f"cannot read pose ids {text!r}: {part!r} is not an id or a range "
+                             "like 3-7") from None
+    return ids
+
+
+def select_rows(frame: pd.DataFrame, ids: list[int], source: str) -> pd.DataFrame:
+    """Rows of ``frame`` with these ids, in the given order; unknown ids are an error."""
+    index = {int(v): i for i, v in enumerate(frame["id"].to_numpy())}
+    missing = [i for i in ids if i not in index]
+    if missing:
+        raise ValueError(f"pose id(s) {missing[:10]} not in {source}")
+    if len(set(ids)) != len(ids):
+        raise ValueError(f"pose ids repeat in the list: {ids}")
+    return frame.iloc[np.array([index[i] for i in ids])].reset_index(drop=True)

@@ -1,0 +1,88 @@
+"""The ``calibrate`` command's report.
+
+One calibration with verification and, when the truth is known, parameter recovery and true
+accuracy.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from sim.dataset import encoder_angles, load_dataset, measured_poses
+from sim.parameters import Parameters
+from study.accuracy import parameter_recovery, true_accuracy, truth_from_record
+from study.calibration import calibrate, model_errors, rms_of
+from study.datasets import select_rows
+
+
+def calibration_report(directory: Path | str, ids: list[int] | None = None,
+                       model: str = "paper18") -> dict[str, Any]:
+    """Calibrate on a data set folder and collect everything the CLI shows (JSON-ready)."""
+    t0 = time.perf_counter()
+    data = load_dataset(directory)
+    pool = data.poses if ids is None else select_rows(data.poses, ids,
+                                                      f"{directory}/poses.csv")
+    result = calibrate(encoder_angles(pool), measured_poses(pool), model)
+    rms = {"initial": result.initial.to_dict(), "final": result.final.to_dict()}
+    if data.verification is not None:
+        ver = rms_of(model_errors(encoder_angles(data.verification),
+                                  measured_poses(data.verification), result.parameters))
+        rms["verification"] = ver.to_dict()
+    nominal = Parameters.nominal()
+    parameters = []
+    recovery = None
+    if data.truth is not None:
+        truth = truth_from_record(data.truth)
+        recovery = parameter_recovery(result.x, result.std, truth.params, result.model)
+    for i, spec in enumerate(result.model.specs):
+        f = spec.display_factor
+        row = {"name": spec.name, "unit": spec.unit, "nominal": nominal[spec.name] * f,
+               "identified": float(result.x[i] * f), "std": float(result.std[i] * f)}
+        if recovery is not None:
+            row.update({"true": float(recovery["true"][i] * f),
+                        "error": float(recovery["error"][i] * f),
+                        "z": float(recovery["z"][i])})
+        parameters.append(row)
+    out: dict[str, Any] = {
+        "dataset": str(directory), "model": result.model.name, "n_poses": len(pool),
+        "converged": result.converged, "stop_reason": result.reason.name,
+        "message": result.message, "iterations": result.iterations,
+        "condition_number": result.condition_number,
+        "ill_conditioned": result.ill_conditioned,
+        "row_sigma": {"translation_mm": result.sigma[:3].tolist(),
+                      "rotation_deg": np.degrees(result.sigma[3:]).tolist()},
+        "rms": rms, "parameters": parameters,
+    }
+    if data.truth is not None:
+        out["true_accuracy"] = true_accuracy(result.parameters, truth).to_dict()
+        out["scenario"] = data.truth.get("scenario")
+    out["seconds"] = time.perf_counter() - t0
+    return out
+
+
+def format_report(report: dict[str, Any]) -> str:
+    """Readable text of :func:`calibration_report`."""
+    lines = [f"calibration of {report['dataset']}: model {report['model']}, "
+             f"{report['n_poses']} poses; converged: {report['converged']} "
+             f"({report['stop_reason']}, {report['iterations']} iterations)"]
+    if report["ill_conditioned"]:
+        lines.append(f"WARNING: ill-conditioned start (condition {report['condition_number']:.3g})")
+    rows = []
+    for name in ("initial", "final", "verification"):
+        if name in report["rms"]:
+            r = report["rms"][name]
+            rows.append({"": name, "RMS translation (mm)": r["translation_mm"],
+                         "RMS rotation (deg)": r["rotation_deg"]})
+    lines.append(pd.DataFrame(rows).to_markdown(index=False, floatfmt=".4f"))
+    if "true_accuracy" in report:
+        acc = report["true_accuracy"]
+        lines.append(f"true accuracy over the workspace grid: {acc['translation_mm']:.4f} mm, "
+                     f"{acc['rotation_deg']:.4f} deg")
+    lines.append("")
+    lines.append(pd.DataFrame(report["parameters"]).to_markdown(index=False, floatfmt=".5g"))
+    return "\n".join(lines)
