@@ -195,3 +195,128 @@ def bench_select(repeats: int = 21, seed: int = 0) -> BenchResult:
 
 BENCHMARKS: dict[str, Callable[..., BenchResult]] = {"kinematics": bench_kinematics,
                                                      "select": bench_select}
+
+
+def _reference_calibration(q: np.ndarray, measured: np.ndarray, model_name: str) -> None:
+    """Plain calibration: pose-by-pose model and central-difference Jacobian, scipy LM."""
+    from scipy.optimize import least_squares
+
+    from sim.reference import forward_kinematics_one
+    from sim.transforms import rotation_log
+
+    model = get_model(model_name)
+    base = Parameters.nominal().vector.copy()
+    sigma = np.array([0.2] * 3 + [np.radians(0.3)] * 3)
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        vec = base.copy()
+        vec[model.indices] = x
+        params = Parameters(vec)
+        out = []
+        for qi, Ti in zip(q, measured, strict=True):
+            T = forward_kinematics_one(qi, params)
+            out.append(np.concatenate([T[:3, 3] - Ti[:3, 3],
+                                       rotation_log(T[:3, :3] @ Ti[:3, :3].T)]) / sigma)
+        return np.concatenate(out)
+
+    least_squares(fun, base[model.indices], jac="3-point", method="lm")
+
+
+def bench_calibrate(repeats: int = 21, seed: int = 0) -> BenchResult:
+    """One calibration (paper18, 100 poses) vs a pose-by-pose finite-difference reference."""
+    from sim.dataset import encoder_angles, measured_poses
+    from sim.simulate import simulate
+    from study.calibration import calibrate
+
+    data = simulate("paper", 100, 0, seed=seed)
+    q, measured = encoder_angles(data.poses), measured_poses(data.poses)
+    fast = median_time(lambda: calibrate(q, measured), repeats)
+    ref = median_time(lambda: _reference_calibration(q, measured, "paper18"), 1)
+    result = BenchResult("calibrate")
+    result.rows.append({"case": "calibration, paper18 (18 parameters), 100 poses, paper "
+                                "scenario (two weighted LM solves)",
+                        "median_s": fast, "reference_median_s": ref, "speedup": ref / fast,
+                        "target": "<= 0.050 s", "meets_target": fast <= 0.050})
+    result.notes.append("reference: scipy LM on residuals evaluated pose by pose with the "
+                        "plain DH model (sim.reference) and a 3-point finite-difference "
+                        "Jacobian, one solve, one run")
+    return result
+
+
+def _reference_exact(mechanism: object, theta: np.ndarray) -> None:
+    """Plain exact placement: full mj_forward per Gauss-Newton step, numpy lstsq."""
+    import mujoco
+
+    m, d = mechanism.model, mechanism.data
+    jac1, jac2 = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    for th in theta:
+        d.qpos[:] = 0
+        d.qpos[mechanism.encoder_q] = th
+        d.qpos[mechanism.qadr["J3"]], d.qpos[mechanism.qadr["J2b"]] = -th[1], th[1]
+        for _ in range(20):
+            mujoco.mj_forward(m, d)
+            r = d.site_xpos[mechanism.tip] - d.site_xpos[mechanism.j3b]
+            if np.linalg.norm(r) < 1e-12:
+                break
+            mujoco.mj_jacSite(m, d, jac1, None, mechanism.tip)
+            mujoco.mj_jacSite(m, d, jac2, None, mechanism.j3b)
+            step, *_ = np.linalg.lstsq((jac1 - jac2)[:, mechanism.passive_d], r, rcond=None)
+            d.qpos[mechanism.passive_q] -= step
+
+
+def _reference_compliant(mechanism: object, theta: np.ndarray, tolerance: float) -> None:
+    """Plain compliant placement: mj_step in Python from the exact pose until settled."""
+    import mujoco
+
+    exact = mechanism.place_exact(theta)
+    m, d = mechanism.model, mechanism.data
+    for q, th in zip(exact.qpos, theta, strict=True):
+        mujoco.mj_resetData(m, d)
+        d.qpos[mechanism.qorder] = q
+        d.ctrl[:4] = th
+        for _ in range(5000):
+            mujoco.mj_step(m, d)
+            if np.abs(d.qvel).max() < tolerance:
+                break
+
+
+def bench_sim(repeats: int = 5, seed: int = 0, n_poses: int = 2000) -> BenchResult:
+    """Exact placement + tracker, and compliant settling, in poses per second."""
+    from sim.placement import Mechanism
+    from sim.scenarios import get_scenario
+    from sim.tracker import measure, rigid_fit
+
+    scenario = get_scenario("paper")
+    rng = np.random.default_rng(seed)
+    truth = scenario.sample_truth(rng)
+    mechanism = Mechanism(truth, scenario.model_options)
+    theta = sample_joint_angles(n_poses, rng)
+
+    def exact_and_tracker() -> None:
+        placement = mechanism.place_exact(theta)
+        body, _ = rigid_fit(truth.markers, placement.markers)
+        measure(placement.markers, body, np.random.default_rng(1), scenario.tracker)
+
+    fast = median_time(exact_and_tracker, repeats)
+    ref = median_time(lambda: _reference_exact(mechanism, theta[:500]), 1) * n_poses / 500
+    result = BenchResult("sim")
+    result.rows.append({"case": f"exact placement + tracker, {n_poses} poses (poses/s = "
+                                f"{n_poses / fast:,.0f})",
+                        "median_s": fast, "reference_median_s": ref, "speedup": ref / fast,
+                        "target": ">= 10,000 poses/s", "meets_target": n_poses / fast >= 10_000})
+    n_c = 500
+    fast_c = median_time(lambda: mechanism.place_compliant(theta[:n_c]), max(1, repeats // 2))
+    ref_c = median_time(lambda: _reference_compliant(mechanism, theta[:50], 1e-4), 1) * n_c / 50
+    result.rows.append({"case": f"compliant settling, {n_c} poses (poses/s = "
+                                f"{n_c / fast_c:,.0f})",
+                        "median_s": fast_c, "reference_median_s": ref_c,
+                        "speedup": ref_c / fast_c, "target": ">= 2,000 poses/s",
+                        "meets_target": n_c / fast_c >= 2000})
+    result.notes.append("exact reference: Gauss-Newton with a full mj_forward per step and "
+                        "numpy lstsq, timed on 500 poses and scaled; compliant reference: "
+                        "mj_step in a Python loop from the exact pose until every joint speed "
+                        "< 1e-4 rad/s, timed on 50 poses and scaled")
+    return result
+
+
+BENCHMARKS.update({"calibrate": bench_calibrate, "sim": bench_sim})

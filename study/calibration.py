@@ -199,8 +199,19 @@ def _sigma_rows(weights: Any) -> np.ndarray:
     return arr
 
 
-def _solve(q: np.ndarray, measured: np.ndarray, model: CalibrationModel, start: Parameters,
-           sigma: np.ndarray, max_nfev: int) -> OptimizeResult:
+def residual_functions(q: np.ndarray, measured: np.ndarray, model: CalibrationModel,
+                       start: Parameters, sigma: np.ndarray) -> tuple[Any, Any, np.ndarray]:
+    """Weighted residual ``fun(x) -> (6n,)`` and its analytic Jacobian ``jac(x) -> (6n, p)``.
+
+    ``x`` holds the model's parameters (mm, rad); the others stay at ``start``. Rows are
+    pose-major: pose 0's six components, then pose 1's, ...; each divided by ``sigma``.
+
+    Returns
+    -------
+    fun, jac : callable
+    x0 : ndarray, shape (p,)
+        The start in model coordinates.
+    """
     idx = model.indices
     weights = 1.0 / sigma
     base = start.vector.copy()
@@ -229,7 +240,13 @@ def _solve(q: np.ndarray, measured: np.ndarray, model: CalibrationModel, start: 
         evaluate(x)
         return cache["J"]
 
-    return least_squares(fun, base[idx], jac=jac, method="lm", x_scale=expected_deviations(
+    return fun, jac, base[idx].copy()
+
+
+def _solve(q: np.ndarray, measured: np.ndarray, model: CalibrationModel, start: Parameters,
+           sigma: np.ndarray, max_nfev: int) -> OptimizeResult:
+    fun, jac, x0 = residual_functions(q, measured, model, start, sigma)
+    return least_squares(fun, x0, jac=jac, method="lm", x_scale=expected_deviations(
         model), ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=max_nfev)
 
 

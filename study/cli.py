@@ -315,7 +315,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _check_common(args: argparse.Namespace) -> None:
     for name in ("poses", "repeats"):
         value = getattr(args, name, None)
-        if value is not None and value <= 0:
+        if isinstance(value, int) and value <= 0:
             raise UsageError(f"--{name} must be a positive integer, got {value}")
 
 

@@ -79,6 +79,8 @@ def format_report(report: dict[str, Any]) -> str:
             rows.append({"": name, "RMS translation (mm)": r["translation_mm"],
                          "RMS rotation (deg)": r["rotation_deg"]})
     lines.append(pd.DataFrame(rows).to_markdown(index=False, floatfmt=".4f"))
+    if "verification" not in report["rms"]:
+        lines.append("(no verification.csv in the data set: verification skipped)")
     if "true_accuracy" in report:
         acc = report["true_accuracy"]
         lines.append(f"true accuracy over the workspace grid: {acc['translation_mm']:.4f} mm, "

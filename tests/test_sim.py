@@ -192,11 +192,11 @@ def test_loader_accepts_good_and_names_row_and_column(tmp_path, good_frame):
         read_poses(_write(tmp_path, good_frame.drop(columns=["q0"])))
     dup = good_frame.copy()
     dup.loc[3, "id"] = dup.loc[1, "id"]
-    with pytest.raises(DataSetError, match="row 5, column id: .* appears twice"):
+    with pytest.raises(DataSetError, match=r"row 5, column id: .* appears twice"):
         read_poses(_write(tmp_path, dup))
     quat = good_frame.copy()
     quat.loc[0, "q0"] = 3.0
-    with pytest.raises(DataSetError, match="row 2, columns q0..qz: quaternion norm"):
+    with pytest.raises(DataSetError, match=r"row 2, columns q0\.\.qz: quaternion norm"):
         read_poses(_write(tmp_path, quat))
     nan = good_frame.copy()
     nan.loc[1, "j2_deg"] = np.nan
