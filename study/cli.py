@@ -208,6 +208,20 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_import_ndi(args: argparse.Namespace) -> int:
+    """Turn an NDI Track export and an encoder log into a data set folder."""
+    from sim.dataset import write_dataset
+    from sim.ndi import import_ndi
+
+    data, report = import_ndi(args.tracker, args.encoders, args.tool, args.cutoff)
+    written = write_dataset(data, args.out)
+    print(f"imported {report.kept} poses from {args.tracker} + {args.encoders}; skipped "
+          f"{report.skipped or 'none'}")
+    for path in written:
+        print(f"  wrote {path}")
+    return 0
+
+
 def cmd_render(args: argparse.Namespace) -> int:
     """Draw the mechanism into a PNG (headless)."""
     from study.render import render_png
@@ -293,6 +307,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_calibrate)
 
+    p = sub.add_parser("import-ndi", help="import an NDI Track CSV export + encoder log",
+                       description="Join tool transforms (Q0..Error blocks) of an NDI Track "
+                                   "CSV export with an encoder log (frame, j1_deg, j2_deg, "
+                                   "j4_deg, j5_deg) into DIR/poses.csv.")
+    p.add_argument("tracker", help="NDI Track CSV export")
+    p.add_argument("encoders", help="encoder log CSV")
+    p.add_argument("--out", required=True, help="output data set folder")
+    p.add_argument("--tool", type=int, default=1, help="tool block to use (1-based)")
+    p.add_argument("--cutoff", type=float, default=None,
+                   help="drop frames with fit error above this (mm), e.g. 0.30")
+    p.set_defaults(func=cmd_import_ndi)
+
     p = sub.add_parser("render", help="draw the mechanism into a PNG (headless)",
                        description="Render the nominal mechanism with MuJoCo (MUJOCO_GL=egl).")
     p.add_argument("--out", required=True, help="PNG file to write")
@@ -330,7 +356,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         _check_common(args)
         return func(args)
-    except (UsageError, ValueError, FileNotFoundError) as exc:
+    except (UsageError, ValueError, FileNotFoundError, RuntimeError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
 
