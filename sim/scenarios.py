@@ -60,6 +60,10 @@ class Scenario:
         Servo gains of the compliant placement.
     encoder : EncoderModel
     tracker : TrackerModel
+    fixed_magnitude : bool
+        Scale each group's draw (offsets, misalignments, axis tilts) so its RMS equals the
+        stated std exactly: random directions, fixed size, so every seed's robot is about as
+        wrong as the budget says (a fair Monte-Carlo over directions, not over luck).
     """
 
     name: str
@@ -76,6 +80,7 @@ class Scenario:
     model_options: ModelOptions = field(default_factory=ModelOptions)
     encoder: EncoderModel = field(default_factory=lambda: EncoderModel(resolution_deg=0.0))
     tracker: TrackerModel = field(default_factory=TrackerModel)
+    fixed_magnitude: bool = False
 
     def sample_truth(self, rng: np.random.Generator) -> TrueRobot:
         """Draw a true robot.
@@ -93,19 +98,30 @@ class Scenario:
         values = nominal.vector.copy()
         misaligned = set(MODELS["full"].parameter_names) - set(MODELS["paper18"].parameter_names)
         draws = rng.standard_normal(len(values))
-        for i, spec in enumerate(Parameters.nominal_specs()):
+        specs = Parameters.nominal_specs()
+        groups = {"offset": [i for i, sp in enumerate(specs) if sp.name.startswith("offset")],
+                  "misaligned": [i for i, sp in enumerate(specs) if sp.name in misaligned]}
+        if self.fixed_magnitude:
+            for idx in groups.values():
+                chosen = [i for i in idx if specs[i].name in self.perturbed]
+                if chosen:
+                    draws[chosen] /= np.sqrt(np.mean(draws[chosen] ** 2))
+        for i, spec in enumerate(specs):
             if spec.name not in self.perturbed:
                 continue
-            if spec.name.startswith("offset"):
+            if i in groups["offset"]:
                 std = self.offset_std_deg * DEG
-            elif spec.name in misaligned:
+            elif i in groups["misaligned"]:
                 std = self.misalignment_std_deg * DEG
             elif spec.kind == "length":
                 std = self.length_std_mm
             else:
                 std = self.angle_std_deg * DEG
             values[i] += std * draws[i]
-        tilt = rng.standard_normal(4) * self.axis_tilt_std_deg * DEG
+        tilt = rng.standard_normal(4)
+        if self.fixed_magnitude:
+            tilt /= np.sqrt(np.mean(tilt**2))
+        tilt *= self.axis_tilt_std_deg * DEG
         bar2 = float(rng.standard_normal() * self.bar2_delta_std_mm)
         markers = _marker_errors(rng.standard_normal((3, 3)), self.marker_error_std_mm)
         return TrueRobot(Parameters(values), (float(tilt[0]), float(tilt[1])),
@@ -121,6 +137,7 @@ class Scenario:
             "axis_tilt_std_deg": self.axis_tilt_std_deg,
             "bar2_delta_std_mm": self.bar2_delta_std_mm,
             "marker_error_std_mm": self.marker_error_std_mm, "compliant": self.compliant,
+            "fixed_magnitude": self.fixed_magnitude,
             "servo_kp": self.model_options.servo_kp,
             "encoder_resolution_deg": self.encoder.resolution_deg,
             "encoder_backlash_deg": self.encoder.backlash_deg,
@@ -146,11 +163,11 @@ SCENARIOS: dict[str, Scenario] = {
         tracker=TrackerModel(outlier_probability=0.0)),
     "paper": Scenario(
         "paper", "the prototype's error sources, tuned to the paper's magnitudes",
-        MODELS["full"].parameter_names, offset_std_deg=1.0, length_std_mm=2.0,
-        angle_std_deg=0.5, misalignment_std_deg=1.0, axis_tilt_std_deg=0.7,
-        bar2_delta_std_mm=1.0, marker_error_std_mm=0.2, compliant=True,
-        model_options=ModelOptions(servo_kp=3000.0),
-        encoder=EncoderModel(backlash_deg=0.05)),
+        MODELS["full"].parameter_names, offset_std_deg=0.85, length_std_mm=3.0,
+        angle_std_deg=0.2, misalignment_std_deg=1.1, axis_tilt_std_deg=1.0,
+        bar2_delta_std_mm=2.0, marker_error_std_mm=0.2, compliant=True,
+        model_options=ModelOptions(servo_kp=800.0),
+        encoder=EncoderModel(backlash_deg=0.05), fixed_magnitude=True),
 }
 
 

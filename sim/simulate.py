@@ -137,9 +137,56 @@ def truth_record(scenario: Scenario, seed: int, truth: TrueRobot, noise_scale: f
     }
 
 
+def simulate_pools(scenario: str | Scenario, sizes: list[int], seed: int = 0,
+                   noise_scale: float = 1.0) -> tuple[list, dict]:
+    """Several independent pose sets of one true robot.
+
+    Parameters
+    ----------
+    scenario : str or Scenario
+        ``"clean"``, ``"paper"`` or a custom :class:`~sim.scenarios.Scenario`.
+    sizes : list of int
+        Number of poses of each set (after all filters), e.g. ``[20, 100, 110]``.
+    seed : int
+        Root seed.
+    noise_scale : float
+        Scales every random measurement error (0: noise-free data).
+
+    Returns
+    -------
+    tables : list of pandas.DataFrame
+        One poses table per size (ids 0..n-1).
+    truth : dict
+        The ``truth.json`` record.
+    """
+    sc = scenario if isinstance(scenario, Scenario) else get_scenario(scenario)
+    if not sizes or min(sizes) < 0 or sizes[0] < 1:
+        raise ValueError(f"need at least one pose in the first set and no negative counts, "
+                         f"got {sizes}")
+    if not (noise_scale >= 0 and np.isfinite(noise_scale)):
+        raise ValueError(f"noise scale must be a finite number >= 0, got {noise_scale}")
+    truth_seq, workspace_seq, noise_seq = np.random.SeedSequence(seed).spawn(3)
+    truth = sc.sample_truth(np.random.default_rng(truth_seq))
+    mechanism = Mechanism(truth, sc.model_options)
+    workspace_rng = np.random.default_rng(workspace_seq)
+    noise_rng = np.random.default_rng(noise_seq)
+    tables, rejected = [], {}
+    for k, size in enumerate(sizes):
+        if size == 0:
+            tables.append(None)
+            continue
+        part = collect(mechanism, sc, size, workspace_rng, noise_rng, noise_scale)
+        tables.append(poses_table(np.arange(size), part.readings, part.poses, part.fit_error,
+                                  part.markers))
+        rejected[f"set{k + 1}" if len(sizes) > 2 else ("poses", "verification")[k]] = \
+            part.rejected
+    log.info("simulated %s poses (%s, seed %d); rejected %s", sizes, sc.name, seed, rejected)
+    return tables, truth_record(sc, seed, truth, noise_scale, rejected)
+
+
 def simulate(scenario: str | Scenario, n_poses: int, n_verification: int = 0, seed: int = 0,
              noise_scale: float = 1.0) -> DataSet:
-    """Simulate a data set.
+    """Simulate a data set: a calibration pool and independent verification poses.
 
     Parameters
     ----------
@@ -159,30 +206,12 @@ def simulate(scenario: str | Scenario, n_poses: int, n_verification: int = 0, se
     DataSet
         With ``truth`` set.
     """
-    sc = scenario if isinstance(scenario, Scenario) else get_scenario(scenario)
     if n_poses < 1 or n_verification < 0:
         raise ValueError(f"need at least one pose and no negative counts, got poses={n_poses}, "
                          f"verification={n_verification}")
-    if not (noise_scale >= 0 and np.isfinite(noise_scale)):
-        raise ValueError(f"noise scale must be a finite number >= 0, got {noise_scale}")
-    truth_seq, workspace_seq, noise_seq = np.random.SeedSequence(seed).spawn(3)
-    truth = sc.sample_truth(np.random.default_rng(truth_seq))
-    mechanism = Mechanism(truth, sc.model_options)
-    workspace_rng = np.random.default_rng(workspace_seq)
-    noise_rng = np.random.default_rng(noise_seq)
-    pool = collect(mechanism, sc, n_poses, workspace_rng, noise_rng, noise_scale)
-    poses = poses_table(np.arange(n_poses), pool.readings, pool.poses, pool.fit_error,
-                        pool.markers)
-    verification = None
-    rejected = {"poses": pool.rejected}
-    if n_verification:
-        ver = collect(mechanism, sc, n_verification, workspace_rng, noise_rng, noise_scale)
-        verification = poses_table(np.arange(n_verification), ver.readings, ver.poses,
-                                   ver.fit_error, ver.markers)
-        rejected["verification"] = ver.rejected
-    log.info("simulated %d + %d poses (%s, seed %d); rejected %s", n_poses, n_verification,
-             sc.name, seed, rejected)
-    return DataSet(poses, verification, truth_record(sc, seed, truth, noise_scale, rejected))
+    (poses, verification), record = simulate_pools(scenario, [n_poses, n_verification], seed,
+                                                   noise_scale)
+    return DataSet(poses, verification, record)
 
 
 def raw_fit_errors(scenario: str | Scenario, n_poses: int, seed: int = 0,
