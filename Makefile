@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 study: $(STAMP)
-	$(PY) -m study model
+	$(PY) -m study reproduce --out results
 
 test: $(STAMP)
 	$(PY) -m pytest -q

@@ -164,9 +164,9 @@ SCENARIOS: dict[str, Scenario] = {
     "paper": Scenario(
         "paper", "the prototype's error sources, tuned to the paper's magnitudes",
         MODELS["full"].parameter_names, offset_std_deg=0.85, length_std_mm=3.0,
-        angle_std_deg=0.2, misalignment_std_deg=1.1, axis_tilt_std_deg=1.0,
+        angle_std_deg=0.2, misalignment_std_deg=0.9, axis_tilt_std_deg=0.9,
         bar2_delta_std_mm=2.0, marker_error_std_mm=0.2, compliant=True,
-        model_options=ModelOptions(servo_kp=800.0),
+        model_options=ModelOptions(servo_kp=700.0),
         encoder=EncoderModel(backlash_deg=0.05), fixed_magnitude=True),
 }
 

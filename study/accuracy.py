@@ -1,10 +1,12 @@
 """What the paper could not measure: accuracy against the true robot.
 
-- :func:`true_accuracy`: RMS pose error of an identified model against the true mechanism
-  over a dense grid of the joint ranges, noise-free. The true mechanism is the exact
-  (analytic, equal to MuJoCo's exact placement) geometry with every error source of the
-  truth (axis tilts, bar mismatch); servo sag under load is excluded, so this is the
-  geometric accuracy of the calibrated model.
+- :class:`AccuracyGrid` / :func:`true_accuracy`: RMS pose error of an identified model
+  against the true mechanism over a dense grid of the joint ranges, noise-free: the
+  mechanism is commanded to each grid pose, ideal encoders read the commanded angles minus
+  the true offsets, and the true marker-body pose (every error source of the truth: axis
+  tilts, bar mismatch and, for a compliant robot, the servo sag under gravity) is compared
+  with what the identified model predicts from those readings. The grid is cell-centred
+  (6 points per joint, 1,296 poses), so it weighs the workspace uniformly.
 - :func:`parameter_recovery`: identified minus true, and z-scores against the reported
   standard deviations.
 """
@@ -21,14 +23,61 @@ from sim.transforms import pose_error
 from sim.truth import TrueRobot, true_tool_poses
 from study.calibration import Rms, rms_of
 
-#: Grid points per joint of the accuracy grid (5^4 = 625 poses).
-GRID_POINTS = 5
+#: Grid points per joint of the accuracy grid (6^4 = 1,296 poses).
+GRID_POINTS = 6
 
 
 def workspace_grid(points: int = GRID_POINTS) -> np.ndarray:
-    """Physical joint angles on a regular grid over the joint ranges, ``(points^4, 4)`` rad."""
-    axes = [np.linspace(lo, hi, points) for lo, hi in JOINT_RANGES]
+    """Joint angles at the cell centres of a regular grid, ``(points^4, 4)`` rad."""
+    axes = []
+    for lo, hi in JOINT_RANGES:
+        edges = np.linspace(lo, hi, points + 1)
+        axes.append(0.5 * (edges[:-1] + edges[1:]))
     return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 4)
+
+
+class AccuracyGrid:
+    """True marker-body poses over the workspace grid, computed once per true robot.
+
+    Parameters
+    ----------
+    truth : TrueRobot
+        The mechanism.
+    options : ModelOptions, optional
+        Servo gains: when given, the mechanism is servo-held (compliant) at each grid pose.
+    points : int
+        Grid points per joint.
+    """
+
+    def __init__(self, truth: TrueRobot, options: Any = None,
+                 points: int = GRID_POINTS) -> None:
+        commanded = workspace_grid(points)
+        if options is None:
+            physical = commanded
+        else:
+            from sim.placement import Mechanism
+
+            placement = Mechanism(truth, options).place_compliant(commanded)
+            keep = placement.accepted
+            commanded = commanded[keep]
+            physical = placement.qpos[keep][:, [0, 1, 3, 4]]
+        self.readings = commanded - truth.offsets
+        self.true_poses = true_tool_poses(physical, truth)
+
+    def evaluate(self, identified: Parameters) -> Rms:
+        """RMS error of the identified model over the grid (mm, deg)."""
+        predicted = forward_kinematics(self.readings, identified)
+        return rms_of(pose_error(self.true_poses, predicted))
+
+
+def grid_for_record(record: dict[str, Any], points: int = GRID_POINTS) -> AccuracyGrid:
+    """The accuracy grid of a ``truth.json`` record (compliant if its scenario was)."""
+    from sim.mjcf import ModelOptions
+
+    budget = record.get("error_budget", {})
+    options = (ModelOptions(servo_kp=float(budget["servo_kp"])) if budget.get("compliant")
+               else None)
+    return AccuracyGrid(truth_from_record(record), options, points)
 
 
 def truth_from_record(record: dict[str, Any]) -> TrueRobot:
@@ -37,15 +86,8 @@ def truth_from_record(record: dict[str, Any]) -> TrueRobot:
 
 
 def true_accuracy(identified: Parameters, truth: TrueRobot, points: int = GRID_POINTS) -> Rms:
-    """RMS error of the identified model against the true mechanism over the grid.
-
-    At each grid pose the true mechanism sits at physical angles ``theta``; ideal encoders
-    read ``theta - true offsets``; the model predicts the pose from those readings.
-    """
-    theta = workspace_grid(points)
-    true_poses = true_tool_poses(theta, truth)
-    predicted = forward_kinematics(theta - truth.offsets, identified)
-    return rms_of(pose_error(true_poses, predicted))
+    """RMS error of the identified model against the rigid (exactly placed) true mechanism."""
+    return AccuracyGrid(truth, None, points).evaluate(identified)
 
 
 def parameter_recovery(identified: np.ndarray, std: np.ndarray, truth: Parameters,

@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import os
+
+# headless rendering; must be chosen before MuJoCo is first imported
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 import argparse
 import json
 import logging
@@ -222,6 +227,42 @@ def cmd_import_ndi(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    """Run the paper's study on the simulated robot and write the report."""
+    import time
+
+    from sim.scenarios import get_scenario
+    from study.indices import check_spectrum
+    from study.protocol import ProtocolConfig, run_protocol
+    from study.report import write_report
+
+    get_scenario(args.scenario)
+    check_spectrum(args.spectrum)
+    t0 = time.perf_counter()
+    config = ProtocolConfig(scenario=args.scenario, seed=args.seed, spectrum=args.spectrum,
+                            model=args.model)
+    study = run_protocol(config, progress=True)
+    command = (f"python -m study reproduce --scenario {args.scenario} --seed {args.seed} "
+               f"--spectrum {args.spectrum} --model {args.model}")
+    info = write_report(study, args.out, command, spread_seeds=0 if args.no_spread else 10,
+                        figures=not args.no_figures, render=not args.no_figures)
+    total = time.perf_counter() - t0
+    a = info.get("calibration_full_pool_case_a", {})
+    print(f"study written to {args.out}/report.md ({args.scenario} scenario, seed {args.seed})")
+    if a:
+        t, r = a["translation_mm"], a["rotation_deg"]
+        print(f"  case A, full set of 20: translation {t['initial']:.2f} / {t['final']:.2f} / "
+              f"{t['verification']:.2f} mm, rotation {r['initial']:.2f} / {r['final']:.2f} / "
+              f"{r['verification']:.2f} deg (initial / final / verification)")
+        print("  paper:                   translation 25.36 / 6.24 / 7.08 mm, rotation "
+              "2.77 / 1.18 / 1.45 deg")
+    if "elimination_equals_exhaustive" in info:
+        print(f"  elimination = exhaustive: {info['elimination_equals_exhaustive']}")
+    print("  time per part: " + ", ".join(f"{k} {v:.2f} s" for k, v in study.seconds.items()))
+    print(f"  total {total:.1f} s")
+    return 0
+
+
 def cmd_render(args: argparse.Namespace) -> int:
     """Draw the mechanism into a PNG (headless)."""
     from study.render import render_png
@@ -306,6 +347,22 @@ def build_parser() -> argparse.ArgumentParser:
                    help="calibration model (default: %(default)s)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_calibrate)
+
+    p = sub.add_parser("reproduce", help="the paper's whole study on the simulated robot "
+                                         "(the main job)",
+                       description="Regenerate the paper's Tables 1-15 on a simulated robot, "
+                                   "plus recovery, true accuracy, stronger searches, bounds "
+                                   "and figures, into OUT/report.md.")
+    p.add_argument("--scenario", default="paper", help="clean|paper (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="root seed (default: %(default)s)")
+    p.add_argument("--out", default="results", help="output folder (default: %(default)s)")
+    p.add_argument("--spectrum", default="singular", help="singular|gram index convention")
+    p.add_argument("--model", choices=sorted(MODELS), default=DEFAULT_MODEL,
+                   help="calibration model (default: %(default)s)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--no-spread", action="store_true",
+                   help="skip the 10-robot seed-sensitivity table")
+    p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("import-ndi", help="import an NDI Track CSV export + encoder log",
                        description="Join tool transforms (Q0..Error blocks) of an NDI Track "

@@ -15,7 +15,7 @@ import pandas as pd
 
 from sim.dataset import encoder_angles, load_dataset, measured_poses
 from sim.parameters import Parameters
-from study.accuracy import parameter_recovery, true_accuracy, truth_from_record
+from study.accuracy import grid_for_record, parameter_recovery, truth_from_record
 from study.calibration import calibrate, model_errors, rms_of
 from study.datasets import select_rows
 
@@ -59,7 +59,7 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
         "rms": rms, "parameters": parameters,
     }
     if data.truth is not None:
-        out["true_accuracy"] = true_accuracy(result.parameters, truth).to_dict()
+        out["true_accuracy"] = grid_for_record(data.truth).evaluate(result.parameters).to_dict()
         out["scenario"] = data.truth.get("scenario")
     out["seconds"] = time.perf_counter() - t0
     return out

@@ -15,7 +15,7 @@ import pytest
 
 from sim.dataset import encoder_angles, measured_poses
 from sim.simulate import simulate
-from study.accuracy import true_accuracy, truth_from_record
+from study.accuracy import grid_for_record
 from study.calibration import calibrate, model_errors, rms_of
 
 REFERENCE = Path(__file__).parent / "data" / "regression.json"
@@ -28,7 +28,6 @@ def run_case(scenario: str, seed: int) -> dict:
     result = calibrate(encoder_angles(data.poses), measured_poses(data.poses))
     verification = rms_of(model_errors(encoder_angles(data.verification),
                                        measured_poses(data.verification), result.parameters))
-    truth = truth_from_record(data.truth)
     return {
         "parameters": {s.name: float(v * s.display_factor)
                        for s, v in zip(result.model.specs, result.x, strict=True)},
@@ -36,7 +35,7 @@ def run_case(scenario: str, seed: int) -> dict:
                 for s, v in zip(result.model.specs, result.std, strict=True)},
         "rms": {"initial": result.initial.to_dict(), "final": result.final.to_dict(),
                 "verification": verification.to_dict()},
-        "true_accuracy": true_accuracy(result.parameters, truth).to_dict(),
+        "true_accuracy": grid_for_record(data.truth).evaluate(result.parameters).to_dict(),
     }
 
 

@@ -1,0 +1,286 @@
+"""The paper's study protocol on a simulated robot, plus what the paper could not measure.
+
+For each case (A: 15 of a pool of 20, B: 50 of 100) on one true robot:
+
+1. blocks of the pool at nominal parameters (the experimenter does not know the truth);
+2. the criteria of the full pool and of 10 random k-subsets;
+3. elimination for each criterion; random search with 10 and 100 iterations, 10 trials
+   each (one spectrum per drawn subset gives all five criteria, so a trial serves every
+   criterion); exhaustive search (case A only); beyond the paper: greedy, exchange and the
+   certified relaxation bound (O1, O3, O5);
+4. calibration of the full pool, of the 10 random subsets and of every criterion's
+   selection, with verification on independent poses, parameter recovery against the truth
+   and true accuracy over the workspace.
+
+Randomness: ``SeedSequence(seed).spawn`` gives independent streams for the data, the random
+baselines and the random searches, so the same seed gives the same tables.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+from sim.dataset import encoder_angles, measured_poses
+from sim.simulate import simulate_pools
+from study.accuracy import (
+    AccuracyGrid,
+    grid_for_record,
+    parameter_recovery,
+    recovery_rms,
+    truth_from_record,
+)
+from study.calibration import calibrate, model_errors, rms_of
+from study.indices import CRITERIA
+from study.jacobian import IdentificationJacobian, identification_jacobian
+from study.selection import (
+    BOUNDED_CRITERIA,
+    Problem,
+    SelectionResult,
+    elimination,
+    exchange,
+    exhaustive_all,
+    greedy,
+    random_subsets,
+    relaxation_bound,
+)
+from study.selection.subsets import evaluate_subsets
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class CaseSpec:
+    """One selection case: choose ``k`` of a pool of ``pool`` poses."""
+
+    name: str
+    pool: int
+    k: int
+    exhaustive: bool = False
+
+
+@dataclass(frozen=True)
+class ProtocolConfig:
+    """Settings of a study run (defaults: the paper's protocol).
+
+    Attributes
+    ----------
+    scenario : str
+        Error budget of the simulated robot.
+    seed : int
+        Root seed.
+    cases : tuple of CaseSpec
+        The paper's case A (15 of 20, with exhaustive search) and case B (50 of 100).
+    verification : int
+        Independent verification poses (110 in the paper).
+    random_subsets : int
+        Random k-subsets of the baselines (10).
+    random_trials : int
+        Trials of each random search (10).
+    random_iterations : tuple of int
+        Subsets drawn per random-search trial (10 and 100).
+    model : str
+        Calibration model and columns of the blocks.
+    spectrum, row_weighting, column_scaling : str
+        Index conventions (printed with every index table).
+    noise_scale : float
+        Scales every random measurement error.
+    """
+
+    scenario: str = "paper"
+    seed: int = 0
+    cases: tuple[CaseSpec, ...] = (CaseSpec("A", 20, 15, True), CaseSpec("B", 100, 50))
+    verification: int = 110
+    random_subsets: int = 10
+    random_trials: int = 10
+    random_iterations: tuple[int, ...] = (10, 100)
+    model: str = "paper18"
+    spectrum: str = "singular"
+    row_weighting: str = "none"
+    column_scaling: str = "none"
+    noise_scale: float = 1.0
+
+
+@dataclass
+class CalibrationRow:
+    """One calibration of the study: which poses, and every error measure."""
+
+    label: str
+    method: str
+    criterion: str
+    ids: list[int]
+    converged: bool
+    initial: dict[str, float]
+    final: dict[str, float]
+    verification: dict[str, float]
+    recovery: dict[str, float]
+    true_accuracy: dict[str, float]
+
+    def flat(self) -> dict[str, Any]:
+        """One table row: RMS (mm, deg) initial/final/verification, recovery, accuracy."""
+        return {
+            "translation_initial_mm": self.initial["translation_mm"],
+            "translation_final_mm": self.final["translation_mm"],
+            "translation_verification_mm": self.verification["translation_mm"],
+            "rotation_initial_deg": self.initial["rotation_deg"],
+            "rotation_final_deg": self.final["rotation_deg"],
+            "rotation_verification_deg": self.verification["rotation_deg"],
+            "recovery_lengths_mm": self.recovery["lengths_mm"],
+            "recovery_angles_deg": self.recovery["angles_deg"],
+            "true_translation_mm": self.true_accuracy["translation_mm"],
+            "true_rotation_deg": self.true_accuracy["rotation_deg"],
+        }
+
+
+@dataclass
+class CaseResult:
+    """Everything computed for one case."""
+
+    spec: CaseSpec
+    blocks: IdentificationJacobian
+    pool: pd.DataFrame
+    full_values: dict[str, float]
+    baseline_subsets: np.ndarray
+    baseline_values: np.ndarray
+    elimination: dict[str, SelectionResult]
+    random: dict[int, np.ndarray]
+    random_subsets_best: dict[int, list[dict[str, list[int]]]]
+    exhaustive: dict[str, SelectionResult] | None
+    greedy: dict[str, SelectionResult]
+    exchange: dict[str, SelectionResult]
+    bounds: dict[str, float]
+    calibrations: list[CalibrationRow] = field(default_factory=list)
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class StudyResult:
+    """A whole run: configuration, truth, verification set, cases and timings."""
+
+    config: ProtocolConfig
+    truth: dict[str, Any]
+    verification: pd.DataFrame
+    cases: list[CaseResult]
+    seconds: dict[str, float]
+
+
+def _calibration_row(label: str, method: str, criterion: str, ids: np.ndarray,
+                     pool: pd.DataFrame, verification: pd.DataFrame, truth_record: dict,
+                     model: str, grid: AccuracyGrid) -> CalibrationRow:
+    chosen = pool.iloc[np.sort(ids)]
+    result = calibrate(encoder_angles(chosen), measured_poses(chosen), model)
+    ver = rms_of(model_errors(encoder_angles(verification), measured_poses(verification),
+                              result.parameters))
+    truth = truth_from_record(truth_record)
+    rec = parameter_recovery(result.x, result.std, truth.params, result.model)
+    return CalibrationRow(label, method, criterion, [int(i) for i in np.sort(ids)],
+                          result.converged, result.initial.to_dict(), result.final.to_dict(),
+                          ver.to_dict(), recovery_rms(rec["error"], result.model),
+                          grid.evaluate(result.parameters).to_dict())
+
+
+def _random_search_trials(problem: Problem, k: int, iterations: int, trials: int,
+                          rng: np.random.Generator) -> tuple[np.ndarray, list]:
+    """Best value per criterion of ``trials`` random searches: ``(trials, 5)`` and subsets."""
+    best = np.zeros((trials, len(CRITERIA)))
+    chosen = []
+    for t in range(trials):
+        subsets = random_subsets(problem.n_poses, k, iterations, rng)
+        values = evaluate_subsets(problem, subsets)
+        keys = np.where(np.isnan(values), -np.inf, values)
+        arg = np.argmax(keys, axis=0)
+        best[t] = values[arg, np.arange(len(CRITERIA))]
+        chosen.append({c: subsets[a].tolist() for c, a in zip(CRITERIA, arg, strict=True)})
+    return best, chosen
+
+
+def run_case(spec: CaseSpec, pool: pd.DataFrame, verification: pd.DataFrame,
+             truth_record: dict, config: ProtocolConfig, rng_baseline: np.random.Generator,
+             rng_search: np.random.Generator, grid: AccuracyGrid,
+             progress: bool = False) -> CaseResult:
+    """Selection and calibration of one case (see the module docstring)."""
+    seconds: dict[str, float] = {}
+    t0 = time.perf_counter()
+    blocks = identification_jacobian(encoder_angles(pool), None, config.model,
+                                     config.row_weighting, config.column_scaling)
+    problem = Problem(blocks.blocks, "O1", config.spectrum)
+    problem.check_k(spec.k)
+    full = evaluate_subsets(problem, np.arange(spec.pool)[None])[0]
+    baseline = random_subsets(spec.pool, spec.k, config.random_subsets, rng_baseline)
+    baseline_values = evaluate_subsets(problem, baseline)
+    seconds["criteria"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    elim = {c: elimination(problem.with_criterion(c), spec.k) for c in CRITERIA}
+    seconds["elimination"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    random_best, random_sets = {}, {}
+    for iterations in config.random_iterations:
+        random_best[iterations], random_sets[iterations] = _random_search_trials(
+            problem, spec.k, iterations, config.random_trials, rng_search)
+    seconds["random search"] = time.perf_counter() - t0
+    exhaustive = None
+    if spec.exhaustive:
+        t0 = time.perf_counter()
+        exhaustive = exhaustive_all(problem, spec.k, progress=progress)
+        seconds["exhaustive"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    greedy_results = {c: greedy(problem.with_criterion(c), spec.k) for c in CRITERIA}
+    exchange_results = {c: exchange(problem.with_criterion(c), spec.k,
+                                    start=elim[c].selected) for c in CRITERIA}
+    bounds = {c: relaxation_bound(problem.with_criterion(c), spec.k)[0]
+              for c in BOUNDED_CRITERIA}
+    seconds["greedy, exchange, bounds"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    jobs: list[tuple[str, str, str, np.ndarray]] = [("Full set", "full", "-",
+                                                     np.arange(spec.pool))]
+    jobs += [(f"Random {i + 1}", "random", "-", s) for i, s in enumerate(baseline)]
+    for c in CRITERIA:
+        jobs.append((f"{c} elimination", "elimination", c, elim[c].selected))
+        if exhaustive is not None:
+            jobs.append((f"{c} exhaustive", "exhaustive", c, exhaustive[c].selected))
+        jobs.append((f"{c} greedy", "greedy", c, greedy_results[c].selected))
+        jobs.append((f"{c} exchange", "exchange", c, exchange_results[c].selected))
+    rows = []
+    for label, method, crit, ids in tqdm(jobs, desc=f"case {spec.name}: calibrations",
+                                         disable=not progress, leave=False):
+        rows.append(_calibration_row(label, method, crit, ids, pool, verification,
+                                     truth_record, config.model, grid))
+    seconds["calibration"] = time.perf_counter() - t0
+    return CaseResult(spec, blocks, pool, dict(zip(CRITERIA, map(float, full), strict=True)),
+                      baseline, baseline_values, elim, random_best, random_sets, exhaustive,
+                      greedy_results, exchange_results, bounds, rows, seconds)
+
+
+def run_protocol(config: ProtocolConfig | None = None, progress: bool = False) -> StudyResult:
+    """Run the whole study (both cases on one true robot)."""
+    config = config or ProtocolConfig()
+    seconds: dict[str, float] = {}
+    # the robot and its data use the root seed itself, so that seed S is the same robot (and
+    # the same first pool) as `python -m study simulate --seed S`
+    _, baseline_seq, search_seq = np.random.SeedSequence(config.seed).spawn(3)
+    t0 = time.perf_counter()
+    sizes = [c.pool for c in config.cases] + [config.verification]
+    tables, truth = simulate_pools(config.scenario, sizes, config.seed, config.noise_scale)
+    truth["study_seed"] = config.seed
+    seconds["simulate"] = time.perf_counter() - t0
+    verification = tables[-1]
+    t0 = time.perf_counter()
+    grid = grid_for_record(truth)
+    seconds["accuracy grid"] = time.perf_counter() - t0
+    rng_baseline = np.random.default_rng(baseline_seq)
+    rng_search = np.random.default_rng(search_seq)
+    cases = []
+    for spec, pool in zip(config.cases, tables[:-1], strict=True):
+        t0 = time.perf_counter()
+        cases.append(run_case(spec, pool, verification, truth, config, rng_baseline,
+                              rng_search, grid, progress))
+        seconds[f"case {spec.name}"] = time.perf_counter() - t0
+    return StudyResult(config, truth, verification, cases, seconds)
