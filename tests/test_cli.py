@@ -41,3 +41,18 @@ def test_help_lists_commands():
     sub = subprocess.run([sys.executable, "-m", "study", "model", "--help"],
                          capture_output=True, text=True, check=True).stdout
     assert "--json" in sub
+
+
+def test_render_writes_a_png(tmp_path):
+    from study.render import render_png
+
+    try:
+        path = render_png(tmp_path / "robot.png", [10.0, -5.0, 20.0, 0.0], width=160,
+                          height=120)
+    except Exception as exc:  # no OpenGL context on this machine
+        pytest.skip(f"headless OpenGL (MUJOCO_GL=egl) unavailable: {exc}")
+    import matplotlib.pyplot as plt
+
+    image = plt.imread(path)
+    assert image.shape[:2] == (120, 160)
+    assert image[..., :3].std() > 0.01        # not a blank frame

@@ -1,0 +1,115 @@
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from sim.dataset import encoder_angles, measured_poses
+from study.calibration import calibrate
+from study.cli import main
+from study.indices import CRITERIA, criterion_value
+from study.protocol import CaseSpec, ProtocolConfig, run_protocol
+from study.report import write_report
+from study.tables import build_tables
+
+SMALL = ProtocolConfig(seed=3, cases=(CaseSpec("A", 10, 6, True), CaseSpec("B", 14, 8)),
+                       verification=20, random_subsets=3, random_trials=2,
+                       random_iterations=(3, 5))
+
+
+@pytest.fixture(scope="module")
+def study():
+    return run_protocol(SMALL)
+
+
+@pytest.fixture(scope="module")
+def written(study, tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    info = write_report(study, out, "test", spread_seeds=2, figures=True, render=False)
+    return out, info
+
+
+def table(out, number):
+    return pd.read_csv(out / f"table{number:02d}.csv")
+
+
+def test_outputs_exist(written):
+    out, info = written
+    for name in ("report.md", "summary.json", "pools_3d.png", "elimination_traces.png",
+                 "error_distributions.png", *[f"table{n:02d}.csv" for n in range(1, 21)]):
+        assert (out / name).exists(), name
+    summary = json.loads((out / "summary.json").read_text())
+    a = summary["calibration_full_pool_case_a"]
+    assert set(a["translation_mm"]) == {"initial", "final", "verification"}
+    assert set(a["rotation_deg"]) == {"initial", "final", "verification"}
+    assert set(summary["elimination_equals_exhaustive"]) == set(CRITERIA)
+    text = (out / "report.md").read_text()
+    assert "## Table 1: Baseline Criterion Results (6 out of 10 Poses)" in text
+    assert "Index conventions" in text and "Command: `test`" in text
+
+
+def test_index_tables_match_the_selections(study, written):
+    out, _ = written
+    case = study.cases[0]
+    blocks = case.blocks.blocks
+    t2, t5 = table(out, 2), table(out, 5)
+    for i, c in enumerate(CRITERIA):
+        chosen = case.elimination[c].selected
+        assert t2.loc[i, "Final value"] == pytest.approx(criterion_value(blocks[chosen], c),
+                                                         rel=1e-9)
+        assert t2.loc[i, "Initial value"] == pytest.approx(criterion_value(blocks, c), rel=1e-9)
+        best = case.exhaustive[c].selected
+        assert t5.loc[i, "Final value"] == pytest.approx(criterion_value(blocks[best], c),
+                                                         rel=1e-9)
+        assert t5.loc[i, "Final value"] >= t2.loc[i, "Final value"] * (1 - 1e-12)
+        assert t5.iloc[i, 1] == pytest.approx(criterion_value(blocks[:6], c), rel=1e-9)
+    t1 = table(out, 1)
+    np.testing.assert_allclose(t1["Average"], np.nanmean(case.baseline_values, axis=0))
+
+
+def test_pose_tables_are_one_based_and_ordered(study, written):
+    out, info = written
+    case = study.cases[0]
+    t6, t7 = table(out, 6), table(out, 7)
+    for i, c in enumerate(CRITERIA):
+        assert t6.iloc[i, 1:].tolist() == [p + 1 for p in case.elimination[c].order]
+        removed = sorted(set(range(10)) - set(case.exhaustive[c].selected.tolist()))
+        assert t7.iloc[i, 1:].tolist() == [p + 1 for p in removed]
+        same = np.array_equal(case.elimination[c].selected, case.exhaustive[c].selected)
+        assert info["elimination_equals_exhaustive"][c] == same
+
+
+def test_calibration_tables_match_a_fresh_calibration(study, written):
+    out, _ = written
+    case = study.cases[0]
+    result = calibrate(encoder_angles(case.pool), measured_poses(case.pool))
+    t8 = table(out, 8)
+    assert t8.loc[0, "Transl. final (mm)"] == pytest.approx(result.final.translation_mm,
+                                                            rel=1e-9)
+    assert t8.loc[0, "Rot. initial (deg)"] == pytest.approx(result.initial.rotation_deg,
+                                                            rel=1e-9)
+    random = [r.flat()["translation_verification_mm"] for r in case.calibrations
+              if r.method == "random"]
+    assert t8.loc[1, "Transl. verification (mm)"] == pytest.approx(np.mean(random))
+    assert t8.loc[2, "Transl. verification (mm)"] == pytest.approx(np.std(random, ddof=1))
+
+
+def test_same_seed_same_tables(study):
+    again = run_protocol(SMALL)
+    for first, second in zip(build_tables(study), build_tables(again), strict=True):
+        a = first.frame.drop(columns=[c for c in first.frame.columns if "Time" in str(c)])
+        b = second.frame.drop(columns=[c for c in second.frame.columns if "Time" in str(c)])
+        if first.number == 20:                           # paper comparison holds times
+            a, b = a[a["Quantity"] != "time (s)"], b[b["Quantity"] != "time (s)"]
+        pd.testing.assert_frame_equal(a, b)
+
+
+def test_cli_reproduce_default_protocol(tmp_path, capsys):
+    assert main(["reproduce", "--out", str(tmp_path), "--no-figures", "--no-spread"]) == 0
+    text = capsys.readouterr().out
+    assert "case A, full set of 20" in text and "total" in text
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    ratios = summary["paper_ratio_case_a_full_set"]
+    assert summary["within_25_percent_of_paper"] == all(abs(r - 1) <= 0.25
+                                                        for r in ratios.values())
+    assert main(["reproduce", "--scenario", "nope", "--out", str(tmp_path)]) == 2
