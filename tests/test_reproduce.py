@@ -34,7 +34,7 @@ def table(out, number):
 
 
 def test_outputs_exist(written):
-    out, info = written
+    out, _info = written
     for name in ("report.md", "summary.json", "pools_3d.png", "elimination_traces.png",
                  "error_distributions.png", *[f"table{n:02d}.csv" for n in range(1, 21)]):
         assert (out / name).exists(), name
