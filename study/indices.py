@@ -124,15 +124,20 @@ def single_criterion_from_sorted(lam: np.ndarray, column: int, spectrum: str = "
     The fast path of the searches: ``lam`` must already be sorted ascending (as ``eigvalsh``
     returns it). Returns ``(values, rank)`` with NaN values where rank deficient.
     """
-    lam = np.clip(lam, 0.0, None)
+    lam = np.maximum(lam, 0.0)
     sv = np.sqrt(lam)
-    rank = np.sum(sv > rtol * sv[:, -1:], axis=1)
-    full = rank == lam.shape[1]
+    p = lam.shape[1]
+    full = sv[:, 0] > rtol * sv[:, -1]         # ascending: full rank iff s_min clears the tol
+    if full.all():
+        rank = np.full(lam.shape[0], p)
+    else:
+        rank = np.sum(sv > rtol * sv[:, -1:], axis=1)
+        lam = np.where(full[:, None], lam, 1.0)
+        sv = np.where(full[:, None], sv, 1.0)
     s = sv if spectrum == "singular" else lam
-    s = np.where(full[:, None], s, 1.0)
     smin, smax = s[:, 0], s[:, -1]
     if column == 0:
-        v = np.exp(np.log(s).mean(axis=1)) / np.sqrt(lam.shape[1])
+        v = np.exp(np.log(s).mean(axis=1)) / np.sqrt(p)
     elif column == 1:
         v = smin / smax
     elif column == 2:

@@ -230,3 +230,23 @@ def test_cli_select_bad_files(tmp_path, capsys):
         assert main(["select", "--blocks", str(path), "-k", "10"]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and message in err
+
+
+def test_cli_select_from_a_data_set_and_export(tmp_path, capsys):
+    from sim.dataset import write_dataset
+    from sim.simulate import simulate
+
+    write_dataset(simulate("clean", 20, 0, seed=1), tmp_path / "ds")
+    exported = tmp_path / "blocks.npy"
+    assert main(["select", str(tmp_path / "ds"), "-k", "15", "--export-blocks", str(exported),
+                 "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    blocks = np.load(exported)
+    assert blocks.shape == (20, 6, 18)
+    assert "row weighting=none" in out["conventions"]
+    # the exported blocks, used as given, give the same selection
+    assert main(["select", "--blocks", str(exported), "-k", "15", "--json"]) == 0
+    again = json.loads(capsys.readouterr().out)
+    assert again["selected"] == out["selected"] and again["value"] == pytest.approx(out["value"])
+    assert main(["select", str(tmp_path / "ds"), "--blocks", str(exported), "-k", "15"]) == 2
+    assert "not both" in capsys.readouterr().err
