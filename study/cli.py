@@ -263,6 +263,51 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_montecarlo(args: argparse.Namespace) -> int:
+    """Run (or resume) a Monte-Carlo study and summarise it."""
+    from pathlib import Path
+
+    from study.mc_stats import sweep_plot, sweep_summary, write_summary
+    from study.montecarlo import CASES, SweepSpec, TrialSpec, run_study
+
+    if args.trials <= 0:
+        raise UsageError(f"--trials must be a positive integer, got {args.trials}")
+    out = Path(args.out)
+    if args.k_sweep:
+        spec = SweepSpec(scenario=args.scenario, pool=args.sweep_pool,
+                         ks=tuple(args.sweep_ks))
+    else:
+        if args.case not in CASES:
+            raise UsageError(f"unknown case {args.case!r}; choose one of {sorted(CASES)}")
+        pool, k = CASES[args.case]
+        searches = tuple(args.searches.split(","))
+        if pool > 20 and "exhaustive" in searches:
+            searches = tuple(s for s in searches if s != "exhaustive")
+        spec = TrialSpec(scenario=args.scenario, pool=pool, k=k, searches=searches)
+    report = run_study(spec, args.trials, args.seed, out, args.workers, args.dask,
+                       progress=True)
+    command = " ".join(["python -m study montecarlo", *sys.argv[2:]]) if sys.argv[1:2] == [
+        "montecarlo"] else "python -m study montecarlo ..."
+    print(f"{len(report.computed)} trials computed, {len(report.skipped)} already done; "
+          f"tables in {out}/trials.csv and {out}/trials.parquet")
+    if args.k_sweep:
+        summary = sweep_summary(report.table, args.seed)
+        summary.to_csv(out / "sweep.csv", index=False, float_format="%.6g")
+        sweep_plot(summary, out / "sweep.png")
+        (out / "summary.md").write_text(
+            f"# k-sweep: {args.scenario} scenario, {args.trials} trials\n\nCommand: "
+            f"`{command}`\n\nTrue accuracy (translation, mm) against the number of poses; "
+            "mean with a 95 % bootstrap interval.\n\n"
+            + summary.to_markdown(index=False, floatfmt=".4g") + "\n\n![sweep](sweep.png)\n")
+        print(summary.pivot_table(index="k", columns=["method", "criterion"],
+                                  values="mean").to_markdown(floatfmt=".3f"))
+    else:
+        answer = write_summary(out, report.table, args.scenario, command, args.seed)
+        print(answer.to_markdown(index=False, floatfmt=".4g"))
+    print(f"summary: {out}/summary.md")
+    return 0
+
+
 def cmd_render(args: argparse.Namespace) -> int:
     """Draw the mechanism into a PNG (headless)."""
     from study.render import render_png
@@ -363,6 +408,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-spread", action="store_true",
                    help="skip the 10-robot seed-sensitivity table")
     p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("montecarlo", help="repeat the protocol over many robots, with "
+                                          "statistics (parallel, Dask, resumable)",
+                       description="Monte-Carlo study: every trial its own true robot, pool, "
+                                   "noise and random baseline from SeedSequence(S).spawn(N); "
+                                   "resumable; writes OUT/trials.csv, trials.parquet and "
+                                   "summary.md.")
+    p.add_argument("--case", default="15of20", help="15of20|50of100 (default: %(default)s)")
+    p.add_argument("--scenario", default="paper", help="clean|paper")
+    p.add_argument("--trials", type=int, required=True, help="number of trials")
+    p.add_argument("--seed", type=int, default=0, help="root seed")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local worker processes (default: all cores)")
+    p.add_argument("--dask", metavar="ADDRESS", help="run on a Dask scheduler, e.g. "
+                                                     "tcp://127.0.0.1:8786")
+    p.add_argument("--searches", default="elimination,random,exhaustive",
+                   help="comma-separated searches (exhaustive only for 15of20)")
+    p.add_argument("--k-sweep", action="store_true",
+                   help="true accuracy against k for random selection and each criterion")
+    p.add_argument("--sweep-pool", type=int, default=200, help="pool of the k-sweep")
+    p.add_argument("--sweep-ks", type=int, nargs="+",
+                   default=[4, 5, 6, 8, 10, 15, 20, 30, 50, 75, 100], help="k values")
+    p.add_argument("--out", required=True, help="study folder (resumed if it exists)")
+    p.set_defaults(func=cmd_montecarlo)
 
     p = sub.add_parser("import-ndi", help="import an NDI Track CSV export + encoder log",
                        description="Join tool transforms (Q0..Error blocks) of an NDI Track "

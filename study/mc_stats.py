@@ -1,0 +1,206 @@
+"""Statistics of a Monte-Carlo table: bootstrap confidence intervals and paired tests.
+
+- Per method and criterion: mean and median of each metric with percentile-bootstrap 95 %
+  confidence intervals (seeded Generator, 2,000 resamples of trials).
+- Paired against random selection on the same pools (the ``random selection`` row of each
+  trial): the per-trial difference ``method - random`` (negative = better), its mean and
+  median with bootstrap CIs, and the **Wilcoxon signed-rank test** (two-sided; paired and
+  free of a normality assumption, which error metrics do not meet). A criterion "beats
+  random" when the median paired difference is negative and p < 0.05 after Holm's
+  correction over all method x criterion rows of the table.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+METRICS = {"verification_translation_mm": "verification RMS translation (mm)",
+           "true_translation_mm": "true accuracy, translation (mm)",
+           "true_rotation_deg": "true accuracy, rotation (deg)",
+           "recovery_lengths_mm": "parameter recovery, lengths (mm)"}
+BASELINE = "random selection"
+ALPHA = 0.05
+
+
+def bootstrap_ci(values: np.ndarray, statistic, rng: np.random.Generator,
+                 resamples: int = 2000) -> tuple[float, float]:
+    """Percentile bootstrap 95 % interval of ``statistic`` over the first axis."""
+    values = np.asarray(values, dtype=float)
+    values = values[np.isfinite(values)]
+    if values.size < 2:
+        return float("nan"), float("nan")
+    idx = rng.integers(0, values.size, size=(resamples, values.size))
+    boot = statistic(values[idx], axis=1)
+    lo, hi = np.percentile(boot, [2.5, 97.5])
+    return float(lo), float(hi)
+
+
+def describe(table: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
+    """Mean and median with bootstrap CIs, per method, criterion and metric."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    metrics = [m for m in METRICS if m in table.columns]
+    for (method, criterion), group in table.groupby(["method", "criterion"], sort=False):
+        for metric in metrics:
+            v = group[metric].to_numpy(float)
+            mean_ci = bootstrap_ci(v, np.mean, rng)
+            median_ci = bootstrap_ci(v, np.median, rng)
+            rows.append({"method": method, "criterion": criterion, "metric": metric,
+                         "n": int(np.isfinite(v).sum()), "mean": float(np.nanmean(v)),
+                         "mean_ci_low": mean_ci[0], "mean_ci_high": mean_ci[1],
+                         "median": float(np.nanmedian(v)), "median_ci_low": median_ci[0],
+                         "median_ci_high": median_ci[1]})
+    return pd.DataFrame(rows)
+
+
+def _holm(p: np.ndarray) -> np.ndarray:
+    order = np.argsort(p)
+    adjusted = np.empty_like(p)
+    running = 0.0
+    m = p.size
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * p[i]))
+        adjusted[i] = running
+    return adjusted
+
+
+def paired_vs_random(table: pd.DataFrame, metric: str = "true_translation_mm",
+                     seed: int = 0) -> pd.DataFrame:
+    """Per-trial differences against random selection on the same pools, with tests."""
+    rng = np.random.default_rng(seed)
+    base = table[table["method"] == BASELINE].set_index("trial")[metric]
+    rows = []
+    for (method, criterion), group in table[table["method"] != BASELINE].groupby(
+            ["method", "criterion"], sort=False):
+        g = group.set_index("trial")[metric]
+        d = (g - base.reindex(g.index)).to_numpy(float)
+        d = d[np.isfinite(d)]
+        if d.size and np.any(d != 0):
+            p = float(stats.wilcoxon(d, zero_method="wilcox").pvalue)
+        else:
+            p = 1.0
+        ref = float(np.nanmedian(base.reindex(g.index)))
+        rows.append({"method": method, "criterion": criterion, "metric": metric,
+                     "n": int(d.size), "mean_difference": float(np.mean(d)) if d.size else
+                     float("nan"), "mean_ci": bootstrap_ci(d, np.mean, rng),
+                     "median_difference": float(np.median(d)) if d.size else float("nan"),
+                     "median_ci": bootstrap_ci(d, np.median, rng),
+                     "relative_median_percent": 100 * float(np.median(d)) / ref if d.size
+                     else float("nan"),
+                     "wins_percent": 100 * float(np.mean(d < 0)) if d.size else float("nan"),
+                     "p_wilcoxon": p})
+    out = pd.DataFrame(rows)
+    if not out.empty:
+        out["p_holm"] = _holm(out["p_wilcoxon"].to_numpy())
+        out["verdict"] = np.where(out["p_holm"] >= ALPHA, "no significant difference",
+                                  np.where(out["median_difference"] < 0, "better than random",
+                                           "worse than random"))
+    return out
+
+
+def answer_table(table: pd.DataFrame, scenario: str, seed: int = 0) -> pd.DataFrame:
+    """"Does criterion X beat random, in which scenario, by how much" (true accuracy)."""
+    paired = paired_vs_random(table, "true_translation_mm", seed)
+    if paired.empty:
+        return paired
+    return pd.DataFrame({
+        "scenario": scenario, "method": paired["method"], "criterion": paired["criterion"],
+        "trials": paired["n"],
+        "median difference (mm)": paired["median_difference"],
+        "95% CI (mm)": [f"[{lo:.3g}, {hi:.3g}]" for lo, hi in paired["median_ci"]],
+        "relative (%)": paired["relative_median_percent"],
+        "trials better (%)": paired["wins_percent"],
+        "p (Wilcoxon, Holm)": paired["p_holm"], "verdict": paired["verdict"]})
+
+
+def box_plots(table: pd.DataFrame, path: Path, metric: str = "true_translation_mm") -> Path:
+    """Box plots of a metric per method and criterion."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    groups = list(table.groupby(["method", "criterion"], sort=False))
+    labels = [m if c == "-" else f"{c}\n{m}" for (m, c), _ in groups]
+    data = [g[metric].dropna().to_numpy() for _, g in groups]
+    fig, ax = plt.subplots(figsize=(max(6, 0.7 * len(groups)), 4.2))
+    ax.boxplot(data, showfliers=True)
+    ax.set_xticks(range(1, len(labels) + 1), labels, fontsize=7)
+    ax.set_ylabel(METRICS.get(metric, metric))
+    ax.axhline(np.median(data[0]), color="k", lw=0.8, ls="--", label=f"median {labels[0]}")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def sweep_summary(table: pd.DataFrame, seed: int = 0,
+                  metric: str = "true_translation_mm") -> pd.DataFrame:
+    """Per k and method: mean true accuracy with a bootstrap CI, share identifiable."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for (k, method, criterion), group in table.groupby(["k", "method", "criterion"],
+                                                       sort=True):
+        v = group[metric].to_numpy(float)
+        lo, hi = bootstrap_ci(v, np.mean, rng)
+        rows.append({"k": int(k), "method": method, "criterion": criterion,
+                     "identifiable (%)": 100 * float(group["identifiable"].mean()),
+                     "mean": float(np.nanmean(v)) if np.isfinite(v).any() else float("nan"),
+                     "ci_low": lo, "ci_high": hi})
+    return pd.DataFrame(rows)
+
+
+def sweep_plot(summary: pd.DataFrame, path: Path) -> Path:
+    """True accuracy against the number of poses, per method, with CIs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    for (method, criterion), group in summary.groupby(["method", "criterion"], sort=False):
+        label = method if criterion == "-" else f"{criterion} {method}"
+        ax.plot(group["k"], group["mean"], marker="o", label=label)
+        ax.fill_between(group["k"], group["ci_low"], group["ci_high"], alpha=0.15)
+    ax.set_xscale("log")
+    ax.set_xlabel("number of calibration poses k")
+    ax.set_ylabel("true accuracy, translation (mm)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_summary(out: Path, table: pd.DataFrame, scenario: str, command: str,
+                  seed: int = 0) -> pd.DataFrame:
+    """Write ``summary.md``, ``answer.csv``, ``describe.csv`` and box plots; return answer."""
+    answer = answer_table(table, scenario, seed)
+    described = describe(table, seed)
+    answer.to_csv(out / "answer.csv", index=False, float_format="%.6g")
+    described.to_csv(out / "describe.csv", index=False, float_format="%.6g")
+    plots = [box_plots(table, out / f"box_{m}.png", m).name
+             for m in ("true_translation_mm", "verification_translation_mm")]
+    trials = table["trial"].nunique()
+    lines = [f"# Monte-Carlo study: {scenario} scenario, {trials} trials", "",
+             f"Command: `{command}`", "",
+             "Each trial is its own true robot, pool, noise and random baseline. Differences "
+             "are paired per trial against random selection on the same pool (negative = "
+             "better); test: Wilcoxon signed-rank, two-sided, Holm-corrected over the rows; "
+             "intervals: percentile bootstrap, 95 %, 2,000 resamples.", "",
+             "## Does the criterion beat random selection? (true accuracy, translation)", "",
+             answer.to_markdown(index=False, floatfmt=".4g"), "",
+             "## Means and medians with 95 % bootstrap intervals", ""]
+    view = described[described["metric"].isin(["true_translation_mm",
+                                                "verification_translation_mm"])]
+    lines += [view.to_markdown(index=False, floatfmt=".4g"), ""]
+    lines += [f"![{p}]({p})" for p in plots]
+    (out / "summary.md").write_text("\n".join(lines) + "\n")
+    return answer

@@ -1,0 +1,495 @@
+"""Monte-Carlo studies: the protocol repeated over many true robots, in parallel, resumable.
+
+Each trial draws its own true robot, pool, verification poses, noise and random baselines
+from ``SeedSequence(seed).spawn(trials)[i]`` (child ``i`` does not depend on how many trials
+are run, so a study can be extended), selects poses with every requested criterion and
+search, calibrates each selection, and returns one row per method x criterion with the
+trial's seed and every error measure. Rows are pure functions of the trial seed, so local
+processes, one process or a Dask cluster give the same bytes.
+
+Resumable: every finished trial is written at once to ``OUT/trials/trial_NNNNNN.json``
+(written to a temporary file, then renamed, so a killed process leaves no half trial);
+a rerun of the same command skips them. ``OUT/study.json`` records the study's settings;
+a folder holding another study is refused, nothing is overwritten. ``trials.csv`` and
+``trials.parquet`` are assembled from the trial files in a fixed order (trial, method,
+criterion).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import tempfile
+from collections.abc import Callable, Iterable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass, field
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+log = logging.getLogger(__name__)
+
+#: A selection rule: ``rule(blocks (n, 6, p), k, rng) -> k pose positions``.
+SelectionRule = Callable[[np.ndarray, int, np.random.Generator], Iterable[int]]
+
+CASES = {"15of20": (20, 15), "50of100": (100, 50)}
+SEARCHES = ("elimination", "random", "exhaustive", "greedy", "exchange")
+FORMAT_VERSION = 1
+
+
+class StudyFolderError(ValueError):
+    """The output folder holds another study's results."""
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """What one trial does (everything but its seed).
+
+    Attributes
+    ----------
+    scenario : str
+        Error budget of the simulated robots.
+    pool, k : int
+        Choose ``k`` of a pool of ``pool`` poses.
+    verification : int
+        Independent verification poses per trial.
+    criteria : tuple of str
+        Indices used by the searches.
+    searches : tuple of str
+        ``elimination``, ``random`` (best of ``random_iterations`` subsets), ``exhaustive``,
+        ``greedy``, ``exchange`` (from the elimination result).
+    random_iterations : int
+        Subsets drawn by the random search.
+    model, spectrum : str
+        Calibration model; index convention.
+    grid_points : int
+        Accuracy grid points per joint (``grid_points**4`` poses).
+    rules : tuple of str
+        Names of extra selection rules registered with :func:`register_rule`.
+    """
+
+    scenario: str = "paper"
+    pool: int = 20
+    k: int = 15
+    verification: int = 110
+    criteria: tuple[str, ...] = ("O1", "O2", "O3", "O4", "O5")
+    searches: tuple[str, ...] = ("elimination", "random", "exhaustive")
+    random_iterations: int = 100
+    model: str = "paper18"
+    spectrum: str = "singular"
+    grid_points: int = 4
+    rules: tuple[str, ...] = ()
+
+    def check(self) -> None:
+        """Raise a one-line error for impossible settings."""
+        from sim.scenarios import get_scenario
+        from study.indices import check_criterion, check_spectrum
+
+        get_scenario(self.scenario)
+        check_spectrum(self.spectrum)
+        for c in self.criteria:
+            check_criterion(c)
+        unknown = [s for s in self.searches if s not in SEARCHES]
+        if unknown:
+            raise ValueError(f"unknown search(es) {unknown}; choose from {list(SEARCHES)}")
+        if not 1 <= self.k <= self.pool:
+            raise ValueError(f"k={self.k} must be between 1 and the pool size {self.pool}")
+        missing = [r for r in self.rules if r not in RULES]
+        if missing:
+            raise ValueError(f"selection rule(s) {missing} not registered; call "
+                             "study.montecarlo.register_rule(name, function) first")
+
+    def run(self, trial: int, seed: int) -> list[dict[str, Any]]:
+        """Rows of one trial (see :func:`run_trial`)."""
+        return run_trial(trial, seed, self)
+
+
+#: Extra selection rules by name (see :func:`register_rule`).
+RULES: dict[str, SelectionRule] = {}
+
+
+def register_rule(name: str, rule: SelectionRule) -> None:
+    """Make a selection rule available to trials under ``name``.
+
+    The rule is called as ``rule(blocks, k, rng)`` with the pool's blocks
+    ``(pool, 6, n_params)`` at nominal parameters, the subset size and the trial's own
+    Generator, and returns ``k`` distinct pose positions. For process pools the rule must be
+    importable (defined at module level); register it at import time of that module.
+    """
+    RULES[name] = rule
+
+
+def trial_seeds(seed: int, trials: int) -> list[np.random.SeedSequence]:
+    """The trials' seed sequences: ``SeedSequence(seed).spawn(trials)``."""
+    return np.random.SeedSequence(seed).spawn(trials)
+
+
+def _row(trial: int, seed: int, method: str, criterion: str, value: float,
+         calibration: dict[str, float]) -> dict[str, Any]:
+    return {"trial": trial, "trial_seed": seed, "method": method, "criterion": criterion,
+            "criterion_value": value, **calibration}
+
+
+def run_trial(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]:
+    """One trial: rows for the random baseline and every method x criterion.
+
+    Parameters
+    ----------
+    trial : int
+        Trial index (child ``trial`` of the study's SeedSequence).
+    entropy : int
+        The study's root seed.
+    spec : TrialSpec
+        What the trial does.
+
+    Returns
+    -------
+    list of dict
+        One row per (method, criterion); ``method="random selection"`` with
+        ``criterion="-"`` is the baseline every other row is paired with.
+    """
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from sim.dataset import encoder_angles, measured_poses
+    from sim.simulate import simulate_pools
+    from study.accuracy import grid_for_record, parameter_recovery, recovery_rms, truth_from_record
+    from study.calibration import calibrate, model_errors, rms_of
+    from study.jacobian import identification_jacobian
+    from study.selection import (
+        Problem,
+        elimination,
+        exchange,
+        exhaustive_all,
+        greedy,
+        random_search,
+    )
+    from study.selection import subsets as subset_module
+
+    subset_module.N_THREADS = 1            # one trial per core: no nested threads
+    sequence = np.random.SeedSequence(entropy, spawn_key=(trial,))
+    data_seq, baseline_seq, search_seq, rule_seq = sequence.spawn(4)
+    data_seed = int(data_seq.generate_state(1)[0])
+    (pool, verification), record = simulate_pools(spec.scenario,
+                                                  [spec.pool, spec.verification], data_seed)
+    grid = grid_for_record(record, spec.grid_points)
+    truth = truth_from_record(record)
+    q_ver, T_ver = encoder_angles(verification), measured_poses(verification)
+    blocks = identification_jacobian(encoder_angles(pool), None, spec.model).blocks
+    problem = Problem(blocks, "O1", spec.spectrum)
+    cache: dict[tuple[int, ...], dict[str, float]] = {}
+
+    def evaluate(ids: Iterable[int]) -> dict[str, float]:
+        key = tuple(sorted(int(i) for i in ids))
+        if key not in cache:
+            chosen = pool.iloc[list(key)]
+            result = calibrate(encoder_angles(chosen), measured_poses(chosen), spec.model)
+            ver = rms_of(model_errors(q_ver, T_ver, result.parameters))
+            acc = grid.evaluate(result.parameters)
+            rec = recovery_rms(parameter_recovery(result.x, result.std, truth.params,
+                                                  result.model)["error"], result.model)
+            cache[key] = {"converged": bool(result.converged),
+                          "final_translation_mm": result.final.translation_mm,
+                          "final_rotation_deg": result.final.rotation_deg,
+                          "verification_translation_mm": ver.translation_mm,
+                          "verification_rotation_deg": ver.rotation_deg,
+                          "true_translation_mm": acc.translation_mm,
+                          "true_rotation_deg": acc.rotation_deg,
+                          "recovery_lengths_mm": rec["lengths_mm"],
+                          "recovery_angles_deg": rec["angles_deg"]}
+        return cache[key]
+
+    rows = []
+    baseline = np.sort(np.random.default_rng(baseline_seq).choice(spec.pool, spec.k,
+                                                                   replace=False))
+    rows.append(_row(trial, data_seed, "random selection", "-", float("nan"),
+                     evaluate(baseline)))
+    search_rng = np.random.default_rng(search_seq)
+    exhaustive = (exhaustive_all(problem, spec.k, tuple(spec.criteria))
+                  if "exhaustive" in spec.searches else None)
+    for criterion in spec.criteria:
+        pc = problem.with_criterion(criterion)
+        results = {}
+        for search in spec.searches:
+            if search == "elimination":
+                results[search] = elimination(pc, spec.k)
+            elif search == "random":
+                results[search] = random_search(pc, spec.k, search_rng, spec.random_iterations)
+            elif search == "exhaustive":
+                results[search] = exhaustive[criterion.upper()]
+            elif search == "greedy":
+                results[search] = greedy(pc, spec.k)
+            else:
+                start = results["elimination"].selected if "elimination" in results else (
+                    elimination(pc, spec.k).selected)
+                results[search] = exchange(pc, spec.k, start=start)
+        for search, result in results.items():
+            rows.append(_row(trial, data_seed, search, criterion.upper(), float(result.value),
+                             evaluate(result.selected)))
+    rule_rng = np.random.default_rng(rule_seq)
+    for name in spec.rules:
+        ids = np.asarray(list(RULES[name](blocks, spec.k, rule_rng)), dtype=int)
+        if ids.size != spec.k or np.unique(ids).size != spec.k or ids.min() < 0 or \
+                ids.max() >= spec.pool:
+            raise ValueError(f"selection rule {name!r} must return {spec.k} distinct positions "
+                             f"in [0, {spec.pool}), got {ids.tolist()}")
+        value = problem.value_of(ids)[0]
+        rows.append(_row(trial, data_seed, name, "O1", float(value), evaluate(ids)))
+    return rows
+
+
+# --- the study folder -----------------------------------------------------------------
+
+def _settings(spec: Any, seed: int) -> dict[str, Any]:
+    return {"format": FORMAT_VERSION, "kind": type(spec).__name__, "seed": int(seed),
+            "spec": asdict(spec)}
+
+
+def prepare_folder(out: Path, spec: Any, seed: int) -> None:
+    """Create the study folder or check that it holds this very study."""
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "study.json"
+    settings = _settings(spec, seed)
+    if path.exists():
+        try:
+            existing = json.loads(path.read_text())
+        except json.JSONDecodeError:
+            raise StudyFolderError(f"{path} is not a study file; choose another --out "
+                                   "folder") from None
+        if existing != json.loads(json.dumps(settings)):
+            raise StudyFolderError(f"{out} holds another study's results (its study.json "
+                                   "differs: other scenario, case, seed or settings); choose "
+                                   "another --out folder, nothing was overwritten")
+        return
+    foreign = [p.name for p in out.iterdir() if p.name not in ("trials",)]
+    if foreign:
+        raise StudyFolderError(f"{out} is not empty and holds no study.json ({foreign[:5]}); "
+                               "choose an empty or new --out folder, nothing was overwritten")
+    _atomic_write(path, json.dumps(settings, indent=2, sort_keys=True) + "\n")
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w") as handle:
+        handle.write(text)
+    os.replace(tmp, path)
+
+
+def _trial_path(out: Path, trial: int) -> Path:
+    return out / "trials" / f"trial_{trial:06d}.json"
+
+
+def finished_trials(out: Path) -> set[int]:
+    """Trials whose result file exists and is complete."""
+    done = set()
+    folder = out / "trials"
+    if not folder.exists():
+        return done
+    for path in folder.glob("trial_*.json"):
+        try:
+            rows = json.loads(path.read_text())
+            done.add(int(rows[0]["trial"]))
+        except (json.JSONDecodeError, IndexError, KeyError, ValueError):
+            log.warning("ignoring damaged trial file %s (it will be recomputed)", path)
+    return done
+
+
+def _save_trial(out: Path, trial: int, rows: list[dict[str, Any]]) -> None:
+    (out / "trials").mkdir(exist_ok=True)
+    _atomic_write(_trial_path(out, trial), json.dumps(rows))
+
+
+def assemble(out: Path, trials: int) -> pd.DataFrame:
+    """Collect trials ``0..trials-1`` into one table in a fixed order; write CSV + Parquet."""
+    frames = []
+    for trial in range(trials):
+        rows = json.loads(_trial_path(out, trial).read_text())
+        frames.append(pd.DataFrame(rows))
+    table = pd.concat(frames, ignore_index=True)
+    method_order = {m: i for i, m in enumerate(dict.fromkeys(table["method"]))}
+    keys = ["trial", "_m", "criterion", *(["k"] if "k" in table.columns else [])]
+    table = table.assign(_m=table["method"].map(method_order)).sort_values(
+        keys, kind="stable").drop(columns="_m").reset_index(drop=True)
+    table.to_csv(out / "trials.csv", index=False, float_format="%.10g")
+    table.to_parquet(out / "trials.parquet", index=False)
+    return table
+
+
+@dataclass
+class RunReport:
+    """What :func:`run_study` did."""
+
+    table: pd.DataFrame
+    computed: list[int] = field(default_factory=list)
+    skipped: list[int] = field(default_factory=list)
+
+
+def _dask_client(address: str) -> Any:
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ValueError("--dask needs dask.distributed: pip install 'posecal[dask]'") from None
+    try:
+        return Client(address, timeout=5)
+    except (OSError, TimeoutError) as exc:
+        raise ValueError(f"cannot reach the Dask scheduler at {address!r} ({exc}); start one "
+                         "with `dask scheduler` and point --dask at its address") from None
+
+
+def run_study(spec: Any, trials: int, seed: int, out: Path | str, workers: int | None = None,
+              dask: str | None = None, progress: bool = False,
+              stop_after: int | None = None) -> RunReport:
+    """Run (or resume) a Monte-Carlo study.
+
+    Parameters
+    ----------
+    spec : TrialSpec or SweepSpec
+        What each trial does (anything with ``check()`` and ``run(trial, seed)``).
+    trials : int
+        Number of trials (> 0).
+    seed : int
+        Root seed.
+    out : path
+        Study folder (see the module docstring).
+    workers : int, optional
+        Local worker processes (default: all cores; 1 runs in this process).
+    dask : str, optional
+        Address of a Dask scheduler; trials then run on its workers.
+    progress : bool
+        Show a progress bar.
+    stop_after : int, optional
+        Stop after this many newly computed trials (to test interruption).
+
+    Returns
+    -------
+    RunReport
+    """
+    if not isinstance(trials, int | np.integer) or trials <= 0:
+        raise ValueError(f"trials must be a positive integer, got {trials!r}")
+    spec.check()
+    out = Path(out)
+    prepare_folder(out, spec, seed)
+    done = finished_trials(out)
+    todo = [t for t in range(trials) if t not in done]
+    if stop_after is not None:
+        todo = todo[:stop_after]
+    bar = tqdm(total=len(todo), desc="trials", unit="trial", disable=not progress)
+    computed: list[int] = []
+
+    def finish(trial: int, rows: list[dict[str, Any]]) -> None:
+        _save_trial(out, trial, rows)
+        computed.append(trial)
+        bar.update(1)
+
+    if dask:
+        client = _dask_client(dask)
+        try:
+            futures = {client.submit(spec.run, t, seed, pure=False): t for t in todo}
+            from distributed import as_completed
+
+            for future in as_completed(futures):
+                finish(futures[future], future.result())
+        finally:
+            client.close()
+    else:
+        n = workers or os.cpu_count() or 1
+        if n <= 1 or len(todo) <= 1:
+            for t in todo:
+                finish(t, spec.run(t, seed))
+        else:
+            with ProcessPoolExecutor(n, mp_context=get_context("spawn")) as pool:
+                pending = {pool.submit(spec.run, t, seed): t for t in todo}
+                while pending:
+                    ready, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for future in ready:
+                        finish(pending.pop(future), future.result())
+    bar.close()
+    missing = set(range(trials)) - finished_trials(out)
+    if missing:
+        return RunReport(pd.DataFrame(), computed, sorted(done))
+    return RunReport(assemble(out, trials), computed, sorted(done))
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A k-sweep trial: true accuracy against the number of poses.
+
+    From one pool of ``pool`` poses, nested subsets for every ``k`` in ``ks``: a random
+    order (random selection) and each criterion's elimination order (one elimination run
+    gives every k). Each subset is calibrated and scored.
+    """
+
+    scenario: str = "paper"
+    pool: int = 200
+    ks: tuple[int, ...] = (4, 5, 6, 8, 10, 15, 20, 30, 50, 75, 100)
+    verification: int = 110
+    criteria: tuple[str, ...] = ("O1", "O2", "O3", "O4", "O5")
+    model: str = "paper18"
+    spectrum: str = "singular"
+    grid_points: int = 4
+
+    def check(self) -> None:
+        """Raise a one-line error for impossible settings."""
+        TrialSpec(self.scenario, self.pool, max(self.ks), self.verification, self.criteria,
+                  ("elimination",), model=self.model, spectrum=self.spectrum).check()
+        if min(self.ks) * 6 < 18:
+            raise ValueError(f"smallest k {min(self.ks)} cannot identify 18 parameters; "
+                             "start the sweep at k >= 3")
+
+    def run(self, trial: int, seed: int) -> list[dict[str, Any]]:
+        """Rows (trial, k, method, criterion, errors) of one sweep trial."""
+        from sim.dataset import encoder_angles, measured_poses
+        from sim.simulate import simulate_pools
+        from study.accuracy import grid_for_record
+        from study.calibration import calibrate, model_errors, rms_of
+        from study.jacobian import identification_jacobian
+        from study.selection import Problem, elimination
+
+        sequence = np.random.SeedSequence(seed, spawn_key=(trial,))
+        data_seq, order_seq = sequence.spawn(2)
+        data_seed = int(data_seq.generate_state(1)[0])
+        (pool, verification), record = simulate_pools(self.scenario,
+                                                      [self.pool, self.verification],
+                                                      data_seed)
+        grid = grid_for_record(record, self.grid_points)
+        q_ver, T_ver = encoder_angles(verification), measured_poses(verification)
+        blocks = identification_jacobian(encoder_angles(pool), None, self.model).blocks
+        problem = Problem(blocks, "O1", self.spectrum)
+        orders = {("random selection", "-"): np.random.default_rng(order_seq).permutation(
+            self.pool)}
+        kmin = min(self.ks)
+        for criterion in self.criteria:
+            result = elimination(problem.with_criterion(criterion), kmin)
+            # keep-order: the last removed is the most valuable among the removed
+            orders[("elimination", criterion)] = np.concatenate(
+                [result.selected, np.array(result.order[::-1], dtype=int)])
+        rows = []
+        for (method, criterion), order in orders.items():
+            for k in self.ks:
+                ids = np.sort(order[:k])
+                chosen = pool.iloc[ids]
+                row = {"trial": trial, "trial_seed": data_seed, "k": int(k), "method": method,
+                       "criterion": criterion, "identifiable": True, "converged": False,
+                       "verification_translation_mm": float("nan"),
+                       "verification_rotation_deg": float("nan"),
+                       "true_translation_mm": float("nan"), "true_rotation_deg": float("nan")}
+                try:
+                    fit = calibrate(encoder_angles(chosen), measured_poses(chosen), self.model)
+                except ValueError as exc:      # rank-deficient subset: recorded, not hidden
+                    if "rank-deficient" not in str(exc):
+                        raise
+                    row["identifiable"] = False
+                    rows.append(row)
+                    continue
+                ver = rms_of(model_errors(q_ver, T_ver, fit.parameters))
+                acc = grid.evaluate(fit.parameters)
+                row.update({"converged": bool(fit.converged),
+                            "verification_translation_mm": ver.translation_mm,
+                            "verification_rotation_deg": ver.rotation_deg,
+                            "true_translation_mm": acc.translation_mm,
+                            "true_rotation_deg": acc.rotation_deg})
+                rows.append(row)
+        return rows

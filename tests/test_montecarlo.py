@@ -1,0 +1,171 @@
+import hashlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from study.cli import main
+from study.mc_stats import answer_table, bootstrap_ci, describe, paired_vs_random
+from study.montecarlo import StudyFolderError, SweepSpec, TrialSpec, run_study
+
+SPEC = TrialSpec(scenario="clean", pool=10, k=6, verification=20, criteria=("O1", "O3"),
+                 searches=("elimination", "random", "exhaustive"), random_iterations=10,
+                 grid_points=3)
+
+
+def digest(folder: Path) -> str:
+    return hashlib.sha256((folder / "trials.csv").read_bytes()).hexdigest()
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("mc_ref")
+    report = run_study(SPEC, 4, seed=5, out=out, workers=1)
+    return out, report
+
+
+def test_table_shape_and_order(reference):
+    out, report = reference
+    table = report.table
+    assert len(table) == 4 * (1 + 2 * 3)
+    assert table["trial"].tolist() == sorted(table["trial"].tolist())
+    assert set(table["method"]) == {"random selection", "elimination", "random", "exhaustive"}
+    assert table["trial_seed"].nunique() == 4
+    parquet = pd.read_parquet(out / "trials.parquet")
+    pd.testing.assert_frame_equal(parquet, table)
+    # elimination never beats exhaustive on its own criterion
+    for (trial, crit), g in table[table["criterion"] != "-"].groupby(["trial", "criterion"]):
+        values = g.set_index("method")["criterion_value"]
+        assert values["exhaustive"] >= values["elimination"] * (1 - 1e-12)
+
+
+def test_one_and_two_workers_give_the_same_bytes(reference, tmp_path):
+    out, _ = reference
+    run_study(SPEC, 4, seed=5, out=tmp_path / "two", workers=2)
+    assert digest(tmp_path / "two") == digest(out)
+
+
+def test_interrupted_then_resumed_equals_uninterrupted(reference, tmp_path):
+    out, _ = reference
+    partial = run_study(SPEC, 4, seed=5, out=tmp_path / "r", workers=1, stop_after=2)
+    assert partial.table.empty and len(partial.computed) == 2
+    resumed = run_study(SPEC, 4, seed=5, out=tmp_path / "r", workers=1)
+    assert sorted(resumed.computed) == [2, 3] and resumed.skipped == [0, 1]
+    assert digest(tmp_path / "r") == digest(out)
+
+
+def test_killed_process_then_resumed_equals_uninterrupted(tmp_path):
+    out = tmp_path / "killed"
+    spec = "scenario='clean', pool=10, k=6, verification=20, criteria=('O1',), grid_points=3"
+    script = (f"from study.montecarlo import TrialSpec, run_study\n"
+              f"run_study(TrialSpec({spec}), 6, seed=9, out={str(out)!r}, workers=1)\n")
+    proc = subprocess.Popen([sys.executable, "-c", script])
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if len(list((out / "trials").glob("trial_*.json"))) >= 2 if (out / "trials").exists() \
+                else False:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done_before = len(list((out / "trials").glob("trial_*.json")))
+    assert 2 <= done_before < 6 or done_before == 6
+    spec_obj = TrialSpec(scenario="clean", pool=10, k=6, verification=20, criteria=("O1",),
+                         grid_points=3)
+    resumed = run_study(spec_obj, 6, seed=9, out=out, workers=1)
+    fresh = run_study(spec_obj, 6, seed=9, out=tmp_path / "fresh", workers=1)
+    assert len(resumed.skipped) == done_before
+    assert digest(out) == digest(tmp_path / "fresh")
+    assert not list((out / "trials").glob(".*.tmp"))
+    del fresh
+
+
+def test_dask_cluster_gives_the_same_bytes(reference, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    out, _ = reference
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address=None) as cluster:
+        run_study(SPEC, 4, seed=5, out=tmp_path / "dask", dask=cluster.scheduler_address)
+    assert digest(tmp_path / "dask") == digest(out)
+
+
+def test_bad_input(reference, tmp_path, capsys):
+    out, _ = reference
+    with pytest.raises(ValueError, match="positive integer"):
+        run_study(SPEC, 0, seed=5, out=tmp_path / "zero")
+    before = {p.name: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    other = TrialSpec(scenario="clean", pool=10, k=5, verification=20, criteria=("O1",),
+                      grid_points=3)
+    with pytest.raises(StudyFolderError, match="another study"):
+        run_study(other, 4, seed=5, out=out)
+    with pytest.raises(StudyFolderError, match="another study"):
+        run_study(SPEC, 4, seed=6, out=out)
+    after = {p.name: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    assert before == after
+    stray = tmp_path / "stray"
+    stray.mkdir()
+    (stray / "notes.txt").write_text("mine")
+    with pytest.raises(StudyFolderError, match="not empty"):
+        run_study(SPEC, 2, seed=5, out=stray)
+    assert main(["montecarlo", "--trials", "0", "--out", str(tmp_path / "x")]) == 2
+    assert main(["montecarlo", "--trials", "2", "--dask", "tcp://127.0.0.1:9",
+                 "--out", str(tmp_path / "y")]) == 2
+    assert "cannot reach the Dask scheduler" in capsys.readouterr().err
+
+
+def test_statistics_on_synthetic_data():
+    rng = np.random.default_rng(0)
+    lo, hi = bootstrap_ci(rng.normal(5.0, 1.0, 400), np.mean, np.random.default_rng(1))
+    assert lo < 5.0 < hi and hi - lo < 0.3
+    trials = 60
+    base = rng.normal(10, 1, trials)
+    rows = []
+    for t in range(trials):
+        rows.append({"trial": t, "method": "random selection", "criterion": "-",
+                     "true_translation_mm": base[t]})
+        rows.append({"trial": t, "method": "good", "criterion": "O1",
+                     "true_translation_mm": base[t] - 0.5 + rng.normal(0, 0.1)})
+        rows.append({"trial": t, "method": "same", "criterion": "O2",
+                     "true_translation_mm": base[t] + rng.normal(0, 0.1)})
+    table = pd.DataFrame(rows)
+    paired = paired_vs_random(table).set_index("method")
+    assert paired.loc["good", "verdict"] == "better than random"
+    assert paired.loc["good", "median_difference"] == pytest.approx(-0.5, abs=0.05)
+    assert paired.loc["same", "verdict"] == "no significant difference"
+    answer = answer_table(table, "synthetic")
+    assert list(answer["verdict"]) == ["better than random", "no significant difference"]
+    described = describe(table)
+    assert set(described["method"]) == {"random selection", "good", "same"}
+
+
+def test_k_sweep_records_every_k(tmp_path):
+    spec = SweepSpec(scenario="clean", pool=30, ks=(4, 8, 20), verification=20,
+                     criteria=("O1",), grid_points=3)
+    report = run_study(spec, 2, seed=3, out=tmp_path / "sweep", workers=1)
+    table = report.table
+    assert len(table) == 2 * 2 * 3
+    assert set(table["k"]) == {4, 8, 20}
+    ok = table[table["identifiable"]]
+    assert ok["true_translation_mm"].notna().all()
+    assert table[~table["identifiable"]]["true_translation_mm"].isna().all()
+
+
+def test_readme_example_runs_as_written(tmp_path):
+    text = (Path(__file__).parent.parent / "README.md").read_text()
+    start = text.index("```python\n# my_study.py")
+    code = text[start + len("```python\n"):text.index("```", start + 10)]
+    script = tmp_path / "my_study.py"
+    script.write_text(code)
+    env = dict(os.environ, MC_OUT=str(tmp_path / "mine"))
+    done = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "my_rule" in done.stdout
+    table = pd.read_csv(tmp_path / "mine" / "trials.csv")
+    assert "my_rule" in set(table["method"])
