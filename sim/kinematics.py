@@ -18,6 +18,7 @@ the screw motions of the elementary transforms it enters.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,6 +83,7 @@ def _revolute(axis_tilt: tuple[float, float] | None, const: float,
             _Op(_FIXED, 0, matrix=tilt.T), _Op(_ROT, 2, const)]
 
 
+@functools.lru_cache(maxsize=1024)
 def build_chain(j1_tilt: tuple[float, float] | None = None,
                 j4_tilt: tuple[float, float] | None = None) -> tuple[_Op, ...]:
     """Elementary ops of the chain; with axis tilts of J1 and J4 for a true robot (rad).
@@ -156,6 +158,15 @@ def check_joint_angles(q: np.ndarray) -> np.ndarray:
     return arr
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of ``(n, 3)`` arrays (np.cross is slow for small n)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
 def _op_values(op: _Op, q: np.ndarray, p: np.ndarray) -> np.ndarray:
     value = np.full(q.shape[0], op.const)
     for i, c in op.params:
@@ -202,6 +213,38 @@ def _frames(q: np.ndarray, p: np.ndarray, first_op: int = 0,
     return frames
 
 
+def _single_matrix(op: _Op, p: np.ndarray) -> np.ndarray:
+    """The 4x4 matrix of an op that does not depend on the joints."""
+    if op.kind == _FIXED:
+        return op.matrix
+    value = op.const + sum(c * p[i] for i, c in op.params)
+    return _op_matrices(op, np.array([value]))[0]
+
+
+def final_frame(q: np.ndarray, p: np.ndarray, ops: tuple[_Op, ...] = CHAIN_OPS,
+                first_op: int = 0) -> np.ndarray:
+    """The chain's end frame ``(n, 4, 4)``; runs of joint-free ops are multiplied once.
+
+    ``q`` is ``(n, 4)`` or ``(n, 5)`` as in :func:`_frames`; same result as
+    ``_frames(...)[-1]`` with far fewer batched products.
+    """
+    n = q.shape[0]
+    if q.shape[1] == 4:
+        q = np.concatenate([q, np.zeros((n, 1))], axis=1)
+    frame: np.ndarray | None = None
+    pending = np.eye(4)
+    for op in ops[first_op:]:
+        if op.kind == _FIXED or not op.joints:
+            pending = pending @ _single_matrix(op, p)
+            continue
+        joint = _op_matrices(op, _op_values(op, q, p))
+        frame = (pending @ joint) if frame is None else (frame @ pending) @ joint
+        pending = np.eye(4)
+    if frame is None:
+        return np.broadcast_to(pending, (n, 4, 4)).copy()
+    return frame @ pending
+
+
 def forward_kinematics(q: np.ndarray, params: Parameters | np.ndarray | None = None,
                        frame: str = "tracker") -> np.ndarray:
     """Marker-body poses for encoder angles.
@@ -225,9 +268,9 @@ def forward_kinematics(q: np.ndarray, params: Parameters | np.ndarray | None = N
     q = check_joint_angles(q)
     p = _as_params(params)
     if frame == "tracker":
-        return _frames(q, p)[-1]
+        return final_frame(q, p)
     if frame == "base":
-        return R_BASE_FRAME0 @ _frames(q, p, FIRST_JOINT_OP)[-1]
+        return R_BASE_FRAME0 @ final_frame(q, p, first_op=FIRST_JOINT_OP)
     raise ValueError(f"unknown frame {frame!r}; use 'tracker' or 'base'")
 
 
@@ -263,7 +306,7 @@ def pose_and_jacobian(q: np.ndarray, params: Parameters | np.ndarray | None = No
         if op.kind == _TRANS:
             lin, ang = axis, None
         else:
-            lin, ang = np.cross(axis, end - before[:, :3, 3]), axis
+            lin, ang = _cross(axis, end - before[:, :3, 3]), axis
         for i, c in op.params:
             jac[:, :3, i] += c * lin
             if ang is not None:
@@ -289,7 +332,7 @@ def joint_jacobian(q: np.ndarray, params: Parameters | np.ndarray | None = None)
         if op.kind != _ROT or not op.joints:
             continue
         axis = before[:, :3, op.axis]
-        lin = np.cross(axis, end - before[:, :3, 3])
+        lin = _cross(axis, end - before[:, :3, 3])
         for j, c in op.joints:
             if j >= 4:
                 continue

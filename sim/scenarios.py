@@ -146,14 +146,24 @@ class Scenario:
 
 
 def _marker_errors(direction: np.ndarray, fit_floor_mm: float) -> np.ndarray:
-    """Scale a random error pattern (3, 3) so that its rigid-fit residual is the floor."""
+    """A purely non-rigid marker error pattern (3, 3) whose rigid-fit residual is the floor.
+
+    The random pattern is made small (1 mm), its best rigid motion is removed (a rigid part
+    would only move the tool frame, which calibration absorbs), and the rest is scaled to
+    the floor. Without the removal a nearly rigid draw would be blown up to centimetres.
+    """
     from sim.tracker import rigid_fit
     from sim.truth import TOOL_DEFINITION
 
     if fit_floor_mm == 0:
         return np.zeros((3, 3))
-    _, rms = rigid_fit(TOOL_DEFINITION, (TOOL_DEFINITION + direction)[None])
-    return direction * fit_floor_mm / rms[0]
+    moved = TOOL_DEFINITION + direction / np.sqrt(np.mean(direction**2))
+    pose, _ = rigid_fit(TOOL_DEFINITION, moved[None])
+    fitted = TOOL_DEFINITION @ pose[0, :3, :3].T + pose[0, :3, 3]
+    pattern = moved - fitted                          # non-rigid part, in the world frame
+    pattern = pattern @ pose[0, :3, :3]               # back into the body frame
+    rms = np.sqrt(np.mean(np.sum(pattern**2, axis=1)))
+    return pattern * fit_floor_mm / rms
 
 
 SCENARIOS: dict[str, Scenario] = {
@@ -163,8 +173,8 @@ SCENARIOS: dict[str, Scenario] = {
         tracker=TrackerModel(outlier_probability=0.0)),
     "paper": Scenario(
         "paper", "the prototype's error sources, tuned to the paper's magnitudes",
-        MODELS["full"].parameter_names, offset_std_deg=0.85, length_std_mm=3.0,
-        angle_std_deg=0.2, misalignment_std_deg=0.9, axis_tilt_std_deg=0.9,
+        MODELS["full"].parameter_names, offset_std_deg=0.75, length_std_mm=3.0,
+        angle_std_deg=0.15, misalignment_std_deg=0.95, axis_tilt_std_deg=0.9,
         bar2_delta_std_mm=2.0, marker_error_std_mm=0.2, compliant=True,
         model_options=ModelOptions(servo_kp=700.0),
         encoder=EncoderModel(backlash_deg=0.05), fixed_magnitude=True),

@@ -22,7 +22,6 @@ import logging
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.stats import qmc
 
 from sim.dataset import DataSet, poses_table
 from sim.kinematics import JOINT_RANGES
@@ -49,9 +48,14 @@ class Measurements:
 
 
 def spread_joint_angles(n: int, rng: np.random.Generator) -> np.ndarray:
-    """Latin-hypercube joint angles ``(n, 4)`` (rad) over the joint ranges, seeded."""
-    sampler = qmc.LatinHypercube(d=4, rng=rng)
-    unit = sampler.random(n)
+    """Latin-hypercube joint angles ``(n, 4)`` (rad) over the joint ranges, seeded.
+
+    Each joint's range is cut into ``n`` equal strata; every stratum holds exactly one
+    pose, at a uniform position inside it, and the strata are matched across joints by
+    independent random permutations.
+    """
+    strata = rng.permuted(np.tile(np.arange(n), (4, 1)), axis=1).T
+    unit = (strata + rng.random((n, 4))) / n
     return JOINT_RANGES[:, 0] + unit * (JOINT_RANGES[:, 1] - JOINT_RANGES[:, 0])
 
 

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from sim.kinematics import _frames, build_chain, check_joint_angles
+from sim.kinematics import build_chain, check_joint_angles, final_frame
 from sim.parameters import CHAIN_INDEX, Parameters
 
 #: Marker positions of the tool definition in the marker-body frame (mm): three markers in
@@ -149,7 +149,7 @@ def true_tool_poses(theta: np.ndarray, truth: TrueRobot) -> np.ndarray:
     bar1 = truth.params["a2"]
     extra = coupler_correction(theta[:, 1], bar1, bar1 + truth.bar2_delta, truth.pivot_spacing)
     q = np.concatenate([readings, extra[:, None]], axis=1)
-    return _frames(q, truth.params.vector, ops=truth.ops())[-1]
+    return final_frame(q, truth.params.vector, ops=truth.ops())
 
 
 def true_marker_positions(theta: np.ndarray, truth: TrueRobot) -> tuple[np.ndarray, np.ndarray]:

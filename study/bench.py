@@ -320,3 +320,45 @@ def bench_sim(repeats: int = 5, seed: int = 0, n_poses: int = 2000) -> BenchResu
 
 
 BENCHMARKS.update({"calibrate": bench_calibrate, "sim": bench_sim})
+
+
+def bench_montecarlo(repeats: int = 1, seed: int = 0, trials: int = 16) -> BenchResult:
+    """Case A, five criteria, three searches: measured on ``trials`` trials, extrapolated.
+
+    Runs the real command path (two worker processes) on a short study twice, once with
+    ``trials // 4`` and once with ``trials`` trials; the difference gives the steady rate
+    per trial without the pool's start-up, which is added once to the 1,000-trial estimate.
+    """
+    import shutil
+    import tempfile
+    from pathlib import Path
+
+    from study.montecarlo import TrialSpec, run_study
+
+    spec = TrialSpec(scenario="paper")
+    times = {}
+    for n in (max(2, trials // 4), trials):
+        folder = Path(tempfile.mkdtemp(prefix="posecal_bench_mc_"))
+        try:
+            start = time.perf_counter()
+            run_study(spec, n, seed, folder, workers=2)
+            times[n] = time.perf_counter() - start
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
+    small, large = sorted(times)
+    per_trial = (times[large] - times[small]) / (large - small)
+    startup = max(times[small] - per_trial * small, 0.0)
+    estimate = startup + 1000 * per_trial
+    result = BenchResult("montecarlo")
+    result.rows.append({"case": f"1,000 trials of case A (paper scenario, 5 criteria x "
+                                f"elimination/random/exhaustive, 2 workers), extrapolated: "
+                                f"{per_trial:.3f} s per trial, start-up {startup:.1f} s",
+                        "median_s": estimate, "reference_median_s": float("nan"),
+                        "speedup": float("nan"), "target": "<= 600 s",
+                        "meets_target": estimate <= 600})
+    result.notes.append(f"measured {small} and {large} trials end to end: "
+                        f"{times[small]:.1f} s and {times[large]:.1f} s")
+    return result
+
+
+BENCHMARKS["montecarlo"] = bench_montecarlo

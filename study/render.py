@@ -10,12 +10,10 @@ import numpy as np
 from sim.truth import TrueRobot
 
 
-def render_png(path: Path | str, theta_deg: np.ndarray | None = None,
-               truth: TrueRobot | None = None, width: int = 960, height: int = 720,
-               camera: str = "overview") -> Path:
-    """Draw the mechanism at physical joint angles (deg, J1 J2 J4 J5) into a PNG file."""
+def render_image(theta_deg: np.ndarray | None = None, truth: TrueRobot | None = None,
+                 width: int = 960, height: int = 720, camera: str = "overview") -> np.ndarray:
+    """The mechanism at physical joint angles (deg, J1 J2 J4 J5): an RGB array (h, w, 3)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
-    import matplotlib.pyplot as plt
     import mujoco
 
     from sim.mjcf import build_model
@@ -34,7 +32,16 @@ def render_png(path: Path | str, theta_deg: np.ndarray | None = None,
     mujoco.mj_forward(model, data)
     with mujoco.Renderer(model, height, width) as renderer:
         renderer.update_scene(data, camera=camera)
-        image = renderer.render()
+        return renderer.render().copy()
+
+
+def render_png(path: Path | str, theta_deg: np.ndarray | None = None,
+               truth: TrueRobot | None = None, width: int = 960, height: int = 720,
+               camera: str = "overview") -> Path:
+    """Draw the mechanism at physical joint angles (deg, J1 J2 J4 J5) into a PNG file."""
+    import matplotlib.pyplot as plt
+
+    image = render_image(theta_deg, truth, width, height, camera)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     plt.imsave(path, image)

@@ -31,6 +31,40 @@ def _start_rank(problem: Problem, info: np.ndarray, candidates: np.ndarray) -> i
     return int(best)
 
 
+def next_pose(problem: Problem, chosen: list[int], info: np.ndarray, rank: int) -> int:
+    """The pose forward greedy addition takes next (see the module docstring).
+
+    Parameters
+    ----------
+    problem : Problem
+        Blocks and criterion.
+    chosen : list of int
+        Poses taken so far.
+    info : ndarray, shape (p, p)
+        Their information matrix.
+    rank : int
+        Its rank.
+
+    Returns
+    -------
+    int
+        Pose position to add.
+    """
+    available = np.ones(problem.n_poses, dtype=bool)
+    available[chosen] = False
+    candidates = np.flatnonzero(available)
+    if rank < problem.n_params:
+        return int(candidates[_start_rank(problem, info, candidates)])
+    lam, vec = problem.eig(info)
+    d = lam[None, :] + problem.projections(vec, candidates)
+
+    def build(idx: np.ndarray) -> np.ndarray:
+        return info[None] + problem.info[candidates[idx]]
+
+    j, _, _, _ = problem.best_candidate(d, build)
+    return int(candidates[j])
+
+
 def greedy(problem: Problem, k: int, rng: np.random.Generator | None = None,
            ) -> SelectionResult:
     """Forward greedy selection of ``k`` poses.
@@ -55,26 +89,12 @@ def greedy(problem: Problem, k: int, rng: np.random.Generator | None = None,
     evaluations0 = problem.evaluations
     p = problem.n_params
     chosen: list[int] = []
-    available = np.ones(problem.n_poses, dtype=bool)
     info = np.zeros((p, p))
     trace: list[float] = []
     rank = 0
     while len(chosen) < k:
-        candidates = np.flatnonzero(available)
-        if rank < p:
-            j = _start_rank(problem, info, candidates)
-        else:
-            lam, vec = problem.eig(info)
-            d = lam[None, :] + problem.projections(vec, candidates)
-
-            def build(idx: np.ndarray, info: np.ndarray = info,
-                      candidates: np.ndarray = candidates) -> np.ndarray:
-                return info[None] + problem.info[candidates[idx]]
-
-            j, _, _, _ = problem.best_candidate(d, build)
-        pose = int(candidates[j])
+        pose = next_pose(problem, chosen, info, rank)
         chosen.append(pose)
-        available[pose] = False
         info = info + problem.info[pose]
         value, rank = problem.value_of(np.array(chosen))
         trace.append(value)

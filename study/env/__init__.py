@@ -1,0 +1,19 @@
+"""Gymnasium environments for active pose selection, registered on import.
+
+- ``posecal/PoseSelection-v0``: pick the next pose from a discrete candidate pool;
+- ``posecal/ActivePose-v0``: command continuous joint angles, measured in MuJoCo.
+"""
+
+from __future__ import annotations
+
+from gymnasium.envs.registration import register, registry
+
+from study.env.active_pose import ActivePoseEnv
+from study.env.pose_selection import PoseSelectionEnv
+
+__all__ = ["ActivePoseEnv", "PoseSelectionEnv"]
+
+for _id, _entry in (("posecal/PoseSelection-v0", "study.env.pose_selection:PoseSelectionEnv"),
+                    ("posecal/ActivePose-v0", "study.env.active_pose:ActivePoseEnv")):
+    if _id not in registry:
+        register(id=_id, entry_point=_entry)

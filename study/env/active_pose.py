@@ -1,0 +1,198 @@
+"""``posecal/ActivePose-v0``: choose joint angles to measure; MuJoCo places and measures."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from sim.kinematics import JOINT_RANGES
+from sim.placement import Mechanism
+from sim.scenarios import get_scenario
+from sim.tracker import measure, rigid_fit
+from study.env.pose_selection import LOG_SV_RANGE
+from study.indices import check_criterion, check_spectrum
+from study.jacobian import identification_jacobian
+from study.selection.core import Problem
+
+
+class ActivePoseEnv(gym.Env):
+    """Active calibration with a continuous pose choice.
+
+    ## Description
+    Each episode draws a true robot (``self.np_random``). The agent commands joint angles;
+    the mechanism is placed in MuJoCo (exactly, or servo-held and settled for compliant
+    scenarios), its wires are checked and the tracker measures it with noise, ``k`` times.
+
+    ## Action Space
+    ``Box(-1, 1, (4,), float32)``: J1, J2, J4, J5 normalised to the joint ranges.
+
+    ## Observation Space
+    ``Dict`` of float32 boxes: ``measured`` ``(k, 4)`` in [-1, 1] (normalised angles of the
+    poses measured so far, zero rows for the rest), ``log_singular_values`` ``(18,)`` in
+    [-12, 12] (as in ``PoseSelection-v0``), ``progress`` ``(1,)`` in [0, 1].
+
+    ## Rewards
+    As ``PoseSelection-v0`` (``reward_mode`` "index" or "accuracy"). A pose that cannot be
+    measured (the loop does not close, no feasible wire tension, not visible, or fit error
+    above the cut-off) gives ``invalid_action_penalty`` and is not counted.
+
+    ## Starting State
+    Nothing measured.
+
+    ## Episode End
+    Terminated after ``k`` measured poses; truncated after ``max_steps`` attempts (default
+    ``3 k``).
+
+    ## Arguments
+    ``k`` (15), ``scenario`` ("clean"), ``criterion`` ("O1"), ``spectrum`` ("singular"),
+    ``reward_mode`` ("index"), ``invalid_action_penalty`` (-1.0), ``failure_penalty``
+    (100.0), ``max_steps`` (None), ``render_mode`` (None, "ansi" or "rgb_array").
+
+    ## Version History
+    - v0: initial version.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["ansi", "rgb_array"],
+                                          "render_fps": 4}
+
+    def __init__(self, k: int = 15, scenario: str = "clean", criterion: str = "O1",
+                 spectrum: str = "singular", reward_mode: str = "index",
+                 invalid_action_penalty: float = -1.0, failure_penalty: float = 100.0,
+                 max_steps: int | None = None, render_mode: str | None = None) -> None:
+        if reward_mode not in ("index", "accuracy"):
+            raise ValueError(f"unknown reward_mode {reward_mode!r}; use 'index' or 'accuracy'")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"unknown render_mode {render_mode!r}")
+        if k < 3:
+            raise ValueError(f"k={k} must be at least 3 (18 parameters, 6 rows per pose)")
+        self.k = int(k)
+        self.scenario = get_scenario(scenario)
+        self.criterion = check_criterion(criterion)
+        self.spectrum = check_spectrum(spectrum)
+        self.reward_mode = reward_mode
+        self.invalid_action_penalty = float(invalid_action_penalty)
+        self.failure_penalty = float(failure_penalty)
+        self.max_steps = int(max_steps or 3 * k)
+        self.render_mode = render_mode
+        self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
+        self.observation_space = spaces.Dict({
+            "measured": spaces.Box(-1.0, 1.0, (self.k, 4), np.float32),
+            "log_singular_values": spaces.Box(*LOG_SV_RANGE, (18,), np.float32),
+            "progress": spaces.Box(0.0, 1.0, (1,), np.float32),
+        })
+        self._mechanism: Mechanism | None = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None,
+              ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Draw a robot; nothing measured."""
+        super().reset(seed=seed)
+        self.truth = self.scenario.sample_truth(self.np_random)
+        self._mechanism = Mechanism(self.truth, self.scenario.model_options)
+        self.theta: list[np.ndarray] = []
+        self.readings: list[np.ndarray] = []
+        self.poses: list[np.ndarray] = []
+        self.info_matrix = np.zeros((18, 18))
+        self.value = 0.0
+        self.steps = 0
+        self.rejected: dict[str, int] = {}
+        self._log_sv = np.full(18, LOG_SV_RANGE[0], dtype=np.float32)
+        return self._observation(), self._info()
+
+    def _measure(self, theta: np.ndarray) -> tuple[str, np.ndarray | None, np.ndarray | None]:
+        mech = self._mechanism
+        sc = self.scenario
+        placement = (mech.place_compliant(theta[None]) if sc.compliant
+                     else mech.place_exact(theta[None]))
+        if not placement.accepted[0]:
+            return placement.reasons[0], None, None
+        _, feasible = mech.wire_tensions(placement.qpos)
+        if not feasible[0]:
+            return "no feasible wire tension", None, None
+        body, _ = rigid_fit(self.truth.markers, placement.markers)
+        tracked = measure(placement.markers, body, self.np_random, sc.tracker)
+        if not tracked.visible[0]:
+            return "not visible to the tracker", None, None
+        if not tracked.passes_filter(sc.tracker.cutoff_mm)[0]:
+            return "fit error above the cut-off", None, None
+        reading = sc.encoder.read(theta[None], self.truth.offsets, self.np_random)[0]
+        return "", reading, tracked.poses[0]
+
+    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool,
+                                                dict[str, Any]]:
+        """Command the pose ``action`` and measure it."""
+        if self._mechanism is None:
+            raise RuntimeError("call reset() before step()")
+        a = np.clip(np.asarray(action, dtype=float).reshape(4), -1.0, 1.0)
+        lo, hi = JOINT_RANGES[:, 0], JOINT_RANGES[:, 1]
+        theta = lo + (a + 1.0) * 0.5 * (hi - lo)
+        self.steps += 1
+        reason, reading, pose = self._measure(theta)
+        reward = 0.0
+        if reason:
+            self.rejected[reason] = self.rejected.get(reason, 0) + 1
+            reward = self.invalid_action_penalty
+        else:
+            self.theta.append(theta)
+            self.readings.append(reading)
+            self.poses.append(pose)
+            block = identification_jacobian(reading[None]).blocks
+            self.info_matrix = self.info_matrix + block[0].T @ block[0]
+            lam = np.clip(np.linalg.eigvalsh(self.info_matrix), 0.0, None)
+            with np.errstate(divide="ignore"):
+                self._log_sv = np.clip(0.5 * np.log10(lam), *LOG_SV_RANGE).astype(np.float32)
+            problem = Problem(block, self.criterion, self.spectrum)
+            keys, _ = problem.evaluate(self.info_matrix[None])
+            new_value = float(keys[0]) if np.isfinite(keys[0]) else 0.0
+            if self.reward_mode == "index":
+                reward = new_value - self.value
+            self.value = new_value
+        terminated = len(self.theta) >= self.k
+        truncated = not terminated and self.steps >= self.max_steps
+        info = self._info()
+        info["rejected_reason"] = reason
+        if terminated and self.reward_mode == "accuracy":
+            outcome = self._calibrate()
+            info.update(outcome)
+            reward = -outcome["true_translation_mm"] if outcome["calibrated"] else \
+                -self.failure_penalty
+        return self._observation(), float(reward), terminated, truncated, info
+
+    def _calibrate(self) -> dict[str, Any]:
+        from study.accuracy import AccuracyGrid
+        from study.calibration import calibrate
+
+        try:
+            result = calibrate(np.array(self.readings), np.array(self.poses))
+        except ValueError:
+            return {"calibrated": False, "true_translation_mm": self.failure_penalty}
+        acc = AccuracyGrid(self.truth, None, 4).evaluate(result.parameters)
+        return {"calibrated": True, "true_translation_mm": acc.translation_mm,
+                "true_rotation_deg": acc.rotation_deg}
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        measured = np.zeros((self.k, 4), dtype=np.float32)
+        if self.theta:
+            lo, hi = JOINT_RANGES[:, 0], JOINT_RANGES[:, 1]
+            t = np.array(self.theta)
+            measured[: len(t)] = np.clip(2 * (t - lo) / (hi - lo) - 1, -1, 1)
+        return {"measured": measured, "log_singular_values": self._log_sv.copy(),
+                "progress": np.array([len(self.theta) / self.k], dtype=np.float32)}
+
+    def _info(self) -> dict[str, Any]:
+        return {"index": float(self.value), "measured": len(self.theta),
+                "attempts": self.steps}
+
+    def render(self) -> str | np.ndarray | None:
+        """``ansi``: a status line; ``rgb_array``: the mechanism at the last measured pose."""
+        if self.render_mode == "ansi":
+            return (f"ActivePose-v0 | measured {len(self.theta)}/{self.k} | {self.criterion} "
+                    f"{self.value:.5g} | rejected {self.rejected}\n")
+        if self.render_mode == "rgb_array":
+            from study.render import render_image
+
+            theta = self.theta[-1] if self.theta else np.zeros(4)
+            return render_image(np.degrees(theta), self.truth, width=320, height=240)
+        return None

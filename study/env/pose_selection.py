@@ -1,0 +1,248 @@
+"""``posecal/PoseSelection-v0``: choose, one at a time, which candidate poses to measure."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from sim.kinematics import JOINT_RANGES
+from sim.scenarios import get_scenario
+from sim.simulate import spread_joint_angles
+from sim.tracker import measure
+from sim.truth import true_marker_positions
+from study.indices import (
+    CRITERIA,
+    check_criterion,
+    check_spectrum,
+    single_criterion_from_sorted,
+)
+from study.jacobian import identification_jacobian
+from study.selection.core import Problem
+
+LOG_SV_RANGE = (-12.0, 12.0)
+
+
+def _normalise(theta: np.ndarray) -> np.ndarray:
+    lo, hi = JOINT_RANGES[:, 0], JOINT_RANGES[:, 1]
+    return (2.0 * (theta - lo) / (hi - lo) - 1.0).astype(np.float32)
+
+
+class PoseSelectionEnv(gym.Env):
+    """Active pose selection over a discrete candidate pool.
+
+    ## Description
+    Each episode draws a true robot (from the chosen scenario's error budget) and a pool of
+    ``pool_size`` candidate poses spread over the joint ranges, all from ``self.np_random``.
+    The agent picks the next pose to measure, ``k`` times. The tracker measures every
+    candidate at reset; candidates it cannot see are masked from the start.
+
+    ## Action Space
+    ``Discrete(pool_size)``: the candidate to measure next. Masked candidates (already
+    chosen, or not visible) are a no-op: nothing is measured, the reward is
+    ``invalid_action_penalty`` and the step counts only toward truncation. The mask is
+    ``info["action_mask"]`` (int8) and :meth:`action_masks` (bool).
+
+    ## Observation Space
+    ``Dict`` of float32 boxes:
+
+    - ``candidates`` ``(pool_size, 4)`` in [-1, 1]: joint angles J1, J2, J4, J5 normalised
+      to the joint ranges;
+    - ``chosen`` ``(pool_size,)`` in {0, 1}: measured so far;
+    - ``log_singular_values`` ``(n_params,)`` in [-12, 12]: log10 of the singular values of
+      the measured poses' stacked identification Jacobian (nominal parameters), ascending;
+      zero singular values are -12;
+    - ``progress`` ``(1,)`` in [0, 1]: poses measured / k.
+
+    ## Rewards
+    - ``reward_mode="index"``: the gain in the criterion (O1..O5) at each step; while the
+      measured set is rank deficient its value counts as 0, so the episode's return is the
+      final criterion value.
+    - ``reward_mode="accuracy"``: 0 until the end; then the measured poses are calibrated
+      and the reward is minus the true accuracy (RMS translation error in mm of the
+      identified model against the true robot over a workspace grid), or
+      ``-failure_penalty`` if the measured set cannot be calibrated.
+
+    ## Starting State
+    Nothing measured; a new robot and pool each reset.
+
+    ## Episode End
+    Terminated when ``k`` poses are measured; truncated after ``max_steps`` steps (default
+    ``3 k``) counting no-ops.
+
+    ## Arguments
+    ``pool_size`` (20), ``k`` (15), ``scenario`` ("clean"), ``criterion`` ("O1"),
+    ``spectrum`` ("singular"), ``reward_mode`` ("index"), ``invalid_action_penalty``
+    (-1.0), ``failure_penalty`` (100.0), ``max_steps`` (None: 3 k), ``verification`` (30,
+    poses for the verification RMS reported in ``info`` in accuracy mode),
+    ``render_mode`` (None, "ansi" or "rgb_array").
+
+    ## Version History
+    - v0: initial version.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["ansi", "rgb_array"],
+                                          "render_fps": 4}
+
+    def __init__(self, pool_size: int = 20, k: int = 15, scenario: str = "clean",
+                 criterion: str = "O1", spectrum: str = "singular",
+                 reward_mode: str = "index", invalid_action_penalty: float = -1.0,
+                 failure_penalty: float = 100.0, max_steps: int | None = None,
+                 verification: int = 30, render_mode: str | None = None) -> None:
+        if reward_mode not in ("index", "accuracy"):
+            raise ValueError(f"unknown reward_mode {reward_mode!r}; use 'index' or 'accuracy'")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"unknown render_mode {render_mode!r}; use "
+                             f"{self.metadata['render_modes']} or None")
+        if not 3 <= k <= pool_size:
+            raise ValueError(f"k={k} must be between 3 and pool_size={pool_size}")
+        self.pool_size, self.k = int(pool_size), int(k)
+        self.scenario = get_scenario(scenario)
+        self.criterion = check_criterion(criterion)
+        self.spectrum = check_spectrum(spectrum)
+        self.reward_mode = reward_mode
+        self.invalid_action_penalty = float(invalid_action_penalty)
+        self.failure_penalty = float(failure_penalty)
+        self.max_steps = int(max_steps or 3 * k)
+        self.verification = int(verification)
+        self.render_mode = render_mode
+        self.n_params = 18
+        self.action_space = spaces.Discrete(self.pool_size)
+        self.observation_space = spaces.Dict({
+            "candidates": spaces.Box(-1.0, 1.0, (self.pool_size, 4), np.float32),
+            "chosen": spaces.Box(0.0, 1.0, (self.pool_size,), np.float32),
+            "log_singular_values": spaces.Box(*LOG_SV_RANGE, (self.n_params,), np.float32),
+            "progress": spaces.Box(0.0, 1.0, (1,), np.float32),
+        })
+        self._problem: Problem | None = None
+
+    # --- episode --------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None,
+              ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Draw a robot and a pool; nothing measured."""
+        super().reset(seed=seed)
+        rng = self.np_random
+        self.truth = self.scenario.sample_truth(rng)
+        self.theta = spread_joint_angles(self.pool_size, rng)
+        self._candidates = np.clip(_normalise(self.theta), -1.0, 1.0)
+        markers, bodies = true_marker_positions(self.theta, self.truth)
+        tracked = measure(markers, bodies, rng, self.scenario.tracker)
+        self.visible = tracked.passes_filter(self.scenario.tracker.cutoff_mm)
+        self.tracked_poses = tracked.poses
+        self.readings = self.scenario.encoder.read(self.theta, self.truth.offsets, rng)
+        blocks = identification_jacobian(self.readings).blocks
+        self._problem = Problem(blocks, self.criterion, self.spectrum)
+        self.chosen_mask = np.zeros(self.pool_size, dtype=bool)
+        self.order: list[int] = []
+        self.info_matrix = np.zeros((self.n_params, self.n_params))
+        self.value = 0.0
+        self.steps = 0
+        self._log_sv = np.full(self.n_params, LOG_SV_RANGE[0], dtype=np.float32)
+        if self.visible.sum() < self.k:          # extremely rare: redraw deterministically
+            return self.reset(options=options)
+        return self._observation(), self._info()
+
+    def action_masks(self) -> np.ndarray:
+        """Candidates that may be chosen (bool, shape ``(pool_size,)``)."""
+        return self.visible & ~self.chosen_mask
+
+    def step(self, action: int) -> tuple[dict[str, np.ndarray], float, bool, bool,
+                                         dict[str, Any]]:
+        """Measure candidate ``action`` (a masked one is a penalised no-op)."""
+        if self._problem is None:
+            raise RuntimeError("call reset() before step()")
+        action = int(action)
+        self.steps += 1
+        reward = 0.0
+        if not 0 <= action < self.pool_size or not self.action_masks()[action]:
+            reward = self.invalid_action_penalty
+        else:
+            self.chosen_mask[action] = True
+            self.order.append(action)
+            self.info_matrix = self.info_matrix + self._problem.info[action]
+            lam = np.linalg.eigvalsh(self.info_matrix)
+            values, _ = single_criterion_from_sorted(lam[None], self._problem.column,
+                                                     self.spectrum)
+            with np.errstate(divide="ignore"):
+                self._log_sv = np.clip(0.5 * np.log10(np.maximum(lam, 0.0)),
+                                       *LOG_SV_RANGE).astype(np.float32)
+            new_value = float(values[0]) if np.isfinite(values[0]) else 0.0
+            if self.reward_mode == "index":
+                reward = new_value - self.value
+            self.value = new_value
+        terminated = len(self.order) >= self.k
+        truncated = not terminated and self.steps >= self.max_steps
+        info = self._info()
+        if terminated and self.reward_mode == "accuracy":
+            outcome = self._calibrate()
+            info.update(outcome)
+            reward = -outcome["true_translation_mm"] if outcome["calibrated"] else \
+                -self.failure_penalty
+        if self.render_mode == "ansi":
+            self._last_text = self._ansi()
+        return self._observation(), float(reward), terminated, truncated, info
+
+    # --- helpers --------------------------------------------------------------------------
+    def _observation(self) -> dict[str, np.ndarray]:
+        return {"candidates": self._candidates.copy(),
+                "chosen": self.chosen_mask.astype(np.float32),
+                "log_singular_values": self._log_sv.copy(),
+                "progress": np.array([len(self.order) / self.k], dtype=np.float32)}
+
+    def _info(self) -> dict[str, Any]:
+        return {"action_mask": self.action_masks().astype(np.int8),
+                "index": float(self.value), "measured": len(self.order)}
+
+    def _calibrate(self) -> dict[str, Any]:
+        """Calibrate on the measured poses; true accuracy and verification RMS."""
+        from study.accuracy import AccuracyGrid
+        from study.calibration import calibrate, model_errors, rms_of
+
+        ids = np.array(sorted(self.order))
+        try:
+            result = calibrate(self.readings[ids], self.tracked_poses[ids])
+        except ValueError:                      # rank deficient: cannot be calibrated
+            return {"calibrated": False, "true_translation_mm": self.failure_penalty,
+                    "true_rotation_deg": 0.0, "verification_translation_mm": 0.0}
+        acc = AccuracyGrid(self.truth, None, 4).evaluate(result.parameters)
+        out = {"calibrated": True, "true_translation_mm": acc.translation_mm,
+               "true_rotation_deg": acc.rotation_deg, "verification_translation_mm": 0.0}
+        if self.verification:
+            rng = self.np_random
+            theta = spread_joint_angles(self.verification, rng)
+            markers, bodies = true_marker_positions(theta, self.truth)
+            tracked = measure(markers, bodies, rng, self.scenario.tracker)
+            keep = tracked.passes_filter(self.scenario.tracker.cutoff_mm)
+            readings = self.scenario.encoder.read(theta, self.truth.offsets, rng)
+            ver = rms_of(model_errors(readings[keep], tracked.poses[keep], result.parameters))
+            out["verification_translation_mm"] = ver.translation_mm
+        return out
+
+    def _ansi(self) -> str:
+        chosen = " ".join(f"{i + 1}" for i in self.order)
+        return (f"PoseSelection-v0 | measured {len(self.order)}/{self.k} | {self.criterion} "
+                f"{self.value:.5g} | poses (1-based): {chosen}\n")
+
+    def render(self) -> str | np.ndarray | None:
+        """``ansi``: a status line; ``rgb_array``: the mechanism at the last measured pose."""
+        if self.render_mode == "ansi":
+            return self._ansi()
+        if self.render_mode == "rgb_array":
+            import os
+
+            os.environ.setdefault("MUJOCO_GL", "egl")
+            from study.render import render_image
+
+            theta = self.theta[self.order[-1]] if self.order else np.zeros(4)
+            return render_image(np.degrees(theta), self.truth, width=320, height=240)
+        return None
+
+    def criteria(self) -> dict[str, float]:
+        """All five indices of the measured set (NaN while rank deficient)."""
+        from study.indices import criteria_from_eigenvalues
+
+        values, _ = criteria_from_eigenvalues(np.linalg.eigvalsh(self.info_matrix)[None],
+                                              self.spectrum)
+        return dict(zip(CRITERIA, map(float, values[0]), strict=True))
