@@ -205,8 +205,8 @@ def _frames(q: np.ndarray, p: np.ndarray, first_op: int = 0,
     frames = []
     for op in ops[first_op:]:
         frames.append(frame)
-        if op.kind == _FIXED:
-            frame = frame @ op.matrix
+        if op.kind == _FIXED or not op.joints:
+            frame = frame @ _single_matrix(op, p)      # one 4x4, broadcast over poses
         else:
             frame = frame @ _op_matrices(op, _op_values(op, q, p))
     frames.append(frame)

@@ -362,3 +362,35 @@ def bench_montecarlo(repeats: int = 1, seed: int = 0, trials: int = 16) -> Bench
 
 
 BENCHMARKS["montecarlo"] = bench_montecarlo
+
+
+def bench_env(repeats: int = 7, seed: int = 0, steps: int = 3000) -> BenchResult:
+    """``PoseSelection-v0`` in index mode: steps per second with random valid actions."""
+    import gymnasium as gym
+
+    import study.env  # noqa: F401 (registers the environments)
+
+    env = gym.make("posecal/PoseSelection-v0")
+    rng = np.random.default_rng(seed)
+
+    def run() -> None:
+        _, info = env.reset(seed=seed)
+        for _ in range(steps):
+            action = int(rng.choice(np.flatnonzero(info["action_mask"])))
+            _, _, terminated, truncated, info = env.step(action)
+            if terminated or truncated:
+                _, info = env.reset()
+
+    fast = median_time(run, repeats)
+    result = BenchResult("env")
+    result.rows.append({"case": f"PoseSelection-v0 (index mode, 15 of 20), {steps} steps "
+                                f"including resets (steps/s = {steps / fast:,.0f})",
+                        "median_s": fast, "reference_median_s": float("nan"),
+                        "speedup": float("nan"), "target": ">= 5,000 steps/s",
+                        "meets_target": steps / fast >= 5000})
+    result.notes.append("through gym.make (with its wrappers), random unmasked actions; every "
+                        "reset draws a new robot and pool")
+    return result
+
+
+BENCHMARKS["env"] = bench_env

@@ -308,6 +308,20 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_env_eval(args: argparse.Namespace) -> int:
+    """Compare the baseline policies of PoseSelection-v0 on the same episodes."""
+    from study.env.policies import evaluate_policies
+
+    if args.episodes <= 0:
+        raise UsageError(f"--episodes must be a positive integer, got {args.episodes}")
+    table = evaluate_policies(args.episodes, args.seed, pool_size=args.pool, k=args.k,
+                              scenario=args.scenario, criterion=args.criterion)
+    print(f"PoseSelection-v0, {args.k} of {args.pool} candidates, {args.scenario} scenario, "
+          f"criterion {args.criterion}, {args.episodes} episodes (same seeds per policy)")
+    print(table.to_markdown(index=False, floatfmt=".4g"))
+    return 0
+
+
 def cmd_render(args: argparse.Namespace) -> int:
     """Draw the mechanism into a PNG (headless)."""
     from study.render import render_png
@@ -432,6 +446,17 @@ def build_parser() -> argparse.ArgumentParser:
                    default=[4, 5, 6, 8, 10, 15, 20, 30, 50, 75, 100], help="k values")
     p.add_argument("--out", required=True, help="study folder (resumed if it exists)")
     p.set_defaults(func=cmd_montecarlo)
+
+    p = sub.add_parser("env-eval", help="compare random and greedy policies in the gym env",
+                       description="Play PoseSelection-v0 (accuracy reward mode) with the "
+                                   "random and greedy-by-index policies on the same episodes.")
+    p.add_argument("--episodes", type=int, default=10, help="episodes per policy")
+    p.add_argument("--seed", type=int, default=0, help="first episode seed")
+    p.add_argument("--pool", type=int, default=20, help="candidates per episode")
+    p.add_argument("-k", type=int, default=15, help="poses to measure")
+    p.add_argument("--scenario", default="clean", help="clean|paper")
+    p.add_argument("--criterion", default="O1", help="O1..O5 for the greedy policy")
+    p.set_defaults(func=cmd_env_eval)
 
     p = sub.add_parser("import-ndi", help="import an NDI Track CSV export + encoder log",
                        description="Join tool transforms (Q0..Error blocks) of an NDI Track "

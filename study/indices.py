@@ -150,6 +150,28 @@ def single_criterion_from_sorted(lam: np.ndarray, column: int, spectrum: str = "
     return v, rank
 
 
+def criterion_of_spectrum(lam: np.ndarray, column: int, spectrum: str = "singular",
+                          rtol: float = RANK_RTOL) -> float:
+    """One index from the ascending eigenvalues ``(p,)`` of one information matrix.
+
+    The scalar fast path of the gym environment; NaN when rank deficient.
+    """
+    smallest, largest = max(float(lam[0]), 0.0), max(float(lam[-1]), 0.0)
+    if not np.sqrt(smallest) > rtol * np.sqrt(largest):
+        return float("nan")
+    s = np.sqrt(lam) if spectrum == "singular" else lam
+    smin, smax = float(s[0]), float(s[-1])
+    if column == 0:
+        return float(np.exp(np.log(s).mean()) / np.sqrt(lam.size))
+    if column == 1:
+        return smin / smax
+    if column == 2:
+        return smin
+    if column == 3:
+        return smin * smin / smax
+    return float(1.0 / (1.0 / s).sum())
+
+
 def criterion_value(blocks: np.ndarray, criterion: str, spectrum: str = "singular",
                     rtol: float = RANK_RTOL) -> float:
     """One index of the stacked blocks ``(n_poses, rows, p)`` (NaN if rank deficient)."""

@@ -40,7 +40,7 @@ def test_table_shape_and_order(reference):
     parquet = pd.read_parquet(out / "trials.parquet")
     pd.testing.assert_frame_equal(parquet, table)
     # elimination never beats exhaustive on its own criterion
-    for (trial, crit), g in table[table["criterion"] != "-"].groupby(["trial", "criterion"]):
+    for _, g in table[table["criterion"] != "-"].groupby(["trial", "criterion"]):
         values = g.set_index("method")["criterion_value"]
         assert values["exhaustive"] >= values["elimination"] * (1 - 1e-12)
 

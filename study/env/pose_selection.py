@@ -17,7 +17,7 @@ from study.indices import (
     CRITERIA,
     check_criterion,
     check_spectrum,
-    single_criterion_from_sorted,
+    criterion_of_spectrum,
 )
 from study.jacobian import identification_jacobian
 from study.selection.core import Problem
@@ -162,13 +162,10 @@ class PoseSelectionEnv(gym.Env):
             self.chosen_mask[action] = True
             self.order.append(action)
             self.info_matrix = self.info_matrix + self._problem.info[action]
-            lam = np.linalg.eigvalsh(self.info_matrix)
-            values, _ = single_criterion_from_sorted(lam[None], self._problem.column,
-                                                     self.spectrum)
-            with np.errstate(divide="ignore"):
-                self._log_sv = np.clip(0.5 * np.log10(np.maximum(lam, 0.0)),
-                                       *LOG_SV_RANGE).astype(np.float32)
-            new_value = float(values[0]) if np.isfinite(values[0]) else 0.0
+            lam = np.maximum(np.linalg.eigvalsh(self.info_matrix), 1e-300)
+            value = criterion_of_spectrum(lam, self._problem.column, self.spectrum)
+            self._log_sv = np.clip(0.5 * np.log10(lam), *LOG_SV_RANGE).astype(np.float32)
+            new_value = value if value == value else 0.0        # NaN (rank deficient) -> 0
             if self.reward_mode == "index":
                 reward = new_value - self.value
             self.value = new_value
