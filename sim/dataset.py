@@ -81,15 +81,7 @@ def validate_poses(frame: pd.DataFrame, source: str) -> pd.DataFrame:
     out = frame.copy()
     numeric = [c for c in frame.columns if c in REQUIRED_COLUMNS or c in MARKER_COLUMNS]
     for column in numeric:
-        values = pd.to_numeric(frame[column], errors="coerce")
-        bad = values.isna() & frame[column].notna()
-        bad |= frame[column].isna() if column in REQUIRED_COLUMNS else False
-        bad |= ~np.isfinite(values.fillna(0.0))
-        if bad.any():
-            row = int(np.flatnonzero(bad.to_numpy())[0])
-            raise DataSetError(f"{source}, row {row + 2}, column {column}: "
-                               f"{frame[column].iloc[row]!r} is not a finite number")
-        out[column] = values.astype(float)
+        out[column] = numeric_column(frame, column, source, column in REQUIRED_COLUMNS)
     ids = out["id"]
     if not np.all(ids == np.round(ids)):
         row = int(np.flatnonzero(ids != np.round(ids))[0])
@@ -116,8 +108,8 @@ def validate_poses(frame: pd.DataFrame, source: str) -> pd.DataFrame:
     return out
 
 
-def read_poses(path: Path | str) -> pd.DataFrame:
-    """Read and validate a poses CSV."""
+def read_csv_checked(path: Path | str) -> pd.DataFrame:
+    """Read a CSV file, or raise a one-line error naming it (missing, empty, not CSV)."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"{path} not found")
@@ -125,7 +117,27 @@ def read_poses(path: Path | str) -> pd.DataFrame:
         frame = pd.read_csv(path)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
         raise DataSetError(f"{path}: not a readable CSV file ({str(exc).strip()})") from None
-    return validate_poses(frame, str(path))
+    frame.columns = [str(c).strip() for c in frame.columns]
+    return frame
+
+
+def numeric_column(frame: pd.DataFrame, column: str, source: str,
+                   required: bool = True) -> pd.Series:
+    """A column as floats; the first missing, non-numeric or infinite entry is an error."""
+    values = pd.to_numeric(frame[column], errors="coerce")
+    bad = (values.isna() & frame[column].notna()) | ~np.isfinite(values.fillna(0.0))
+    if required:
+        bad |= frame[column].isna()
+    if bad.any():
+        row = int(np.flatnonzero(bad.to_numpy())[0])
+        raise DataSetError(f"{source}, row {row + 2}, column {column}: "
+                           f"{frame[column].iloc[row]!r} is not a finite number")
+    return values.astype(float)
+
+
+def read_poses(path: Path | str) -> pd.DataFrame:
+    """Read and validate a poses CSV."""
+    return validate_poses(read_csv_checked(path), str(path))
 
 
 def load_dataset(directory: Path | str, require_verification: bool = False) -> DataSet:

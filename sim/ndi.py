@@ -23,7 +23,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from sim.dataset import ENCODER_COLUMNS, DataSet, DataSetError, validate_poses
+from sim.dataset import (
+    ENCODER_COLUMNS,
+    DataSet,
+    DataSetError,
+    numeric_column,
+    read_csv_checked,
+    validate_poses,
+)
 
 BLOCK = ("Q0", "Qx", "Qy", "Qz", "Tx", "Ty", "Tz", "Error")
 FRAME_NAMES = ("frame", "frame#", "frame number", "frame no")
@@ -128,26 +135,13 @@ def read_ndi(path: Path | str, tool: int = 1) -> tuple[pd.DataFrame, ImportRepor
 
 def read_encoder_log(path: Path | str) -> pd.DataFrame:
     """Read an encoder log (``frame, j1_deg, j2_deg, j4_deg, j5_deg``)."""
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"{path} not found")
-    try:
-        frame = pd.read_csv(path)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        raise DataSetError(f"{path}: not a readable CSV file ({str(exc).strip()})") from None
-    frame.columns = [c.strip() for c in frame.columns]
+    frame = read_csv_checked(path)
     needed = ("frame", *ENCODER_COLUMNS)
     missing = [c for c in needed if c not in frame.columns]
     if missing:
         raise DataSetError(f"{path}: missing column(s) {missing}; expected {list(needed)}")
     for column in needed:
-        values = pd.to_numeric(frame[column], errors="coerce")
-        bad = values.isna() | ~np.isfinite(values.fillna(0))
-        if bad.any():
-            row = int(np.flatnonzero(bad.to_numpy())[0])
-            raise DataSetError(f"{path}, row {row + 2}, column {column}: "
-                               f"{frame[column].iloc[row]!r} is not a finite number")
-        frame[column] = values
+        frame[column] = numeric_column(frame, column, str(path))
     frame["frame"] = frame["frame"].astype(np.int64)
     return frame[list(needed)]
 

@@ -102,7 +102,9 @@ class Mechanism:
         self.encoder_q = np.array([self.qadr[j] for j in ENCODER_JOINT_NAMES])
         self.passive_q = np.array([self.qadr["J3"], self.qadr["J2b"]])
         self.passive_d = np.array([self.dadr["J3"], self.dadr["J2b"]])
-        site = lambda name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, name)  # noqa: E731
+        def site(name: str) -> int:
+            return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, name)
+
         self.tip, self.j3b = site("bar2_tip"), site("coupler_j3b")
         self.marker_ids = np.array([site(s) for s in MARKER_SITES])
         frames = body_frames(self.truth)

@@ -27,7 +27,6 @@ TOLERANCE = 0.25     # "lands near the paper": within +-25 % of Table 8's full-s
 def seed_spread(scenario: str, seeds: range, pool: int = 20, verification: int = 110,
                 ) -> pd.DataFrame:
     """Full-set case-A calibration (RMS initial/final/verification) over several robots."""
-    from sim.dataset import DataSet  # noqa: F401 (documented type of simulate)
     from study.calibration import model_errors, rms_of
 
     rows = []

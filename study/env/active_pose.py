@@ -12,7 +12,7 @@ from sim.kinematics import JOINT_RANGES
 from sim.placement import Mechanism
 from sim.scenarios import get_scenario
 from sim.tracker import measure, rigid_fit
-from study.env.pose_selection import LOG_SV_RANGE
+from study.env.pose_selection import LOG_SV_RANGE, check_env_options
 from study.indices import check_criterion, check_spectrum
 from study.jacobian import identification_jacobian
 from study.selection.core import Problem
@@ -62,10 +62,7 @@ class ActivePoseEnv(gym.Env):
                  spectrum: str = "singular", reward_mode: str = "index",
                  invalid_action_penalty: float = -1.0, failure_penalty: float = 100.0,
                  max_steps: int | None = None, render_mode: str | None = None) -> None:
-        if reward_mode not in ("index", "accuracy"):
-            raise ValueError(f"unknown reward_mode {reward_mode!r}; use 'index' or 'accuracy'")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"unknown render_mode {render_mode!r}")
+        check_env_options(self, reward_mode, render_mode)
         if k < 3:
             raise ValueError(f"k={k} must be at least 3 (18 parameters, 6 rows per pose)")
         self.k = int(k)

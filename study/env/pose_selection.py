@@ -25,6 +25,15 @@ from study.selection.core import Problem
 LOG_SV_RANGE = (-12.0, 12.0)
 
 
+def check_env_options(env: gym.Env, reward_mode: str, render_mode: str | None) -> None:
+    """One-line errors for an unknown reward or render mode."""
+    if reward_mode not in ("index", "accuracy"):
+        raise ValueError(f"unknown reward_mode {reward_mode!r}; use 'index' or 'accuracy'")
+    if render_mode is not None and render_mode not in env.metadata["render_modes"]:
+        raise ValueError(f"unknown render_mode {render_mode!r}; use "
+                         f"{env.metadata['render_modes']} or None")
+
+
 def _normalise(theta: np.ndarray) -> np.ndarray:
     lo, hi = JOINT_RANGES[:, 0], JOINT_RANGES[:, 1]
     return (2.0 * (theta - lo) / (hi - lo) - 1.0).astype(np.float32)
@@ -91,11 +100,7 @@ class PoseSelectionEnv(gym.Env):
                  reward_mode: str = "index", invalid_action_penalty: float = -1.0,
                  failure_penalty: float = 100.0, max_steps: int | None = None,
                  verification: int = 30, render_mode: str | None = None) -> None:
-        if reward_mode not in ("index", "accuracy"):
-            raise ValueError(f"unknown reward_mode {reward_mode!r}; use 'index' or 'accuracy'")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"unknown render_mode {render_mode!r}; use "
-                             f"{self.metadata['render_modes']} or None")
+        check_env_options(self, reward_mode, render_mode)
         if not 3 <= k <= pool_size:
             raise ValueError(f"k={k} must be between 3 and pool_size={pool_size}")
         self.pool_size, self.k = int(pool_size), int(k)
