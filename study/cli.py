@@ -97,7 +97,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
         ref = row["reference_median_s"]
         ref_text = (f" | reference {ref * 1e3:.1f} ms | ratio {row['speedup']:.0f}x"
                     if np.isfinite(ref) else "")
-        print(f"    median {row['median_s'] * 1e3:.3f} ms{ref_text} | {verdict}")
+        value = (f"{row['median_s']:.1f} s" if row["median_s"] >= 10
+                 else f"{row['median_s'] * 1e3:.3f} ms")
+        print(f"    median {value}{ref_text} | {verdict}")
     for note in result.notes:
         print(f"  note: {note}")
     return 0

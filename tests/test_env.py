@@ -149,3 +149,14 @@ def test_env_eval_cli(capsys):
     out = capsys.readouterr().out
     assert "random" in out and "greedy" in out and "true accuracy (mm)" in out
     assert main(["env-eval", "--episodes", "0"]) == 2
+
+
+def test_readme_env_example_runs(capsys):
+    from pathlib import Path
+
+    text = (Path(__file__).parent.parent / "README.md").read_text()
+    start = text.index("```python\nimport gymnasium as gym")
+    code = text[start + len("```python\n"):text.index("```", start + 10)]
+    exec(compile(code, "README example", "exec"), {})
+    out = capsys.readouterr().out
+    assert out.count("true accuracy (mm):") == 5
