@@ -180,7 +180,7 @@ class Mechanism:
 
     def place_compliant(self, theta: np.ndarray, settle_time: float = 0.05,
                         velocity_tolerance: float = 1e-4, threads: int | None = None,
-                        ) -> Placement:
+                        wires: bool = False) -> Placement:
         """Servo-held placement settled under gravity.
 
         Parameters
@@ -195,19 +195,29 @@ class Mechanism:
             A pose has settled when every joint speed is below this (rad/s).
         threads : int, optional
             Rollout threads (default: all cores).
+        wires : bool
+            Also pull the wires with the tensions that hold the mechanism against gravity
+            (:meth:`wire_tensions`, applied as constant actuator forces); the servos then
+            only correct what is left. Poses without a feasible tension are rejected.
 
         Returns
         -------
         Placement
             Marker positions of the settled mechanism; rejected poses (not settled, loop
-            opened, joint limit) have NaN markers and a reason.
+            opened, no feasible wire tension) have NaN markers and a reason.
         """
         theta = check_joint_angles(theta)
-        # start near the static equilibrium: sag each servo by its holding torque / kp at the
-        # sagged pose (a fixed point; two rounds reach ~1e-8 rad for a 3 mrad sag)
-        sagged = theta
-        for _ in range(2):
-            sagged = theta - self.holding_torques(sagged) / self.options.servo_kp
+        tensions = None
+        if wires:
+            exact = self.place_exact(theta, markers=False)
+            tensions, feasible = self.wire_tensions(exact.qpos)
+            sagged = theta
+        else:
+            # start near the static equilibrium: sag each servo by its holding torque / kp
+            # at the sagged pose (a fixed point; two rounds reach ~1e-8 rad for 3 mrad)
+            sagged = theta
+            for _ in range(2):
+                sagged = theta - self.holding_torques(sagged) / self.options.servo_kp
         exact = self.place_exact(sagged)
         m = self.model
         n = theta.shape[0]
@@ -221,6 +231,10 @@ class Mechanism:
             mujoco.mj_getState(m, d, initial[i], spec)
         control = np.zeros((n, 1, m.nu))
         control[:, 0, :4] = theta
+        if tensions is not None:
+            control[:, 0, 4:] = -tensions              # wire actuators pull: force <= 0
+            for i in np.flatnonzero(~feasible):
+                exact.reasons[i] = exact.reasons[i] or "no feasible wire tension"
         nstep = max(1, round(settle_time / m.opt.timestep))
         nthread = threads or os.cpu_count() or 1
         datas = [mujoco.MjData(m) for _ in range(nthread)]

@@ -209,3 +209,19 @@ def test_loader_accepts_good_and_names_row_and_column(tmp_path, good_frame):
         (tmp_path / "empty.csv").write_text("")
         with pytest.raises(DataSetError, match="not a readable CSV"):
             read_poses(tmp_path / "empty.csv")
+
+
+def test_tensioned_wires_take_the_load_off_the_servos():
+    theta = sample_joint_angles(30, np.random.default_rng(9))
+    exact, _ = true_marker_positions(theta, TrueRobot())
+    mech = Mechanism(options=ModelOptions(servo_kp=700.0))
+    servo_only = mech.place_compliant(theta)
+    with_wires = mech.place_compliant(theta, wires=True)
+    _, feasible = mech.wire_tensions(mech.place_exact(theta).qpos)
+    assert np.array_equal(with_wires.accepted, feasible & servo_only.accepted)
+    assert all(r == "no feasible wire tension" for r, ok in
+               zip(with_wires.reasons, feasible, strict=True) if not ok)
+    keep = with_wires.accepted
+    sag_servo = np.linalg.norm(servo_only.markers[keep] - exact[keep], axis=2).mean()
+    sag_wires = np.linalg.norm(with_wires.markers[keep] - exact[keep], axis=2).mean()
+    assert sag_wires < 0.2 * sag_servo
