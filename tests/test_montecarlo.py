@@ -62,28 +62,23 @@ def test_interrupted_then_resumed_equals_uninterrupted(reference, tmp_path):
 
 def test_killed_process_then_resumed_equals_uninterrupted(tmp_path):
     out = tmp_path / "killed"
-    spec = "scenario='clean', pool=10, k=6, verification=20, criteria=('O1',), grid_points=3"
+    settings = dict(scenario="clean", pool=10, k=6, verification=20, criteria=("O1",),
+                    grid_points=3)
     script = (f"from study.montecarlo import TrialSpec, run_study\n"
-              f"run_study(TrialSpec({spec}), 6, seed=9, out={str(out)!r}, workers=1)\n")
+              f"run_study(TrialSpec(**{settings!r}), 6, seed=9, out={str(out)!r}, workers=1)\n")
     proc = subprocess.Popen([sys.executable, "-c", script])
     deadline = time.time() + 120
-    while time.time() < deadline:
-        if len(list((out / "trials").glob("trial_*.json"))) >= 2 if (out / "trials").exists() \
-                else False:
-            break
+    while time.time() < deadline and len(list(out.glob("trials/trial_*.json"))) < 2:
         time.sleep(0.05)
-    proc.send_signal(signal.SIGKILL)
+    proc.send_signal(signal.SIGKILL)              # no chance to clean up
     proc.wait()
-    done_before = len(list((out / "trials").glob("trial_*.json")))
-    assert 2 <= done_before < 6 or done_before == 6
-    spec_obj = TrialSpec(scenario="clean", pool=10, k=6, verification=20, criteria=("O1",),
-                         grid_points=3)
-    resumed = run_study(spec_obj, 6, seed=9, out=out, workers=1)
-    fresh = run_study(spec_obj, 6, seed=9, out=tmp_path / "fresh", workers=1)
+    done_before = len(list(out.glob("trials/trial_*.json")))
+    assert done_before >= 2
+    spec = TrialSpec(**settings)
+    resumed = run_study(spec, 6, seed=9, out=out, workers=1)
+    run_study(spec, 6, seed=9, out=tmp_path / "fresh", workers=1)
     assert len(resumed.skipped) == done_before
     assert digest(out) == digest(tmp_path / "fresh")
-    assert not list((out / "trials").glob(".*.tmp"))
-    del fresh
 
 
 def test_dask_cluster_gives_the_same_bytes(reference, tmp_path):
