@@ -191,7 +191,12 @@ def _markdown(study: StudyResult, tables: list[Table], info: dict, command: str,
             lines += [_conventions(study), ""]
         if table.note:
             lines += [f"Note: {table.note}.", ""]
-        lines += [_format(table.frame), "", f"Data: `{table.slug}.csv`", ""]
+        made_by = (f"`{command}`" if table.number != tables[-1].number or "Seed" not in
+                   table.title else "`python -m study simulate --scenario "
+                   f"{c.scenario} --poses 20 --verification 110 --seed S` then `python -m "
+                   "study calibrate`, S = 0..9")
+        lines += [_format(table.frame), "", f"Data: `{table.slug}.csv`. Made by: {made_by}.",
+                  ""]
     if figure_files:
         lines += ["## Figures", ""]
         lines += [f"![{name}]({name})" for name in figure_files]
