@@ -60,9 +60,9 @@ def test_masking_and_rewards():
     assert np.array_equal(env.action_masks(), info["action_mask"].astype(bool))
     first = int(np.flatnonzero(info["action_mask"])[0])
     _, r1, *_ , info = env.step(first)
-    before = env.value
+    before = env.state.value
     obs, r2, terminated, truncated, info = env.step(first)      # already chosen: no-op
-    assert r2 == env.invalid_action_penalty and env.value == before
+    assert r2 == env.invalid_action_penalty and env.state.value == before
     assert info["measured"] == 1 and not info["action_mask"][first]
     total, done = r1, False
     while not done:

@@ -12,10 +12,9 @@ from sim.kinematics import JOINT_RANGES
 from sim.placement import Mechanism
 from sim.scenarios import get_scenario
 from sim.tracker import measure, rigid_fit
-from study.env.pose_selection import LOG_SV_RANGE, check_env_options
+from study.env.pose_selection import LOG_SV_RANGE, InformationState, check_env_options
 from study.indices import check_criterion, check_spectrum
 from study.jacobian import identification_jacobian
-from study.selection.core import Problem
 
 
 class ActivePoseEnv(gym.Env):
@@ -91,11 +90,9 @@ class ActivePoseEnv(gym.Env):
         self.theta: list[np.ndarray] = []
         self.readings: list[np.ndarray] = []
         self.poses: list[np.ndarray] = []
-        self.info_matrix = np.zeros((18, 18))
-        self.value = 0.0
+        self.state = InformationState(self.criterion, self.spectrum)
         self.steps = 0
         self.rejected: dict[str, int] = {}
-        self._log_sv = np.full(18, LOG_SV_RANGE[0], dtype=np.float32)
         return self._observation(), self._info()
 
     def _measure(self, theta: np.ndarray) -> tuple[str, np.ndarray | None, np.ndarray | None]:
@@ -135,17 +132,10 @@ class ActivePoseEnv(gym.Env):
             self.theta.append(theta)
             self.readings.append(reading)
             self.poses.append(pose)
-            block = identification_jacobian(reading[None]).blocks
-            self.info_matrix = self.info_matrix + block[0].T @ block[0]
-            lam = np.clip(np.linalg.eigvalsh(self.info_matrix), 0.0, None)
-            with np.errstate(divide="ignore"):
-                self._log_sv = np.clip(0.5 * np.log10(lam), *LOG_SV_RANGE).astype(np.float32)
-            problem = Problem(block, self.criterion, self.spectrum)
-            keys, _ = problem.evaluate(self.info_matrix[None])
-            new_value = float(keys[0]) if np.isfinite(keys[0]) else 0.0
+            block = identification_jacobian(reading[None]).blocks[0]
+            gain = self.state.add(block.T @ block)
             if self.reward_mode == "index":
-                reward = new_value - self.value
-            self.value = new_value
+                reward = gain
         terminated = len(self.theta) >= self.k
         truncated = not terminated and self.steps >= self.max_steps
         info = self._info()
@@ -175,18 +165,18 @@ class ActivePoseEnv(gym.Env):
             lo, hi = JOINT_RANGES[:, 0], JOINT_RANGES[:, 1]
             t = np.array(self.theta)
             measured[: len(t)] = np.clip(2 * (t - lo) / (hi - lo) - 1, -1, 1)
-        return {"measured": measured, "log_singular_values": self._log_sv.copy(),
+        return {"measured": measured, "log_singular_values": self.state.log_sv.copy(),
                 "progress": np.array([len(self.theta) / self.k], dtype=np.float32)}
 
     def _info(self) -> dict[str, Any]:
-        return {"index": float(self.value), "measured": len(self.theta),
+        return {"index": float(self.state.value), "measured": len(self.theta),
                 "attempts": self.steps}
 
     def render(self) -> str | np.ndarray | None:
         """``ansi``: a status line; ``rgb_array``: the mechanism at the last measured pose."""
         if self.render_mode == "ansi":
             return (f"ActivePose-v0 | measured {len(self.theta)}/{self.k} | {self.criterion} "
-                    f"{self.value:.5g} | rejected {self.rejected}\n")
+                    f"{self.state.value:.5g} | rejected {self.rejected}\n")
         if self.render_mode == "rgb_array":
             from study.render import render_image
 

@@ -43,7 +43,7 @@ class GreedyIndexPolicy:
         problem = Problem(base._problem.blocks[index], base.criterion, base.spectrum)
         chosen = [int(np.searchsorted(index, c)) for c in base.order]
         rank = problem.value_of(np.array(chosen))[1] if chosen else 0
-        return int(index[next_pose(problem, chosen, base.info_matrix, rank)])
+        return int(index[next_pose(problem, chosen, base.state.matrix, rank)])
 
 
 def run_episode(env: gym.Env, policy: Any, seed: int) -> dict[str, Any]:

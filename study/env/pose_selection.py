@@ -34,6 +34,45 @@ def check_env_options(env: gym.Env, reward_mode: str, render_mode: str | None) -
                          f"{env.metadata['render_modes']} or None")
 
 
+class InformationState:
+    """The measured poses' information matrix, its log singular values and criterion value.
+
+    Parameters
+    ----------
+    criterion : str
+        ``"O1"`` .. ``"O5"``.
+    spectrum : str
+        ``"singular"`` or ``"gram"``.
+    n_params : int
+        Columns of the identification Jacobian.
+    """
+
+    def __init__(self, criterion: str, spectrum: str, n_params: int = 18) -> None:
+        self.column = CRITERIA.index(criterion)
+        self.spectrum = spectrum
+        self.n_params = n_params
+        self.reset()
+
+    def reset(self) -> None:
+        """Nothing measured."""
+        self.matrix = np.zeros((self.n_params, self.n_params))
+        self.value = 0.0
+        self.log_sv = np.full(self.n_params, LOG_SV_RANGE[0], dtype=np.float32)
+
+    def add(self, info: np.ndarray) -> float:
+        """Add one pose's information matrix ``(p, p)``; return the gain in the criterion.
+
+        While the set is rank deficient its criterion counts as 0.
+        """
+        self.matrix = self.matrix + info
+        lam = np.maximum(np.linalg.eigvalsh(self.matrix), 1e-300)
+        value = criterion_of_spectrum(lam, self.column, self.spectrum)
+        self.log_sv = np.clip(0.5 * np.log10(lam), *LOG_SV_RANGE).astype(np.float32)
+        new_value = value if value == value else 0.0        # NaN (rank deficient) -> 0
+        gain, self.value = new_value - self.value, new_value
+        return gain
+
+
 def _normalise(theta: np.ndarray) -> np.ndarray:
     lo, hi = JOINT_RANGES[:, 0], JOINT_RANGES[:, 1]
     return (2.0 * (theta - lo) / (hi - lo) - 1.0).astype(np.float32)
@@ -141,10 +180,8 @@ class PoseSelectionEnv(gym.Env):
         self._problem = Problem(blocks, self.criterion, self.spectrum)
         self.chosen_mask = np.zeros(self.pool_size, dtype=bool)
         self.order: list[int] = []
-        self.info_matrix = np.zeros((self.n_params, self.n_params))
-        self.value = 0.0
+        self.state = InformationState(self.criterion, self.spectrum, self.n_params)
         self.steps = 0
-        self._log_sv = np.full(self.n_params, LOG_SV_RANGE[0], dtype=np.float32)
         if self.visible.sum() < self.k:          # extremely rare: redraw deterministically
             return self.reset(options=options)
         return self._observation(), self._info()
@@ -166,14 +203,9 @@ class PoseSelectionEnv(gym.Env):
         else:
             self.chosen_mask[action] = True
             self.order.append(action)
-            self.info_matrix = self.info_matrix + self._problem.info[action]
-            lam = np.maximum(np.linalg.eigvalsh(self.info_matrix), 1e-300)
-            value = criterion_of_spectrum(lam, self._problem.column, self.spectrum)
-            self._log_sv = np.clip(0.5 * np.log10(lam), *LOG_SV_RANGE).astype(np.float32)
-            new_value = value if value == value else 0.0        # NaN (rank deficient) -> 0
+            gain = self.state.add(self._problem.info[action])
             if self.reward_mode == "index":
-                reward = new_value - self.value
-            self.value = new_value
+                reward = gain
         terminated = len(self.order) >= self.k
         truncated = not terminated and self.steps >= self.max_steps
         info = self._info()
@@ -190,12 +222,12 @@ class PoseSelectionEnv(gym.Env):
     def _observation(self) -> dict[str, np.ndarray]:
         return {"candidates": self._candidates.copy(),
                 "chosen": self.chosen_mask.astype(np.float32),
-                "log_singular_values": self._log_sv.copy(),
+                "log_singular_values": self.state.log_sv.copy(),
                 "progress": np.array([len(self.order) / self.k], dtype=np.float32)}
 
     def _info(self) -> dict[str, Any]:
         return {"action_mask": self.action_masks().astype(np.int8),
-                "index": float(self.value), "measured": len(self.order)}
+                "index": float(self.state.value), "measured": len(self.order)}
 
     def _calibrate(self) -> dict[str, Any]:
         """Calibrate on the measured poses; true accuracy and verification RMS."""
@@ -225,7 +257,7 @@ class PoseSelectionEnv(gym.Env):
     def _ansi(self) -> str:
         chosen = " ".join(f"{i + 1}" for i in self.order)
         return (f"PoseSelection-v0 | measured {len(self.order)}/{self.k} | {self.criterion} "
-                f"{self.value:.5g} | poses (1-based): {chosen}\n")
+                f"{self.state.value:.5g} | poses (1-based): {chosen}\n")
 
     def render(self) -> str | np.ndarray | None:
         """``ansi``: a status line; ``rgb_array``: the mechanism at the last measured pose."""
@@ -245,6 +277,6 @@ class PoseSelectionEnv(gym.Env):
         """All five indices of the measured set (NaN while rank deficient)."""
         from study.indices import criteria_from_eigenvalues
 
-        values, _ = criteria_from_eigenvalues(np.linalg.eigvalsh(self.info_matrix)[None],
+        values, _ = criteria_from_eigenvalues(np.linalg.eigvalsh(self.state.matrix)[None],
                                               self.spectrum)
         return dict(zip(CRITERIA, map(float, values[0]), strict=True))
