@@ -155,7 +155,8 @@ class ActivePoseEnv(gym.Env):
             result = calibrate(np.array(self.readings), np.array(self.poses))
         except ValueError:
             return {"calibrated": False, "true_translation_mm": self.failure_penalty}
-        acc = AccuracyGrid(self.truth, None, 4).evaluate(result.parameters)
+        options = self.scenario.model_options if self.scenario.compliant else None
+        acc = AccuracyGrid(self.truth, options, 4).evaluate(result.parameters)
         return {"calibrated": True, "true_translation_mm": acc.translation_mm,
                 "true_rotation_deg": acc.rotation_deg}
 

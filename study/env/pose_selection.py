@@ -85,7 +85,10 @@ class PoseSelectionEnv(gym.Env):
     Each episode draws a true robot (from the chosen scenario's error budget) and a pool of
     ``pool_size`` candidate poses spread over the joint ranges, all from ``self.np_random``.
     The agent picks the next pose to measure, ``k`` times. The tracker measures every
-    candidate at reset; candidates it cannot see are masked from the start.
+    candidate at reset; candidates it cannot see are masked from the start. For speed the
+    pool is placed exactly (rigid mechanism, equal to MuJoCo's exact placement); servo
+    compliance is not simulated here, and the accuracy reward uses the same rigid truth.
+    ``posecal/ActivePose-v0`` places every pose in MuJoCo, compliant where the scenario is.
 
     ## Action Space
     ``Discrete(pool_size)``: the candidate to measure next. Masked candidates (already
