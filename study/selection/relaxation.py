@@ -6,7 +6,8 @@ function ``phi`` of ``M``:
 
 - O1: ``phi = log det M``;
 - O3: ``phi = softmin_beta(lambda(M)) = -log(sum exp(-beta lambda_j)) / beta``, which is
-  concave and satisfies ``lambda_min <= phi + log(p) / beta``;
+  concave and satisfies ``lambda_min <= phi + log(p) / beta`` (beta is raised in three
+  warm-started stages, so this slack ends at 0.01 % of lambda_min);
 - O5: ``phi = -tr(M^(-1/2))`` (singular spectrum) or ``-tr(M^(-1))`` (gram).
 
 For concave ``phi`` and any weights ``w_t``, ``phi(w) <= phi(w_t) + g_t^T (w - w_t)`` with
@@ -83,6 +84,31 @@ def _to_index(problem: Problem, phi_bound: float, beta: float) -> float:
     return float(1.0 / -phi_bound) if phi_bound < 0 else float("inf")
 
 
+def _ascend(problem: Problem, w: np.ndarray, k: int, beta: float, iterations: int,
+            rtol: float) -> tuple[np.ndarray, float, float, int]:
+    """Projected gradient ascent of phi from ``w``: (weights, phi, best certificate, steps)."""
+    phi, grad = _phi_and_gradient(problem, w, beta)
+    best_bound = np.inf
+    step = 1.0 / max(np.abs(grad).max(), 1e-300)
+    used = 0
+    for used in range(1, iterations + 1):  # noqa: B007 (reported after the loop)
+        top = np.sort(grad)[-k:].sum()
+        best_bound = min(best_bound, phi + top - grad @ w)
+        if best_bound - phi <= rtol * max(abs(phi), 1e-300):
+            break
+        while True:
+            w_new = project_capped_simplex(w + step * grad, k)
+            phi_new, grad_new = _phi_and_gradient(problem, w_new, beta)
+            if phi_new >= phi + 1e-4 * grad @ (w_new - w) or step < 1e-30:
+                break
+            step *= 0.5
+        if np.allclose(w_new, w, rtol=0, atol=1e-15):
+            break
+        w, phi, grad = w_new, phi_new, grad_new
+        step *= 2.0
+    return w, phi, best_bound, used
+
+
 def relaxation_bound(problem: Problem, k: int, iterations: int = 300, rtol: float = 1e-4,
                      ) -> tuple[float, np.ndarray, dict]:
     """Certified upper bound on the best k-subset value of O1, O3 or O5.
@@ -115,28 +141,20 @@ def relaxation_bound(problem: Problem, k: int, iterations: int = 300, rtol: floa
     n = problem.n_poses
     w = np.full(n, k / n)
     lam0 = np.linalg.eigvalsh(np.tensordot(w, problem.info, axes=1))
-    # softmin temperature: its gap log(p)/beta is 1% of the uniform design's lambda_min
-    beta = np.log(problem.n_params) / (0.01 * max(lam0[0], 1e-300))
-    phi, grad = _phi_and_gradient(problem, w, beta)
-    best_bound = np.inf
-    step = 1.0 / max(np.abs(grad).max(), 1e-300)
+    # O3's softmin is loose by log(p)/beta: continuation from 1 % to 0.01 % of the uniform
+    # design's lambda_min, each stage warm-started; every stage's certificate is valid
+    gaps = (1e-2, 1e-3, 1e-4) if problem.criterion == "O3" else (1e-2,)
+    best = np.inf
     used = 0
-    for used in range(1, iterations + 1):  # noqa: B007 (reported after the loop)
-        top = np.sort(grad)[-k:].sum()
-        best_bound = min(best_bound, phi + top - grad @ w)
-        if best_bound - phi <= rtol * max(abs(phi), 1e-300):
-            break
-        while True:
-            w_new = project_capped_simplex(w + step * grad, k)
-            phi_new, grad_new = _phi_and_gradient(problem, w_new, beta)
-            if phi_new >= phi + 1e-4 * grad @ (w_new - w) or step < 1e-30:
-                break
-            step *= 0.5
-        if np.allclose(w_new, w, rtol=0, atol=1e-15):
-            break
-        w, phi, grad = w_new, phi_new, grad_new
-        step *= 2.0
-    bound = _to_index(problem, best_bound, beta)
+    phi = -np.inf
+    beta = 1.0
+    for stage, gap in enumerate(gaps):
+        beta = np.log(problem.n_params) / (gap * max(lam0[0], 1e-300))
+        budget = iterations if stage == len(gaps) - 1 else iterations // len(gaps)
+        w, phi, stage_bound, steps = _ascend(problem, w, k, beta, budget, rtol)
+        best = min(best, _to_index(problem, stage_bound, beta))
+        used += steps
+    bound = best
     relaxed = _to_index(problem, phi, beta) if problem.criterion != "O3" else float(
         np.sqrt(max(phi, 0)) if problem.spectrum == "singular" else phi)
     return bound, w, {"iterations": used, "relaxed_value": relaxed,
