@@ -26,7 +26,6 @@ MM = 1e-3
 
 #: Encoder joints and the passive ones, in qpos order of the generated model.
 ENCODER_JOINT_NAMES = ("J1", "J2", "J4", "J5")
-PASSIVE_JOINT_NAMES = ("J3", "J2b")
 MARKER_SITES = ("marker1", "marker2", "marker3")
 #: Wire anchors on the fixed frame (W, mm) and on the platform (J5 body frame, mm).
 FRAME_CORNERS = np.array([[x, y, z] for x in (-450.0, 1150.0) for y in (-650.0, 650.0)

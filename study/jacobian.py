@@ -19,7 +19,6 @@ explicit and travel with the blocks (:class:`IdentificationJacobian`):
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 
@@ -33,12 +32,8 @@ from sim.parameters import (
 )
 from sim.transforms import rotation_log
 
-RowWeighting = Literal["none", "noise"]
-ColumnScaling = Literal["none", "unit", "expected"]
 ROW_WEIGHTINGS: tuple[str, ...] = ("none", "noise")
 COLUMN_SCALINGS: tuple[str, ...] = ("none", "unit", "expected")
-ROW_LABELS: tuple[str, ...] = ("dx [mm]", "dy [mm]", "dz [mm]", "wx [rad]", "wy [rad]",
-                               "wz [rad]")
 
 #: Default tracker noise for row weighting: std of the fitted marker-body pose of a
 #: Polaris-like camera with three markers (translation mm, rotation deg).

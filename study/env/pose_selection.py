@@ -217,8 +217,6 @@ class PoseSelectionEnv(gym.Env):
             info.update(outcome)
             reward = -outcome["true_translation_mm"] if outcome["calibrated"] else \
                 -self.failure_penalty
-        if self.render_mode == "ansi":
-            self._last_text = self._ansi()
         return self._observation(), float(reward), terminated, truncated, info
 
     # --- helpers --------------------------------------------------------------------------
@@ -275,11 +273,3 @@ class PoseSelectionEnv(gym.Env):
             theta = self.theta[self.order[-1]] if self.order else np.zeros(4)
             return render_image(np.degrees(theta), self.truth, width=320, height=240)
         return None
-
-    def criteria(self) -> dict[str, float]:
-        """All five indices of the measured set (NaN while rank deficient)."""
-        from study.indices import criteria_from_eigenvalues
-
-        values, _ = criteria_from_eigenvalues(np.linalg.eigvalsh(self.state.matrix)[None],
-                                              self.spectrum)
-        return dict(zip(CRITERIA, map(float, values[0]), strict=True))
