@@ -160,3 +160,18 @@ def test_readme_env_example_runs(capsys):
     exec(compile(code, "README example", "exec"), {})
     out = capsys.readouterr().out
     assert out.count("true accuracy (mm):") == 5
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"reward_mode": "fun"}, "unknown reward_mode"), ({"render_mode": "human"},
+                                                      "unknown render_mode"),
+    ({"k": 2}, "at least 3"), ({"k": 30}, "larger than pool_size"),
+    ({"criterion": "O9"}, "unknown criterion"), ({"scenario": "moon"}, "unknown scenario")])
+def test_bad_environment_settings(kwargs, message):
+    from study.env import ActivePoseEnv, PoseSelectionEnv
+
+    with pytest.raises(ValueError, match=message):
+        PoseSelectionEnv(**kwargs)
+    if "pool_size" not in message:
+        with pytest.raises(ValueError, match=message):
+            ActivePoseEnv(**kwargs)

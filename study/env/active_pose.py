@@ -10,10 +10,8 @@ from gymnasium import spaces
 
 from sim.kinematics import JOINT_RANGES
 from sim.placement import Mechanism
-from sim.scenarios import get_scenario
 from sim.tracker import measure, rigid_fit
-from study.env.pose_selection import LOG_SV_RANGE, InformationState, check_env_options
-from study.indices import check_criterion, check_spectrum
+from study.env.pose_selection import LOG_SV_RANGE, InformationState, configure
 from study.jacobian import identification_jacobian
 
 
@@ -61,18 +59,8 @@ class ActivePoseEnv(gym.Env):
                  spectrum: str = "singular", reward_mode: str = "index",
                  invalid_action_penalty: float = -1.0, failure_penalty: float = 100.0,
                  max_steps: int | None = None, render_mode: str | None = None) -> None:
-        check_env_options(self, reward_mode, render_mode)
-        if k < 3:
-            raise ValueError(f"k={k} must be at least 3 (18 parameters, 6 rows per pose)")
-        self.k = int(k)
-        self.scenario = get_scenario(scenario)
-        self.criterion = check_criterion(criterion)
-        self.spectrum = check_spectrum(spectrum)
-        self.reward_mode = reward_mode
-        self.invalid_action_penalty = float(invalid_action_penalty)
-        self.failure_penalty = float(failure_penalty)
-        self.max_steps = int(max_steps or 3 * k)
-        self.render_mode = render_mode
+        configure(self, k, scenario, criterion, spectrum, reward_mode, invalid_action_penalty,
+                  failure_penalty, max_steps, render_mode)
         self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         self.observation_space = spaces.Dict({
             "measured": spaces.Box(-1.0, 1.0, (self.k, 4), np.float32),

@@ -25,13 +25,26 @@ from study.selection.core import Problem
 LOG_SV_RANGE = (-12.0, 12.0)
 
 
-def check_env_options(env: gym.Env, reward_mode: str, render_mode: str | None) -> None:
-    """One-line errors for an unknown reward or render mode."""
+def configure(env: gym.Env, k: int, scenario: str, criterion: str, spectrum: str,
+              reward_mode: str, invalid_action_penalty: float, failure_penalty: float,
+              max_steps: int | None, render_mode: str | None) -> None:
+    """Check and store the settings both environments share (one-line errors)."""
     if reward_mode not in ("index", "accuracy"):
         raise ValueError(f"unknown reward_mode {reward_mode!r}; use 'index' or 'accuracy'")
     if render_mode is not None and render_mode not in env.metadata["render_modes"]:
         raise ValueError(f"unknown render_mode {render_mode!r}; use "
                          f"{env.metadata['render_modes']} or None")
+    if k < 3:
+        raise ValueError(f"k={k} must be at least 3 (18 parameters, 6 rows per pose)")
+    env.k = int(k)
+    env.scenario = get_scenario(scenario)
+    env.criterion = check_criterion(criterion)
+    env.spectrum = check_spectrum(spectrum)
+    env.reward_mode = reward_mode
+    env.invalid_action_penalty = float(invalid_action_penalty)
+    env.failure_penalty = float(failure_penalty)
+    env.max_steps = int(max_steps or 3 * k)
+    env.render_mode = render_mode
 
 
 class InformationState:
@@ -142,19 +155,12 @@ class PoseSelectionEnv(gym.Env):
                  reward_mode: str = "index", invalid_action_penalty: float = -1.0,
                  failure_penalty: float = 100.0, max_steps: int | None = None,
                  verification: int = 30, render_mode: str | None = None) -> None:
-        check_env_options(self, reward_mode, render_mode)
-        if not 3 <= k <= pool_size:
-            raise ValueError(f"k={k} must be between 3 and pool_size={pool_size}")
-        self.pool_size, self.k = int(pool_size), int(k)
-        self.scenario = get_scenario(scenario)
-        self.criterion = check_criterion(criterion)
-        self.spectrum = check_spectrum(spectrum)
-        self.reward_mode = reward_mode
-        self.invalid_action_penalty = float(invalid_action_penalty)
-        self.failure_penalty = float(failure_penalty)
-        self.max_steps = int(max_steps or 3 * k)
+        configure(self, k, scenario, criterion, spectrum, reward_mode, invalid_action_penalty,
+                  failure_penalty, max_steps, render_mode)
+        if k > pool_size:
+            raise ValueError(f"k={k} is larger than pool_size={pool_size}")
+        self.pool_size = int(pool_size)
         self.verification = int(verification)
-        self.render_mode = render_mode
         self.n_params = 18
         self.action_space = spaces.Discrete(self.pool_size)
         self.observation_space = spaces.Dict({
