@@ -209,16 +209,15 @@ class Mechanism:
         theta = check_joint_angles(theta)
         tensions = None
         if wires:
-            exact = self.place_exact(theta, markers=False)
+            exact = self.place_exact(theta)
             tensions, feasible = self.wire_tensions(exact.qpos)
-            sagged = theta
         else:
             # start near the static equilibrium: sag each servo by its holding torque / kp
             # at the sagged pose (a fixed point; two rounds reach ~1e-8 rad for 3 mrad)
             sagged = theta
             for _ in range(2):
                 sagged = theta - self.holding_torques(sagged) / self.options.servo_kp
-        exact = self.place_exact(sagged)
+            exact = self.place_exact(sagged)
         m = self.model
         n = theta.shape[0]
         spec = mujoco.mjtState.mjSTATE_FULLPHYSICS

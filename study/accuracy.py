@@ -1,6 +1,6 @@
 """What the paper could not measure: accuracy against the true robot.
 
-- :class:`AccuracyGrid` / :func:`true_accuracy`: RMS pose error of an identified model
+- :class:`AccuracyGrid`: RMS pose error of an identified model
   against the true mechanism over a dense grid of the joint ranges, noise-free: the
   mechanism is commanded to each grid pose, ideal encoders read the commanded angles minus
   the true offsets, and the true marker-body pose (every error source of the truth: axis
@@ -83,11 +83,6 @@ def grid_for_record(record: dict[str, Any], points: int = GRID_POINTS) -> Accura
 def truth_from_record(record: dict[str, Any]) -> TrueRobot:
     """The :class:`TrueRobot` of a ``truth.json`` record."""
     return TrueRobot.from_dict({"parameters": record["true"], **record.get("extra_errors", {})})
-
-
-def true_accuracy(identified: Parameters, truth: TrueRobot, points: int = GRID_POINTS) -> Rms:
-    """RMS error of the identified model against the rigid (exactly placed) true mechanism."""
-    return AccuracyGrid(truth, None, points).evaluate(identified)
 
 
 def parameter_recovery(identified: np.ndarray, std: np.ndarray, truth: Parameters,

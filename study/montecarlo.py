@@ -153,7 +153,6 @@ def run_trial(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]
         One row per (method, criterion); ``method="random selection"`` with
         ``criterion="-"`` is the baseline every other row is paired with.
     """
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
     from sim.dataset import encoder_angles, measured_poses
     from sim.simulate import simulate_pools
     from study.accuracy import grid_for_record, parameter_recovery, recovery_rms, truth_from_record

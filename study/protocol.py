@@ -29,6 +29,7 @@ from tqdm.auto import tqdm
 
 from sim.dataset import encoder_angles, measured_poses
 from sim.simulate import simulate_pools
+from sim.truth import TrueRobot
 from study.accuracy import (
     AccuracyGrid,
     grid_for_record,
@@ -171,13 +172,12 @@ class StudyResult:
 
 
 def _calibration_row(label: str, method: str, criterion: str, ids: np.ndarray,
-                     pool: pd.DataFrame, verification: pd.DataFrame, truth_record: dict,
+                     pool: pd.DataFrame, verification: pd.DataFrame, truth: TrueRobot,
                      model: str, grid: AccuracyGrid) -> CalibrationRow:
     chosen = pool.iloc[np.sort(ids)]
     result = calibrate(encoder_angles(chosen), measured_poses(chosen), model)
     ver = rms_of(model_errors(encoder_angles(verification), measured_poses(verification),
                               result.parameters))
-    truth = truth_from_record(truth_record)
     rec = parameter_recovery(result.x, result.std, truth.params, result.model)
     return CalibrationRow(label, method, criterion, [int(i) for i in np.sort(ids)],
                           result.converged, result.initial.to_dict(), result.final.to_dict(),
@@ -248,11 +248,12 @@ def run_case(spec: CaseSpec, pool: pd.DataFrame, verification: pd.DataFrame,
             jobs.append((f"{c} exhaustive", "exhaustive", c, exhaustive[c].selected))
         jobs.append((f"{c} greedy", "greedy", c, greedy_results[c].selected))
         jobs.append((f"{c} exchange", "exchange", c, exchange_results[c].selected))
+    truth = truth_from_record(truth_record)
     rows = []
     for label, method, crit, ids in tqdm(jobs, desc=f"case {spec.name}: calibrations",
                                          disable=not progress, leave=False):
         rows.append(_calibration_row(label, method, crit, ids, pool, verification,
-                                     truth_record, config.model, grid))
+                                     truth, config.model, grid))
     seconds["calibration"] = time.perf_counter() - t0
     return CaseResult(spec, blocks, pool, dict(zip(CRITERIA, map(float, full), strict=True)),
                       baseline, baseline_values, elim, random_best, random_sets, exhaustive,

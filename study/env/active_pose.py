@@ -11,7 +11,12 @@ from gymnasium import spaces
 from sim.kinematics import JOINT_RANGES
 from sim.placement import Mechanism
 from sim.tracker import measure, rigid_fit
-from study.env.pose_selection import LOG_SV_RANGE, InformationState, configure
+from study.env.pose_selection import (
+    LOG_SV_RANGE,
+    InformationState,
+    calibration_outcome,
+    configure,
+)
 from study.jacobian import identification_jacobian
 
 
@@ -131,22 +136,14 @@ class ActivePoseEnv(gym.Env):
         if terminated and self.reward_mode == "accuracy":
             outcome = self._calibrate()
             info.update(outcome)
-            reward = -outcome["true_translation_mm"] if outcome["calibrated"] else \
-                -self.failure_penalty
+            reward = -outcome["true_translation_mm"]
         return self._observation(), float(reward), terminated, truncated, info
 
     def _calibrate(self) -> dict[str, Any]:
-        from study.accuracy import AccuracyGrid
-        from study.calibration import calibrate
-
-        try:
-            result = calibrate(np.array(self.readings), np.array(self.poses))
-        except ValueError:
-            return {"calibrated": False, "true_translation_mm": self.failure_penalty}
         options = self.scenario.model_options if self.scenario.compliant else None
-        acc = AccuracyGrid(self.truth, options, 4).evaluate(result.parameters)
-        return {"calibrated": True, "true_translation_mm": acc.translation_mm,
-                "true_rotation_deg": acc.rotation_deg}
+        outcome, _ = calibration_outcome(np.array(self.readings), np.array(self.poses),
+                                         self.truth, options, self.failure_penalty)
+        return outcome
 
     def _observation(self) -> dict[str, np.ndarray]:
         measured = np.zeros((self.k, 4), dtype=np.float32)

@@ -86,6 +86,43 @@ class InformationState:
         return gain
 
 
+def calibration_outcome(readings: np.ndarray, poses: np.ndarray, truth: Any,
+                        options: Any, failure_penalty: float) -> tuple[dict[str, Any], Any]:
+    """Calibrate on measured poses and score the result against the true robot.
+
+    Parameters
+    ----------
+    readings : ndarray, shape (n, 4)
+        Encoder readings (rad).
+    poses : ndarray, shape (n, 4, 4)
+        Tracker poses (mm).
+    truth : TrueRobot
+        The episode's robot.
+    options : ModelOptions or None
+        Servo gains when the true robot is compliant (see ``study.accuracy.AccuracyGrid``).
+    failure_penalty : float
+        Reported as the true translation error (mm) when the poses cannot be calibrated.
+
+    Returns
+    -------
+    outcome : dict
+        ``calibrated``, ``true_translation_mm``, ``true_rotation_deg``.
+    parameters : Parameters or None
+        The identified parameters (None if calibration was impossible).
+    """
+    from study.accuracy import AccuracyGrid
+    from study.calibration import calibrate
+
+    try:
+        result = calibrate(readings, poses)
+    except ValueError:                          # rank deficient: cannot be calibrated
+        return {"calibrated": False, "true_translation_mm": float(failure_penalty),
+                "true_rotation_deg": 0.0}, None
+    acc = AccuracyGrid(truth, options, 4).evaluate(result.parameters)
+    return {"calibrated": True, "true_translation_mm": acc.translation_mm,
+            "true_rotation_deg": acc.rotation_deg}, result.parameters
+
+
 def _normalise(theta: np.ndarray) -> np.ndarray:
     lo, hi = JOINT_RANGES[:, 0], JOINT_RANGES[:, 1]
     return (2.0 * (theta - lo) / (hi - lo) - 1.0).astype(np.float32)
@@ -221,8 +258,7 @@ class PoseSelectionEnv(gym.Env):
         if terminated and self.reward_mode == "accuracy":
             outcome = self._calibrate()
             info.update(outcome)
-            reward = -outcome["true_translation_mm"] if outcome["calibrated"] else \
-                -self.failure_penalty
+            reward = -outcome["true_translation_mm"]
         return self._observation(), float(reward), terminated, truncated, info
 
     # --- helpers --------------------------------------------------------------------------
@@ -238,26 +274,20 @@ class PoseSelectionEnv(gym.Env):
 
     def _calibrate(self) -> dict[str, Any]:
         """Calibrate on the measured poses; true accuracy and verification RMS."""
-        from study.accuracy import AccuracyGrid
-        from study.calibration import calibrate, model_errors, rms_of
+        from study.calibration import model_errors, rms_of
 
         ids = np.array(sorted(self.order))
-        try:
-            result = calibrate(self.readings[ids], self.tracked_poses[ids])
-        except ValueError:                      # rank deficient: cannot be calibrated
-            return {"calibrated": False, "true_translation_mm": self.failure_penalty,
-                    "true_rotation_deg": 0.0, "verification_translation_mm": 0.0}
-        acc = AccuracyGrid(self.truth, None, 4).evaluate(result.parameters)
-        out = {"calibrated": True, "true_translation_mm": acc.translation_mm,
-               "true_rotation_deg": acc.rotation_deg, "verification_translation_mm": 0.0}
-        if self.verification:
+        out, params = calibration_outcome(self.readings[ids], self.tracked_poses[ids],
+                                          self.truth, None, self.failure_penalty)
+        out["verification_translation_mm"] = 0.0
+        if params is not None and self.verification:
             rng = self.np_random
             theta = spread_joint_angles(self.verification, rng)
             markers, bodies = true_marker_positions(theta, self.truth)
             tracked = measure(markers, bodies, rng, self.scenario.tracker)
             keep = tracked.passes_filter(self.scenario.tracker.cutoff_mm)
             readings = self.scenario.encoder.read(theta, self.truth.offsets, rng)
-            ver = rms_of(model_errors(readings[keep], tracked.poses[keep], result.parameters))
+            ver = rms_of(model_errors(readings[keep], tracked.poses[keep], params))
             out["verification_translation_mm"] = ver.translation_mm
         return out
 
