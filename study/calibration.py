@@ -12,13 +12,29 @@ handful of iterations from nominal and needs no bounds (a bound would bias the e
 its covariance). ``x_scale`` is the parameters' expected deviations, so millimetres and
 radians are balanced.
 
-Weights: ``weights="estimated"`` (default) solves once with the default tracker noise
-(0.2 mm, 0.3 deg), estimates the standard deviation of each of the six residual components
-from those residuals (``sqrt(sum r^2 / (N - p / 6))`` per component), and solves again with
-them, so translation and rotation rows, and the tracker's depth axis, are weighted by their
-own noise. A tuple ``(sigma_mm, sigma_deg)`` or an array of six sigmas fixes them.
+Objective: ``objective="weighted"`` (default) minimises the noise-weighted sum of squares:
+``weights="estimated"`` solves once with the default tracker noise (0.2 mm, 0.3 deg),
+estimates the standard deviation of each of the six residual components from those
+residuals, and solves again with them, so translation and rotation rows, and the tracker's
+depth axis, are weighted by their own noise. A tuple ``(sigma_mm, sigma_deg)`` or an array of
+six sigmas fixes them. ``objective="unweighted"`` is the paper's eq. (7): the plain sum of
+squared pose errors, translation in metres and rotation in radians (the units its index
+tables are in), with no weighting.
 
-Covariance: ``s^2 (J^T W J)^-1`` at the solution, with ``s^2 = ||r_w||^2 / (6n - p)``.
+Uncertainty (the same for both objectives): the residual components fall into four noise
+groups (:data:`NOISE_GROUPS`: lateral and depth translation, lateral and depth rotation of
+the camera frame); each group's noise level is estimated at the solution as
+``s_g^2 = sum r_g^2 / (rows_g - sum h)`` with the leverages ``h`` of the group's rows (so the
+degrees of freedom sum to ``6n - p``). The covariance is the group-wise sandwich
+``A^-1 (sum_g s_g^2 J_g^T J_g) A^-1`` with ``A = J^T J`` of the weighted Jacobian: ``s^2 A^-1``
+when the weights are right, and still right when they are not (the unweighted objective).
+The noise levels are estimates, so an estimate divided by its scale is Student-t, not
+normal: each parameter's effective degrees of freedom ``nu`` follow from Satterthwaite's
+formula over the groups, the reported ``std`` includes the t variance factor
+``nu / (nu - 2)`` (so ``E[z^2] = 1``), and :meth:`CalibrationResult.interval` gives t-based
+intervals. Before this, six sigmas estimated from 15 poses (about 12 degrees of freedom each)
+with ``s^2 (J^T W J)^-1`` made mean z^2 1.27 and 95 % intervals cover 92 %
+(``python -m study bench zscores`` measures it).
 """
 
 from __future__ import annotations
@@ -30,6 +46,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy import stats
 from scipy.optimize import OptimizeResult, least_squares
 
 from sim.kinematics import check_joint_angles, forward_kinematics, pose_and_jacobian
@@ -47,6 +64,16 @@ log = logging.getLogger(__name__)
 
 #: Default tracker noise for the first weighting pass: translation mm, rotation deg.
 DEFAULT_SIGMA = (0.2, 0.3)
+#: Row sigmas of the unweighted objective: 1 m for translation, 1 rad for rotation (mm, deg),
+#: i.e. the plain sum of squares in metres and radians.
+UNWEIGHTED_SIGMA = (1000.0, float(np.degrees(1.0)))
+OBJECTIVES: tuple[str, ...] = ("weighted", "unweighted")
+#: Which residual components share a noise level: an optical tracker's noise is the same
+#: across its two lateral axes and larger along its depth axis (z of the camera frame), for
+#: positions and for rotations alike, so x and y share a group and z is its own.
+NOISE_GROUPS: tuple[int, ...] = (0, 0, 1, 2, 2, 3)
+#: The objective ``reproduce`` and ``montecarlo`` use unless told otherwise.
+DEFAULT_OBJECTIVE = "weighted"
 #: Condition number (unit-norm columns) above which the start is reported ill-conditioned.
 ILL_CONDITIONED = 1e8
 
@@ -122,8 +149,12 @@ class CalibrationResult:
     x : ndarray, shape (p,)
         Identified model parameters (mm, rad).
     std : ndarray, shape (p,)
-        Standard deviations (mm, rad); NaN if the covariance is singular.
+        Standard deviations (mm, rad), including the Student-t variance factor of the
+        estimated noise levels; NaN if the covariance is singular or ``dof <= 2``.
     covariance : ndarray, shape (p, p)
+        Component-wise sandwich covariance (mm, rad), without the t factor.
+    dof : ndarray, shape (p,)
+        Effective (Satterthwaite) degrees of freedom of each parameter's std.
     converged : bool
     reason : StopReason
     message : str
@@ -132,7 +163,11 @@ class CalibrationResult:
         Jacobian evaluations of the final solve.
     function_evaluations : int
     sigma : ndarray, shape (6,)
-        Row sigmas used (mm x3, rad x3).
+        Row sigmas of the final solve (mm x3, rad x3).
+    noise : ndarray, shape (6,)
+        Noise std of each residual component estimated at the solution (mm x3, rad x3).
+    objective : str
+        ``"weighted"`` or ``"unweighted"``.
     residual_variance : float
         ``s^2`` of the weighted residuals.
     condition_number : float
@@ -151,12 +186,15 @@ class CalibrationResult:
     x: np.ndarray
     std: np.ndarray
     covariance: np.ndarray
+    dof: np.ndarray
     converged: bool
     reason: StopReason
     message: str
     iterations: int
     function_evaluations: int
     sigma: np.ndarray
+    noise: np.ndarray
+    objective: str
     residual_variance: float
     condition_number: float
     ill_conditioned: bool
@@ -165,6 +203,19 @@ class CalibrationResult:
     residuals: np.ndarray
     seconds: float
     scipy_result: OptimizeResult = field(repr=False)
+
+    def interval(self, level: float = 0.95) -> np.ndarray:
+        """Two-sided t-based confidence intervals, shape ``(p, 2)`` (mm, rad).
+
+        ``x -+ t_{(1+level)/2, dof} * sqrt(diag(covariance))``; NaN where the std is.
+        """
+        if not 0 < level < 1:
+            raise ValueError(f"confidence level must be in (0, 1), got {level}")
+        scale = np.sqrt(np.clip(np.diag(self.covariance), 0.0, None))
+        with np.errstate(invalid="ignore"):
+            half = stats.t.ppf(0.5 + level / 2, self.dof) * scale
+        half = np.where(np.isfinite(self.std), half, np.nan)
+        return np.stack([self.x - half, self.x + half], axis=1)
 
 
 def _check_inputs(q: Any, measured: Any, model: CalibrationModel) -> tuple[np.ndarray,
@@ -250,9 +301,61 @@ def _solve(q: np.ndarray, measured: np.ndarray, model: CalibrationModel, start: 
         model), ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=max_nfev)
 
 
+def component_noise(J: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Noise variance of each group of residual components, with leverage-based dof.
+
+    Parameters
+    ----------
+    J : ndarray, shape (6n, p)
+        Weighted Jacobian, pose-major rows.
+    r : ndarray, shape (6n,)
+        Weighted residuals at the solution.
+
+    Returns
+    -------
+    variance : ndarray, shape (n_groups,)
+        ``sum r_g^2 / dof_g`` over the rows of each group of :data:`NOISE_GROUPS`
+        (weighted units).
+    dof : ndarray, shape (n_groups,)
+        Rows of the group minus the sum of their leverages; sums to ``6n - p``.
+    """
+    q, _ = np.linalg.qr(J)
+    leverage = np.sum(q**2, axis=1).reshape(-1, 6)
+    groups = np.asarray(NOISE_GROUPS)
+    dof = np.bincount(groups, leverage.shape[0] - leverage.sum(axis=0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        variance = np.bincount(groups, np.sum(r.reshape(-1, 6) ** 2, axis=0)) / dof
+    return variance, dof
+
+
+def sandwich_covariance(J: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Group-wise sandwich covariance ``(p, p)`` and Satterthwaite dof ``(p,)``.
+
+    See the module docstring. Units are those of the columns of ``J``.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If ``J^T J`` is singular.
+    """
+    variance, dof_g = component_noise(J, r)
+    groups = np.asarray(NOISE_GROUPS)
+    A_inv = np.linalg.inv(J.T @ J)
+    rows = J.reshape(-1, 6, J.shape[1])
+    meat = np.zeros_like(A_inv)
+    terms = np.zeros((variance.size, J.shape[1]))    # each group's share of each variance
+    for g in range(variance.size):
+        Jg = rows[:, groups == g, :].reshape(-1, J.shape[1])
+        meat += variance[g] * Jg.T @ Jg
+        terms[g] = variance[g] * np.sum((Jg @ A_inv) ** 2, axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dof = terms.sum(axis=0) ** 2 / np.sum(terms**2 / dof_g[:, None], axis=0)
+    return A_inv @ meat @ A_inv, dof
+
+
 def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel = "paper18",
               start: Parameters | None = None, weights: Any = "estimated",
-              max_nfev: int = 200) -> CalibrationResult:
+              max_nfev: int = 200, objective: str = DEFAULT_OBJECTIVE) -> CalibrationResult:
     """Identify the model's parameters from encoder angles and tracker poses.
 
     Parameters
@@ -266,9 +369,12 @@ def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel
     start : Parameters, optional
         Start (default nominal); parameters outside the model keep these values.
     weights : "estimated", (sigma_mm, sigma_deg) or array of six sigmas
-        Row weighting (see the module docstring).
+        Row weighting of the weighted objective (see the module docstring).
     max_nfev : int
         Function-evaluation cap per solve.
+    objective : {"weighted", "unweighted"}
+        Noise-weighted least squares, or the paper's plain sum of squared pose errors in
+        metres and radians (then ``weights`` must stay ``"estimated"``).
 
     Returns
     -------
@@ -277,17 +383,25 @@ def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel
     Raises
     ------
     ValueError
-        Bad shapes, NaN, too few poses, or a rank-deficient design (the message says which
-        parameters cannot be told apart and what to do).
+        Bad shapes, NaN, too few poses, an unknown objective, or a rank-deficient design (the
+        message says which parameters cannot be told apart and what to do).
     """
     t0 = time.perf_counter()
     m = get_model(model)
     q, measured = _check_inputs(q, measured, m)
     start = start or Parameters.nominal()
-    sigma = _sigma_rows(DEFAULT_SIGMA if isinstance(weights, str) else weights)
+    if objective not in OBJECTIVES:
+        raise ValueError(f"unknown objective {objective!r}; choose one of {list(OBJECTIVES)}")
     if isinstance(weights, str) and weights != "estimated":
         raise ValueError(f"unknown weights {weights!r}; use 'estimated', (sigma_mm, sigma_deg) "
                          "or six sigmas")
+    if objective == "unweighted":
+        if not isinstance(weights, str):
+            raise ValueError("the unweighted objective takes no weights; drop weights= or use "
+                             "objective='weighted'")
+        sigma = _sigma_rows(UNWEIGHTED_SIGMA)
+    else:
+        sigma = _sigma_rows(DEFAULT_SIGMA if isinstance(weights, str) else weights)
     _, jac0 = pose_and_jacobian(q, start)
     stacked = (jac0[:, :, m.indices] / sigma[None, :, None]).reshape(-1, m.n_parameters)
     sv = np.linalg.svd(normalise_columns(stacked), compute_uv=False)
@@ -302,31 +416,37 @@ def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel
                     "number %.3g > %.0e): some parameters are barely identifiable from these "
                     "poses", condition, ILL_CONDITIONED)
     result = _solve(q, measured, m, start, sigma, max_nfev)
-    if isinstance(weights, str):
-        r = result.fun.reshape(-1, 6) * sigma
-        n = r.shape[0]
-        dof = max(n - m.n_parameters / 6.0, 1.0)
-        estimated = np.sqrt(np.sum(r**2, axis=0) / dof)
+    if objective == "weighted" and isinstance(weights, str):
+        variance, _ = component_noise(result.jac, result.fun)
+        estimated = sigma * np.sqrt(variance[list(NOISE_GROUPS)])
         if np.all(estimated > 1e-12 * np.maximum(sigma, 1.0)):
             sigma = estimated
             result = _solve(q, measured, m, Parameters.from_vector(result.x, m, base=start),
                             sigma, max_nfev)
     J = result.jac
-    dof = J.shape[0] - m.n_parameters
-    s2 = float(result.fun @ result.fun / dof) if dof > 0 else float("nan")
+    dof_total = J.shape[0] - m.n_parameters
+    s2 = float(result.fun @ result.fun / dof_total) if dof_total > 0 else float("nan")
     try:
-        cov = s2 * np.linalg.inv(J.T @ J)
-        std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+        cov, dof = sandwich_covariance(J, result.fun)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            factor = np.where(dof > 2, dof / (dof - 2), np.nan)
+        std = np.sqrt(np.clip(np.diag(cov), 0.0, None) * factor)
+        if not np.all(np.isfinite(std)):
+            log.warning("too few poses for a finite standard deviation of %s (effective "
+                        "degrees of freedom <= 2); add poses",
+                        [m.parameter_names[i] for i in np.flatnonzero(~np.isfinite(std))])
     except np.linalg.LinAlgError:
         cov = np.full((m.n_parameters, m.n_parameters), np.nan)
         std = np.full(m.n_parameters, np.nan)
+        dof = np.full(m.n_parameters, np.nan)
+    noise = sigma * np.sqrt(component_noise(J, result.fun)[0][list(NOISE_GROUPS)])
     reason = StopReason(int(result.status))
     if not reason.converged:
         log.warning("calibration did not converge: %s (%s)", reason.name, result.message)
     identified = Parameters.from_vector(result.x, m, base=start)
     residuals = model_errors(q, measured, identified)
     return CalibrationResult(
-        m, identified, result.x.copy(), std, cov, reason.converged, reason,
-        str(result.message), int(result.njev or 0), int(result.nfev), sigma, s2, condition,
-        condition > ILL_CONDITIONED, rms_of(model_errors(q, measured, start)),
+        m, identified, result.x.copy(), std, cov, dof, reason.converged, reason,
+        str(result.message), int(result.njev or 0), int(result.nfev), sigma, noise, objective,
+        s2, condition, condition > ILL_CONDITIONED, rms_of(model_errors(q, measured, start)),
         rms_of(residuals), residuals, time.perf_counter() - t0, result)

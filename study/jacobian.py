@@ -5,8 +5,13 @@ Blocks have shape ``(n_poses, 6, n_params)``; rows are ``[dx, dy, dz]`` (mm, tra
 then ``[wx, wy, wz]`` (rad, small rotation vector in the tracker frame); columns are the
 model's parameters in model order, per mm for lengths and per rad for angles.
 
-Every observability index depends on these units and on the two options below, so they are
-explicit and travel with the blocks (:class:`IdentificationJacobian`):
+Every observability index depends on these units and on the three options below, so they are
+explicit and travel with the blocks (:class:`IdentificationJacobian`); :mod:`study.conventions`
+bundles them with the spectrum into one named setting:
+
+- ``length_unit``: ``"mm"`` (the internal unit) or ``"m"``: translation rows in metres and
+  length columns per metre. With noise row weighting and non-trivial column scaling the unit
+  cancels; without them it decides which directions dominate the spectrum;
 
 - ``row_weighting``: ``"none"`` or ``"noise"`` (divide translation rows by the tracker's
   translation noise std in mm, rotation rows by its rotation noise std in rad, so rows are
@@ -32,6 +37,9 @@ from sim.parameters import (
 )
 from sim.transforms import rotation_log
 
+LENGTH_UNITS: tuple[str, ...] = ("mm", "m")
+#: Millimetres per length unit.
+MM_PER_UNIT = {"mm": 1.0, "m": 1000.0}
 ROW_WEIGHTINGS: tuple[str, ...] = ("none", "noise")
 COLUMN_SCALINGS: tuple[str, ...] = ("none", "unit", "expected")
 
@@ -57,6 +65,9 @@ class IdentificationJacobian:
         parameter step ``u * column_scale`` (mm, rad).
     row_weighting, column_scaling : str
         The options used.
+    length_unit : str
+        ``"mm"`` or ``"m"``: unit of the translation rows (unless noise-weighted) and of the
+        length columns (unless scaled).
 
     """
 
@@ -66,6 +77,7 @@ class IdentificationJacobian:
     column_scale: np.ndarray
     row_weighting: str
     column_scaling: str
+    length_unit: str = "mm"
 
     @property
     def stacked(self) -> np.ndarray:
@@ -74,8 +86,9 @@ class IdentificationJacobian:
 
     def describe(self) -> str:
         """One line naming the conventions, to print next to every index table."""
-        return (f"model={self.model.name} (p={self.model.n_parameters}), rows=mm|rad, "
-                f"row weighting={self.row_weighting}, column scaling={self.column_scaling}")
+        return (f"model={self.model.name} (p={self.model.n_parameters}), rows="
+                f"{self.length_unit}|rad, row weighting={self.row_weighting}, column scaling="
+                f"{self.column_scaling}")
 
 
 def _check_option(value: str, allowed: tuple[str, ...], what: str) -> None:
@@ -98,13 +111,23 @@ def row_weights(row_weighting: str, noise_std: tuple[float, float] = DEFAULT_NOI
 def apply_conventions(raw: np.ndarray, model: CalibrationModel, row_weighting: str = "none",
                       column_scaling: str = "none",
                       noise_std: tuple[float, float] = DEFAULT_NOISE_STD,
-                      ) -> IdentificationJacobian:
-    """Weight rows and scale columns of raw blocks ``(n, 6, p)`` (mm|rad per mm|rad)."""
+                      length_unit: str = "mm") -> IdentificationJacobian:
+    """Convert units, weight rows and scale columns of raw blocks ``(n, 6, p)``.
+
+    ``raw`` is in the internal units (rows mm|rad, columns per mm|rad). With
+    ``length_unit="m"`` the translation rows are divided by 1000 (unless noise weighting
+    makes them dimensionless) and the length columns multiplied by 1000 (unless a column
+    scaling makes them dimensionless).
+    """
     _check_option(column_scaling, COLUMN_SCALINGS, "column scaling")
+    _check_option(length_unit, LENGTH_UNITS, "length unit")
     weights = row_weights(row_weighting, noise_std)
+    per_unit = MM_PER_UNIT[length_unit]
+    if row_weighting == "none":
+        weights[:3] /= per_unit
     blocks = raw * weights[None, :, None]
     if column_scaling == "none":
-        scale = np.ones(model.n_parameters)
+        scale = np.array([per_unit if spec.kind == "length" else 1.0 for spec in model.specs])
     elif column_scaling == "expected":
         scale = expected_deviations(model)
     else:
@@ -115,14 +138,14 @@ def apply_conventions(raw: np.ndarray, model: CalibrationModel, row_weighting: s
                              "column at these poses (not observable); drop them from the model")
         scale = 1.0 / norms
     return IdentificationJacobian(blocks * scale[None, None, :], model, weights, scale,
-                                  row_weighting, column_scaling)
+                                  row_weighting, column_scaling, length_unit)
 
 
 def identification_jacobian(q: np.ndarray, params: Parameters | None = None,
                             model: str | CalibrationModel = "paper18",
                             row_weighting: str = "none", column_scaling: str = "none",
                             noise_std: tuple[float, float] = DEFAULT_NOISE_STD,
-                            ) -> IdentificationJacobian:
+                            length_unit: str = "mm") -> IdentificationJacobian:
     """Analytic identification Jacobian blocks.
 
     Parameters
@@ -137,6 +160,8 @@ def identification_jacobian(q: np.ndarray, params: Parameters | None = None,
         See the module docstring.
     noise_std : (float, float)
         Tracker translation (mm) and rotation (deg) noise std for ``row_weighting="noise"``.
+    length_unit : {"mm", "m"}
+        Unit of lengths in rows and columns (see :func:`apply_conventions`).
 
     Returns
     -------
@@ -146,7 +171,8 @@ def identification_jacobian(q: np.ndarray, params: Parameters | None = None,
     """
     m = get_model(model)
     _, jac = pose_and_jacobian(q, params)
-    return apply_conventions(jac[:, :, m.indices], m, row_weighting, column_scaling, noise_std)
+    return apply_conventions(jac[:, :, m.indices], m, row_weighting, column_scaling, noise_std,
+                             length_unit)
 
 
 def numerical_identification_jacobian(q: np.ndarray, params: Parameters | None = None,

@@ -37,9 +37,10 @@ from study.accuracy import (
     recovery_rms,
     truth_from_record,
 )
-from study.calibration import calibrate, model_errors, rms_of
+from study.calibration import DEFAULT_OBJECTIVE, calibrate, model_errors, rms_of
+from study.conventions import Conventions, get_conventions
 from study.indices import CRITERIA
-from study.jacobian import IdentificationJacobian, identification_jacobian
+from study.jacobian import IdentificationJacobian
 from study.selection import (
     BOUNDED_CRITERIA,
     Problem,
@@ -88,10 +89,13 @@ class ProtocolConfig:
         Subsets drawn per random-search trial (10 and 100).
     model : str
         Calibration model and columns of the blocks.
-    spectrum, row_weighting, column_scaling : str
-        Index conventions (printed with every index table).
+    conventions : Conventions
+        Index conventions (printed with every index table); default the ``paper`` preset
+        (metres, eigenvalues of JᵀJ), the one whose values match the paper's tables.
     noise_scale : float
         Scales every random measurement error.
+    objective : {"unweighted", "weighted"}
+        Calibration objective (see :func:`study.calibration.calibrate`).
     """
 
     scenario: str = "paper"
@@ -102,10 +106,9 @@ class ProtocolConfig:
     random_trials: int = 10
     random_iterations: tuple[int, ...] = (10, 100)
     model: str = "paper18"
-    spectrum: str = "singular"
-    row_weighting: str = "none"
-    column_scaling: str = "none"
+    conventions: Conventions = field(default_factory=get_conventions)
     noise_scale: float = 1.0
+    objective: str = DEFAULT_OBJECTIVE
 
 
 @dataclass
@@ -173,9 +176,10 @@ class StudyResult:
 
 def _calibration_row(label: str, method: str, criterion: str, ids: np.ndarray,
                      pool: pd.DataFrame, verification: pd.DataFrame, truth: TrueRobot,
-                     model: str, grid: AccuracyGrid) -> CalibrationRow:
+                     model: str, grid: AccuracyGrid, objective: str) -> CalibrationRow:
     chosen = pool.iloc[np.sort(ids)]
-    result = calibrate(encoder_angles(chosen), measured_poses(chosen), model)
+    result = calibrate(encoder_angles(chosen), measured_poses(chosen), model,
+                       objective=objective)
     ver = rms_of(model_errors(encoder_angles(verification), measured_poses(verification),
                               result.parameters))
     rec = parameter_recovery(result.x, result.std, truth.params, result.model)
@@ -207,9 +211,8 @@ def run_case(spec: CaseSpec, pool: pd.DataFrame, verification: pd.DataFrame,
     """Selection and calibration of one case (see the module docstring)."""
     seconds: dict[str, float] = {}
     t0 = time.perf_counter()
-    blocks = identification_jacobian(encoder_angles(pool), None, config.model,
-                                     config.row_weighting, config.column_scaling)
-    problem = Problem(blocks.blocks, "O1", config.spectrum)
+    blocks = config.conventions.blocks(encoder_angles(pool), config.model)
+    problem = Problem(blocks.blocks, "O1", config.conventions.spectrum)
     problem.check_k(spec.k)
     full = evaluate_subsets(problem, np.arange(spec.pool)[None])[0]
     baseline = random_subsets(spec.pool, spec.k, config.random_subsets, rng_baseline)
@@ -253,7 +256,7 @@ def run_case(spec: CaseSpec, pool: pd.DataFrame, verification: pd.DataFrame,
     for label, method, crit, ids in tqdm(jobs, desc=f"case {spec.name}: calibrations",
                                          disable=not progress, leave=False):
         rows.append(_calibration_row(label, method, crit, ids, pool, verification,
-                                     truth, config.model, grid))
+                                     truth, config.model, grid, config.objective))
     seconds["calibration"] = time.perf_counter() - t0
     return CaseResult(spec, blocks, pool, dict(zip(CRITERIA, map(float, full), strict=True)),
                       baseline, baseline_values, elim, random_best, random_sets, exhaustive,
