@@ -1,4 +1,7 @@
-"""Relative joint encoders: offset, resolution, backlash. Readings in rad (files: degrees)."""
+"""Relative joint encoders on the joints: offset, eccentricity, backlash, resolution.
+
+Readings in rad (files: degrees).
+"""
 
 from __future__ import annotations
 
@@ -14,9 +17,11 @@ COUNTS_PER_REVOLUTION = 20_000
 class EncoderModel:
     """Encoders on J1, J2, J4, J5.
 
-    A reading is ``theta - offset + backlash``, rounded to the resolution. Relative encoders
-    are zeroed at power-up near the zero configuration, so ``offset`` (a chain parameter,
-    about a degree) is what calibration identifies.
+    A reading is ``theta - offset + eccentricity * sin(theta) + backlash``, rounded to the
+    resolution. Relative encoders are zeroed at power-up near the zero configuration, so
+    ``offset`` (a chain parameter, about a degree) is what calibration identifies; the
+    eccentricity term (a disc mounted off its shaft's centre reads a once-per-revolution
+    sinusoid, here with its zero at the zero configuration) is not in any model.
 
     Attributes
     ----------
@@ -25,10 +30,13 @@ class EncoderModel:
     backlash_deg : float
         Full backlash (deg): each reading is off by +-backlash/2, the sign drawn per pose and
         joint (the side the joint last approached from).
+    eccentricity_deg : float
+        Amplitude of the once-per-revolution eccentricity error (deg).
     """
 
     resolution_deg: float = 360.0 / COUNTS_PER_REVOLUTION
     backlash_deg: float = 0.0
+    eccentricity_deg: float = 0.0
 
     def read(self, theta: np.ndarray, offsets: np.ndarray, rng: np.random.Generator,
              noise_scale: float = 1.0) -> np.ndarray:
@@ -50,7 +58,8 @@ class EncoderModel:
         ndarray, shape (n, 4)
             Readings (rad).
         """
-        reading = np.asarray(theta, dtype=float) - offsets
+        theta = np.asarray(theta, dtype=float)
+        reading = theta - offsets + np.radians(self.eccentricity_deg) * np.sin(theta)
         sides = rng.choice([-1.0, 1.0], size=reading.shape)
         reading = reading + sides * 0.5 * np.radians(self.backlash_deg) * noise_scale
         step = np.radians(self.resolution_deg) * noise_scale

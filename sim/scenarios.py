@@ -9,11 +9,15 @@ backlash); it does not change the true robot.
   exact, the tool definition is right; tracker noise only. The calibration model is exact,
   so identified parameters can be compared with the truth and their reported standard
   deviations checked.
-- ``paper``: the sources a real prototype has: encoder offsets of about a degree (they
-  dominate the initial error), millimetre length errors, the J1/J4 misalignments and axis
-  tilts the 18-parameter model ignores, a longer second parallelogram bar, compliant servos
-  holding the platform against gravity, encoder resolution and backlash, marker-definition
-  errors. Tuned so the simulated study lands near the paper's magnitudes (Table 8).
+- ``paper``: the sources a real prototype has, and only those. The wires hold the platform
+  against gravity (feed-forward tensions, servos correct the rest) and the encoders sit on
+  the joints, so a deflection of the actuation that moves a joint is read by its encoder and
+  is not an error. What the encoders cannot see is (each magnitude's reason is beside it in
+  ``SCENARIOS``): encoder offsets, link-length and twist tolerances, the J1/J4 axis
+  misalignments and tilts the 18-parameter model ignores, a second parallelogram bar off by
+  a machining tolerance, encoder eccentricity, backlash and resolution on the joint side,
+  marker-definition errors, tracker noise with outliers. Magnitudes within those physical
+  ranges were chosen so the simulated study lands near the paper's Table 8.
 """
 
 from __future__ import annotations
@@ -141,6 +145,7 @@ class Scenario:
             "servo_kp": self.model_options.servo_kp,
             "encoder_resolution_deg": self.encoder.resolution_deg,
             "encoder_backlash_deg": self.encoder.backlash_deg,
+            "encoder_eccentricity_deg": self.encoder.eccentricity_deg,
             "tracker": {k: getattr(self.tracker, k) for k in self.tracker.__dataclass_fields__},
         }
 
@@ -172,12 +177,32 @@ SCENARIOS: dict[str, Scenario] = {
         "tracker noise only (Gaussian, no outliers)", MODELS["paper18"].parameter_names,
         tracker=TrackerModel(outlier_probability=0.0)),
     "paper": Scenario(
-        "paper", "the prototype's error sources, tuned to the paper's magnitudes",
-        MODELS["full"].parameter_names, offset_std_deg=0.75, length_std_mm=3.0,
-        angle_std_deg=0.15, misalignment_std_deg=0.95, axis_tilt_std_deg=0.9,
-        bar2_delta_std_mm=2.0, marker_error_std_mm=0.2, compliant=True,
+        "paper", "the prototype's error sources (encoders on the joints, gravity held by the "
+        "wires), magnitudes chosen within physical ranges to land near the paper's Table 8",
+        MODELS["full"].parameter_names,
+        # relative encoders zeroed by eye at power-up near the zero configuration
+        offset_std_deg=0.75,
+        # joint centres of a hand-assembled prototype vs its drawings: a few mm
+        length_std_mm=3.0,
+        # twists between nominally perpendicular/parallel axes: machined plates, 0.15 deg
+        angle_std_deg=0.15,
+        # J1/J4 bearing housings bolted on by hand without dowels: 1.3 deg is 2.3 mm over a
+        # 100 mm housing (the paper's 18-parameter model assumes zero)
+        misalignment_std_deg=1.3,
+        # J1/J4 axis tilts within the same housings, in no model: 1.2 deg
+        axis_tilt_std_deg=1.2,
+        # second parallelogram bar: a machining tolerance of 0.3 mm on 400 mm (coupler
+        # turns by about 0.2 deg over the 80 mm pivot spacing)
+        bar2_delta_std_mm=0.3,
+        # non-rigid marker-definition error; with the tracker noise it gives the paper's
+        # fit errors (mean 0.23 mm, range 0.1-1.5 mm)
+        marker_error_std_mm=0.2,
+        compliant=True,
+        # servo stiffness of the position loop that corrects what the wires leave
         model_options=ModelOptions(servo_kp=700.0),
-        encoder=EncoderModel(backlash_deg=0.05), fixed_magnitude=True),
+        # joint-side encoders: set-screw coupling play 0.1 deg, disc eccentricity 0.02 mm
+        # on a 30 mm radius (0.04 deg), 20,000 counts per revolution
+        encoder=EncoderModel(backlash_deg=0.1, eccentricity_deg=0.04), fixed_magnitude=True),
 }
 
 

@@ -4,9 +4,11 @@ Pipeline for each candidate pose (drawn in rounds until enough are kept):
 
 1. commanded joint angles from a seeded Latin hypercube over the joint ranges
    (well spread);
-2. placement of the true mechanism in MuJoCo: exact, or servo-held and settled (``paper``);
+2. placement of the true mechanism in MuJoCo: exact, or held against gravity by the
+   tensioned wires (feed-forward) and the servos, then settled (``paper``);
 3. wire tension feasibility (the wires can only pull);
-4. encoder readings (offset, resolution, backlash);
+4. encoder readings of the settled joint angles (the encoders sit on the joints): offset,
+   resolution, eccentricity, backlash;
 5. tracker: noisy markers, volume and visibility, rigid fit, fit error;
 6. the fit-error cut-off (0.30 mm by default).
 
@@ -64,16 +66,18 @@ def measure_poses(mechanism: Mechanism, scenario: Scenario, commanded: np.ndarra
     """Place, check, read and track a batch of commanded poses; keep the good ones."""
     n = commanded.shape[0]
     if scenario.compliant:
-        placement = mechanism.place_compliant(commanded)
+        placement = mechanism.place_compliant(commanded, wires=True)
         theta = placement.qpos[:, [0, 1, 3, 4]]
     else:
         placement = mechanism.place_exact(commanded)
         theta = commanded
+        _, feasible = mechanism.wire_tensions(placement.qpos)
+        for i in np.flatnonzero(~feasible):
+            placement.reasons[i] = placement.reasons[i] or "no feasible wire tension"
     reasons = list(placement.reasons)
-    _, feasible = mechanism.wire_tensions(placement.qpos)
-    for i in np.flatnonzero(~feasible):
-        reasons[i] = reasons[i] or "no feasible wire tension"
-    readings = scenario.encoder.read(commanded, mechanism.truth.offsets, rng, noise_scale)
+    # the encoders sit on the joints: they read where the joints settled, not the command
+    readings = scenario.encoder.read(np.where(np.isfinite(theta), theta, commanded),
+                                     mechanism.truth.offsets, rng, noise_scale)
     markers = placement.markers
     finite = np.all(np.isfinite(markers), axis=(1, 2))
     body = np.full((n, 4, 4), np.nan)

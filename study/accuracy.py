@@ -1,12 +1,14 @@
 """What the paper could not measure: accuracy against the true robot.
 
 - :class:`AccuracyGrid`: RMS pose error of an identified model
-  against the true mechanism over a dense grid of the joint ranges, noise-free: the
-  mechanism is commanded to each grid pose, ideal encoders read the commanded angles minus
-  the true offsets, and the true marker-body pose (every error source of the truth: axis
-  tilts, bar mismatch and, for a compliant robot, the servo sag under gravity) is compared
-  with what the identified model predicts from those readings. The grid is cell-centred
-  (6 points per joint, 1,296 poses), so it weighs the workspace uniformly.
+  against the true mechanism over a dense grid of the joint ranges, noise-free: the joints
+  stand at each grid pose, ideal encoders (on the joints) read those angles minus the true
+  offsets, and the true marker-body pose (every geometric error source of the truth: axis
+  tilts, bar mismatch, marker-definition errors) is compared with what the identified model
+  predicts from those readings. A deflection of the actuation that moves a joint is seen by
+  its encoder, so it moves the grid point, not the error: the grid needs no compliant
+  placement. The grid is cell-centred (6 points per joint, 1,296 poses), so it weighs the
+  workspace uniformly.
 - :func:`parameter_recovery`: identified minus true, and z-scores against the reported
   standard deviations.
 """
@@ -43,25 +45,13 @@ class AccuracyGrid:
     ----------
     truth : TrueRobot
         The mechanism.
-    options : ModelOptions, optional
-        Servo gains: when given, the mechanism is servo-held (compliant) at each grid pose.
     points : int
         Grid points per joint.
     """
 
-    def __init__(self, truth: TrueRobot, options: Any = None,
-                 points: int = GRID_POINTS) -> None:
-        commanded = workspace_grid(points)
-        if options is None:
-            physical = commanded
-        else:
-            from sim.placement import Mechanism
-
-            placement = Mechanism(truth, options).place_compliant(commanded)
-            keep = placement.accepted
-            commanded = commanded[keep]
-            physical = placement.qpos[keep][:, [0, 1, 3, 4]]
-        self.readings = commanded - truth.offsets
+    def __init__(self, truth: TrueRobot, points: int = GRID_POINTS) -> None:
+        physical = workspace_grid(points)
+        self.readings = physical - truth.offsets
         self.true_poses = true_tool_poses(physical, truth)
 
     def evaluate(self, identified: Parameters) -> Rms:
@@ -71,13 +61,8 @@ class AccuracyGrid:
 
 
 def grid_for_record(record: dict[str, Any], points: int = GRID_POINTS) -> AccuracyGrid:
-    """The accuracy grid of a ``truth.json`` record (compliant if its scenario was)."""
-    from sim.mjcf import ModelOptions
-
-    budget = record.get("error_budget", {})
-    options = (ModelOptions(servo_kp=float(budget["servo_kp"])) if budget.get("compliant")
-               else None)
-    return AccuracyGrid(truth_from_record(record), options, points)
+    """The accuracy grid of a ``truth.json`` record."""
+    return AccuracyGrid(truth_from_record(record), points)
 
 
 def truth_from_record(record: dict[str, Any]) -> TrueRobot:

@@ -91,12 +91,11 @@ class ActivePoseEnv(gym.Env):
     def _measure(self, theta: np.ndarray) -> tuple[str, np.ndarray | None, np.ndarray | None]:
         mech = self._mechanism
         sc = self.scenario
-        placement = (mech.place_compliant(theta[None]) if sc.compliant
+        placement = (mech.place_compliant(theta[None], wires=True) if sc.compliant
                      else mech.place_exact(theta[None]))
         if not placement.accepted[0]:
             return placement.reasons[0], None, None
-        _, feasible = mech.wire_tensions(placement.qpos)
-        if not feasible[0]:
+        if not sc.compliant and not mech.wire_tensions(placement.qpos)[1][0]:
             return "no feasible wire tension", None, None
         body, _ = rigid_fit(self.truth.markers, placement.markers)
         tracked = measure(placement.markers, body, self.np_random, sc.tracker)
@@ -104,7 +103,8 @@ class ActivePoseEnv(gym.Env):
             return "not visible to the tracker", None, None
         if not tracked.passes_filter(sc.tracker.cutoff_mm)[0]:
             return "fit error above the cut-off", None, None
-        reading = sc.encoder.read(theta[None], self.truth.offsets, self.np_random)[0]
+        settled = placement.qpos[:, [0, 1, 3, 4]]        # the encoders sit on the joints
+        reading = sc.encoder.read(settled, self.truth.offsets, self.np_random)[0]
         return "", reading, tracked.poses[0]
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool,
@@ -140,9 +140,8 @@ class ActivePoseEnv(gym.Env):
         return self._observation(), float(reward), terminated, truncated, info
 
     def _calibrate(self) -> dict[str, Any]:
-        options = self.scenario.model_options if self.scenario.compliant else None
         outcome, _ = calibration_outcome(np.array(self.readings), np.array(self.poses),
-                                         self.truth, options, self.failure_penalty)
+                                         self.truth, self.failure_penalty)
         return outcome
 
     def _observation(self) -> dict[str, np.ndarray]:

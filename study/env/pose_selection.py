@@ -87,7 +87,7 @@ class InformationState:
 
 
 def calibration_outcome(readings: np.ndarray, poses: np.ndarray, truth: Any,
-                        options: Any, failure_penalty: float) -> tuple[dict[str, Any], Any]:
+                        failure_penalty: float) -> tuple[dict[str, Any], Any]:
     """Calibrate on measured poses and score the result against the true robot.
 
     Parameters
@@ -98,8 +98,6 @@ def calibration_outcome(readings: np.ndarray, poses: np.ndarray, truth: Any,
         Tracker poses (mm).
     truth : TrueRobot
         The episode's robot.
-    options : ModelOptions or None
-        Servo gains when the true robot is compliant (see ``study.accuracy.AccuracyGrid``).
     failure_penalty : float
         Reported as the true translation error (mm) when the poses cannot be calibrated.
 
@@ -118,7 +116,7 @@ def calibration_outcome(readings: np.ndarray, poses: np.ndarray, truth: Any,
     except ValueError:                          # rank deficient: cannot be calibrated
         return {"calibrated": False, "true_translation_mm": float(failure_penalty),
                 "true_rotation_deg": 0.0}, None
-    acc = AccuracyGrid(truth, options, 4).evaluate(result.parameters)
+    acc = AccuracyGrid(truth, 4).evaluate(result.parameters)
     return {"calibrated": True, "true_translation_mm": acc.translation_mm,
             "true_rotation_deg": acc.rotation_deg}, result.parameters
 
@@ -278,7 +276,7 @@ class PoseSelectionEnv(gym.Env):
 
         ids = np.array(sorted(self.order))
         out, params = calibration_outcome(self.readings[ids], self.tracked_poses[ids],
-                                          self.truth, None, self.failure_penalty)
+                                          self.truth, self.failure_penalty)
         out["verification_translation_mm"] = 0.0
         if params is not None and self.verification:
             rng = self.np_random
