@@ -128,26 +128,49 @@ def _load_blocks(path: str) -> np.ndarray:
     return arr.astype(float)
 
 
+def _one_convention(conventions: list) -> object:
+    if len(conventions) != 1:
+        raise UsageError("this command takes one --conventions preset; montecarlo takes a "
+                         "comma-separated list")
+    return conventions[0]
+
+
+def _convention_options(conv: object) -> str:
+    """The options that reproduce ``conv`` on the command line."""
+    from study.conventions import FIELDS, PRESETS
+
+    if conv.name != "custom":
+        return f"--conventions {conv.name}"
+    values = " ".join(f"--{f.replace('_', '-')} {getattr(conv, f)}" for f in FIELDS)
+    return f"--conventions {next(iter(PRESETS))} {values}"
+
+
 def cmd_select(args: argparse.Namespace) -> int:
     """Select poses from blocks (a .npy file or a data set folder)."""
-    from study.indices import check_criterion, check_spectrum
+    from study.conventions import from_arguments
+    from study.indices import check_criterion
     from study.selection import SEARCHES, select
 
     criterion = check_criterion(args.criterion)
-    check_spectrum(args.spectrum)
+    conv = _one_convention(from_arguments(args))
     if args.search not in SEARCHES:
         raise UsageError(f"unknown search {args.search!r}; choose one of {list(SEARCHES)}")
     if args.blocks and args.dataset:
         raise UsageError("give either --blocks FILE.npy or a data set folder, not both")
     if args.blocks:
         blocks, source = _load_blocks(args.blocks), args.blocks
-        conventions = "blocks used as given"
+        if (args.length_unit or args.row_weighting or args.column_scaling) is not None:
+            raise UsageError("--length-unit, --row-weighting and --column-scaling apply to "
+                             "blocks the harness computes from a data set; blocks from "
+                             "--blocks are used as given (only --spectrum applies)")
+        conventions = {"name": "as given", "length_unit": "as given",
+                       "spectrum": conv.spectrum, "row_weighting": "as given",
+                       "column_scaling": "as given"}
     elif args.dataset:
         from study.datasets import dataset_blocks
 
-        ij = dataset_blocks(args.dataset, model=args.model, row_weighting=args.row_weighting,
-                            column_scaling=args.column_scaling)
-        blocks, source, conventions = ij.blocks, args.dataset, ij.describe()
+        ij = dataset_blocks(args.dataset, model=args.model, conventions=conv)
+        blocks, source, conventions = ij.blocks, args.dataset, conv.to_dict()
     else:
         raise UsageError("no input: give --blocks FILE.npy or a data set folder")
     if args.export_blocks:
@@ -156,15 +179,15 @@ def cmd_select(args: argparse.Namespace) -> int:
         raise UsageError(f"--iterations must be >= 1, got {args.iterations}")
     rng = np.random.default_rng(args.seed)
     result = select(blocks, args.k, criterion, args.search, rng=rng,
-                    iterations=args.iterations, spectrum=args.spectrum,
+                    iterations=args.iterations, spectrum=conv.spectrum,
                     with_bound=not args.no_bound, progress=not args.json)
     out = result.to_dict()
     out.update({"source": source, "conventions": conventions, "seed": args.seed})
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
-    print(f"{result.search} search, {criterion} ({args.spectrum} spectrum), {args.k} of "
-          f"{result.n_poses} poses from {source}; {conventions}")
+    print(f"{result.search} search, {criterion}, {args.k} of {result.n_poses} poses from "
+          f"{source}; " + ", ".join(f"{k} {v}" for k, v in conventions.items()))
     print(f"  value {result.value:.6g} (rank {result.rank})"
           + (f", certified bound {result.bound:.6g}, gap {100 * result.gap:.3f}%"
              if result.gap is not None else ""))
@@ -207,7 +230,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     from study.report_calibration import calibration_report, format_report
 
     ids = parse_ids(args.poses) if args.poses else None
-    report = calibration_report(args.dataset, ids, args.model)
+    report = calibration_report(args.dataset, ids, args.model, args.objective)
     if args.json:
         print(json.dumps(report, indent=2))
     else:
@@ -234,23 +257,25 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     import time
 
     from sim.scenarios import get_scenario
-    from study.indices import check_spectrum
+    from study.conventions import from_arguments
     from study.protocol import ProtocolConfig, run_protocol
     from study.report import write_report
 
     get_scenario(args.scenario)
-    check_spectrum(args.spectrum)
+    conv = _one_convention(from_arguments(args))
     t0 = time.perf_counter()
-    config = ProtocolConfig(scenario=args.scenario, seed=args.seed, spectrum=args.spectrum,
-                            model=args.model)
+    config = ProtocolConfig(scenario=args.scenario, seed=args.seed, conventions=conv,
+                            model=args.model, objective=args.objective)
     study = run_protocol(config, progress=True)
     command = (f"python -m study reproduce --scenario {args.scenario} --seed {args.seed} "
-               f"--spectrum {args.spectrum} --model {args.model}")
+               f"--model {args.model} --objective {args.objective} "
+               + _convention_options(conv))
     info = write_report(study, args.out, command, spread_seeds=0 if args.no_spread else 10,
                         figures=not args.no_figures, render=not args.no_figures)
     total = time.perf_counter() - t0
     a = info.get("calibration_full_pool_case_a", {})
-    print(f"study written to {args.out}/report.md ({args.scenario} scenario, seed {args.seed})")
+    print(f"study written to {args.out}/report.md ({args.scenario} scenario, seed {args.seed}; "
+          f"{conv.describe()}; objective {args.objective})")
     if a:
         t, r = a["translation_mm"], a["rotation_deg"]
         print(f"  case A, full set of 20: translation {t['initial']:.2f} / {t['final']:.2f} / "
@@ -258,6 +283,13 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
               f"{r['verification']:.2f} deg (initial / final / verification)")
         print("  paper:                   translation 25.36 / 6.24 / 7.08 mm, rotation "
               "2.77 / 1.18 / 1.45 deg")
+    full, paper = info["indices_full_pool"], info["paper_indices_full_pool"]
+    for key in paper:
+        print(f"  {key.replace('_', ' ')} full-pool index / paper: " + ", ".join(
+            f"{c} {full[key][c] / paper[key][c]:.2f}" for c in full[key]))
+    v = info["calibration_vs_paper"]
+    print(f"  all {v['n']} calibration numbers vs paper: median ratio {v['median_ratio']:.2f}, "
+          f"{100 * v['within_30_percent']:.0f} % within 30 %")
     if "elimination_equals_exhaustive" in info:
         print(f"  elimination = exhaustive: {info['elimination_equals_exhaustive']}")
     print("  time per part: " + ", ".join(f"{k} {v:.2f} s" for k, v in study.seconds.items()))
@@ -334,9 +366,20 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_objective_argument(parser: argparse.ArgumentParser, default: str) -> None:
+    """``--objective weighted|unweighted`` (see study.calibration)."""
+    from study.calibration import OBJECTIVES
+
+    parser.add_argument("--objective", choices=OBJECTIVES, default=default,
+                        help="calibration objective: weighted (noise-weighted least squares) | "
+                             "unweighted (the paper's plain sum of squared pose errors, m and "
+                             "rad); default: %(default)s")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
     from study.bench import BENCHMARKS
+    from study.conventions import add_arguments as add_convention_arguments
 
     parser = _Parser(
         prog="python -m study",
@@ -371,14 +414,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--iterations", type=int, default=100,
                    help="random subsets drawn by --search random (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="seed of the numpy Generator")
-    p.add_argument("--spectrum", default="singular",
-                   help="singular (definitions as written) | gram (eigenvalues of J^T J, "
-                        "the paper's scaling); default: %(default)s")
+    add_convention_arguments(p)
     p.add_argument("--model", choices=sorted(MODELS), default=DEFAULT_MODEL,
                    help="parameters of the blocks computed from a data set")
-    p.add_argument("--row-weighting", default="none", help="none|noise (data set only)")
-    p.add_argument("--column-scaling", default="none",
-                   help="none|unit|expected (data set only)")
     p.add_argument("--no-bound", action="store_true",
                    help="skip the certified relaxation bound (O1, O3, O5)")
     p.add_argument("--export-blocks", metavar="FILE.npy", help="also write the blocks used")
@@ -406,6 +444,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--poses", help="pose ids to calibrate on, e.g. 0,2,5-9 (default: all)")
     p.add_argument("--model", choices=sorted(MODELS), default=DEFAULT_MODEL,
                    help="calibration model (default: %(default)s)")
+    add_objective_argument(p, "weighted")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_calibrate)
 
@@ -417,7 +456,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", default="paper", help="clean|paper (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="root seed (default: %(default)s)")
     p.add_argument("--out", default="results", help="output folder (default: %(default)s)")
-    p.add_argument("--spectrum", default="singular", help="singular|gram index convention")
+    add_convention_arguments(p)
+    add_objective_argument(p, "unweighted")
     p.add_argument("--model", choices=sorted(MODELS), default=DEFAULT_MODEL,
                    help="calibration model (default: %(default)s)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
@@ -441,6 +481,8 @@ def build_parser() -> argparse.ArgumentParser:
                                                      "tcp://127.0.0.1:8786")
     p.add_argument("--searches", default="elimination,random,exhaustive",
                    help="comma-separated searches (exhaustive only for 15of20)")
+    add_convention_arguments(p, several=True)
+    add_objective_argument(p, "unweighted")
     p.add_argument("--k-sweep", action="store_true",
                    help="true accuracy against k for random selection and each criterion")
     p.add_argument("--sweep-pool", type=int, default=200, help="pool of the k-sweep")

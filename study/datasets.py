@@ -8,15 +8,18 @@ import numpy as np
 import pandas as pd
 
 from sim.dataset import encoder_angles, load_dataset
-from study.jacobian import IdentificationJacobian, identification_jacobian
+from study.conventions import Conventions, get_conventions
+from study.jacobian import IdentificationJacobian
 
 
-def dataset_blocks(directory: Path | str, model: str = "paper18", row_weighting: str = "none",
-                   column_scaling: str = "none") -> IdentificationJacobian:
-    """Identification blocks of a data set's pool at nominal parameters (rows = poses.csv)."""
+def dataset_blocks(directory: Path | str, model: str = "paper18",
+                   conventions: Conventions | None = None) -> IdentificationJacobian:
+    """Identification blocks of a data set's pool at nominal parameters (rows = poses.csv).
+
+    ``conventions`` default to the ``paper`` preset (see :mod:`study.conventions`).
+    """
     data = load_dataset(directory)
-    return identification_jacobian(encoder_angles(data.poses), None, model, row_weighting,
-                                   column_scaling)
+    return (conventions or get_conventions()).blocks(encoder_angles(data.poses), model)
 
 
 def parse_ids(text: str) -> list[int]:

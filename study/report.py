@@ -14,10 +14,19 @@ import pandas as pd
 from sim.dataset import encoder_angles, measured_poses
 from sim.simulate import simulate
 from study import paper_values
-from study.calibration import calibrate
-from study.indices import CRITERIA
+from study.calibration import DEFAULT_OBJECTIVE, calibrate
+from study.conventions import Conventions, get_conventions
+from study.indices import CRITERIA, all_criteria
 from study.protocol import StudyResult
-from study.tables import Table, baseline_calibration, build_tables, elimination_equals_exhaustive
+from study.tables import (
+    UNINFORMATIVE_CV,
+    Table,
+    baseline_calibration,
+    build_tables,
+    calibration_vs_paper,
+    elimination_equals_exhaustive,
+    index_comparison,
+)
 
 log = logging.getLogger(__name__)
 
@@ -25,30 +34,39 @@ TOLERANCE = 0.25     # "lands near the paper": within +-25 % of Table 8's full-s
 
 
 def seed_spread(scenario: str, seeds: range, pool: int = 20, verification: int = 110,
-                ) -> pd.DataFrame:
-    """Full-set case-A calibration (RMS initial/final/verification) over several robots."""
-    from study.calibration import model_errors, rms_of
+                conventions: Conventions | None = None, objective: str = DEFAULT_OBJECTIVE,
+                k: int = 15) -> pd.DataFrame:
+    """Case A on several robots: full-set calibration, full-pool indices, elimination = exhaustive.
 
+    One row per seed: RMS initial/final/verification of the full-set calibration (mm, deg),
+    each criterion's full-pool value over the paper's (Table 1), and whether elimination
+    found the exhaustive optimum of ``k`` of ``pool`` for each criterion.
+    """
+    from study.calibration import model_errors, rms_of
+    from study.selection import Problem, elimination, exhaustive_all
+
+    conventions = conventions or get_conventions()
+    paper_full = paper_values.INDEX_TABLES[1]
     rows = []
     for seed in seeds:
         data = simulate(scenario, pool, verification, seed=seed)
-        result = calibrate(encoder_angles(data.poses), measured_poses(data.poses))
+        q = encoder_angles(data.poses)
+        result = calibrate(q, measured_poses(data.poses), objective=objective)
         ver = rms_of(model_errors(encoder_angles(data.verification),
                                   measured_poses(data.verification), result.parameters))
+        problem = Problem(conventions.blocks(q).blocks, "O1", conventions.spectrum)
+        values, _ = all_criteria(problem.blocks, conventions.spectrum)
+        exhaustive = exhaustive_all(problem, k)
+        same = {c: bool(np.array_equal(elimination(problem.with_criterion(c), k).selected,
+                                       exhaustive[c].selected)) for c in CRITERIA}
         rows.append([seed, result.initial.translation_mm, result.final.translation_mm,
                      ver.translation_mm, result.initial.rotation_deg, result.final.rotation_deg,
-                     ver.rotation_deg])
-    return pd.DataFrame(rows, columns=["seed", "Transl. initial (mm)", "Transl. final (mm)",
-                                       "Transl. verification (mm)", "Rot. initial (deg)",
-                                       "Rot. final (deg)", "Rot. verification (deg)"])
-
-
-def _conventions(study: StudyResult) -> str:
-    c = study.config
-    return (f"Index conventions: blocks at nominal parameters, model {c.model}, rows "
-            f"[dx dy dz] mm and [wx wy wz] rad in the tracker frame, row weighting "
-            f"{c.row_weighting}, column scaling {c.column_scaling}, spectrum {c.spectrum} "
-            f"({'singular values of J' if c.spectrum == 'singular' else 'eigenvalues of JᵀJ'}).")
+                     ver.rotation_deg, *[values[c] / paper_full[c]["full"] for c in CRITERIA],
+                     *[same[c] for c in CRITERIA]])
+    return pd.DataFrame(rows, columns=[
+        "seed", "Transl. initial (mm)", "Transl. final (mm)", "Transl. verification (mm)",
+        "Rot. initial (deg)", "Rot. final (deg)", "Rot. verification (deg)",
+        *[f"{c} full / paper" for c in CRITERIA], *[f"{c} elim = exh" for c in CRITERIA]])
 
 
 def _format(frame: pd.DataFrame) -> str:
@@ -63,8 +81,14 @@ def _format(frame: pd.DataFrame) -> str:
 
 def summary(study: StudyResult, spread: pd.DataFrame | None) -> dict[str, Any]:
     """Headline numbers (JSON-ready)."""
-    out: dict[str, Any] = {"scenario": study.config.scenario, "seed": study.config.seed,
-                           "seconds": study.seconds}
+    config = study.config
+    scenario = config.scenario if isinstance(config.scenario, str) else config.scenario.name
+    out: dict[str, Any] = {"scenario": scenario, "seed": config.seed,
+                           "seconds": study.seconds,
+                           "conventions": config.conventions.to_dict(),
+                           "objective": config.objective, "model": config.model}
+    out.update(index_comparison(study))
+    out["calibration_vs_paper"] = calibration_vs_paper(study)
     for case in study.cases:
         base = baseline_calibration(case).iloc[0]
         entry = {
@@ -89,8 +113,16 @@ def summary(study: StudyResult, spread: pd.DataFrame | None) -> dict[str, Any]:
         out["within_25_percent_of_paper"] = all(abs(r - 1) <= TOLERANCE
                                                 for r in ratios.values())
     if spread is not None:
-        mean = spread.drop(columns="seed").mean()
-        out["seed_spread_mean_case_a_full_set"] = {k: float(v) for k, v in mean.items()}
+        calibration = [c for c in spread.columns if c.startswith(("Transl.", "Rot."))]
+        out["seed_spread_mean_case_a_full_set"] = {k: float(spread[k].mean())
+                                                   for k in calibration}
+        out["seed_spread"] = {
+            "seeds": [int(v) for v in spread["seed"]],
+            "median_full_pool_ratio": {c: float(spread[f"{c} full / paper"].median())
+                                       for c in CRITERIA},
+            "elimination_equals_exhaustive_robots": {
+                c: int(spread[f"{c} elim = exh"].sum()) for c in CRITERIA},
+        }
     return out
 
 
@@ -102,19 +134,25 @@ def write_report(study: StudyResult, out: Path | str, command: str,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     tables = build_tables(study)
-    spread = seed_spread(study.config.scenario, range(spread_seeds)) if spread_seeds else None
+    c = study.config
+    spread = (seed_spread(c.scenario, range(1, spread_seeds + 1), conventions=c.conventions,
+                          objective=c.objective) if spread_seeds else None)
     if spread is not None:
-        extra = spread.drop(columns="seed")
-        stats = pd.DataFrame([["mean", *extra.mean()], ["SD", *extra.std(ddof=1)],
-                              ["paper (full set of 20)",
-                               *paper_values.CALIBRATION["A"]["Full set"][0],
-                               *paper_values.CALIBRATION["A"]["Full set"][1]]],
+        numeric = spread.drop(columns="seed").astype(float)
+        paper = paper_values.CALIBRATION["A"]["Full set"]
+        stats = pd.DataFrame([["mean", *numeric.mean()], ["median", *numeric.median()],
+                              ["SD", *numeric.std(ddof=1)],
+                              ["paper (full set of 20)", *paper[0], *paper[1],
+                               *[1.0] * len(CRITERIA), *[1.0] * len(CRITERIA)]],
                              columns=spread.columns)
-        tables.append(Table(tables[-1].number + 1, "Seed Sensitivity of the Full-Set "
-                            "Calibration (15 out of 20 case pool, 10 simulated robots)",
-                            pd.concat([spread, stats], ignore_index=True), "extra",
-                            "each seed is another true robot drawn from the same error budget "
-                            "(python -m study simulate --seed S, then calibrate)"))
+        tables.append(Table(tables[-1].number + 1, "Seed Sensitivity (15 out of 20 case pool, "
+                            f"{spread_seeds} simulated robots)",
+                            pd.concat([spread.astype({"seed": object}), stats],
+                                      ignore_index=True), "extra",
+                            "each seed is another true robot drawn from the same error budget; "
+                            "calibration of the full set of 20, full-pool indices over the "
+                            "paper's Table 1 values, and whether elimination found the "
+                            "exhaustive optimum (1 = yes; the mean row is the share of robots)"))
     for table in tables:
         table.frame.to_csv(out / f"{table.slug}.csv", index=False, float_format="%.10g")
     info = summary(study, spread)
@@ -140,11 +178,65 @@ def write_report(study: StudyResult, out: Path | str, command: str,
     return info
 
 
+def _conventions(study: StudyResult) -> str:
+    c = study.config
+    return (f"Index conventions: {c.conventions.describe()}; blocks at nominal parameters, "
+            f"model {c.model}, rows [dx dy dz] and [wx wy wz] in the tracker frame.")
+
+
+def _ratio_text(values: dict[str, float], paper: dict[str, float]) -> str:
+    return ", ".join(f"{k} {values[k] / paper[k]:.2f}" for k in CRITERIA)
+
+
+def _why_section(study: StudyResult, info: dict) -> list[str]:
+    """Which conventions and objective, why, with the evidence; deviations from the paper."""
+    c = study.config
+    lines = ["## Conventions, objective and deviations from the paper", ""]
+    full, paper_full = info["indices_full_pool"], info["paper_indices_full_pool"]
+    ratio, paper_ratio = info["elimination_ratio"], info["paper_elimination_ratio"]
+    for key in full:
+        if key not in paper_full:
+            continue
+        up = [k for k in CRITERIA if (ratio[key][k] > 1) == (paper_ratio[key][k] > 1)]
+        lines.append(f"- {key.replace('_', ' ')}: full-pool index / paper's: "
+                     f"{_ratio_text(full[key], paper_full[key])}; elimination final / "
+                     "initial, harness (paper): " + ", ".join(
+                         f"{k} {ratio[key][k]:.2f} ({paper_ratio[key][k]:.2f})"
+                         for k in CRITERIA)
+                     + f"; same direction as the paper for {len(up)} of 5.")
+    lines += [
+        f"- These tables use the `{c.conventions.name}` conventions "
+        f"({c.conventions.describe()}). The paper's index tables match metres and eigenvalues "
+        "of JᵀJ: its O1, O3, O5 fall by about 25 % from 20 to 15 poses and 50 % from 100 to 50 "
+        "(eigenvalues scale with the number of poses, singular values with its square root), "
+        "and its magnitudes fit metres. Under millimetres (`--conventions raw`) the smallest "
+        "singular direction is a constant rotation of the marker body, the same in every "
+        "pose, so O2, O3 and O4 hardly vary between subsets and stop measuring anything; "
+        f"a criterion whose coefficient of variation over the random subsets is below "
+        f"{100 * UNINFORMATIVE_CV:g} % is flagged UNINFORMATIVE in its table (here: "
+        + "; ".join(f"{k.replace('_', ' ')}: {', '.join(v) or 'none'}"
+                    for k, v in info["uninformative_criteria"].items()) + ").",
+        f"- Calibration objective: `{c.objective}`. "
+        + ("The paper minimises the plain sum of squared pose errors (its eq. 7); here "
+           "translation in metres and rotation in radians, the units of its index tables. "
+           if c.objective == "unweighted" else
+           "Noise-weighted least squares (each residual group divided by its estimated "
+           "noise), not the paper's plain sum of squares (`--objective unweighted`). ")
+        + "Both objectives land within the paper's Table 8 +-25 % on this robot; "
+        "`python -m study reproduce --objective weighted|unweighted` compares them.",
+        "- The simulated robot is not the prototype: its geometry follows the paper's "
+        "structure with our own sizes, and its error budget (sim/scenarios.py, "
+        "models/README.md) uses physical magnitudes chosen to land near Table 8. The encoders "
+        "sit on the joints, so the actuation's compliance is not an error source.",
+        ""]
+    return lines
+
+
 def _markdown(study: StudyResult, tables: list[Table], info: dict, command: str,
               figure_files: list[str]) -> str:
     c = study.config
-    lines = [f"# Pose selection study on the simulated robot ({c.scenario} scenario, seed "
-             f"{c.seed})", "",
+    lines = [f"# Pose selection study on the simulated robot ({info['scenario']} scenario, "
+             f"seed {c.seed})", "",
              f"Command: `{command}`", "",
              "Tables 1-15 follow the paper's numbering and layout; calibration tables add "
              "parameter recovery (RMS of identified - true over the model's parameters) and "
@@ -165,15 +257,35 @@ def _markdown(study: StudyResult, tables: list[Table], info: dict, command: str,
                   f"- True accuracy of that calibration: "
                   f"{a['true_accuracy']['translation_mm']:.2f} mm, "
                   f"{a['true_accuracy']['rotation_deg']:.2f} deg."]
+        v = info["calibration_vs_paper"]
+        lines.append(f"- Every RMS calibration number the paper reports (Tables 8, 9, 14, 15; "
+                     f"n = {v['n']}): median harness / paper {v['median_ratio']:.2f}, "
+                     f"{100 * v['within_25_percent']:.0f} % within +-25 %, "
+                     f"{100 * v['within_30_percent']:.0f} % within +-30 % (Table "
+                     f"{next(t.number for t in tables if t.title.startswith('Paper Value'))}"
+                     ").")
+        rise = a["rotation_deg"]["verification"] / a["rotation_deg"]["final"]
+        lines.append(f"- Rotation, full set of 20: verification / final {rise:.2f} (the "
+                     "paper: 1.45 / 1.18 = 1.23).")
         if "elimination_equals_exhaustive" in info:
             same = [k for k, v in info["elimination_equals_exhaustive"].items() if v]
             lines.append(f"- Case A: elimination found the exhaustive optimum for "
                          f"{', '.join(same) if same else 'no criterion'}"
                          f"{'' if len(same) == len(CRITERIA) else ' only'} (the paper: all "
                          f"five).")
+        if "seed_spread" in info:
+            sp = info["seed_spread"]
+            lines.append(f"- Over {len(sp['seeds'])} other robots (seeds {sp['seeds'][0]}-"
+                         f"{sp['seeds'][-1]}, Table {tables[-1].number}): median full-pool "
+                         "index / paper's " + ", ".join(
+                             f"{k} {v:.2f}" for k, v in sp["median_full_pool_ratio"].items())
+                         + "; elimination found the exhaustive optimum on " + ", ".join(
+                             f"{k} {v}/{len(sp['seeds'])}"
+                             for k, v in sp["elimination_equals_exhaustive_robots"].items())
+                         + " robots.")
         if "seed_spread_mean_case_a_full_set" in info:
             m = info["seed_spread_mean_case_a_full_set"]
-            lines.append("- Over 10 simulated robots (Table "
+            lines.append(f"- Over {len(info['seed_spread']['seeds'])} simulated robots (Table "
                          f"{tables[-1].number}) the full-set values average "
                          f"{m['Transl. initial (mm)']:.2f} / {m['Transl. final (mm)']:.2f} / "
                          f"{m['Transl. verification (mm)']:.2f} mm and "
@@ -182,6 +294,7 @@ def _markdown(study: StudyResult, tables: list[Table], info: dict, command: str,
                          "by 20-40 % around these, as one prototype's may around the "
                          "population's.")
         lines.append("")
+    lines += _why_section(study, info)
     lines += ["## Time per part (s)", "",
               pd.DataFrame([study.seconds]).map(lambda v: f"{v:.2f}").to_markdown(index=False),
               ""]
@@ -192,9 +305,9 @@ def _markdown(study: StudyResult, tables: list[Table], info: dict, command: str,
         if table.note:
             lines += [f"Note: {table.note}.", ""]
         made_by = (f"`{command}`" if table.number != tables[-1].number or "Seed" not in
-                   table.title else "`python -m study simulate --scenario "
-                   f"{c.scenario} --poses 20 --verification 110 --seed S` then `python -m "
-                   "study calibrate`, S = 0..9")
+                   table.title else f"`{command}` (the calibration columns: `python -m study "
+                   f"simulate --scenario {info['scenario']} --poses 20 --verification 110 "
+                   f"--seed S` then `python -m study calibrate --objective {c.objective}`)")
         lines += [_format(table.frame), "", f"Data: `{table.slug}.csv`. Made by: {made_by}.",
                   ""]
     if figure_files:

@@ -21,13 +21,13 @@ from study.datasets import select_rows
 
 
 def calibration_report(directory: Path | str, ids: list[int] | None = None,
-                       model: str = "paper18") -> dict[str, Any]:
+                       model: str = "paper18", objective: str = "weighted") -> dict[str, Any]:
     """Calibrate on a data set folder and collect everything the CLI shows (JSON-ready)."""
     t0 = time.perf_counter()
     data = load_dataset(directory)
     pool = data.poses if ids is None else select_rows(data.poses, ids,
                                                       f"{directory}/poses.csv")
-    result = calibrate(encoder_angles(pool), measured_poses(pool), model)
+    result = calibrate(encoder_angles(pool), measured_poses(pool), model, objective=objective)
     rms = {"initial": result.initial.to_dict(), "final": result.final.to_dict()}
     if data.verification is not None:
         ver = rms_of(model_errors(encoder_angles(data.verification),
@@ -39,10 +39,13 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
     if data.truth is not None:
         truth = truth_from_record(data.truth)
         recovery = parameter_recovery(result.x, result.std, truth.params, result.model)
+    interval = result.interval(0.95)
     for i, spec in enumerate(result.model.specs):
         f = spec.display_factor
         row = {"name": spec.name, "unit": spec.unit, "nominal": nominal[spec.name] * f,
-               "identified": float(result.x[i] * f), "std": float(result.std[i] * f)}
+               "identified": float(result.x[i] * f), "std": float(result.std[i] * f),
+               "ci95_low": float(interval[i, 0] * f), "ci95_high": float(interval[i, 1] * f),
+               "dof": float(result.dof[i])}
         if recovery is not None:
             row.update({"true": float(recovery["true"][i] * f),
                         "error": float(recovery["error"][i] * f),
@@ -50,12 +53,15 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
         parameters.append(row)
     out: dict[str, Any] = {
         "dataset": str(directory), "model": result.model.name, "n_poses": len(pool),
+        "objective": result.objective,
         "converged": result.converged, "stop_reason": result.reason.name,
         "message": result.message, "iterations": result.iterations,
         "condition_number": result.condition_number,
         "ill_conditioned": result.ill_conditioned,
         "row_sigma": {"translation_mm": result.sigma[:3].tolist(),
                       "rotation_deg": np.degrees(result.sigma[3:]).tolist()},
+        "noise_estimate": {"translation_mm": result.noise[:3].tolist(),
+                           "rotation_deg": np.degrees(result.noise[3:]).tolist()},
         "rms": rms, "parameters": parameters,
     }
     if data.truth is not None:
@@ -68,7 +74,8 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
 def format_report(report: dict[str, Any]) -> str:
     """Readable text of :func:`calibration_report`."""
     lines = [f"calibration of {report['dataset']}: model {report['model']}, "
-             f"{report['n_poses']} poses; converged: {report['converged']} "
+             f"{report['n_poses']} poses, objective {report['objective']}; converged: "
+             f"{report['converged']} "
              f"({report['stop_reason']}, {report['iterations']} iterations)"]
     if report["ill_conditioned"]:
         lines.append(f"WARNING: ill-conditioned start (condition {report['condition_number']:.3g})")

@@ -44,6 +44,45 @@ def _pose_case_label(case: CaseResult) -> str:
     return f"{case.spec.k} out of {case.spec.pool} Poses"
 
 
+#: Coefficient of variation over random subsets below which a criterion is uninformative.
+UNINFORMATIVE_CV = 0.01
+
+
+def criterion_variation(case: CaseResult) -> dict[str, float]:
+    """Coefficient of variation (SD / mean) of each criterion over the random subsets."""
+    out = {}
+    for i, c in enumerate(CRITERIA):
+        v = case.baseline_values[:, i]
+        v = v[np.isfinite(v)]
+        out[c] = float(np.std(v, ddof=1) / abs(np.mean(v))) if v.size > 1 else float("nan")
+    return out
+
+
+def uninformative_criteria(case: CaseResult) -> list[str]:
+    """Criteria that barely vary over random subsets (CV below :data:`UNINFORMATIVE_CV`)."""
+    return [c for c, cv in criterion_variation(case).items() if cv < UNINFORMATIVE_CV]
+
+
+def with_paper_values(frame: pd.DataFrame, table: int) -> pd.DataFrame:
+    """Add the paper's value and harness / paper beside every value column of an index table.
+
+    ``table`` is the paper's table number (1-5, 10-13); columns are matched by position to
+    the paper's printed columns (:data:`study.paper_values.INDEX_TABLES`).
+    """
+    paper = paper_values.INDEX_TABLES.get(table)
+    if paper is None:
+        return frame
+    keys = list(next(iter(paper.values())))
+    out = frame.copy()
+    value_columns = [c for c in frame.columns if c != "Criterion" and "Time" not in c]
+    for column, key in zip(value_columns, keys, strict=False):
+        p = out["Criterion"].map(lambda c, key=key: paper[c][key])
+        position = out.columns.get_loc(column) + 1
+        out.insert(position, f"{column}: paper", p)
+        out.insert(position + 1, f"{column}: harness / paper", out[column] / p)
+    return out
+
+
 def baseline_criteria(case: CaseResult) -> pd.DataFrame:
     """Criteria of the full pool and of the random subsets (average, SD, max, min)."""
     rows = []
@@ -158,43 +197,94 @@ def searches_and_bounds(case: CaseResult) -> pd.DataFrame:
 
 
 def paper_comparison(study: StudyResult) -> pd.DataFrame:
-    """Paper value vs harness value for every calibration entry with a counterpart."""
+    """Paper value vs harness value for every calibration entry with a counterpart.
+
+    Column ``Counted`` marks the RMS values (full set, average, max, min and each criterion's
+    selection, Tables 8, 9, 14, 15) that :func:`calibration_vs_paper` summarises; the SD rows
+    (a spread over 10 subsets, not a calibration result) and the search times are shown but
+    not counted.
+    """
     rows = []
     names = ("initial", "final", "verification")
+    stat_rows = {"Full set": 0, "Average": 1, "SD": 2, "Max": 3, "Min": 4}
     for case in study.cases:
         if case.spec.name not in paper_values.CALIBRATION:
             continue
-        paper = paper_values.CALIBRATION[case.spec.name]
+        paper = {**paper_values.CALIBRATION[case.spec.name],
+                 **paper_values.CALIBRATION_SPREAD[case.spec.name]}
         base = baseline_calibration(case)
         crit = {r.criterion: r.flat() for r in rows_of(case, "elimination")}
-        sources = {"Full set": base.iloc[0], "Average": base.iloc[1]}
         for label, (trans, rot) in paper.items():
-            if label in sources:
-                row = sources[label]
+            if label in stat_rows:
+                row = base.iloc[stat_rows[label]]
                 got_t = [row[CAL_COLUMNS[f"translation_{n}_mm"]] for n in names]
                 got_r = [row[CAL_COLUMNS[f"rotation_{n}_deg"]] for n in names]
+                what = label
             else:
                 got_t = [crit[label][f"translation_{n}_mm"] for n in names]
                 got_r = [crit[label][f"rotation_{n}_deg"] for n in names]
+                what = f"{label} elimination"
+            counted = label != "SD"
             for n, p_t, h_t, p_r, h_r in zip(names, trans, got_t, rot, got_r, strict=True):
-                what = label if label in sources else f"{label} elimination"
                 rows.append([case.spec.name, what, f"RMS translation {n} (mm)", p_t, h_t,
-                             h_t / p_t])
+                             h_t / p_t, counted])
                 rows.append([case.spec.name, what, f"RMS rotation {n} (deg)", p_r, h_r,
-                             h_r / p_r])
+                             h_r / p_r, counted])
         for c in CRITERIA:
             rows.append([case.spec.name, f"{c} elimination", "time (s)",
                          paper_values.ELIMINATION_SECONDS[case.spec.name][c],
                          case.elimination[c].seconds,
                          case.elimination[c].seconds
-                         / paper_values.ELIMINATION_SECONDS[case.spec.name][c]])
+                         / paper_values.ELIMINATION_SECONDS[case.spec.name][c], False])
         if case.exhaustive is not None:
             for c in CRITERIA:
                 rows.append([case.spec.name, f"{c} exhaustive", "time (s)",
                              paper_values.EXHAUSTIVE_SECONDS[c], case.exhaustive[c].seconds,
-                             case.exhaustive[c].seconds / paper_values.EXHAUSTIVE_SECONDS[c]])
+                             case.exhaustive[c].seconds / paper_values.EXHAUSTIVE_SECONDS[c],
+                             False])
     return pd.DataFrame(rows, columns=["Case", "Row", "Quantity", "Paper", "Harness",
-                                       "Harness / paper"])
+                                       "Harness / paper", "Counted"])
+
+
+def calibration_vs_paper(study: StudyResult) -> dict[str, float]:
+    """Every counted calibration number against the paper's (see :func:`paper_comparison`).
+
+    Returns ``{"n", "median_ratio", "within_25_percent", "within_30_percent"}``; the last two
+    are fractions in [0, 1] of ratios within 25 % and 30 % of 1.
+    """
+    frame = paper_comparison(study)
+    ratio = frame.loc[frame["Counted"], "Harness / paper"].to_numpy(float)
+    if ratio.size == 0:
+        return {"n": 0, "median_ratio": float("nan"), "within_25_percent": float("nan"),
+                "within_30_percent": float("nan")}
+    return {"n": int(ratio.size), "median_ratio": float(np.median(ratio)),
+            "within_25_percent": float(np.mean(np.abs(ratio - 1) <= 0.25)),
+            "within_30_percent": float(np.mean(np.abs(ratio - 1) <= 0.30))}
+
+
+def index_comparison(study: StudyResult) -> dict[str, dict[str, dict[str, float]]]:
+    """Full-pool values and elimination final/initial ratios, harness and paper, per case.
+
+    Keys ``indices_full_pool``, ``paper_indices_full_pool``, ``elimination_ratio``,
+    ``paper_elimination_ratio``, ``uninformative_criteria``; each maps ``case_a``/``case_b``
+    to ``{"O1": v, ..., "O5": v}`` (the last to a list of criteria).
+    """
+    out: dict[str, dict] = {k: {} for k in (
+        "indices_full_pool", "paper_indices_full_pool", "elimination_ratio",
+        "paper_elimination_ratio", "uninformative_criteria")}
+    for case in study.cases:
+        key = f"case_{case.spec.name.lower()}"
+        out["indices_full_pool"][key] = dict(case.full_values)
+        out["elimination_ratio"][key] = {c: case.elimination[c].value
+                                         / case.elimination[c].trace[0] for c in CRITERIA}
+        out["uninformative_criteria"][key] = uninformative_criteria(case)
+        tables = paper_values.INDEX_TABLES_OF_CASE.get(case.spec.name)
+        if tables is not None:
+            base, elim = (paper_values.INDEX_TABLES[t] for t in tables)
+            out["paper_indices_full_pool"][key] = {c: base[c]["full"] for c in CRITERIA}
+            out["paper_elimination_ratio"][key] = {c: elim[c]["final"] / elim[c]["initial"]
+                                                   for c in CRITERIA}
+    return out
 
 
 def elimination_equals_exhaustive(case: CaseResult) -> dict[str, bool]:
@@ -213,19 +303,27 @@ def build_tables(study: StudyResult) -> list[Table]:
         n = numbers.get(case.spec.name)
         if n is None:
             continue
+        flagged = uninformative_criteria(case)
+        cv = criterion_variation(case)
         tables.append(Table(n[0], f"Baseline Criterion Results ({label})",
-                            baseline_criteria(case), "index",
-                            f"random: {len(case.baseline_subsets)} random subsets"))
+                            with_paper_values(baseline_criteria(case), n[0]), "index",
+                            f"random: {len(case.baseline_subsets)} random subsets; coefficient "
+                            "of variation over them: " + ", ".join(
+                                f"{c} {100 * v:.2g} %" for c, v in cv.items())
+                            + ("; UNINFORMATIVE under these conventions (CV < "
+                               f"{100 * UNINFORMATIVE_CV:g} %): {', '.join(flagged)}"
+                               if flagged else "")))
         tables.append(Table(n[1], f"Criterion Results Using an Elimination Search ({label})",
-                            elimination_criteria(case), "index"))
+                            with_paper_values(elimination_criteria(case), n[1]), "index"))
         for number, iterations in zip(n[2:4], study.config.random_iterations, strict=False):
             tables.append(Table(number, f"Criterion Results Using a Random Search with "
                                         f"{iterations} Iterations ({label})",
-                                random_search_criteria(case, iterations), "index",
+                                with_paper_values(random_search_criteria(case, iterations),
+                                                  number), "index",
                                 f"best value of each of {study.config.random_trials} trials"))
         if case.exhaustive is not None and n[4] is not None:
             tables.append(Table(n[4], f"Criterion Results Using an Exhaustive Search ({label})",
-                                exhaustive_criteria(case), "index"))
+                                with_paper_values(exhaustive_criteria(case), n[4]), "index"))
             tables.append(Table(n[5], f"Elimination Search, Poses Not Selected ({label})",
                                 poses_not_selected(case, "elimination"), "poses",
                                 "in the order removed; poses numbered 1..n"))
