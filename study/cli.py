@@ -301,15 +301,18 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     """Run (or resume) a Monte-Carlo study and summarise it."""
     from pathlib import Path
 
+    from study.conventions import from_arguments
     from study.mc_stats import sweep_plot, sweep_summary, write_summary
     from study.montecarlo import CASES, SweepSpec, TrialSpec, run_study
 
     if args.trials <= 0:
         raise UsageError(f"--trials must be a positive integer, got {args.trials}")
     out = Path(args.out)
+    conventions = tuple(from_arguments(args))
     if args.k_sweep:
         spec = SweepSpec(scenario=args.scenario, pool=args.sweep_pool,
-                         ks=tuple(args.sweep_ks))
+                         ks=tuple(args.sweep_ks), conventions=conventions,
+                         objective=args.objective)
     else:
         if args.case not in CASES:
             raise UsageError(f"unknown case {args.case!r}; choose one of {sorted(CASES)}")
@@ -317,7 +320,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         searches = tuple(args.searches.split(","))
         if pool > 20 and "exhaustive" in searches:
             searches = tuple(s for s in searches if s != "exhaustive")
-        spec = TrialSpec(scenario=args.scenario, pool=pool, k=k, searches=searches)
+        spec = TrialSpec(scenario=args.scenario, pool=pool, k=k, searches=searches,
+                         conventions=conventions, objective=args.objective)
     report = run_study(spec, args.trials, args.seed, out, args.workers, args.dask,
                        progress=True)
     command = " ".join(["python -m study montecarlo", *sys.argv[2:]]) if sys.argv[1:2] == [
@@ -331,13 +335,19 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         (out / "summary.md").write_text(
             f"# k-sweep: {args.scenario} scenario, {args.trials} trials\n\nCommand: "
             f"`{command}`\n\nTrue accuracy (translation, mm) against the number of poses; "
-            "mean with a 95 % bootstrap interval.\n\n"
+            "mean with a 95 % bootstrap interval; each criterion's elimination order against "
+            "the random order at the same k: median paired difference (negative = better), "
+            "Wilcoxon signed-rank, Holm-corrected over all rows.\n\n"
             + summary.to_markdown(index=False, floatfmt=".4g") + "\n\n![sweep](sweep.png)\n")
-        print(summary.pivot_table(index="k", columns=["method", "criterion"],
+        print(summary.pivot_table(index="k", columns=["conventions", "method", "criterion"],
                                   values="mean").to_markdown(floatfmt=".3f"))
     else:
+        from study.mc_stats import robustness_table
+
         answer = write_summary(out, report.table, args.scenario, command, args.seed)
         print(answer.to_markdown(index=False, floatfmt=".4g"))
+        print()
+        print(robustness_table(answer).to_markdown(index=False))
     print(f"summary: {out}/summary.md")
     return 0
 

@@ -84,6 +84,12 @@ class Conventions:
                 return key
         return "custom"
 
+    @property
+    def label(self) -> str:
+        """Short name for tables: the preset's, or the four values joined by ``/``."""
+        name = self.name
+        return name if name != "custom" else "/".join(getattr(self, f) for f in FIELDS)
+
     def to_dict(self) -> dict[str, str]:
         """``{"name", "length_unit", "spectrum", "row_weighting", "column_scaling"}``."""
         return {"name": self.name, **asdict(self)}

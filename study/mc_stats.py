@@ -7,7 +7,12 @@
   median with bootstrap CIs, and the **Wilcoxon signed-rank test** (two-sided; paired and
   free of a normality assumption, which error metrics do not meet). A criterion "beats
   random" when the median paired difference is negative and p < 0.05 after Holm's
-  correction over all method x criterion rows of the table.
+  correction over **all** rows of the study (every conventions x method x criterion).
+- Robustness: each criterion's verdict under every index convention the study ran, and
+  whether it is the same under all (only such a verdict is an answer, not an artefact of the
+  unit of length or the spectrum).
+- k-sweep: at every k, the same paired test of each criterion's elimination order against
+  the random order, Holm-corrected over all (k, conventions, criterion) rows.
 """
 
 from __future__ import annotations
@@ -39,17 +44,24 @@ def bootstrap_ci(values: np.ndarray, statistic, rng: np.random.Generator,
     return float(lo), float(hi)
 
 
+def _with_conventions(table: pd.DataFrame) -> pd.DataFrame:
+    return table if "conventions" in table.columns else table.assign(conventions="-")
+
+
 def describe(table: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
-    """Mean and median with bootstrap CIs, per method, criterion and metric."""
+    """Mean and median with bootstrap CIs, per conventions, method, criterion and metric."""
     rng = np.random.default_rng(seed)
     rows = []
+    table = _with_conventions(table)
     metrics = [m for m in METRICS if m in table.columns]
-    for (method, criterion), group in table.groupby(["method", "criterion"], sort=False):
+    for (conv, method, criterion), group in table.groupby(["conventions", "method",
+                                                           "criterion"], sort=False):
         for metric in metrics:
             v = group[metric].to_numpy(float)
             mean_ci = bootstrap_ci(v, np.mean, rng)
             median_ci = bootstrap_ci(v, np.median, rng)
-            rows.append({"method": method, "criterion": criterion, "metric": metric,
+            rows.append({"conventions": conv, "method": method, "criterion": criterion,
+                         "metric": metric,
                          "n": int(np.isfinite(v).sum()), "mean": float(np.nanmean(v)),
                          "mean_ci_low": mean_ci[0], "mean_ci_high": mean_ci[1],
                          "median": float(np.nanmedian(v)), "median_ci_low": median_ci[0],
@@ -72,10 +84,11 @@ def paired_vs_random(table: pd.DataFrame, metric: str = "true_translation_mm",
                      seed: int = 0) -> pd.DataFrame:
     """Per-trial differences against random selection on the same pools, with tests."""
     rng = np.random.default_rng(seed)
+    table = _with_conventions(table)
     base = table[table["method"] == BASELINE].set_index("trial")[metric]
     rows = []
-    for (method, criterion), group in table[table["method"] != BASELINE].groupby(
-            ["method", "criterion"], sort=False):
+    for (conv, method, criterion), group in table[table["method"] != BASELINE].groupby(
+            ["conventions", "method", "criterion"], sort=False):
         g = group.set_index("trial")[metric]
         d = (g - base.reindex(g.index)).to_numpy(float)
         d = d[np.isfinite(d)]
@@ -84,9 +97,10 @@ def paired_vs_random(table: pd.DataFrame, metric: str = "true_translation_mm",
         else:
             p = 1.0
         ref = float(np.nanmedian(base.reindex(g.index)))
-        rows.append({"method": method, "criterion": criterion, "metric": metric,
-                     "n": int(d.size), "mean_difference": float(np.mean(d)) if d.size else
-                     float("nan"), "mean_ci": bootstrap_ci(d, np.mean, rng),
+        rows.append({"conventions": conv, "method": method, "criterion": criterion,
+                     "metric": metric, "n": int(d.size),
+                     "mean_difference": float(np.mean(d)) if d.size else float("nan"),
+                     "mean_ci": bootstrap_ci(d, np.mean, rng),
                      "median_difference": float(np.median(d)) if d.size else float("nan"),
                      "median_ci": bootstrap_ci(d, np.median, rng),
                      "relative_median_percent": 100 * float(np.median(d)) / ref if d.size
@@ -108,13 +122,40 @@ def answer_table(table: pd.DataFrame, scenario: str, seed: int = 0) -> pd.DataFr
     if paired.empty:
         return paired
     return pd.DataFrame({
-        "scenario": scenario, "method": paired["method"], "criterion": paired["criterion"],
+        "scenario": scenario, "conventions": paired["conventions"], "method": paired["method"],
+        "criterion": paired["criterion"],
         "trials": paired["n"],
         "median difference (mm)": paired["median_difference"],
         "95% CI (mm)": [f"[{lo:.3g}, {hi:.3g}]" for lo, hi in paired["median_ci"]],
         "relative (%)": paired["relative_median_percent"],
         "trials better (%)": paired["wins_percent"],
         "p (Wilcoxon, Holm)": paired["p_holm"], "verdict": paired["verdict"]})
+
+
+def robustness_table(answer: pd.DataFrame) -> pd.DataFrame:
+    """Each method x criterion's verdict under every convention, and whether it holds under all.
+
+    Parameters
+    ----------
+    answer : DataFrame
+        :func:`answer_table` output (one row per conventions x method x criterion).
+
+    Returns
+    -------
+    DataFrame
+        Columns ``method``, ``criterion``, one per convention (its verdict), ``holds under
+        all`` (the verdict if every convention agrees, else ``"depends on the
+        conventions"``).
+    """
+    if answer.empty:
+        return answer
+    wide = answer.pivot_table(index=["method", "criterion"], columns="conventions",
+                              values="verdict", aggfunc="first", sort=False)
+    order = list(dict.fromkeys(answer["conventions"]))
+    wide = wide[order]
+    agree = wide.nunique(axis=1) == 1
+    wide["holds under all"] = np.where(agree, wide[order[0]], "depends on the conventions")
+    return wide.reset_index()
 
 
 def box_plots(table: pd.DataFrame, path: Path, metric: str = "true_translation_mm") -> Path:
@@ -124,8 +165,9 @@ def box_plots(table: pd.DataFrame, path: Path, metric: str = "true_translation_m
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    groups = list(table.groupby(["method", "criterion"], sort=False))
-    labels = [m if c == "-" else f"{c}\n{m}" for (m, c), _ in groups]
+    table = _with_conventions(table)
+    groups = list(table.groupby(["conventions", "method", "criterion"], sort=False))
+    labels = [m if c == "-" else f"{c}\n{m}\n{v}" for (v, m, c), _ in groups]
     data = [g[metric].dropna().to_numpy() for _, g in groups]
     fig, ax = plt.subplots(figsize=(max(6, 0.7 * len(groups)), 4.2))
     ax.boxplot(data, showfliers=True)
@@ -144,16 +186,37 @@ def sweep_summary(table: pd.DataFrame, seed: int = 0,
                   metric: str = "true_translation_mm") -> pd.DataFrame:
     """Per k and method: mean true accuracy with a bootstrap CI, share identifiable."""
     rng = np.random.default_rng(seed)
+    table = _with_conventions(table)
     rows = []
-    for (k, method, criterion), group in table.groupby(["k", "method", "criterion"],
-                                                       sort=True):
+    for (k, conv, method, criterion), group in table.groupby(
+            ["k", "conventions", "method", "criterion"], sort=True):
         v = group[metric].to_numpy(float)
         lo, hi = bootstrap_ci(v, np.mean, rng)
-        rows.append({"k": int(k), "method": method, "criterion": criterion,
-                     "identifiable (%)": 100 * float(group["identifiable"].mean()),
-                     "mean": float(np.nanmean(v)) if np.isfinite(v).any() else float("nan"),
-                     "ci_low": lo, "ci_high": hi})
-    return pd.DataFrame(rows)
+        row = {"k": int(k), "conventions": conv, "method": method, "criterion": criterion,
+               "identifiable (%)": 100 * float(group["identifiable"].mean()),
+               "mean": float(np.nanmean(v)) if np.isfinite(v).any() else float("nan"),
+               "ci_low": lo, "ci_high": hi, "median_difference": float("nan"),
+               "p_wilcoxon": float("nan")}
+        if method != BASELINE:
+            at_k = table[(table["k"] == k) & (table["method"] == BASELINE)]
+            base = at_k.set_index("trial")[metric]
+            g = group.set_index("trial")[metric]
+            d = (g - base.reindex(g.index)).to_numpy(float)
+            d = d[np.isfinite(d)]
+            if d.size:
+                row["median_difference"] = float(np.median(d))
+                row["p_wilcoxon"] = (float(stats.wilcoxon(d, zero_method="wilcox").pvalue)
+                                     if np.any(d != 0) else 1.0)
+        rows.append(row)
+    out = pd.DataFrame(rows)
+    tested = out["p_wilcoxon"].notna()
+    out["p_holm"] = np.nan
+    if tested.any():
+        out.loc[tested, "p_holm"] = _holm(out.loc[tested, "p_wilcoxon"].to_numpy())
+    out["verdict"] = np.where(~tested, "-", np.where(
+        out["p_holm"] >= ALPHA, "no significant difference",
+        np.where(out["median_difference"] < 0, "better than random", "worse than random")))
+    return out
 
 
 def sweep_plot(summary: pd.DataFrame, path: Path) -> Path:
@@ -164,8 +227,10 @@ def sweep_plot(summary: pd.DataFrame, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.5, 4.2))
-    for (method, criterion), group in summary.groupby(["method", "criterion"], sort=False):
-        label = method if criterion == "-" else f"{criterion} {method}"
+    summary = _with_conventions(summary)
+    for (conv, method, criterion), group in summary.groupby(["conventions", "method",
+                                                             "criterion"], sort=False):
+        label = method if criterion == "-" else f"{criterion} {method} ({conv})"
         ax.plot(group["k"], group["mean"], marker="o", label=label)
         ax.fill_between(group["k"], group["ci_low"], group["ci_high"], alpha=0.15)
     ax.set_xscale("log")
@@ -184,7 +249,9 @@ def write_summary(out: Path, table: pd.DataFrame, scenario: str, command: str,
     """Write ``summary.md``, ``answer.csv``, ``describe.csv`` and box plots; return answer."""
     answer = answer_table(table, scenario, seed)
     described = describe(table, seed)
+    robust = robustness_table(answer)
     answer.to_csv(out / "answer.csv", index=False, float_format="%.6g")
+    robust.to_csv(out / "robustness.csv", index=False)
     described.to_csv(out / "describe.csv", index=False, float_format="%.6g")
     plots = [box_plots(table, out / f"box_{m}.png", m).name
              for m in ("true_translation_mm", "verification_translation_mm")]
@@ -193,8 +260,14 @@ def write_summary(out: Path, table: pd.DataFrame, scenario: str, command: str,
              f"Command: `{command}`", "",
              "Each trial is its own true robot, pool, noise and random baseline. Differences "
              "are paired per trial against random selection on the same pool (negative = "
-             "better); test: Wilcoxon signed-rank, two-sided, Holm-corrected over the rows; "
-             "intervals: percentile bootstrap, 95 %, 2,000 resamples.", "",
+             "better); test: Wilcoxon signed-rank, two-sided, Holm-corrected over all rows "
+             "of the study (every conventions x method x criterion); intervals: percentile "
+             "bootstrap, 95 %, 2,000 resamples.", "",
+             "## Robustness: the verdict under each index convention", "",
+             "Every convention's selections are made on the same robots, pools, noise and "
+             "random baseline. Only a verdict that holds under all conventions answers the "
+             "question; one that depends on them is an artefact of the unit or spectrum.", "",
+             robust.to_markdown(index=False), "",
              "## Does the criterion beat random selection? (true accuracy, translation)", "",
              answer.to_markdown(index=False, floatfmt=".4g"), "",
              "## Means and medians with 95 % bootstrap intervals", ""]

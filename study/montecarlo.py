@@ -32,6 +32,8 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
+from study.conventions import Conventions, get_conventions
+
 log = logging.getLogger(__name__)
 
 #: A selection rule: ``rule(blocks (n, 6, p), k, rng) -> k pose positions``.
@@ -65,8 +67,13 @@ class TrialSpec:
         ``greedy``, ``exchange`` (from the elimination result).
     random_iterations : int
         Subsets drawn by the random search.
-    model, spectrum : str
-        Calibration model; index convention.
+    model : str
+        Calibration model.
+    conventions : tuple of Conventions
+        Index conventions; every selection is made under each, on the same robot, pool,
+        noise and random baseline (rows carry a ``conventions`` column).
+    objective : str
+        Calibration objective (``unweighted``, the paper's, or ``weighted``).
     grid_points : int
         Accuracy grid points per joint (``grid_points**4`` poses).
     rules : tuple of str
@@ -81,17 +88,22 @@ class TrialSpec:
     searches: tuple[str, ...] = ("elimination", "random", "exhaustive")
     random_iterations: int = 100
     model: str = "paper18"
-    spectrum: str = "singular"
+    conventions: tuple[Conventions, ...] = field(default_factory=lambda: (get_conventions(),))
+    objective: str = "unweighted"
     grid_points: int = 4
     rules: tuple[str, ...] = ()
 
     def check(self) -> None:
         """Raise a one-line error for impossible settings."""
         from sim.scenarios import get_scenario
-        from study.indices import check_criterion, check_spectrum
+        from study.calibration import OBJECTIVES
+        from study.indices import check_criterion
 
         get_scenario(self.scenario)
-        check_spectrum(self.spectrum)
+        _check_conventions(self.conventions)
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"unknown objective {self.objective!r}; choose one of "
+                             f"{list(OBJECTIVES)}")
         for c in self.criteria:
             check_criterion(c)
         unknown = [s for s in self.searches if s not in SEARCHES]
@@ -124,15 +136,25 @@ def register_rule(name: str, rule: SelectionRule) -> None:
     RULES[name] = rule
 
 
+def _check_conventions(conventions: object) -> None:
+    if not isinstance(conventions, tuple) or not conventions or not all(
+            isinstance(c, Conventions) for c in conventions):
+        raise ValueError("conventions must be a non-empty tuple of study.conventions."
+                         "Conventions, e.g. (get_conventions('paper'),)")
+    labels = [c.label for c in conventions]
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"conventions repeat: {labels}; give each once")
+
+
 def trial_seeds(seed: int, trials: int) -> list[np.random.SeedSequence]:
     """The trials' seed sequences: ``SeedSequence(seed).spawn(trials)``."""
     return np.random.SeedSequence(seed).spawn(trials)
 
 
-def _row(trial: int, seed: int, method: str, criterion: str, value: float,
+def _row(trial: int, seed: int, conventions: str, method: str, criterion: str, value: float,
          calibration: dict[str, float]) -> dict[str, Any]:
-    return {"trial": trial, "trial_seed": seed, "method": method, "criterion": criterion,
-            "criterion_value": value, **calibration}
+    return {"trial": trial, "trial_seed": seed, "conventions": conventions, "method": method,
+            "criterion": criterion, "criterion_value": value, **calibration}
 
 
 def run_trial(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]:
@@ -157,7 +179,6 @@ def run_trial(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]
     from sim.simulate import simulate_pools
     from study.accuracy import grid_for_record, parameter_recovery, recovery_rms, truth_from_record
     from study.calibration import calibrate, model_errors, rms_of
-    from study.jacobian import identification_jacobian
     from study.selection import (
         Problem,
         elimination,
@@ -177,15 +198,15 @@ def run_trial(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]
     grid = grid_for_record(record, spec.grid_points)
     truth = truth_from_record(record)
     q_ver, T_ver = encoder_angles(verification), measured_poses(verification)
-    blocks = identification_jacobian(encoder_angles(pool), None, spec.model).blocks
-    problem = Problem(blocks, "O1", spec.spectrum)
+    q_pool = encoder_angles(pool)
     cache: dict[tuple[int, ...], dict[str, float]] = {}
 
     def evaluate(ids: Iterable[int]) -> dict[str, float]:
         key = tuple(sorted(int(i) for i in ids))
         if key not in cache:
             chosen = pool.iloc[list(key)]
-            result = calibrate(encoder_angles(chosen), measured_poses(chosen), spec.model)
+            result = calibrate(encoder_angles(chosen), measured_poses(chosen), spec.model,
+                               objective=spec.objective)
             ver = rms_of(model_errors(q_ver, T_ver, result.parameters))
             acc = grid.evaluate(result.parameters)
             rec = recovery_rms(parameter_recovery(result.x, result.std, truth.params,
@@ -204,39 +225,46 @@ def run_trial(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]
     rows = []
     baseline = np.sort(np.random.default_rng(baseline_seq).choice(spec.pool, spec.k,
                                                                    replace=False))
-    rows.append(_row(trial, data_seed, "random selection", "-", float("nan"),
+    rows.append(_row(trial, data_seed, "-", "random selection", "-", float("nan"),
                      evaluate(baseline)))
-    search_rng = np.random.default_rng(search_seq)
-    exhaustive = (exhaustive_all(problem, spec.k, tuple(spec.criteria))
-                  if "exhaustive" in spec.searches else None)
-    for criterion in spec.criteria:
-        pc = problem.with_criterion(criterion)
-        results = {}
-        for search in spec.searches:
-            if search == "elimination":
-                results[search] = elimination(pc, spec.k)
-            elif search == "random":
-                results[search] = random_search(pc, spec.k, search_rng, spec.random_iterations)
-            elif search == "exhaustive":
-                results[search] = exhaustive[criterion.upper()]
-            elif search == "greedy":
-                results[search] = greedy(pc, spec.k)
-            else:
-                start = results["elimination"].selected if "elimination" in results else (
-                    elimination(pc, spec.k).selected)
-                results[search] = exchange(pc, spec.k, start=start)
-        for search, result in results.items():
-            rows.append(_row(trial, data_seed, search, criterion.upper(), float(result.value),
-                             evaluate(result.selected)))
+    for conv in spec.conventions:
+        problem = Problem(conv.blocks(q_pool, spec.model).blocks, "O1", conv.spectrum)
+        # the same random draws under every convention: a fresh Generator of one stream
+        search_rng = np.random.default_rng(search_seq)
+        exhaustive = (exhaustive_all(problem, spec.k, tuple(spec.criteria))
+                      if "exhaustive" in spec.searches else None)
+        for criterion in spec.criteria:
+            pc = problem.with_criterion(criterion)
+            results = {}
+            for search in spec.searches:
+                if search == "elimination":
+                    results[search] = elimination(pc, spec.k)
+                elif search == "random":
+                    results[search] = random_search(pc, spec.k, search_rng,
+                                                    spec.random_iterations)
+                elif search == "exhaustive":
+                    results[search] = exhaustive[criterion.upper()]
+                elif search == "greedy":
+                    results[search] = greedy(pc, spec.k)
+                else:
+                    start = results["elimination"].selected if "elimination" in results else (
+                        elimination(pc, spec.k).selected)
+                    results[search] = exchange(pc, spec.k, start=start)
+            for search, result in results.items():
+                rows.append(_row(trial, data_seed, conv.label, search, criterion.upper(),
+                                 float(result.value), evaluate(result.selected)))
     rule_rng = np.random.default_rng(rule_seq)
+    first = spec.conventions[0]
+    blocks = first.blocks(q_pool, spec.model).blocks
     for name in spec.rules:
         ids = np.asarray(list(RULES[name](blocks, spec.k, rule_rng)), dtype=int)
         if ids.size != spec.k or np.unique(ids).size != spec.k or ids.min() < 0 or \
                 ids.max() >= spec.pool:
             raise ValueError(f"selection rule {name!r} must return {spec.k} distinct positions "
                              f"in [0, {spec.pool}), got {ids.tolist()}")
-        value = problem.value_of(ids)[0]
-        rows.append(_row(trial, data_seed, name, "O1", float(value), evaluate(ids)))
+        value = Problem(blocks, "O1", first.spectrum).value_of(ids)[0]
+        rows.append(_row(trial, data_seed, first.label, name, "O1", float(value),
+                         evaluate(ids)))
     return rows
 
 
@@ -309,7 +337,8 @@ def assemble(out: Path, trials: int) -> pd.DataFrame:
         frames.append(pd.DataFrame(rows))
     table = pd.concat(frames, ignore_index=True)
     method_order = {m: i for i, m in enumerate(dict.fromkeys(table["method"]))}
-    keys = ["trial", "_m", "criterion", *(["k"] if "k" in table.columns else [])]
+    keys = ["trial", *(["conventions"] if "conventions" in table.columns else []), "_m",
+            "criterion", *(["k"] if "k" in table.columns else [])]
     table = table.assign(_m=table["method"].map(method_order)).sort_values(
         keys, kind="stable").drop(columns="_m").reset_index(drop=True)
     table.to_csv(out / "trials.csv", index=False, float_format="%.10g")
@@ -427,13 +456,15 @@ class SweepSpec:
     verification: int = 110
     criteria: tuple[str, ...] = ("O1", "O2", "O3", "O4", "O5")
     model: str = "paper18"
-    spectrum: str = "singular"
+    conventions: tuple[Conventions, ...] = field(default_factory=lambda: (get_conventions(),))
+    objective: str = "unweighted"
     grid_points: int = 4
 
     def check(self) -> None:
         """Raise a one-line error for impossible settings."""
         TrialSpec(self.scenario, self.pool, max(self.ks), self.verification, self.criteria,
-                  ("elimination",), model=self.model, spectrum=self.spectrum).check()
+                  ("elimination",), model=self.model, conventions=self.conventions,
+                  objective=self.objective).check()
         if min(self.ks) * 6 < 18:
             raise ValueError(f"smallest k {min(self.ks)} cannot identify 18 parameters; "
                              "start the sweep at k >= 3")
@@ -443,8 +474,6 @@ class SweepSpec:
         from sim.dataset import encoder_angles, measured_poses
         from sim.simulate import simulate_pools
         from study.accuracy import grid_for_record
-        from study.calibration import calibrate, model_errors, rms_of
-        from study.jacobian import identification_jacobian
         from study.selection import Problem, elimination
 
         sequence = np.random.SeedSequence(seed, spawn_key=(trial,))
@@ -455,40 +484,57 @@ class SweepSpec:
                                                       data_seed)
         grid = grid_for_record(record, self.grid_points)
         q_ver, T_ver = encoder_angles(verification), measured_poses(verification)
-        blocks = identification_jacobian(encoder_angles(pool), None, self.model).blocks
-        problem = Problem(blocks, "O1", self.spectrum)
-        orders = {("random selection", "-"): np.random.default_rng(order_seq).permutation(
+        q_pool = encoder_angles(pool)
+        orders = {("-", "random selection", "-"): np.random.default_rng(order_seq).permutation(
             self.pool)}
         kmin = min(self.ks)
-        for criterion in self.criteria:
-            result = elimination(problem.with_criterion(criterion), kmin)
-            # keep-order: the last removed is the most valuable among the removed
-            orders[("elimination", criterion)] = np.concatenate(
-                [result.selected, np.array(result.order[::-1], dtype=int)])
+        for conv in self.conventions:
+            problem = Problem(conv.blocks(q_pool, self.model).blocks, "O1", conv.spectrum)
+            for criterion in self.criteria:
+                result = elimination(problem.with_criterion(criterion), kmin)
+                # keep-order: the last removed is the most valuable among the removed
+                orders[(conv.label, "elimination", criterion)] = np.concatenate(
+                    [result.selected, np.array(result.order[::-1], dtype=int)])
         rows = []
-        for (method, criterion), order in orders.items():
+        cache: dict[tuple[int, ...], dict[str, Any]] = {}
+        for (conv_label, method, criterion), order in orders.items():
             for k in self.ks:
                 ids = np.sort(order[:k])
-                chosen = pool.iloc[ids]
-                row = {"trial": trial, "trial_seed": data_seed, "k": int(k), "method": method,
-                       "criterion": criterion, "identifiable": True, "converged": False,
-                       "verification_translation_mm": float("nan"),
-                       "verification_rotation_deg": float("nan"),
-                       "true_translation_mm": float("nan"), "true_rotation_deg": float("nan")}
-                try:
-                    fit = calibrate(encoder_angles(chosen), measured_poses(chosen), self.model)
-                except ValueError as exc:      # rank-deficient subset: recorded, not hidden
-                    if "rank-deficient" not in str(exc):
-                        raise
-                    row["identifiable"] = False
-                    rows.append(row)
-                    continue
-                ver = rms_of(model_errors(q_ver, T_ver, fit.parameters))
-                acc = grid.evaluate(fit.parameters)
-                row.update({"converged": bool(fit.converged),
-                            "verification_translation_mm": ver.translation_mm,
-                            "verification_rotation_deg": ver.rotation_deg,
-                            "true_translation_mm": acc.translation_mm,
-                            "true_rotation_deg": acc.rotation_deg})
-                rows.append(row)
+                score = self._score(tuple(int(i) for i in ids), pool, q_ver, T_ver, grid,
+                                    cache)
+                rows.append({"trial": trial, "trial_seed": data_seed, "k": int(k),
+                             "conventions": conv_label, "method": method,
+                             "criterion": criterion, **score})
         return rows
+
+    def _score(self, ids: tuple[int, ...], pool: pd.DataFrame, q_ver: np.ndarray,
+               T_ver: np.ndarray, grid: Any, cache: dict) -> dict[str, Any]:
+        """Calibrate one subset and score it (cached: conventions often pick the same)."""
+        from sim.dataset import encoder_angles, measured_poses
+        from study.calibration import calibrate, model_errors, rms_of
+
+        if ids in cache:
+            return cache[ids]
+        chosen = pool.iloc[list(ids)]
+        row = {"identifiable": True, "converged": False,
+               "verification_translation_mm": float("nan"),
+               "verification_rotation_deg": float("nan"),
+               "true_translation_mm": float("nan"), "true_rotation_deg": float("nan")}
+        try:
+            fit = calibrate(encoder_angles(chosen), measured_poses(chosen), self.model,
+                            objective=self.objective)
+        except ValueError as exc:      # rank-deficient subset: recorded, not hidden
+            if "rank-deficient" not in str(exc):
+                raise
+            row["identifiable"] = False
+            cache[ids] = row
+            return row
+        ver = rms_of(model_errors(q_ver, T_ver, fit.parameters))
+        acc = grid.evaluate(fit.parameters)
+        row.update({"converged": bool(fit.converged),
+                    "verification_translation_mm": ver.translation_mm,
+                    "verification_rotation_deg": ver.rotation_deg,
+                    "true_translation_mm": acc.translation_mm,
+                    "true_rotation_deg": acc.rotation_deg})
+        cache[ids] = row
+        return row
