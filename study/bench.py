@@ -394,3 +394,30 @@ def bench_env(repeats: int = 7, seed: int = 0, steps: int = 3000) -> BenchResult
 
 
 BENCHMARKS["env"] = bench_env
+
+
+def bench_zscores(repeats: int = 1, seeds: int = 200, first_seed: int = 1000) -> BenchResult:
+    """Honest standard deviations: z-scores on the clean scenario, 15 and 20 poses, 2 models.
+
+    Seeds start at 1000, outside the tests' range. ``repeats`` is unused (a statistical
+    check, not a timing).
+    """
+    from study.zscores import zscore_check
+
+    result = BenchResult("zscores")
+    for model in ("paper18", "full"):
+        for n in (15, 20):
+            check = zscore_check(n, model, range(first_seed, first_seed + seeds), progress=True)
+            result.rows.append({
+                "case": f"clean scenario, {model}, {n} poses, {seeds} robots: mean z^2 "
+                        f"{check.mean_z2:.3f}, KS p {check.ks_p:.3f}, 95 % t-intervals cover "
+                        f"{100 * check.coverage_95:.1f} %",
+                "mean_z2": check.mean_z2, "ks_p": check.ks_p, "coverage_95": check.coverage_95,
+                "target": "mean z^2 in [0.9, 1.1], KS p > 0.01, coverage 93-97 %",
+                "meets_target": check.passes()})
+    result.notes.append("std: group-wise sandwich covariance with the Student-t variance "
+                        "factor of Satterthwaite's degrees of freedom (study.calibration)")
+    return result
+
+
+BENCHMARKS["zscores"] = bench_zscores

@@ -90,6 +90,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     for row in result.rows:
         print(f"  {row['case']}")
         verdict = f"target {row['target']}: {'met' if row['meets_target'] else 'NOT met'}"
+        if "mean_z2" in row:
+            print(f"    {verdict}")
+            continue
         if "peak_mb" in row:
             peaks = ", ".join(f"{v:.1f}" for v in row["peak_mb"])
             print(f"    peak {peaks} MB | {verdict}")
@@ -553,7 +556,10 @@ def _check_common(args: argparse.Namespace) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:          # usage errors print one line and exit 2; --help 0
+        return int(exc.code or 0)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     np.set_printoptions(suppress=True)

@@ -28,9 +28,9 @@ def test_bad_arguments_give_one_line_errors(capsys):
     assert main(["model", "--poses", "0"]) == 2
     err = capsys.readouterr().err.strip()
     assert err == "error: --poses must be a positive integer, got 0"
-    with pytest.raises(SystemExit) as exc:
-        main(["model", "--model", "nope"])
-    assert exc.value.code == 2
+    assert main(["model", "--model", "nope"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "invalid choice: 'nope'" in err
 
 
 def test_help_lists_commands():

@@ -81,7 +81,7 @@ def test_greedy_policy_equals_the_engine_greedy_search():
         final = run_episode(env, GreedyIndexPolicy(), seed)
         base = env.unwrapped
         index = np.flatnonzero(base.visible)
-        engine = greedy(Problem(base._problem.blocks[index], "O3"), base.k)
+        engine = greedy(Problem(base._problem.blocks[index], "O3", base.spectrum), base.k)
         assert final["index"] == pytest.approx(engine.value, rel=1e-12)
         assert sorted(base.order) == sorted(index[engine.selected].tolist())
 

@@ -52,17 +52,19 @@ def test_index_tables_match_the_selections(study, written):
     out, _ = written
     case = study.cases[0]
     blocks = case.blocks.blocks
+    spectrum = study.config.conventions.spectrum
     t2, t5 = table(out, 2), table(out, 5)
     for i, c in enumerate(CRITERIA):
         chosen = case.elimination[c].selected
-        assert t2.loc[i, "Final value"] == pytest.approx(criterion_value(blocks[chosen], c),
-                                                         rel=1e-9)
-        assert t2.loc[i, "Initial value"] == pytest.approx(criterion_value(blocks, c), rel=1e-9)
+        final = criterion_value(blocks[chosen], c, spectrum)
+        assert t2.loc[i, "Final value"] == pytest.approx(final, rel=1e-9)
+        initial = criterion_value(blocks, c, spectrum)
+        assert t2.loc[i, "Initial value"] == pytest.approx(initial, rel=1e-9)
         best = case.exhaustive[c].selected
-        assert t5.loc[i, "Final value"] == pytest.approx(criterion_value(blocks[best], c),
+        assert t5.loc[i, "Final value"] == pytest.approx(criterion_value(blocks[best], c, spectrum),
                                                          rel=1e-9)
         assert t5.loc[i, "Final value"] >= t2.loc[i, "Final value"] * (1 - 1e-12)
-        assert t5.iloc[i, 1] == pytest.approx(criterion_value(blocks[:6], c), rel=1e-9)
+        assert t5.iloc[i, 1] == pytest.approx(criterion_value(blocks[:6], c, spectrum), rel=1e-9)
     t1 = table(out, 1)
     np.testing.assert_allclose(t1["Average"], np.nanmean(case.baseline_values, axis=0))
 

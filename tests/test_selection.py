@@ -243,7 +243,8 @@ def test_cli_select_from_a_data_set_and_export(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     blocks = np.load(exported)
     assert blocks.shape == (20, 6, 18)
-    assert "row weighting=none" in out["conventions"]
+    assert out["conventions"] == {"name": "paper", "length_unit": "m", "spectrum": "gram",
+                                  "row_weighting": "none", "column_scaling": "none"}
     # the exported blocks, used as given, give the same selection
     assert main(["select", "--blocks", str(exported), "-k", "15", "--json"]) == 0
     again = json.loads(capsys.readouterr().out)

@@ -11,13 +11,13 @@ from gymnasium import spaces
 from sim.kinematics import JOINT_RANGES
 from sim.placement import Mechanism
 from sim.tracker import measure, rigid_fit
+from study.conventions import DEFAULT_PRESET, Conventions
 from study.env.pose_selection import (
     LOG_SV_RANGE,
     InformationState,
     calibration_outcome,
     configure,
 )
-from study.jacobian import identification_jacobian
 
 
 class ActivePoseEnv(gym.Env):
@@ -49,7 +49,8 @@ class ActivePoseEnv(gym.Env):
     ``3 k``).
 
     ## Arguments
-    ``k`` (15), ``scenario`` ("clean"), ``criterion`` ("O1"), ``spectrum`` ("singular"),
+    ``k`` (15), ``scenario`` ("clean"), ``criterion`` ("O1"), ``conventions`` ("paper", or a
+    :class:`~study.conventions.Conventions`), ``spectrum`` (None: the conventions'),
     ``reward_mode`` ("index"), ``invalid_action_penalty`` (-1.0), ``failure_penalty``
     (100.0), ``max_steps`` (None), ``render_mode`` (None, "ansi" or "rgb_array").
 
@@ -61,11 +62,12 @@ class ActivePoseEnv(gym.Env):
                                           "render_fps": 4}
 
     def __init__(self, k: int = 15, scenario: str = "clean", criterion: str = "O1",
-                 spectrum: str = "singular", reward_mode: str = "index",
+                 spectrum: str | None = None, reward_mode: str = "index",
                  invalid_action_penalty: float = -1.0, failure_penalty: float = 100.0,
-                 max_steps: int | None = None, render_mode: str | None = None) -> None:
+                 max_steps: int | None = None, render_mode: str | None = None,
+                 conventions: str | Conventions = DEFAULT_PRESET) -> None:
         configure(self, k, scenario, criterion, spectrum, reward_mode, invalid_action_penalty,
-                  failure_penalty, max_steps, render_mode)
+                  failure_penalty, max_steps, render_mode, conventions)
         self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         self.observation_space = spaces.Dict({
             "measured": spaces.Box(-1.0, 1.0, (self.k, 4), np.float32),
@@ -125,7 +127,7 @@ class ActivePoseEnv(gym.Env):
             self.theta.append(theta)
             self.readings.append(reading)
             self.poses.append(pose)
-            block = identification_jacobian(reading[None]).blocks[0]
+            block = self.conventions.blocks(reading[None]).blocks[0]
             gain = self.state.add(block.T @ block)
             if self.reward_mode == "index":
                 reward = gain

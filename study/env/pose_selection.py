@@ -13,21 +13,22 @@ from sim.scenarios import get_scenario
 from sim.simulate import spread_joint_angles
 from sim.tracker import measure
 from sim.truth import true_marker_positions
+from study.conventions import DEFAULT_PRESET, Conventions, get_conventions
 from study.indices import (
     CRITERIA,
     check_criterion,
     check_spectrum,
     criterion_of_spectrum,
 )
-from study.jacobian import identification_jacobian
 from study.selection.core import Problem
 
 LOG_SV_RANGE = (-12.0, 12.0)
 
 
-def configure(env: gym.Env, k: int, scenario: str, criterion: str, spectrum: str,
+def configure(env: gym.Env, k: int, scenario: str, criterion: str, spectrum: str | None,
               reward_mode: str, invalid_action_penalty: float, failure_penalty: float,
-              max_steps: int | None, render_mode: str | None) -> None:
+              max_steps: int | None, render_mode: str | None,
+              conventions: str | Conventions = DEFAULT_PRESET) -> None:
     """Check and store the settings both environments share (one-line errors)."""
     if reward_mode not in ("index", "accuracy"):
         raise ValueError(f"unknown reward_mode {reward_mode!r}; use 'index' or 'accuracy'")
@@ -39,7 +40,10 @@ def configure(env: gym.Env, k: int, scenario: str, criterion: str, spectrum: str
     env.k = int(k)
     env.scenario = get_scenario(scenario)
     env.criterion = check_criterion(criterion)
-    env.spectrum = check_spectrum(spectrum)
+    if spectrum is not None:
+        check_spectrum(spectrum)
+    env.conventions = get_conventions(conventions, spectrum=spectrum)
+    env.spectrum = env.conventions.spectrum
     env.reward_mode = reward_mode
     env.invalid_action_penalty = float(invalid_action_penalty)
     env.failure_penalty = float(failure_penalty)
@@ -173,8 +177,9 @@ class PoseSelectionEnv(gym.Env):
 
     ## Arguments
     ``pool_size`` (20), ``k`` (15), ``scenario`` ("clean"), ``criterion`` ("O1"),
-    ``spectrum`` ("singular"), ``reward_mode`` ("index"), ``invalid_action_penalty``
-    (-1.0), ``failure_penalty`` (100.0), ``max_steps`` (None: 3 k), ``verification`` (30,
+    ``conventions`` ("paper"), ``spectrum`` (None: the conventions'), ``reward_mode``
+    ("index"), ``invalid_action_penalty`` (-1.0), ``failure_penalty`` (100.0), ``max_steps``
+    (None: 3 k), ``verification`` (30,
     poses for the verification RMS reported in ``info`` in accuracy mode),
     ``render_mode`` (None, "ansi" or "rgb_array").
 
@@ -186,12 +191,13 @@ class PoseSelectionEnv(gym.Env):
                                           "render_fps": 4}
 
     def __init__(self, pool_size: int = 20, k: int = 15, scenario: str = "clean",
-                 criterion: str = "O1", spectrum: str = "singular",
+                 criterion: str = "O1", spectrum: str | None = None,
                  reward_mode: str = "index", invalid_action_penalty: float = -1.0,
                  failure_penalty: float = 100.0, max_steps: int | None = None,
-                 verification: int = 30, render_mode: str | None = None) -> None:
+                 verification: int = 30, render_mode: str | None = None,
+                 conventions: str | Conventions = DEFAULT_PRESET) -> None:
         configure(self, k, scenario, criterion, spectrum, reward_mode, invalid_action_penalty,
-                  failure_penalty, max_steps, render_mode)
+                  failure_penalty, max_steps, render_mode, conventions)
         if k > pool_size:
             raise ValueError(f"k={k} is larger than pool_size={pool_size}")
         self.pool_size = int(pool_size)
@@ -220,7 +226,7 @@ class PoseSelectionEnv(gym.Env):
         self.visible = tracked.passes_filter(self.scenario.tracker.cutoff_mm)
         self.tracked_poses = tracked.poses
         self.readings = self.scenario.encoder.read(self.theta, self.truth.offsets, rng)
-        blocks = identification_jacobian(self.readings).blocks
+        blocks = self.conventions.blocks(self.readings).blocks
         self._problem = Problem(blocks, self.criterion, self.spectrum)
         self.chosen_mask = np.zeros(self.pool_size, dtype=bool)
         self.order: list[int] = []
