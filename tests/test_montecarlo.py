@@ -164,3 +164,17 @@ def test_readme_example_runs_as_written(tmp_path):
     assert "my_rule" in done.stdout
     table = pd.read_csv(tmp_path / "mine" / "trials.csv")
     assert "my_rule" in set(table["method"])
+
+
+def test_robustness_table_names_verdicts_that_depend_on_the_conventions():
+    from study.mc_stats import robustness_table
+
+    answer = pd.DataFrame({
+        "conventions": ["paper", "raw", "paper", "raw"], "method": ["elimination"] * 4,
+        "criterion": ["O1", "O1", "O2", "O2"],
+        "verdict": ["better than random", "better than random", "no significant difference",
+                    "worse than random"]})
+    table = robustness_table(answer).set_index("criterion")
+    assert table.loc["O1", "holds under all"] == "better than random"
+    assert table.loc["O2", "holds under all"] == "depends on the conventions"
+    assert table.loc["O2", "raw"] == "worse than random"

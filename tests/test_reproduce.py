@@ -43,6 +43,16 @@ def test_outputs_exist(written):
     assert set(a["translation_mm"]) == {"initial", "final", "verification"}
     assert set(a["rotation_deg"]) == {"initial", "final", "verification"}
     assert set(summary["elimination_equals_exhaustive"]) == set(CRITERIA)
+    assert summary["conventions"] == {"name": "paper", "length_unit": "m", "spectrum": "gram",
+                                      "row_weighting": "none", "column_scaling": "none"}
+    for key in ("indices_full_pool", "paper_indices_full_pool", "elimination_ratio",
+                "paper_elimination_ratio"):
+        assert set(summary[key]["case_a"]) == set(CRITERIA), key
+    assert summary["paper_indices_full_pool"]["case_b"]["O1"] == 3.183
+    assert isinstance(summary["uninformative_criteria"]["case_a"], list)
+    v = summary["calibration_vs_paper"]
+    assert v["n"] == 2 * (4 + 5) * 6 and 0 <= v["within_30_percent"] <= 1
+    assert 0 < v["median_ratio"] < 10
     text = (out / "report.md").read_text()
     assert "## Table 1: Baseline Criterion Results (6 out of 10 Poses)" in text
     assert "Index conventions" in text and "Command: `test`" in text
