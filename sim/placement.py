@@ -267,6 +267,34 @@ class Mechanism:
             log.info("compliant placement rejected %d of %d poses", (~accepted).sum(), n)
         return Placement(markers, qpos, residuals, accepted, reasons)
 
+    def joint_axes(self, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Anchors and unit axes of the serial joints J1, J2, J3, J4, J5 at given poses.
+
+        Parameters
+        ----------
+        qpos : ndarray, shape (n, 6)
+            Joint angles J1, J2, J3, J4, J5, J2b (rad), e.g. ``Placement.qpos``.
+
+        Returns
+        -------
+        anchors : ndarray, shape (n, 5, 3)
+            Points on the joint axes, tracker frame (mm).
+        axes : ndarray, shape (n, 5, 3)
+            Unit axis directions, tracker frame.
+        """
+        m, d = self.model, self.data
+        ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)
+               for j in ("J1", "J2", "J3", "J4", "J5")]
+        n = qpos.shape[0]
+        anchors, axes = np.zeros((n, 5, 3)), np.zeros((n, 5, 3))
+        R = self.world_in_tracker[:3, :3]
+        for i in range(n):
+            d.qpos[self.qorder] = qpos[i]
+            mujoco.mj_kinematics(m, d)
+            anchors[i] = self.to_tracker(d.xanchor[ids])
+            axes[i] = d.xaxis[ids] @ R.T
+        return anchors, axes
+
     def holding_torques(self, theta: np.ndarray) -> np.ndarray:
         """Static encoder-joint torques (N m) that hold the exactly placed mechanism.
 

@@ -16,7 +16,8 @@ backlash); it does not change the true robot.
   ``SCENARIOS``): encoder offsets, link-length and twist tolerances, the J1/J4 axis
   misalignments and tilts the 18-parameter model ignores, a second parallelogram bar off by
   a machining tolerance, encoder eccentricity, backlash and resolution on the joint side,
-  marker-definition errors, tracker noise with outliers. Magnitudes within those physical
+  bearing clearance (joint play) whose side each pose's load picks, marker-definition
+  errors, tracker noise with outliers. Magnitudes within those physical
   ranges were chosen so the simulated study lands near the paper's Table 8.
 """
 
@@ -58,8 +59,13 @@ class Scenario:
         Marker-definition errors: size of the errors' non-rigid part, i.e. the fit error
         they alone cause (mm). Drawn in a random direction and scaled to exactly this, so
         the tracker's fit-error floor does not change from seed to seed.
+    joint_play_deg : float
+        Bearing clearance of the serial joints J1-J5: per pose, each joint's distal part
+        tilts perpendicular to its axis by this std per component (deg), a fresh direction
+        each pose (see :func:`sim.simulate.joint_play`). Random, like backlash: scaled by
+        ``noise_scale`` and absent from the noise-free accuracy grid.
     compliant : bool
-        Servo-held placement (else exact).
+        Wire- and servo-held placement, settled under gravity (else exact).
     model_options : ModelOptions
         Servo gains of the compliant placement.
     encoder : EncoderModel
@@ -80,6 +86,7 @@ class Scenario:
     axis_tilt_std_deg: float = 0.0
     bar2_delta_std_mm: float = 0.0
     marker_error_std_mm: float = 0.0
+    joint_play_deg: float = 0.0
     compliant: bool = False
     model_options: ModelOptions = field(default_factory=ModelOptions)
     encoder: EncoderModel = field(default_factory=lambda: EncoderModel(resolution_deg=0.0))
@@ -140,7 +147,8 @@ class Scenario:
             "misalignment_std_deg": self.misalignment_std_deg,
             "axis_tilt_std_deg": self.axis_tilt_std_deg,
             "bar2_delta_std_mm": self.bar2_delta_std_mm,
-            "marker_error_std_mm": self.marker_error_std_mm, "compliant": self.compliant,
+            "marker_error_std_mm": self.marker_error_std_mm,
+            "joint_play_deg": self.joint_play_deg, "compliant": self.compliant,
             "fixed_magnitude": self.fixed_magnitude,
             "servo_kp": self.model_options.servo_kp,
             "encoder_resolution_deg": self.encoder.resolution_deg,
@@ -181,22 +189,25 @@ SCENARIOS: dict[str, Scenario] = {
         "wires), magnitudes chosen within physical ranges to land near the paper's Table 8",
         MODELS["full"].parameter_names,
         # relative encoders zeroed by eye at power-up near the zero configuration
-        offset_std_deg=0.75,
+        offset_std_deg=0.85,
         # joint centres of a hand-assembled prototype vs its drawings: a few mm
         length_std_mm=3.0,
         # twists between nominally perpendicular/parallel axes: machined plates, 0.15 deg
         angle_std_deg=0.15,
-        # J1/J4 bearing housings bolted on by hand without dowels: 1.3 deg is 2.3 mm over a
+        # J1/J4 bearing housings bolted on by hand without dowels: 1.2 deg is 2.1 mm over a
         # 100 mm housing (the paper's 18-parameter model assumes zero)
-        misalignment_std_deg=1.3,
-        # J1/J4 axis tilts within the same housings, in no model: 1.2 deg
-        axis_tilt_std_deg=1.2,
+        misalignment_std_deg=1.2,
+        # J1/J4 axis tilts within the same housings, in no model: 0.8 deg
+        axis_tilt_std_deg=0.8,
         # second parallelogram bar: a machining tolerance of 0.3 mm on 400 mm (coupler
         # turns by about 0.2 deg over the 80 mm pivot spacing)
         bar2_delta_std_mm=0.3,
         # non-rigid marker-definition error; with the tracker noise it gives the paper's
         # fit errors (mean 0.23 mm, range 0.1-1.5 mm)
         marker_error_std_mm=0.2,
+        # bearing clearance of the linkage's joints: 0.05 mm radial play over an 11 mm
+        # bearing pair tilts a link by up to 0.25 deg, the side set by each pose's load
+        joint_play_deg=0.25,
         compliant=True,
         # servo stiffness of the position loop that corrects what the wires leave
         model_options=ModelOptions(servo_kp=700.0),

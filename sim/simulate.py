@@ -7,8 +7,9 @@ Pipeline for each candidate pose (drawn in rounds until enough are kept):
 2. placement of the true mechanism in MuJoCo: exact, or held against gravity by the
    tensioned wires (feed-forward) and the servos, then settled (``paper``);
 3. wire tension feasibility (the wires can only pull);
-4. encoder readings of the settled joint angles (the encoders sit on the joints): offset,
-   resolution, eccentricity, backlash;
+4. joint play (bearing clearance, a fresh side per pose), then encoder readings of the
+   settled joint angles (the encoders sit on the joints): offset, resolution, eccentricity,
+   backlash;
 5. tracker: noisy markers, volume and visibility, rigid fit, fit error;
 6. the fit-error cut-off (0.30 mm by default).
 
@@ -80,6 +81,11 @@ def measure_poses(mechanism: Mechanism, scenario: Scenario, commanded: np.ndarra
                                      mechanism.truth.offsets, rng, noise_scale)
     markers = placement.markers
     finite = np.all(np.isfinite(markers), axis=(1, 2))
+    if scenario.joint_play_deg > 0 and finite.any():
+        markers = markers.copy()
+        anchors, axes = mechanism.joint_axes(placement.qpos[finite])
+        markers[finite] = joint_play(markers[finite], anchors, axes,
+                                     np.radians(scenario.joint_play_deg) * noise_scale, rng)
     body = np.full((n, 4, 4), np.nan)
     if finite.any():
         body[finite], _ = rigid_fit(mechanism.truth.markers, markers[finite])
@@ -96,6 +102,48 @@ def measure_poses(mechanism: Mechanism, scenario: Scenario, commanded: np.ndarra
             counts[r] = counts.get(r, 0) + 1
     return Measurements(readings[keep], tracked.poses[keep], tracked.fit_error[keep],
                         tracked.markers[keep], theta[keep], counts)
+
+
+def joint_play(markers: np.ndarray, anchors: np.ndarray, axes: np.ndarray, play: float,
+               rng: np.random.Generator) -> np.ndarray:
+    """Tilt the platform within each joint's bearing clearance, a fresh direction per pose.
+
+    Each joint's distal part turns about a random axis perpendicular to the joint's own axis,
+    through the joint's anchor, by an angle with standard deviation ``play`` per component
+    (the load direction, set by the wire tensions and by how the pose was approached, picks
+    the side of the clearance). Joints are applied from the platform inwards; the angles are
+    small, so the order does not matter to first order.
+
+    Parameters
+    ----------
+    markers : ndarray, shape (n, 3, 3)
+        Marker positions (mm).
+    anchors, axes : ndarray, shape (n, n_joints, 3)
+        Joint anchors (mm) and unit axes, same frame.
+    play : float
+        Standard deviation of each tilt component (rad).
+    rng : numpy.random.Generator
+        Draws the tilts, ``(n, n_joints, 2)`` in that order.
+
+    Returns
+    -------
+    ndarray, shape (n, 3, 3)
+    """
+    from sim.transforms import rotation_exp
+
+    out = markers.copy()
+    n, joints = anchors.shape[:2]
+    tilt = rng.standard_normal((n, joints, 2)) * play
+    for j in reversed(range(joints)):
+        axis = axes[:, j]
+        helper = np.where(np.abs(axis[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+        u = np.cross(axis, helper)
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        v = np.cross(axis, u)
+        R = rotation_exp(tilt[:, j, :1] * u + tilt[:, j, 1:] * v)
+        rel = out - anchors[:, j, None, :]
+        out = np.einsum("nij,nkj->nki", R, rel) + anchors[:, j, None, :]
+    return out
 
 
 def collect(mechanism: Mechanism, scenario: Scenario, count: int,

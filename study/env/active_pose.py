@@ -10,6 +10,7 @@ from gymnasium import spaces
 
 from sim.kinematics import JOINT_RANGES
 from sim.placement import Mechanism
+from sim.simulate import joint_play
 from sim.tracker import measure, rigid_fit
 from study.conventions import DEFAULT_PRESET, Conventions
 from study.env.pose_selection import (
@@ -99,8 +100,13 @@ class ActivePoseEnv(gym.Env):
             return placement.reasons[0], None, None
         if not sc.compliant and not mech.wire_tensions(placement.qpos)[1][0]:
             return "no feasible wire tension", None, None
-        body, _ = rigid_fit(self.truth.markers, placement.markers)
-        tracked = measure(placement.markers, body, self.np_random, sc.tracker)
+        markers = placement.markers
+        if sc.joint_play_deg > 0:
+            anchors, axes = mech.joint_axes(placement.qpos)
+            markers = joint_play(markers, anchors, axes, np.radians(sc.joint_play_deg),
+                                 self.np_random)
+        body, _ = rigid_fit(self.truth.markers, markers)
+        tracked = measure(markers, body, self.np_random, sc.tracker)
         if not tracked.visible[0]:
             return "not visible to the tracker", None, None
         if not tracked.passes_filter(sc.tracker.cutoff_mm)[0]:

@@ -138,9 +138,10 @@ class PoseSelectionEnv(gym.Env):
     ``pool_size`` candidate poses spread over the joint ranges, all from ``self.np_random``.
     The agent picks the next pose to measure, ``k`` times. The tracker measures every
     candidate at reset; candidates it cannot see are masked from the start. For speed the
-    pool is placed exactly (rigid mechanism, equal to MuJoCo's exact placement); servo
-    compliance is not simulated here, and the accuracy reward uses the same rigid truth.
-    ``posecal/ActivePose-v0`` places every pose in MuJoCo, compliant where the scenario is.
+    pool is placed exactly (rigid mechanism, equal to MuJoCo's exact placement): the wire-held
+    settling (which moves the joints, not the error: the encoders sit on the joints) and the
+    scenario's joint play are not simulated here. ``posecal/ActivePose-v0`` places every pose
+    in MuJoCo with both.
 
     ## Action Space
     ``Discrete(pool_size)``: the candidate to measure next. Masked candidates (already
