@@ -72,8 +72,12 @@ OBJECTIVES: tuple[str, ...] = ("weighted", "unweighted")
 #: across its two lateral axes and larger along its depth axis (z of the camera frame), for
 #: positions and for rotations alike, so x and y share a group and z is its own.
 NOISE_GROUPS: tuple[int, ...] = (0, 0, 1, 2, 2, 3)
-#: The objective ``reproduce`` and ``montecarlo`` use unless told otherwise.
+#: The objective of :func:`calibrate` unless told otherwise (statistically efficient; its
+#: standard deviations are the ones ``bench zscores`` checks).
 DEFAULT_OBJECTIVE = "weighted"
+#: The paper's objective (eq. 7), used by ``reproduce`` and ``montecarlo``, which repeat its
+#: protocol.
+PAPER_OBJECTIVE = "unweighted"
 #: Condition number (unit-norm columns) above which the start is reported ill-conditioned.
 ILL_CONDITIONED = 1e8
 

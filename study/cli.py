@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 
 from sim.parameters import DEFAULT_MODEL, MODELS, Parameters, get_model
+from study.conventions import Conventions
 
 
 class UsageError(Exception):
@@ -131,14 +132,14 @@ def _load_blocks(path: str) -> np.ndarray:
     return arr.astype(float)
 
 
-def _one_convention(conventions: list) -> object:
+def _one_convention(conventions: list[Conventions]) -> Conventions:
     if len(conventions) != 1:
         raise UsageError("this command takes one --conventions preset; montecarlo takes a "
                          "comma-separated list")
     return conventions[0]
 
 
-def _convention_options(conv: object) -> str:
+def _convention_options(conv: Conventions) -> str:
     """The options that reproduce ``conv`` on the command line."""
     from study.conventions import FIELDS, PRESETS
 
@@ -357,14 +358,18 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
 def cmd_env_eval(args: argparse.Namespace) -> int:
     """Compare the baseline policies of PoseSelection-v0 on the same episodes."""
+    from study.conventions import from_arguments
     from study.env.policies import evaluate_policies
 
     if args.episodes <= 0:
         raise UsageError(f"--episodes must be a positive integer, got {args.episodes}")
+    conv = _one_convention(from_arguments(args))
     table = evaluate_policies(args.episodes, args.seed, pool_size=args.pool, k=args.k,
-                              scenario=args.scenario, criterion=args.criterion)
+                              scenario=args.scenario, criterion=args.criterion,
+                              conventions=conv)
     print(f"PoseSelection-v0, {args.k} of {args.pool} candidates, {args.scenario} scenario, "
-          f"criterion {args.criterion}, {args.episodes} episodes (same seeds per policy)")
+          f"criterion {args.criterion}, {args.episodes} episodes (same seeds per policy); "
+          f"{conv.describe()}")
     print(table.to_markdown(index=False, floatfmt=".4g"))
     return 0
 
@@ -392,6 +397,7 @@ def add_objective_argument(parser: argparse.ArgumentParser, default: str) -> Non
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
     from study.bench import BENCHMARKS
+    from study.calibration import DEFAULT_OBJECTIVE, PAPER_OBJECTIVE
     from study.conventions import add_arguments as add_convention_arguments
 
     parser = _Parser(
@@ -457,7 +463,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--poses", help="pose ids to calibrate on, e.g. 0,2,5-9 (default: all)")
     p.add_argument("--model", choices=sorted(MODELS), default=DEFAULT_MODEL,
                    help="calibration model (default: %(default)s)")
-    add_objective_argument(p, "weighted")
+    add_objective_argument(p, DEFAULT_OBJECTIVE)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_calibrate)
 
@@ -470,7 +476,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="root seed (default: %(default)s)")
     p.add_argument("--out", default="results", help="output folder (default: %(default)s)")
     add_convention_arguments(p)
-    add_objective_argument(p, "unweighted")
+    add_objective_argument(p, PAPER_OBJECTIVE)
     p.add_argument("--model", choices=sorted(MODELS), default=DEFAULT_MODEL,
                    help="calibration model (default: %(default)s)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
@@ -495,7 +501,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--searches", default="elimination,random,exhaustive",
                    help="comma-separated searches (exhaustive only for 15of20)")
     add_convention_arguments(p, several=True)
-    add_objective_argument(p, "unweighted")
+    add_objective_argument(p, PAPER_OBJECTIVE)
     p.add_argument("--k-sweep", action="store_true",
                    help="true accuracy against k for random selection and each criterion")
     p.add_argument("--sweep-pool", type=int, default=200, help="pool of the k-sweep")
@@ -513,6 +519,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-k", type=int, default=15, help="poses to measure")
     p.add_argument("--scenario", default="clean", help="clean|paper")
     p.add_argument("--criterion", default="O1", help="O1..O5 for the greedy policy")
+    add_convention_arguments(p)
     p.set_defaults(func=cmd_env_eval)
 
     p = sub.add_parser("import-ndi", help="import an NDI Track CSV export + encoder log",

@@ -32,6 +32,7 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
+from study.calibration import PAPER_OBJECTIVE
 from study.conventions import Conventions, get_conventions
 
 log = logging.getLogger(__name__)
@@ -89,7 +90,7 @@ class TrialSpec:
     random_iterations: int = 100
     model: str = "paper18"
     conventions: tuple[Conventions, ...] = field(default_factory=lambda: (get_conventions(),))
-    objective: str = "unweighted"
+    objective: str = PAPER_OBJECTIVE
     grid_points: int = 4
     rules: tuple[str, ...] = ()
 
@@ -457,7 +458,7 @@ class SweepSpec:
     criteria: tuple[str, ...] = ("O1", "O2", "O3", "O4", "O5")
     model: str = "paper18"
     conventions: tuple[Conventions, ...] = field(default_factory=lambda: (get_conventions(),))
-    objective: str = "unweighted"
+    objective: str = PAPER_OBJECTIVE
     grid_points: int = 4
 
     def check(self) -> None:

@@ -37,7 +37,7 @@ from study.accuracy import (
     recovery_rms,
     truth_from_record,
 )
-from study.calibration import DEFAULT_OBJECTIVE, calibrate, model_errors, rms_of
+from study.calibration import PAPER_OBJECTIVE, calibrate, model_errors, rms_of
 from study.conventions import Conventions, get_conventions
 from study.indices import CRITERIA
 from study.jacobian import IdentificationJacobian
@@ -95,7 +95,8 @@ class ProtocolConfig:
     noise_scale : float
         Scales every random measurement error.
     objective : {"unweighted", "weighted"}
-        Calibration objective (see :func:`study.calibration.calibrate`).
+        Calibration objective (see :func:`study.calibration.calibrate`); default the
+        paper's unweighted sum of squares.
     """
 
     scenario: str = "paper"
@@ -108,7 +109,7 @@ class ProtocolConfig:
     model: str = "paper18"
     conventions: Conventions = field(default_factory=get_conventions)
     noise_scale: float = 1.0
-    objective: str = DEFAULT_OBJECTIVE
+    objective: str = PAPER_OBJECTIVE
 
 
 @dataclass

@@ -14,7 +14,7 @@ import pandas as pd
 from sim.dataset import encoder_angles, measured_poses
 from sim.simulate import simulate
 from study import paper_values
-from study.calibration import DEFAULT_OBJECTIVE, calibrate
+from study.calibration import PAPER_OBJECTIVE, calibrate
 from study.conventions import Conventions, get_conventions
 from study.indices import CRITERIA, all_criteria
 from study.protocol import StudyResult
@@ -34,8 +34,8 @@ TOLERANCE = 0.25     # "lands near the paper": within +-25 % of Table 8's full-s
 
 
 def seed_spread(scenario: str, seeds: range, pool: int = 20, verification: int = 110,
-                conventions: Conventions | None = None, objective: str = DEFAULT_OBJECTIVE,
-                k: int = 15) -> pd.DataFrame:
+                conventions: Conventions | None = None, objective: str = PAPER_OBJECTIVE,
+                k: int = 15, model: str = "paper18") -> pd.DataFrame:
     """Case A on several robots: full-set calibration, full-pool indices, elimination = exhaustive.
 
     One row per seed: RMS initial/final/verification of the full-set calibration (mm, deg),
@@ -51,10 +51,10 @@ def seed_spread(scenario: str, seeds: range, pool: int = 20, verification: int =
     for seed in seeds:
         data = simulate(scenario, pool, verification, seed=seed)
         q = encoder_angles(data.poses)
-        result = calibrate(q, measured_poses(data.poses), objective=objective)
+        result = calibrate(q, measured_poses(data.poses), model, objective=objective)
         ver = rms_of(model_errors(encoder_angles(data.verification),
                                   measured_poses(data.verification), result.parameters))
-        problem = Problem(conventions.blocks(q).blocks, "O1", conventions.spectrum)
+        problem = Problem(conventions.blocks(q, model).blocks, "O1", conventions.spectrum)
         values, _ = all_criteria(problem.blocks, conventions.spectrum)
         exhaustive = exhaustive_all(problem, k)
         same = {c: bool(np.array_equal(elimination(problem.with_criterion(c), k).selected,
@@ -136,7 +136,7 @@ def write_report(study: StudyResult, out: Path | str, command: str,
     tables = build_tables(study)
     c = study.config
     spread = (seed_spread(c.scenario, range(1, spread_seeds + 1), conventions=c.conventions,
-                          objective=c.objective) if spread_seeds else None)
+                          objective=c.objective, model=c.model) if spread_seeds else None)
     if spread is not None:
         numeric = spread.drop(columns="seed").astype(float)
         paper = paper_values.CALIBRATION["A"]["Full set"]
