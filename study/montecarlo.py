@@ -42,7 +42,7 @@ SelectionRule = Callable[[np.ndarray, int, np.random.Generator], Iterable[int]]
 
 CASES = {"15of20": (20, 15), "50of100": (100, 50)}
 SEARCHES = ("elimination", "random", "exhaustive", "greedy", "exchange")
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2            # 2: conventions column and conventions/objective in the spec
 
 
 class StudyFolderError(ValueError):

@@ -314,7 +314,10 @@ def build_tables(study: StudyResult) -> list[Table]:
                                f"{100 * UNINFORMATIVE_CV:g} %): {', '.join(flagged)}"
                                if flagged else "")))
         tables.append(Table(n[1], f"Criterion Results Using an Elimination Search ({label})",
-                            with_paper_values(elimination_criteria(case), n[1]), "index"))
+                            with_paper_values(elimination_criteria(case), n[1]), "index",
+                            "the paper prints O5's initial value as 4.008E-04; its Table 10 "
+                            "gives 4.008E-02 for the same full pool, used here"
+                            if n[1] == 11 else ""))
         for number, iterations in zip(n[2:4], study.config.random_iterations, strict=False):
             tables.append(Table(number, f"Criterion Results Using a Random Search with "
                                         f"{iterations} Iterations ({label})",
