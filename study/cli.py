@@ -338,17 +338,21 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         sweep_plot(summary, out / "sweep.png")
         (out / "summary.md").write_text(
             f"# k-sweep: {args.scenario} scenario, {args.trials} trials\n\nCommand: "
-            f"`{command}`\n\nTrue accuracy (translation, mm) against the number of poses; "
-            "mean with a 95 % bootstrap interval; each criterion's elimination order against "
-            "the random order at the same k: median paired difference (negative = better), "
-            "Wilcoxon signed-rank, Holm-corrected over all rows.\n\n"
+            f"`{command}`\n\n" + "".join(f"- conventions `{c.label}`: {c.describe()}\n"
+                                         for c in conventions)
+            + f"- calibration objective: {args.objective}\n\nTrue accuracy (translation, mm) "
+            "against the number of poses; mean with a 95 % bootstrap interval; each "
+            "criterion's elimination order against the random order at the same k: median "
+            "paired difference (negative = better), Wilcoxon signed-rank, Holm-corrected "
+            "over all rows.\n\n"
             + summary.to_markdown(index=False, floatfmt=".4g") + "\n\n![sweep](sweep.png)\n")
         print(summary.pivot_table(index="k", columns=["conventions", "method", "criterion"],
                                   values="mean").to_markdown(floatfmt=".3f"))
     else:
         from study.mc_stats import robustness_table
 
-        answer = write_summary(out, report.table, args.scenario, command, args.seed)
+        answer = write_summary(out, report.table, args.scenario, command, args.seed,
+                               conventions, args.objective)
         print(answer.to_markdown(index=False, floatfmt=".4g"))
         print()
         print(robustness_table(answer).to_markdown(index=False))

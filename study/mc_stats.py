@@ -17,7 +17,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -245,8 +247,13 @@ def sweep_plot(summary: pd.DataFrame, path: Path) -> Path:
 
 
 def write_summary(out: Path, table: pd.DataFrame, scenario: str, command: str,
-                  seed: int = 0) -> pd.DataFrame:
-    """Write ``summary.md``, ``answer.csv``, ``describe.csv`` and box plots; return answer."""
+                  seed: int = 0, conventions: Sequence[Any] = (),
+                  objective: str | None = None) -> pd.DataFrame:
+    """Write ``summary.md``, ``answer.csv``, ``describe.csv`` and box plots; return answer.
+
+    ``conventions`` (:class:`study.conventions.Conventions`) and ``objective`` are named in
+    ``summary.md`` when given.
+    """
     answer = answer_table(table, scenario, seed)
     described = describe(table, seed)
     robust = robustness_table(answer)
@@ -257,7 +264,13 @@ def write_summary(out: Path, table: pd.DataFrame, scenario: str, command: str,
              for m in ("true_translation_mm", "verification_translation_mm")]
     trials = table["trial"].nunique()
     lines = [f"# Monte-Carlo study: {scenario} scenario, {trials} trials", "",
-             f"Command: `{command}`", "",
+             f"Command: `{command}`", ""]
+    if conventions:
+        lines += ["Index conventions (the `conventions` column):", "",
+                  *[f"- `{c.label}`: {c.describe()}" for c in conventions], ""]
+    if objective:
+        lines += [f"Calibration objective: {objective}.", ""]
+    lines += [
              "Each trial is its own true robot, pool, noise and random baseline. Differences "
              "are paired per trial against random selection on the same pool (negative = "
              "better); test: Wilcoxon signed-rank, two-sided, Holm-corrected over all rows "
