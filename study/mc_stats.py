@@ -161,23 +161,35 @@ def robustness_table(answer: pd.DataFrame) -> pd.DataFrame:
 
 
 def box_plots(table: pd.DataFrame, path: Path, metric: str = "true_translation_mm") -> Path:
-    """Box plots of a metric per method and criterion."""
+    """Box plots of a metric per method and criterion, one panel per index convention.
+
+    Every panel starts with the random-selection baseline (the same trials in each panel).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     table = _with_conventions(table)
-    groups = list(table.groupby(["conventions", "method", "criterion"], sort=False))
-    labels = [m if c == "-" else f"{c}\n{m}\n{v}" for (v, m, c), _ in groups]
-    data = [g[metric].dropna().to_numpy() for _, g in groups]
-    fig, ax = plt.subplots(figsize=(max(6, 0.7 * len(groups)), 4.2))
-    ax.boxplot(data, showfliers=True)
-    ax.set_xticks(range(1, len(labels) + 1), labels, fontsize=7)
-    ax.set_ylabel(METRICS.get(metric, metric))
-    ax.axhline(np.median(data[0]), color="k", lw=0.8, ls="--", label=f"median {labels[0]}")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
+    base = table[table["method"] == BASELINE][metric].dropna().to_numpy()
+    others = table[table["method"] != BASELINE]
+    panels = list(dict.fromkeys(others["conventions"])) or ["-"]
+    width = max(len(g) for g in (others[others["conventions"] == p].groupby(
+        ["method", "criterion"], sort=False).groups for p in panels)) + 1 if len(others) else 1
+    fig, axes = plt.subplots(len(panels), 1, figsize=(max(6, 0.7 * width), 3.4 * len(panels)),
+                             sharey=True, squeeze=False)
+    for ax, panel in zip(axes[:, 0], panels, strict=True):
+        groups = list(others[others["conventions"] == panel].groupby(["method", "criterion"],
+                                                                      sort=False))
+        labels = [BASELINE, *[f"{c}\n{m}" for (m, c), _ in groups]]
+        data = [base, *[g[metric].dropna().to_numpy() for _, g in groups]]
+        ax.boxplot(data, showfliers=True)
+        ax.set_xticks(range(1, len(labels) + 1), labels, fontsize=7)
+        ax.set_ylabel(METRICS.get(metric, metric), fontsize=8)
+        ax.set_title(f"conventions: {panel}", fontsize=9)
+        ax.axhline(np.median(base), color="k", lw=0.8, ls="--", label=f"median {BASELINE}")
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -222,24 +234,33 @@ def sweep_summary(table: pd.DataFrame, seed: int = 0,
 
 
 def sweep_plot(summary: pd.DataFrame, path: Path) -> Path:
-    """True accuracy against the number of poses, per method, with CIs."""
+    """True accuracy against the number of poses, one panel per convention, with CIs."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.5, 4.2))
     summary = _with_conventions(summary)
-    for (conv, method, criterion), group in summary.groupby(["conventions", "method",
-                                                             "criterion"], sort=False):
-        label = method if criterion == "-" else f"{criterion} {method} ({conv})"
-        ax.plot(group["k"], group["mean"], marker="o", label=label)
-        ax.fill_between(group["k"], group["ci_low"], group["ci_high"], alpha=0.15)
-    ax.set_xscale("log")
-    ax.set_xlabel("number of calibration poses k")
-    ax.set_ylabel("true accuracy, translation (mm)")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
+    base = summary[summary["method"] == BASELINE]
+    others = summary[summary["method"] != BASELINE]
+    panels = list(dict.fromkeys(others["conventions"])) or ["-"]
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 4.0), sharey=True,
+                             squeeze=False)
+    for ax, panel in zip(axes[0], panels, strict=True):
+        parts = [(BASELINE, base), *[(f"{c} {m}", g) for (m, c), g in others[
+            others["conventions"] == panel].groupby(["method", "criterion"], sort=False)]]
+        for label, group in parts:
+            style = {"color": "k", "lw": 2} if label == BASELINE else {}
+            ax.plot(group["k"], group["mean"], marker="o", ms=3, label=label, **style)
+            ax.fill_between(group["k"], group["ci_low"], group["ci_high"], alpha=0.12,
+                            color=style.get("color"))
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_title(f"conventions: {panel}", fontsize=9)
+        ax.set_xlabel("number of calibration poses k")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    axes[0, 0].set_ylabel("true accuracy, translation (mm)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
