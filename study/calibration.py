@@ -75,8 +75,7 @@ NOISE_GROUPS: tuple[int, ...] = (0, 0, 1, 2, 2, 3)
 #: The objective of :func:`calibrate` unless told otherwise (statistically efficient; its
 #: standard deviations are the ones ``bench zscores`` checks).
 DEFAULT_OBJECTIVE = "weighted"
-#: The paper's objective (eq. 7), used by ``reproduce`` and ``montecarlo``, which repeat its
-#: protocol.
+#: The paper's objective (eq. 7), used by ``reproduce`` to reproduce its tables.
 PAPER_OBJECTIVE = "unweighted"
 #: Condition number (unit-norm columns) above which the start is reported ill-conditioned.
 ILL_CONDITIONED = 1e8

@@ -505,7 +505,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--searches", default="elimination,random,exhaustive",
                    help="comma-separated searches (exhaustive only for 15of20)")
     add_convention_arguments(p, several=True)
-    add_objective_argument(p, PAPER_OBJECTIVE)
+    add_objective_argument(p, DEFAULT_OBJECTIVE)
     p.add_argument("--k-sweep", action="store_true",
                    help="true accuracy against k for random selection and each criterion")
     p.add_argument("--sweep-pool", type=int, default=200, help="pool of the k-sweep")

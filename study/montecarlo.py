@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from study.calibration import PAPER_OBJECTIVE
+from study.calibration import DEFAULT_OBJECTIVE
 from study.conventions import Conventions, get_conventions
 
 log = logging.getLogger(__name__)
@@ -74,7 +74,10 @@ class TrialSpec:
         Index conventions; every selection is made under each, on the same robot, pool,
         noise and random baseline (rows carry a ``conventions`` column).
     objective : str
-        Calibration objective (``unweighted``, the paper's, or ``weighted``).
+        Calibration objective: ``weighted`` (default: on the clean scenario the paper's
+        ``unweighted`` sum of squares in metres and radians is dominated by the rotation rows
+        and makes the true accuracy about 7 times worse; on the paper scenario both give the
+        same numbers) or ``unweighted``.
     grid_points : int
         Accuracy grid points per joint (``grid_points**4`` poses).
     rules : tuple of str
@@ -90,7 +93,7 @@ class TrialSpec:
     random_iterations: int = 100
     model: str = "paper18"
     conventions: tuple[Conventions, ...] = field(default_factory=lambda: (get_conventions(),))
-    objective: str = PAPER_OBJECTIVE
+    objective: str = DEFAULT_OBJECTIVE
     grid_points: int = 4
     rules: tuple[str, ...] = ()
 
@@ -458,7 +461,7 @@ class SweepSpec:
     criteria: tuple[str, ...] = ("O1", "O2", "O3", "O4", "O5")
     model: str = "paper18"
     conventions: tuple[Conventions, ...] = field(default_factory=lambda: (get_conventions(),))
-    objective: str = PAPER_OBJECTIVE
+    objective: str = DEFAULT_OBJECTIVE
     grid_points: int = 4
 
     def check(self) -> None:
@@ -521,6 +524,11 @@ class SweepSpec:
                "verification_translation_mm": float("nan"),
                "verification_rotation_deg": float("nan"),
                "true_translation_mm": float("nan"), "true_rotation_deg": float("nan")}
+        calibration_log = logging.getLogger("study.calibration")
+        level = calibration_log.level
+        # small k legitimately leaves too few degrees of freedom for a finite std; the sweep
+        # scores accuracy only, so that warning would repeat for every small subset
+        calibration_log.setLevel(logging.ERROR)
         try:
             fit = calibrate(encoder_angles(chosen), measured_poses(chosen), self.model,
                             objective=self.objective)
@@ -530,6 +538,8 @@ class SweepSpec:
             row["identifiable"] = False
             cache[ids] = row
             return row
+        finally:
+            calibration_log.setLevel(level)
         ver = rms_of(model_errors(q_ver, T_ver, fit.parameters))
         acc = grid.evaluate(fit.parameters)
         row.update({"converged": bool(fit.converged),
