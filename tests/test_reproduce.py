@@ -94,7 +94,8 @@ def test_pose_tables_are_one_based_and_ordered(study, written):
 def test_calibration_tables_match_a_fresh_calibration(study, written):
     out, _ = written
     case = study.cases[0]
-    result = calibrate(encoder_angles(case.pool), measured_poses(case.pool))
+    result = calibrate(encoder_angles(case.pool), measured_poses(case.pool),
+                       objective=study.config.objective)
     t8 = table(out, 8)
     assert t8.loc[0, "Transl. final (mm)"] == pytest.approx(result.final.translation_mm,
                                                             rel=1e-9)
