@@ -14,9 +14,9 @@ radians are balanced.
 
 Objective: ``objective="weighted"`` (default) minimises the noise-weighted sum of squares:
 ``weights="estimated"`` solves once with the default tracker noise (0.2 mm, 0.3 deg),
-estimates the standard deviation of each of the six residual components from those
-residuals, and solves again with them, so translation and rotation rows, and the tracker's
-depth axis, are weighted by their own noise. A tuple ``(sigma_mm, sigma_deg)`` or an array of
+estimates the noise of each residual group (see below) from those residuals, and solves
+again with them, so translation and rotation rows, and the tracker's depth axis, are
+weighted by their own noise. A tuple ``(sigma_mm, sigma_deg)`` or an array of
 six sigmas fixes them. ``objective="unweighted"`` is the paper's eq. (7): the plain sum of
 squared pose errors, translation in metres and rotation in radians (the units its index
 tables are in), with no weighting.
