@@ -151,6 +151,7 @@ def _convention_options(conv: Conventions) -> str:
 
 def cmd_select(args: argparse.Namespace) -> int:
     """Select poses from blocks (a .npy file or a data set folder)."""
+    from sim.outputs import check_output_file, output_file
     from study.conventions import from_arguments
     from study.indices import check_criterion
     from study.selection import SEARCHES, select
@@ -177,14 +178,17 @@ def cmd_select(args: argparse.Namespace) -> int:
         blocks, source, conventions = ij.blocks, args.dataset, conv.to_dict()
     else:
         raise UsageError("no input: give --blocks FILE.npy or a data set folder")
-    if args.export_blocks:
-        np.save(args.export_blocks, blocks)
     if args.iterations < 1:
         raise UsageError(f"--iterations must be >= 1, got {args.iterations}")
+    if args.export_blocks:
+        check_output_file(args.export_blocks, args.force)
     rng = np.random.default_rng(args.seed)
     result = select(blocks, args.k, criterion, args.search, rng=rng,
                     iterations=args.iterations, spectrum=conv.spectrum,
                     with_bound=not args.no_bound, progress=not args.json)
+    if args.export_blocks:
+        with output_file(args.export_blocks, args.force) as staging:
+            np.save(staging, blocks)
     out = result.to_dict()
     out.update({"source": source, "conventions": conventions, "seed": args.seed})
     if args.json:
@@ -207,6 +211,7 @@ def cmd_select(args: argparse.Namespace) -> int:
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Simulate a data set and write it to a folder."""
     from sim.dataset import write_dataset
+    from sim.outputs import output_folder
     from sim.scenarios import get_scenario
     from sim.simulate import simulate
 
@@ -215,16 +220,19 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         raise UsageError("--poses must be >= 1 and --verification >= 0")
     if not np.isfinite(args.noise_scale) or args.noise_scale < 0:
         raise UsageError(f"--noise-scale must be >= 0, got {args.noise_scale}")
-    data = simulate(scenario, args.poses, args.verification, args.seed, args.noise_scale)
-    written = write_dataset(data, args.out)
+    inputs = {"scenario": scenario.name, "poses": args.poses, "verification": args.verification,
+              "seed": args.seed, "noise_scale": args.noise_scale}
+    with output_folder(args.out, "simulate", inputs, args.force) as staging:
+        data = simulate(scenario, args.poses, args.verification, args.seed, args.noise_scale)
+        written = [p.name for p in write_dataset(data, staging)]
     errors = data.poses["error_mm"]
     print(f"scenario {scenario.name} (seed {args.seed}, noise scale {args.noise_scale:g}): "
           f"{len(data.poses)} calibration + {args.verification} verification poses")
     print(f"  tracker fit error of kept poses: mean {errors.mean():.3f} mm, range "
           f"{errors.min():.3f}-{errors.max():.3f} mm")
     print(f"  rejected: {data.truth['rejected']}")
-    for path in written:
-        print(f"  wrote {path}")
+    for name in written:
+        print(f"  wrote {args.out}/{name}")
     return 0
 
 
@@ -244,22 +252,45 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
 def cmd_import_ndi(args: argparse.Namespace) -> int:
     """Turn an NDI Track export and an encoder log into a data set folder."""
+    from pathlib import Path
+
     from sim.dataset import write_dataset
     from sim.ndi import import_ndi
+    from sim.outputs import check_output_folder, output_folder
 
+    inputs = {"tracker": str(Path(args.tracker).absolute()),
+              "encoders": str(Path(args.encoders).absolute()), "tool": args.tool,
+              "cutoff": args.cutoff}
+    check_output_folder(args.out, "import-ndi", inputs, args.force)
     data, report = import_ndi(args.tracker, args.encoders, args.tool, args.cutoff)
-    written = write_dataset(data, args.out)
+    with output_folder(args.out, "import-ndi", inputs, args.force) as staging:
+        written = [p.name for p in write_dataset(data, staging)]
     print(f"imported {report.kept} poses from {args.tracker} + {args.encoders}; skipped "
           f"{report.skipped or 'none'}")
-    for path in written:
-        print(f"  wrote {path}")
+    for name in written:
+        print(f"  wrote {args.out}/{name}")
     return 0
+
+
+def _earlier_report(folder: object) -> bool:
+    """A results folder written by ``reproduce`` before output markers existed."""
+    from pathlib import Path
+
+    folder = Path(str(folder))
+    try:
+        summary = json.loads((folder / "summary.json").read_text())
+        head = (folder / "report.md").read_text()[:40]
+    except (OSError, ValueError):
+        return False
+    return (isinstance(summary, dict) and "calibration_full_pool_case_a" in summary
+            and head.startswith("# Pose selection study"))
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """Run the paper's study on the simulated robot and write the report."""
     import time
 
+    from sim.outputs import output_folder
     from sim.scenarios import get_scenario
     from study.conventions import from_arguments
     from study.protocol import ProtocolConfig, run_protocol
@@ -270,12 +301,15 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     config = ProtocolConfig(scenario=args.scenario, seed=args.seed, conventions=conv,
                             model=args.model, objective=args.objective)
-    study = run_protocol(config, progress=True)
     command = (f"python -m study reproduce --scenario {args.scenario} --seed {args.seed} "
                f"--model {args.model} --objective {args.objective} "
                + _convention_options(conv))
-    info = write_report(study, args.out, command, spread_seeds=0 if args.no_spread else 10,
-                        figures=not args.no_figures, render=not args.no_figures)
+    inputs = {"command": command, "spread": not args.no_spread, "figures": not args.no_figures}
+    with output_folder(args.out, "reproduce", inputs, args.force,
+                       recognise=_earlier_report) as staging:
+        study = run_protocol(config, progress=True)
+        info = write_report(study, staging, command, spread_seeds=0 if args.no_spread else 10,
+                            figures=not args.no_figures, render=not args.no_figures)
     total = time.perf_counter() - t0
     a = info.get("calibration_full_pool_case_a", {})
     print(f"study written to {args.out}/report.md ({args.scenario} scenario, seed {args.seed}; "
@@ -380,12 +414,27 @@ def cmd_env_eval(args: argparse.Namespace) -> int:
 
 def cmd_render(args: argparse.Namespace) -> int:
     """Draw the mechanism into a PNG (headless)."""
+    from pathlib import Path
+
+    from sim.outputs import output_file
     from study.render import render_png
 
-    path = render_png(args.out, np.array(args.pose, dtype=float), width=args.width,
-                      height=args.height)
-    print(f"wrote {path}")
+    if Path(args.out).suffix.lower() not in (".png", ".jpg", ".jpeg"):
+        raise UsageError(f"--out {args.out!r} must end in .png or .jpg (the image format)")
+    if not (16 <= args.width <= 8192 and 16 <= args.height <= 8192):
+        raise UsageError(f"--width and --height must be 16..8192 pixels, got {args.width} x "
+                         f"{args.height}")
+    with output_file(args.out, args.force) as staging:
+        render_png(staging, np.array(args.pose, dtype=float), width=args.width,
+                   height=args.height)
+    print(f"wrote {args.out}")
     return 0
+
+
+def _add_force(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--force", action="store_true",
+                        help="replace an existing output that is not this command's own "
+                             "output for the same inputs")
 
 
 def add_objective_argument(parser: argparse.ArgumentParser, default: str) -> None:
@@ -409,6 +458,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Kinematic calibration and pose-selection study harness "
                     "(Horne & Notash 4-DOF wire-actuated manipulator).")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    parser.add_argument("--debug", action="store_true",
+                        help="show the full traceback of an internal error")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
                                 parser_class=_Parser)
 
@@ -443,6 +494,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-bound", action="store_true",
                    help="skip the certified relaxation bound (O1, O3, O5)")
     p.add_argument("--export-blocks", metavar="FILE.npy", help="also write the blocks used")
+    _add_force(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_select)
 
@@ -456,6 +508,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--noise-scale", type=float, default=1.0,
                    help="scales every random measurement error; 0 = noise-free")
     p.add_argument("--out", required=True, help="output folder")
+    _add_force(p)
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("calibrate", help="calibrate, verify and (simulated data) compare "
@@ -486,6 +539,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--no-spread", action="store_true",
                    help="skip the 10-robot seed-sensitivity table")
+    _add_force(p)
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("montecarlo", help="repeat the protocol over many robots, with "
@@ -536,6 +590,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tool", type=int, default=1, help="tool block to use (1-based)")
     p.add_argument("--cutoff", type=float, default=None,
                    help="drop frames with fit error above this (mm), e.g. 0.30")
+    _add_force(p)
     p.set_defaults(func=cmd_import_ndi)
 
     p = sub.add_parser("render", help="draw the mechanism into a PNG (headless)",
@@ -545,6 +600,7 @@ def build_parser() -> argparse.ArgumentParser:
                    metavar=("J1", "J2", "J4", "J5"), help="joint angles in degrees")
     p.add_argument("--width", type=int, default=960)
     p.add_argument("--height", type=int, default=720)
+    _add_force(p)
     p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("bench", help="speed benchmarks (medians, ratio to a reference)",
@@ -578,9 +634,31 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         _check_common(args)
         return func(args)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
     except (UsageError, ValueError, FileNotFoundError, RuntimeError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
         return 2
+    except OSError as exc:                       # permissions, full disk, path is a file ...
+        where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+        print(f"error: {exc.strerror or exc}{where}; check the path and its permissions",
+              file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("error: not enough memory for this size; use fewer poses, subsets or trials",
+              file=sys.stderr)
+        return 2
+    except Exception as exc:                     # a bug of ours, not the user's
+        if args.debug:
+            raise
+        print(f"error: internal error ({type(exc).__name__}: {_one_line(exc)}); run with "
+              "--debug for the traceback and please report it", file=sys.stderr)
+        return 1
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 if __name__ == "__main__":

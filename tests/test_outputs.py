@@ -1,0 +1,169 @@
+"""The output guard: nothing pre-existing is overwritten, mixed or half-written."""
+
+import hashlib
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sim.outputs import MARKER, OutputError, output_file, output_folder
+from study.cli import main
+
+
+def checksums(root: Path) -> dict[str, str]:
+    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture()
+def hand_written(tmp_path):
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    (folder / "report.md").write_text("my notes\n")
+    (folder / "poses.csv").write_text("id\n1\n")
+    return folder
+
+
+def test_folder_is_written_whole_and_replaced_whole(tmp_path):
+    out = tmp_path / "out"
+    with output_folder(out, "cmd", {"a": 1}) as staging:
+        (staging / "x.txt").write_text("1")
+        (staging / "stale.txt").write_text("old")
+    assert json.loads((out / MARKER).read_text()) == {"command": "cmd", "inputs": {"a": 1}}
+    with output_folder(out, "cmd", {"a": 1}) as staging:      # same inputs: replaced whole
+        (staging / "x.txt").write_text("2")
+    assert (out / "x.txt").read_text() == "2" and not (out / "stale.txt").exists()
+    with pytest.raises(OutputError, match="other inputs"), output_folder(out, "cmd", {"a": 2}):
+        pass
+    with (pytest.raises(OutputError, match="not this command's own"),
+          output_folder(out, "other", {"a": 1})):
+        pass
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]   # no leftovers
+
+
+def test_a_failed_run_leaves_the_old_folder_as_it_was(tmp_path):
+    out = tmp_path / "out"
+    with output_folder(out, "cmd", {}) as staging:
+        (staging / "x.txt").write_text("kept")
+    before = checksums(out)
+    with pytest.raises(RuntimeError), output_folder(out, "cmd", {}) as staging:
+        (staging / "x.txt").write_text("half")
+        raise RuntimeError("boom")
+    assert checksums(out) == before
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_output_file_refuses_existing_and_renames_into_place(tmp_path):
+    target = tmp_path / "a.npy"
+    with output_file(target) as staging:
+        assert staging.suffix == ".npy" and staging != target
+        np.save(staging, np.ones(3))
+    assert np.load(target).tolist() == [1, 1, 1]
+    with pytest.raises(OutputError, match="exists"), output_file(target):
+        pass
+    with output_file(target, force=True) as staging:
+        np.save(staging, np.zeros(2))
+    assert np.load(target).tolist() == [0, 0]
+    with pytest.raises(OutputError, match="empty"), output_file(""):
+        pass
+    with pytest.raises(OutputError, match="is a folder"), output_file(tmp_path):
+        pass
+
+
+@pytest.mark.parametrize("args", [
+    ["simulate", "--poses", "5", "--verification", "0", "--out", "{mine}"],
+    ["reproduce", "--no-figures", "--no-spread", "--out", "{mine}"],
+    ["simulate", "--poses", "5", "--out", "{mine}/report.md"],
+    ["simulate", "--poses", "5", "--out", ""],
+    ["render", "--out", "{mine}/report.md"],
+    ["render", "--out", "{mine}/picture.txt"],
+    ["select", "{mine}", "-k", "3"],
+])
+def test_cli_refuses_to_overwrite_what_is_there(hand_written, capsys, args):
+    before = checksums(hand_written)
+    argv = [a.replace("{mine}", str(hand_written)) for a in args]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: "), err
+    assert checksums(hand_written) == before
+
+
+def test_simulate_into_its_own_folder_leaves_no_stale_verification(tmp_path, capsys):
+    out = tmp_path / "ds"
+    assert main(["simulate", "--poses", "6", "--verification", "4", "--out", str(out)]) == 0
+    assert (out / "verification.csv").exists()
+    assert main(["simulate", "--poses", "6", "--verification", "0", "--out", str(out)]) == 2
+    assert "other inputs" in capsys.readouterr().err
+    assert main(["simulate", "--poses", "6", "--verification", "0", "--out", str(out),
+                 "--force"]) == 0
+    assert not (out / "verification.csv").exists()           # the old robot's set is gone
+
+
+def test_select_export_is_not_overwritten_by_a_failing_run(tmp_path, capsys):
+    from sim.dataset import write_dataset
+    from sim.simulate import simulate
+
+    write_dataset(simulate("clean", 10, 0, seed=1), tmp_path / "ds")
+    keep = tmp_path / "keep.npy"
+    np.save(keep, np.arange(3.0))
+    before = checksums(tmp_path)
+    assert main(["select", str(tmp_path / "ds"), "-k", "99", "--export-blocks", str(keep),
+                 "--force"]) == 2
+    assert main(["select", str(tmp_path / "ds"), "-k", "5", "--export-blocks",
+                 str(keep)]) == 2
+    assert "exists" in capsys.readouterr().err
+    assert checksums(tmp_path) == before
+
+
+def test_read_only_folder_is_a_one_line_error(tmp_path):
+    """CI runs as root: drop the capabilities that let root ignore permissions."""
+    setpriv = ["setpriv", "--inh-caps=-all",
+               "--bounding-set=-dac_override,-dac_read_search,-fowner", "--"]
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    os.chmod(locked, 0o555)
+    try:
+        probe = subprocess.run([*setpriv, "true"], capture_output=True)
+        if probe.returncode != 0:
+            pytest.skip("setpriv not available")
+        run = subprocess.run([*setpriv, sys.executable, "-m", "study", "simulate", "--poses",
+                              "5", "--out", str(locked / "ds")], capture_output=True,
+                             text=True, env={**os.environ, "MUJOCO_GL": "egl"})
+    finally:
+        os.chmod(locked, 0o755)
+    assert run.returncode == 2, run.stderr
+    assert run.stderr.count("\n") == 1 and "Permission denied" in run.stderr
+    assert list(locked.iterdir()) == []
+
+
+def test_internal_errors_and_interrupts_are_one_line(monkeypatch, capsys):
+    import study.cli as cli
+
+    def boom(args):
+        raise KeyError("unexpected")
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "cmd_model", boom)
+    parser = cli.build_parser
+    monkeypatch.setattr(cli, "build_parser", lambda: _with(parser(), "model", boom))
+    assert cli.main(["model"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "internal error (KeyError" in err and "--debug" in err
+    with pytest.raises(KeyError):
+        cli.main(["--debug", "model"])
+    monkeypatch.setattr(cli, "build_parser", lambda: _with(parser(), "model", interrupted))
+    assert cli.main(["model"]) == 130
+    assert capsys.readouterr().err == "interrupted\n"
+
+
+def _with(parser, command, func):
+    """The parser with ``command`` bound to ``func``."""
+    sub = next(a for a in parser._actions if a.dest == "command")
+    sub.choices[command].set_defaults(func=func)
+    return parser
