@@ -355,9 +355,11 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         if args.case not in CASES:
             raise UsageError(f"unknown case {args.case!r}; choose one of {sorted(CASES)}")
         pool, k = CASES[args.case]
-        searches = tuple(args.searches.split(","))
+        searches = tuple(s.strip() for s in (args.searches or (
+            "elimination,random,exhaustive" if pool <= 20 else "elimination,random")).split(","))
         if pool > 20 and "exhaustive" in searches:
-            searches = tuple(s for s in searches if s != "exhaustive")
+            raise UsageError(f"exhaustive search is not feasible for --case {args.case} "
+                             "(about 1e29 subsets); drop it from --searches")
         spec = TrialSpec(scenario=args.scenario, pool=pool, k=k, searches=searches,
                          conventions=conventions, objective=args.objective)
     report = run_study(spec, args.trials, args.seed, out, args.workers, args.dask,
@@ -556,8 +558,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="local worker processes (default: all cores)")
     p.add_argument("--dask", metavar="ADDRESS", help="run on a Dask scheduler, e.g. "
                                                      "tcp://127.0.0.1:8786")
-    p.add_argument("--searches", default="elimination,random,exhaustive",
-                   help="comma-separated searches (exhaustive only for 15of20)")
+    p.add_argument("--searches", default=None,
+                   help="comma-separated searches (default elimination,random and, for "
+                        "15of20, exhaustive)")
     add_convention_arguments(p, several=True)
     add_objective_argument(p, DEFAULT_OBJECTIVE)
     p.add_argument("--k-sweep", action="store_true",
@@ -613,11 +616,32 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Largest pose count a command simulates or stacks (about 1 GB of blocks at 1e6 poses).
+MAX_POSES = 1_000_000
+#: Largest worker count (processes beyond this only add start-up time on one machine).
+MAX_WORKERS = 256
+
+
 def _check_common(args: argparse.Namespace) -> None:
-    for name in ("poses", "repeats"):
+    """Checks every command shares: counts, seeds, workers, sizes (before any work)."""
+    for name in ("poses", "repeats", "trials", "episodes"):
         value = getattr(args, name, None)
         if isinstance(value, int) and value <= 0:
             raise UsageError(f"--{name} must be a positive integer, got {value}")
+    for name in ("poses", "verification", "sweep_pool"):
+        value = getattr(args, name, None)
+        if isinstance(value, int) and value > MAX_POSES:
+            raise UsageError(f"--{name.replace('_', '-')} {value:,} is more than the "
+                             f"{MAX_POSES:,} poses this machine can hold; use fewer")
+    seed = getattr(args, "seed", None)
+    if isinstance(seed, int) and seed < 0:
+        raise UsageError(f"--seed must be >= 0, got {seed}")
+    workers = getattr(args, "workers", None)
+    if workers is not None and not 1 <= workers <= MAX_WORKERS:
+        raise UsageError(f"--workers must be between 1 and {MAX_WORKERS}, got {workers}")
+    out = getattr(args, "out", None)
+    if isinstance(out, str) and not out.strip():
+        raise UsageError("--out is empty; give a folder or file name")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -22,6 +22,10 @@ def dataset_blocks(directory: Path | str, model: str = "paper18",
     return (conventions or get_conventions()).blocks(encoder_angles(data.poses), model)
 
 
+#: Most pose ids one ``--poses`` list may name.
+MAX_IDS = 1_000_000
+
+
 def parse_ids(text: str) -> list[int]:
     """Pose ids from ``"0,3,5-9"`` (ranges inclusive)."""
     ids: list[int] = []
@@ -32,12 +36,18 @@ def parse_ids(text: str) -> list[int]:
         try:
             if "-" in part[1:]:
                 lo, hi = part.split("-", 1) if not part.startswith("-") else (part, part)
-                ids.extend(range(int(lo), int(hi) + 1))
+                lo, hi = int(lo), int(hi)
             else:
-                ids.append(int(part))
+                lo = hi = int(part)
         except ValueError:
             raise ValueError(f"cannot read pose ids {text!r}: {part!r} is not an id or a range "
                              "like 3-7") from None
+        if hi < lo:
+            raise ValueError(f"pose id range {part!r} is reversed; write it as {hi}-{lo}")
+        if hi - lo + len(ids) > MAX_IDS:
+            raise ValueError(f"pose ids {text!r} name more than {MAX_IDS:,} poses; a data set "
+                             "that large is not a calibration pool")
+        ids.extend(range(lo, hi + 1))
     return ids
 
 

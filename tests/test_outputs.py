@@ -167,3 +167,47 @@ def _with(parser, command, func):
     sub = next(a for a in parser._actions if a.dest == "command")
     sub.choices[command].set_defaults(func=func)
     return parser
+
+
+@pytest.mark.parametrize("args, message", [
+    (["simulate", "--out", "x", "--seed", "-1"], "--seed must be >= 0"),
+    (["simulate", "--out", "x", "--poses", "10000000"], "more than the 1,000,000 poses"),
+    (["montecarlo", "--trials", "2", "--out", "x", "--workers", "99999999999"],
+     "--workers must be between 1 and 256"),
+    (["montecarlo", "--trials", "2", "--out", "x", "--workers", "0"], "--workers must be"),
+    (["montecarlo", "--trials", "2", "--out", ""], "--out is empty"),
+    (["montecarlo", "--trials", "2", "--out", "x", "--case", "50of100", "--searches",
+      "exhaustive"], "exhaustive search is not feasible"),
+    (["calibrate", "nowhere", "--poses", "9-3"], "reversed"),
+    (["calibrate", "nowhere", "--poses", "0-99999999999"], "more than 1,000,000"),
+])
+def test_hostile_sizes_and_values_are_refused_before_any_work(tmp_path, capsys, args,
+                                                              message):
+    before = sorted(os.listdir(tmp_path))
+    cwd = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        assert main(args) == 2
+    finally:
+        os.chdir(cwd)
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err, err
+    assert sorted(os.listdir(tmp_path)) == before
+
+
+def test_envs_refuse_a_step_after_the_episode_ended():
+    import gymnasium as gym
+
+    import study.env  # noqa: F401
+
+    env = gym.make("posecal/PoseSelection-v0", pool_size=8, k=3).unwrapped
+    _, info = env.reset(seed=0)
+    done = False
+    while not done:
+        action = int(np.flatnonzero(info["action_mask"])[0])
+        _, _, terminated, truncated, info = env.step(action)
+        done = terminated or truncated
+    with pytest.raises(RuntimeError, match="call reset"):
+        env.step(0)
+    env.reset(seed=1)
+    env.step(int(np.flatnonzero(env.action_masks())[0]))      # a new episode steps again

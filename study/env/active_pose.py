@@ -88,6 +88,7 @@ class ActivePoseEnv(gym.Env):
         self.poses: list[np.ndarray] = []
         self.state = InformationState(self.criterion, self.spectrum)
         self.steps = 0
+        self._done = False
         self.rejected: dict[str, int] = {}
         return self._observation(), self._info()
 
@@ -120,6 +121,9 @@ class ActivePoseEnv(gym.Env):
         """Command the pose ``action`` and measure it."""
         if self._mechanism is None:
             raise RuntimeError("call reset() before step()")
+        if self._done:
+            raise RuntimeError("the episode is over (terminated or truncated); call reset() "
+                               "before step()")
         a = np.clip(np.asarray(action, dtype=float).reshape(4), -1.0, 1.0)
         lo, hi = JOINT_RANGES[:, 0], JOINT_RANGES[:, 1]
         theta = lo + (a + 1.0) * 0.5 * (hi - lo)
@@ -139,6 +143,7 @@ class ActivePoseEnv(gym.Env):
                 reward = gain
         terminated = len(self.theta) >= self.k
         truncated = not terminated and self.steps >= self.max_steps
+        self._done = terminated or truncated
         info = self._info()
         info["rejected_reason"] = reason
         if terminated and self.reward_mode == "accuracy":

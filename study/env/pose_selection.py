@@ -23,6 +23,9 @@ from study.indices import (
 from study.selection.core import Problem
 
 LOG_SV_RANGE = (-12.0, 12.0)
+#: Pools drawn at most per reset before giving up (a pool with fewer than k measurable
+#: candidates is drawn again).
+MAX_POOL_DRAWS = 20
 
 
 def configure(env: gym.Env, k: int, scenario: str, criterion: str, spectrum: str | None,
@@ -219,12 +222,19 @@ class PoseSelectionEnv(gym.Env):
         """Draw a robot and a pool; nothing measured."""
         super().reset(seed=seed)
         rng = self.np_random
-        self.truth = self.scenario.sample_truth(rng)
-        self.theta = spread_joint_angles(self.pool_size, rng)
+        for _ in range(MAX_POOL_DRAWS):
+            self.truth = self.scenario.sample_truth(rng)
+            self.theta = spread_joint_angles(self.pool_size, rng)
+            markers, bodies = true_marker_positions(self.theta, self.truth)
+            tracked = measure(markers, bodies, rng, self.scenario.tracker)
+            self.visible = tracked.passes_filter(self.scenario.tracker.cutoff_mm)
+            if self.visible.sum() >= self.k:     # rarely fewer: draw again from the stream
+                break
+        else:
+            raise RuntimeError(f"{MAX_POOL_DRAWS} pools of {self.pool_size} candidates in a row "
+                               f"had fewer than k={self.k} measurable poses under scenario "
+                               f"{self.scenario.name!r}; use a larger pool_size or smaller k")
         self._candidates = np.clip(_normalise(self.theta), -1.0, 1.0)
-        markers, bodies = true_marker_positions(self.theta, self.truth)
-        tracked = measure(markers, bodies, rng, self.scenario.tracker)
-        self.visible = tracked.passes_filter(self.scenario.tracker.cutoff_mm)
         self.tracked_poses = tracked.poses
         self.readings = self.scenario.encoder.read(self.theta, self.truth.offsets, rng)
         blocks = self.conventions.blocks(self.readings).blocks
@@ -233,8 +243,7 @@ class PoseSelectionEnv(gym.Env):
         self.order: list[int] = []
         self.state = InformationState(self.criterion, self.spectrum, self.n_params)
         self.steps = 0
-        if self.visible.sum() < self.k:          # extremely rare: redraw deterministically
-            return self.reset(options=options)
+        self._done = False
         return self._observation(), self._info()
 
     def action_masks(self) -> np.ndarray:
@@ -246,6 +255,9 @@ class PoseSelectionEnv(gym.Env):
         """Measure candidate ``action`` (a masked one is a penalised no-op)."""
         if self._problem is None:
             raise RuntimeError("call reset() before step()")
+        if self._done:
+            raise RuntimeError("the episode is over (terminated or truncated); call reset() "
+                               "before step()")
         action = int(action)
         self.steps += 1
         reward = 0.0
@@ -259,6 +271,7 @@ class PoseSelectionEnv(gym.Env):
                 reward = gain
         terminated = len(self.order) >= self.k
         truncated = not terminated and self.steps >= self.max_steps
+        self._done = terminated or truncated
         info = self._info()
         if terminated and self.reward_mode == "accuracy":
             outcome = self._calibrate()
