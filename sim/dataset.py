@@ -168,10 +168,65 @@ def load_dataset(directory: Path | str, require_verification: bool = False) -> D
             truth = json.loads(truth_path.read_text())
         except json.JSONDecodeError as exc:
             raise DataSetError(f"{truth_path}: not valid JSON ({exc})") from None
-        for key in ("scenario", "seed", "true", "nominal"):
-            if key not in truth:
-                raise DataSetError(f"{truth_path}: missing key {key!r}")
+        check_truth(truth, truth_path)
     return DataSet(poses, verification, truth)
+
+
+#: The extra error sources of ``truth.json`` and their shapes (numbers, mm and deg).
+EXTRA_ERROR_SHAPES: dict[str, tuple[int, ...]] = {
+    "j1_tilt_deg": (2,), "j4_tilt_deg": (2,), "bar2_delta_mm": (), "marker_errors_mm": (3, 3),
+    "pivot_spacing_mm": ()}
+
+
+def _numbers(value: Any, shape: tuple[int, ...], where: str) -> None:
+    def bad(v: Any) -> bool:
+        return isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v)
+
+    if not shape:
+        if bad(value):
+            raise DataSetError(f"{where} must be a finite number, got {value!r}")
+        return
+    if not isinstance(value, list) or len(value) != shape[0]:
+        raise DataSetError(f"{where} must be a list of {shape[0]}, got {value!r}")
+    for i, item in enumerate(value):
+        _numbers(item, shape[1:], f"{where}[{i}]")
+
+
+def check_truth(truth: Any, path: Path | str) -> None:
+    """Validate a ``truth.json`` record whole (one-line :class:`DataSetError` otherwise).
+
+    Every chain parameter in ``true`` and ``nominal``, numeric and finite, and nothing else;
+    ``extra_errors`` with known keys and shapes only; ``seed`` an integer.
+    """
+    from sim.parameters import CHAIN_NAMES
+
+    if not isinstance(truth, dict):
+        raise DataSetError(f"{path}: must hold a JSON object, got {type(truth).__name__}")
+    for key in ("scenario", "seed", "true", "nominal"):
+        if key not in truth:
+            raise DataSetError(f"{path}: missing key {key!r}")
+    if isinstance(truth["seed"], bool) or not isinstance(truth["seed"], int):
+        raise DataSetError(f"{path}: seed must be an integer, got {truth['seed']!r}")
+    for key in ("true", "nominal"):
+        values = truth[key]
+        if not isinstance(values, dict):
+            raise DataSetError(f"{path}: {key!r} must be an object of parameter values")
+        missing = [n for n in CHAIN_NAMES if n not in values]
+        unknown = sorted(set(values) - set(CHAIN_NAMES))
+        if missing or unknown:
+            raise DataSetError(f"{path}: {key!r} " + (f"lacks {missing}" if missing else
+                                                       f"has unknown parameters {unknown}"))
+        for name in CHAIN_NAMES:
+            _numbers(values[name], (), f"{path}: {key}.{name}")
+    extra = truth.get("extra_errors", {})
+    if not isinstance(extra, dict):
+        raise DataSetError(f"{path}: 'extra_errors' must be an object")
+    unknown = sorted(set(extra) - set(EXTRA_ERROR_SHAPES))
+    if unknown:
+        raise DataSetError(f"{path}: unknown extra error(s) {unknown}; known: "
+                           f"{sorted(EXTRA_ERROR_SHAPES)}")
+    for key, value in extra.items():
+        _numbers(value, EXTRA_ERROR_SHAPES[key], f"{path}: extra_errors.{key}")
 
 
 def write_dataset(dataset: DataSet, directory: Path | str) -> list[Path]:

@@ -121,8 +121,9 @@ def _load_blocks(path: str) -> np.ndarray:
         arr = np.load(path, allow_pickle=False)
     except FileNotFoundError:
         raise UsageError(f"blocks file {path!r} not found") from None
-    except (ValueError, OSError) as exc:
-        raise UsageError(f"blocks file {path!r} is not a readable .npy array ({exc})") from None
+    except (ValueError, OSError, EOFError) as exc:
+        raise UsageError(f"blocks file {path!r} is not a readable .npy array "
+                         f"({_one_line(exc)})") from None
     if not isinstance(arr, np.ndarray) or arr.ndim != 3:
         shape = getattr(arr, "shape", None)
         raise UsageError(f"blocks file {path!r} must hold an array of shape (n_poses, "

@@ -211,3 +211,38 @@ def test_envs_refuse_a_step_after_the_episode_ended():
         env.step(0)
     env.reset(seed=1)
     env.step(int(np.flatnonzero(env.action_masks())[0]))      # a new episode steps again
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda t: t["true"].update(a1="long"), "true.a1 must be a finite number"),
+    (lambda t: t["true"].update(a1=True), "true.a1 must be a finite number"),
+    (lambda t: t["true"].pop("a1"), "lacks ['a1']"),
+    (lambda t: t["nominal"].update(zz=1.0), "unknown parameters ['zz']"),
+    (lambda t: t["extra_errors"].update(j1_tilt_deg=[1.0]), "must be a list of 2"),
+    (lambda t: t["extra_errors"].update(marker_errors_mm=[[0, 0, "x"]] * 3),
+     "marker_errors_mm[0][2]"),
+    (lambda t: t["extra_errors"].update(gravity=9.81), "unknown extra error(s) ['gravity']"),
+    (lambda t: t.update(seed="zero"), "seed must be an integer"),
+])
+def test_truth_json_is_validated_whole(tmp_path, capsys, edit, message):
+    from sim.dataset import write_dataset
+    from sim.simulate import simulate
+
+    write_dataset(simulate("clean", 6, 0, seed=1), tmp_path / "ds")
+    path = tmp_path / "ds" / "truth.json"
+    truth = json.loads(path.read_text())
+    edit(truth)
+    path.write_text(json.dumps(truth))
+    before = checksums(tmp_path)
+    assert main(["calibrate", str(tmp_path / "ds")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err, err
+    assert checksums(tmp_path) == before
+
+
+def test_empty_npy_is_a_one_line_error(tmp_path, capsys):
+    empty = tmp_path / "empty.npy"
+    empty.write_bytes(b"")
+    assert main(["select", "--blocks", str(empty), "-k", "3"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not a readable .npy" in err
