@@ -21,6 +21,7 @@ import json
 import logging
 import os
 import tempfile
+import time
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
@@ -371,6 +372,30 @@ def _dask_client(address: str) -> Any:
                          "with `dask scheduler` and point --dask at its address") from None
 
 
+def _watch_parent(parent: int, interval: float = 0.5) -> None:
+    """Worker initializer: exit when the parent process is gone (e.g. ``kill -9``)."""
+    import threading
+
+    def watch() -> None:
+        while True:
+            time.sleep(interval)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="posecal-parent-watch").start()
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel pending trials and stop the workers now (running trials are lost, not saved)."""
+    processes = list(getattr(pool, "_processes", {}).values())   # no public handle exists
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(timeout=2)
+
+
 def run_study(spec: Any, trials: int, seed: int, out: Path | str, workers: int | None = None,
               dask: str | None = None, progress: bool = False,
               stop_after: int | None = None) -> RunReport:
@@ -416,29 +441,39 @@ def run_study(spec: Any, trials: int, seed: int, out: Path | str, workers: int |
         computed.append(trial)
         bar.update(1)
 
-    if dask:
-        client = _dask_client(dask)
-        try:
-            futures = {client.submit(spec.run, t, seed, pure=False): t for t in todo}
-            from distributed import as_completed
+    try:
+        if dask:
+            client = _dask_client(dask)
+            try:
+                futures = {client.submit(spec.run, t, seed, pure=False): t for t in todo}
+                from distributed import as_completed
 
-            for future in as_completed(futures):
-                finish(futures[future], future.result())
-        finally:
-            client.close()
-    else:
-        n = workers or os.cpu_count() or 1
-        if n <= 1 or len(todo) <= 1:
-            for t in todo:
-                finish(t, spec.run(t, seed))
+                for future in as_completed(futures):
+                    finish(futures[future], future.result())
+            finally:
+                client.close()
         else:
-            with ProcessPoolExecutor(n, mp_context=get_context("spawn")) as pool:
-                pending = {pool.submit(spec.run, t, seed): t for t in todo}
-                while pending:
-                    ready, _ = wait(pending, return_when=FIRST_COMPLETED)
-                    for future in ready:
-                        finish(pending.pop(future), future.result())
-    bar.close()
+            n = workers or os.cpu_count() or 1
+            if n <= 1 or len(todo) <= 1:
+                for t in todo:
+                    finish(t, spec.run(t, seed))
+            else:
+                pool = ProcessPoolExecutor(min(n, len(todo)), mp_context=get_context("spawn"),
+                                           initializer=_watch_parent, initargs=(os.getpid(),))
+                try:
+                    pending = {pool.submit(spec.run, t, seed): t for t in todo}
+                    while pending:
+                        ready, _ = wait(pending, return_when=FIRST_COMPLETED)
+                        for future in ready:
+                            finish(pending.pop(future), future.result())
+                except BaseException:
+                    # Ctrl-C or a failed trial: finished trials are saved; drop the rest now
+                    # instead of letting the workers compute every pending trial first
+                    _stop_pool(pool)
+                    raise
+                pool.shutdown(wait=True)
+    finally:
+        bar.close()
     missing = set(range(trials)) - finished_trials(out)
     if missing:
         return RunReport(pd.DataFrame(), computed, sorted(done))

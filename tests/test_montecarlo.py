@@ -178,3 +178,59 @@ def test_robustness_table_names_verdicts_that_depend_on_the_conventions():
     assert table.loc["O1", "holds under all"] == "better than random"
     assert table.loc["O2", "holds under all"] == "depends on the conventions"
     assert table.loc["O2", "raw"] == "worse than random"
+
+
+def _children(pid: int) -> list[int]:
+    out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout
+    return [int(p) for p in out.split()]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    stat = Path(f"/proc/{pid}/stat")
+    return not (stat.exists() and stat.read_text().split()[2] == "Z")
+
+
+def _start_study(out: Path) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "study", "montecarlo", "--scenario", "clean", "--trials", "40",
+           "--seed", "3", "--workers", "2", "--searches", "elimination", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "MUJOCO_GL": "egl"})
+    deadline = time.time() + 120
+    while time.time() < deadline and not list(out.glob("trials/trial_*.json")):
+        time.sleep(0.05)
+    return proc
+
+
+def test_ctrl_c_stops_at_once_keeps_finished_trials(tmp_path):
+    out = tmp_path / "mc"
+    proc = _start_study(out)
+    workers = _children(proc.pid)
+    start = time.time()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert time.time() - start < 5
+    assert proc.returncode == 130 and "interrupted" in err.splitlines(), err
+    kept = len(list(out.glob("trials/trial_*.json")))
+    assert 1 <= kept < 40
+    time.sleep(0.5)
+    assert not [w for w in workers if _alive(w)]
+
+
+def test_workers_exit_when_the_parent_is_killed(tmp_path):
+    proc = _start_study(tmp_path / "mc")
+    deadline = time.time() + 30
+    while time.time() < deadline and not _children(proc.pid):
+        time.sleep(0.05)
+    workers = [w for w in _children(proc.pid) if "resource_tracker" not in
+               Path(f"/proc/{w}/cmdline").read_text()]
+    assert workers
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    deadline = time.time() + 10
+    while time.time() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.1)
+    assert not [w for w in workers if _alive(w)]
