@@ -70,6 +70,10 @@ def measured_poses(frame: pd.DataFrame) -> np.ndarray:
     return homogeneous(quaternion_to_matrix(quat), t)
 
 
+#: Largest coordinate (mm) a tracker measurement can have: 10 m, beyond any optical volume.
+MAX_COORDINATE_MM = 10_000.0
+
+
 def validate_poses(frame: pd.DataFrame, source: str) -> pd.DataFrame:
     """Check a poses table; return it with typed columns or raise :class:`DataSetError`."""
     missing = [c for c in REQUIRED_COLUMNS if c not in frame.columns]
@@ -99,6 +103,20 @@ def validate_poses(frame: pd.DataFrame, source: str) -> pd.DataFrame:
         row = int(np.flatnonzero(off)[0])
         raise DataSetError(f"{source}, row {row + 2}, columns q0..qz: quaternion norm "
                            f"{norm[row]:.6g} is not 1; the rotation is not valid")
+    for column in ("tx_mm", "ty_mm", "tz_mm", "error_mm", *MARKER_COLUMNS):
+        if column not in out.columns:
+            continue
+        big = np.abs(out[column]) > MAX_COORDINATE_MM
+        if big.any():
+            row = int(np.flatnonzero(big.to_numpy())[0])
+            raise DataSetError(f"{source}, row {row + 2}, column {column}: "
+                               f"{out[column].iloc[row]:g} mm is not a measurement (more than "
+                               f"{MAX_COORDINATE_MM:g} mm, the size of any tracker's volume)")
+    negative = out["error_mm"] < 0
+    if negative.any():
+        row = int(np.flatnonzero(negative.to_numpy())[0])
+        raise DataSetError(f"{source}, row {row + 2}, column error_mm: "
+                           f"{out['error_mm'].iloc[row]:g} mm; a fit error cannot be negative")
     for column in ENCODER_COLUMNS:
         big = np.abs(out[column]) > 360.0
         if big.any():

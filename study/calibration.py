@@ -49,7 +49,12 @@ import numpy as np
 from scipy import stats
 from scipy.optimize import OptimizeResult, least_squares
 
-from sim.kinematics import check_joint_angles, forward_kinematics, pose_and_jacobian
+from sim.kinematics import (
+    JOINT_RANGES,
+    check_joint_angles,
+    forward_kinematics,
+    pose_and_jacobian,
+)
 from sim.parameters import (
     DEG,
     CalibrationModel,
@@ -232,6 +237,18 @@ def _check_inputs(q: Any, measured: Any, model: CalibrationModel) -> tuple[np.nd
     if bad.any():
         raise ValueError(f"measured poses contain NaN or inf at pose(s) "
                          f"{np.flatnonzero(bad)[:10].tolist()} (0-based); drop them")
+    R = measured[:, :3, :3]
+    off = (np.abs(R @ np.swapaxes(R, 1, 2) - np.eye(3)).max(axis=(1, 2)) > 1e-6) | (
+        np.linalg.det(R) < 0) | (np.abs(measured[:, 3] - [0, 0, 0, 1]).max(axis=1) > 1e-12)
+    if off.any():
+        raise ValueError(f"measured poses {np.flatnonzero(off)[:10].tolist()} (0-based) are not "
+                         "rigid transforms (rotation not orthonormal with det +1, or last row "
+                         "not 0 0 0 1)")
+    outside = np.any((q < JOINT_RANGES[:, 0] - 0.5) | (q > JOINT_RANGES[:, 1] + 0.5), axis=1)
+    if outside.any():
+        log.warning("%d encoder reading(s) lie more than 0.5 rad outside the joint ranges "
+                    "(first: pose %d, %s rad): degrees instead of radians?", outside.sum(),
+                    int(np.flatnonzero(outside)[0]), np.round(q[outside][0], 3).tolist())
     if 6 * q.shape[0] < model.n_parameters:
         need = -(-model.n_parameters // 6)
         raise ValueError(f"too few poses for model {model.name!r}: {q.shape[0]} poses x 6 rows "

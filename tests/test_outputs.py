@@ -246,3 +246,43 @@ def test_empty_npy_is_a_one_line_error(tmp_path, capsys):
     assert main(["select", "--blocks", str(empty), "-k", "3"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "not a readable .npy" in err
+
+
+def test_calibrate_refuses_non_rigid_poses_and_warns_about_degrees(caplog):
+    from sim.dataset import encoder_angles, measured_poses
+    from sim.simulate import simulate
+    from study.calibration import calibrate
+
+    data = simulate("clean", 8, 0, seed=2)
+    q, T = encoder_angles(data.poses), measured_poses(data.poses)
+    scaled = T.copy()
+    scaled[3, :3, :3] *= 1.01
+    with pytest.raises(ValueError, match=r"measured poses \[3\] \(0-based\) are not rigid"):
+        calibrate(q, scaled)
+    mirrored = T.copy()
+    mirrored[1, :3, 0] *= -1
+    with pytest.raises(ValueError, match="not rigid"):
+        calibrate(q, mirrored)
+    with caplog.at_level("WARNING", logger="study.calibration"):
+        calibrate(np.degrees(q), T)
+    assert "degrees instead of radians?" in caplog.text
+
+
+@pytest.mark.parametrize("column, value, message", [
+    ("tx_mm", 1e300, "is not a measurement"), ("m2y_mm", -2e4, "is not a measurement"),
+    ("error_mm", -0.1, "cannot be negative")])
+def test_absurd_numbers_in_a_data_set_are_refused(tmp_path, capsys, column, value, message):
+    from sim.dataset import write_dataset
+    from sim.simulate import simulate
+
+    write_dataset(simulate("clean", 6, 0, seed=1), tmp_path / "ds")
+    path = tmp_path / "ds" / "poses.csv"
+    text = path.read_text().splitlines()
+    header = text[0].split(",")
+    cells = text[2].split(",")
+    cells[header.index(column)] = repr(value)
+    text[2] = ",".join(cells)
+    path.write_text("\n".join(text) + "\n")
+    assert main(["calibrate", str(tmp_path / "ds")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "row 3" in err and message in err, err
