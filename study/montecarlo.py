@@ -42,6 +42,8 @@ log = logging.getLogger(__name__)
 SelectionRule = Callable[[np.ndarray, int, np.random.Generator], Iterable[int]]
 
 CASES = {"15of20": (20, 15), "50of100": (100, 50)}
+#: Seconds a Dask address may take to greet us before it is refused.
+DASK_PROBE_SECONDS = 3.0
 SEARCHES = ("elimination", "random", "exhaustive", "greedy", "exchange")
 FORMAT_VERSION = 2            # 2: conventions column and conventions/objective in the spec
 
@@ -372,6 +374,38 @@ def _dask_client(address: str) -> Any:
                          "with `dask scheduler` and point --dask at its address") from None
 
 
+def _probe_scheduler(address: str, timeout: float = DASK_PROBE_SECONDS) -> None:
+    """Fail fast unless a Dask scheduler answers at a ``tcp://`` address.
+
+    A scheduler greets every new connection with a short framed handshake: an 8-byte
+    little-endian message length, then the message. A silent server, an HTTP server or any
+    other service either sends nothing within ``timeout`` seconds or a first word that is no
+    plausible length, so it is refused before ``Client`` waits on it (or allocates what its
+    bytes claim). Other protocols (``tls://``, ``ucx://``) are left to ``Client``.
+    """
+    import socket
+    import struct
+
+    if not address.startswith("tcp://"):
+        return
+    host, _, port = address[len("tcp://"):].rpartition(":")
+    fail = (f"no Dask scheduler answered at {address!r} within {timeout:g} s; start one with "
+            "`dask scheduler` and point --dask at its address")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout) as sock:
+            sock.settimeout(timeout)
+            head = b""
+            while len(head) < 8:
+                chunk = sock.recv(8 - len(head))
+                if not chunk:
+                    break
+                head += chunk
+    except (OSError, ValueError):
+        raise ValueError(fail) from None
+    if len(head) < 8 or not 0 < struct.unpack("<Q", head)[0] < 1 << 20:
+        raise ValueError(fail)
+
+
 def _watch_parent(parent: int, interval: float = 0.5) -> None:
     """Worker initializer: exit when the parent process is gone (e.g. ``kill -9``)."""
     import threading
@@ -427,6 +461,8 @@ def run_study(spec: Any, trials: int, seed: int, out: Path | str, workers: int |
     if not isinstance(trials, int | np.integer) or trials <= 0:
         raise ValueError(f"trials must be a positive integer, got {trials!r}")
     spec.check()
+    if dask:
+        _probe_scheduler(dask)                   # before anything is written
     out = Path(out)
     prepare_folder(out, spec, seed)
     done = finished_trials(out)

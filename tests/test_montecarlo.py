@@ -234,3 +234,29 @@ def test_workers_exit_when_the_parent_is_killed(tmp_path):
     while time.time() < deadline and any(_alive(w) for w in workers):
         time.sleep(0.1)
     assert not [w for w in workers if _alive(w)]
+
+
+@pytest.mark.parametrize("reply", [None, b"HTTP/1.1 400 Bad Request\r\n\r\n"])
+def test_dask_address_that_is_not_a_scheduler_fails_fast(tmp_path, reply):
+    import socket
+    import threading
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+    port = server.getsockname()[1]
+
+    def serve() -> None:
+        conn, _ = server.accept()
+        if reply:
+            conn.sendall(reply)
+        time.sleep(6)
+        conn.close()
+
+    threading.Thread(target=serve, daemon=True).start()
+    start = time.time()
+    with pytest.raises(ValueError, match="no Dask scheduler answered"):
+        run_study(SPEC, 2, seed=5, out=tmp_path / "mc", dask=f"tcp://127.0.0.1:{port}")
+    assert time.time() - start < 5
+    assert not (tmp_path / "mc").exists()                 # refused before anything is written
+    server.close()
