@@ -184,9 +184,10 @@ def cmd_select(args: argparse.Namespace) -> int:
     if args.export_blocks:
         check_output_file(args.export_blocks, args.force)
     rng = np.random.default_rng(args.seed)
+    options = {"max_subsets": args.max_subsets} if args.search == "exhaustive" else {}
     result = select(blocks, args.k, criterion, args.search, rng=rng,
                     iterations=args.iterations, spectrum=conv.spectrum,
-                    with_bound=not args.no_bound, progress=not args.json)
+                    with_bound=not args.no_bound, progress=not args.json, **options)
     if args.export_blocks:
         with output_file(args.export_blocks, args.force) as staging:
             np.save(staging, blocks)
@@ -497,6 +498,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-bound", action="store_true",
                    help="skip the certified relaxation bound (O1, O3, O5)")
     p.add_argument("--export-blocks", metavar="FILE.npy", help="also write the blocks used")
+    p.add_argument("--max-subsets", type=float, default=1e9,
+                   help="refuse an exhaustive search over more subsets (default: %(default)g, "
+                        "about 1.5 h)")
     _add_force(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_select)

@@ -286,3 +286,17 @@ def test_absurd_numbers_in_a_data_set_are_refused(tmp_path, capsys, column, valu
     assert main(["calibrate", str(tmp_path / "ds")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "row 3" in err and message in err, err
+
+
+def test_exhaustive_search_beyond_the_limit_is_refused_at_once(tmp_path, capsys):
+    import time
+
+    np.save(tmp_path / "b.npy", np.random.default_rng(0).standard_normal((60, 6, 18)))
+    start = time.perf_counter()
+    assert main(["select", "--blocks", str(tmp_path / "b.npy"), "-k", "30", "--search",
+                 "exhaustive", "--no-bound"]) == 2
+    assert time.perf_counter() - start < 5
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "C(60,30) = 1.18e+17 subsets" in err and "elimination" in err
+    assert main(["select", "--blocks", str(tmp_path / "b.npy"), "-k", "58", "--search",
+                 "exhaustive", "--no-bound", "--max-subsets", "1e3", "--json"]) == 0

@@ -56,7 +56,8 @@ def select(blocks: Any, k: int, criterion: str = "O1", search: str = "eliminatio
     progress : bool
         Progress bar for the exhaustive search.
     **options
-        Passed to the search (``start``, ``max_swaps`` for exchange).
+        Passed to the search (``start``, ``max_swaps`` for exchange; ``max_subsets`` for
+        exhaustive).
 
     Returns
     -------
@@ -72,7 +73,7 @@ def select(blocks: Any, k: int, criterion: str = "O1", search: str = "eliminatio
             raise ValueError("random search needs a seeded numpy Generator (rng)")
         result = random_search(problem, k, rng, iterations)
     elif search == "exhaustive":
-        result = exhaustive(problem, k, progress=progress)
+        result = exhaustive(problem, k, progress=progress, **options)
     elif search == "greedy":
         result = greedy(problem, k)
     else:

@@ -24,6 +24,11 @@ log = logging.getLogger(__name__)
 
 #: Subsets per chunk: 16,384 x 18 x 18 doubles = 42 MB of information matrices.
 CHUNK = 16_384
+#: Largest subset count searched unless ``max_subsets`` says otherwise (about 1.5 h at the
+#: measured ~2e5 subsets/s on two cores).
+MAX_SUBSETS = 10**9
+#: Subsets per second assumed for the time estimate of a refused search (measured, 2 cores).
+SUBSETS_PER_SECOND = 2e5
 
 
 def _chunks(n: int, k: int, chunk: int):
@@ -38,7 +43,7 @@ def _chunks(n: int, k: int, chunk: int):
 
 def exhaustive_all(problem: Problem, k: int, criteria: tuple[str, ...] = CRITERIA,
                    progress: bool = False, chunk: int = CHUNK, limit: int | None = None,
-                   ) -> dict[str, SelectionResult]:
+                   max_subsets: float = MAX_SUBSETS) -> dict[str, SelectionResult]:
     """Optimal k-subset for each criterion from one pass over all subsets.
 
     Parameters
@@ -56,6 +61,14 @@ def exhaustive_all(problem: Problem, k: int, criteria: tuple[str, ...] = CRITERI
     limit : int, optional
         Examine only the first ``limit`` subsets (for memory benchmarks; the result is then
         not the optimum and ``info["exact"]`` is False).
+    max_subsets : float
+        Refuse to start when more subsets than this would be examined (``inf`` to allow any).
+
+    Raises
+    ------
+    ValueError
+        More subsets than ``max_subsets``: the message gives the count, the estimated time and
+        the searches that scale.
 
     Returns
     -------
@@ -67,6 +80,12 @@ def exhaustive_all(problem: Problem, k: int, criteria: tuple[str, ...] = CRITERI
     k = problem.check_k(k)
     total = math.comb(problem.n_poses, k)
     examined = total if limit is None else min(total, limit)
+    if examined > max_subsets:
+        hours = examined / SUBSETS_PER_SECOND / 3600
+        raise ValueError(f"exhaustive search of C({problem.n_poses},{k}) = {examined:.3g} "
+                         f"subsets would take about {hours:.3g} h (limit {max_subsets:.3g} "
+                         "subsets); use elimination, greedy or exchange, or raise the limit "
+                         "(--max-subsets)")
     if examined > 10**8:
         log.warning("exhaustive search over %d subsets; this will take a while", examined)
     columns = [CRITERIA.index(c.upper()) for c in criteria]
@@ -107,6 +126,7 @@ def exhaustive_all(problem: Problem, k: int, criteria: tuple[str, ...] = CRITERI
 
 
 def exhaustive(problem: Problem, k: int, rng: np.random.Generator | None = None,
-               progress: bool = False) -> SelectionResult:
+               progress: bool = False, max_subsets: float = MAX_SUBSETS) -> SelectionResult:
     """Optimal k-subset for the problem's criterion (see :func:`exhaustive_all`)."""
-    return exhaustive_all(problem, k, (problem.criterion,), progress)[problem.criterion]
+    return exhaustive_all(problem, k, (problem.criterion,), progress,
+                          max_subsets=max_subsets)[problem.criterion]
