@@ -400,8 +400,11 @@ def _probe_scheduler(address: str, timeout: float = DASK_PROBE_SECONDS) -> None:
                 if not chunk:
                     break
                 head += chunk
-    except (OSError, ValueError):
+    except TimeoutError:
         raise ValueError(fail) from None
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"cannot reach the Dask scheduler at {address!r} ({exc}); start one "
+                         "with `dask scheduler` and point --dask at its address") from None
     if len(head) < 8 or not 0 < struct.unpack("<Q", head)[0] < 1 << 20:
         raise ValueError(fail)
 

@@ -299,4 +299,4 @@ def test_exhaustive_search_beyond_the_limit_is_refused_at_once(tmp_path, capsys)
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "C(60,30) = 1.18e+17 subsets" in err and "elimination" in err
     assert main(["select", "--blocks", str(tmp_path / "b.npy"), "-k", "58", "--search",
-                 "exhaustive", "--no-bound", "--max-subsets", "1e3", "--json"]) == 0
+                 "exhaustive", "--no-bound", "--max-subsets", "1e4", "--json"]) == 0
