@@ -24,6 +24,7 @@ import tempfile
 import time
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
@@ -505,6 +506,11 @@ def run_study(spec: Any, trials: int, seed: int, out: Path | str, workers: int |
                         ready, _ = wait(pending, return_when=FIRST_COMPLETED)
                         for future in ready:
                             finish(pending.pop(future), future.result())
+                except BrokenProcessPool:
+                    _stop_pool(pool)
+                    raise RuntimeError(f"a worker process died (killed, or out of memory); "
+                                       f"{len(computed)} finished trial(s) are kept in {out}; "
+                                       "run the same command again to resume") from None
                 except BaseException:
                     # Ctrl-C or a failed trial: finished trials are saved; drop the rest now
                     # instead of letting the workers compute every pending trial first

@@ -260,3 +260,17 @@ def test_dask_address_that_is_not_a_scheduler_fails_fast(tmp_path, reply):
     assert time.time() - start < 5
     assert not (tmp_path / "mc").exists()                 # refused before anything is written
     server.close()
+
+
+def test_a_killed_worker_is_a_one_line_error_and_the_study_resumes(tmp_path):
+    out = tmp_path / "mc"
+    proc = _start_study(out)
+    workers = [w for w in _children(proc.pid) if "resource_tracker" not in
+               Path(f"/proc/{w}/cmdline").read_text()]
+    assert workers
+    os.kill(workers[0], signal.SIGKILL)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2, err
+    last = [line for line in err.splitlines() if line.startswith("error: ")]
+    assert last and "a worker process died" in last[-1] and "resume" in last[-1]
+    assert list(out.glob("trials/trial_*.json"))
