@@ -181,14 +181,14 @@ def cmd_select(args: argparse.Namespace) -> int:
         raise UsageError("no input: give --blocks FILE.npy or a data set folder")
     if args.iterations < 1:
         raise UsageError(f"--iterations must be >= 1, got {args.iterations}")
-    if args.export_blocks:
+    if args.export_blocks is not None:
         check_output_file(args.export_blocks, args.force)
     rng = np.random.default_rng(args.seed)
     options = {"max_subsets": args.max_subsets} if args.search == "exhaustive" else {}
     result = select(blocks, args.k, criterion, args.search, rng=rng,
                     iterations=args.iterations, spectrum=conv.spectrum,
                     with_bound=not args.no_bound, progress=not args.json, **options)
-    if args.export_blocks:
+    if args.export_blocks is not None:
         with output_file(args.export_blocks, args.force) as staging:
             np.save(staging, blocks)
     out = result.to_dict()
@@ -357,8 +357,12 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         if args.case not in CASES:
             raise UsageError(f"unknown case {args.case!r}; choose one of {sorted(CASES)}")
         pool, k = CASES[args.case]
-        searches = tuple(s.strip() for s in (args.searches or (
-            "elimination,random,exhaustive" if pool <= 20 else "elimination,random")).split(","))
+        text = args.searches if args.searches is not None else (
+            "elimination,random,exhaustive" if pool <= 20 else "elimination,random")
+        searches = tuple(s.strip() for s in text.split(","))
+        if not all(searches):
+            raise UsageError(f"--searches {text!r} has an empty name; give a comma-separated "
+                             "list such as elimination,random")
         if pool > 20 and "exhaustive" in searches:
             raise UsageError(f"exhaustive search is not feasible for --case {args.case} "
                              "(about 1e29 subsets); drop it from --searches")
@@ -420,9 +424,17 @@ def cmd_render(args: argparse.Namespace) -> int:
     """Draw the mechanism into a PNG (headless)."""
     from pathlib import Path
 
+    from sim.kinematics import JOINT_RANGES
     from sim.outputs import output_file
     from study.render import render_png
 
+    pose = np.radians(np.array(args.pose, dtype=float))
+    outside = ~np.isfinite(pose) | (pose < JOINT_RANGES[:, 0]) | (pose > JOINT_RANGES[:, 1])
+    if outside.any():
+        j = int(np.flatnonzero(outside)[0])
+        raise UsageError(f"--pose {('J1', 'J2', 'J4', 'J5')[j]} = {args.pose[j]:g} deg is "
+                         f"outside the joint range {np.degrees(JOINT_RANGES[j]).round(1).tolist()}"
+                         " deg")
     if Path(args.out).suffix.lower() not in (".png", ".jpg", ".jpeg"):
         raise UsageError(f"--out {args.out!r} must end in .png or .jpg (the image format)")
     if not (16 <= args.width <= 8192 and 16 <= args.height <= 8192):

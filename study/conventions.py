@@ -149,16 +149,14 @@ def get_conventions(preset: str | Conventions = DEFAULT_PRESET, **overrides: str
 
 
 def parse_presets(text: str) -> list[Conventions]:
-    """Comma-separated preset names (``"paper,raw,weighted"``) in order, without repeats."""
+    """Comma-separated preset names (``"paper,raw,weighted"``) in order; repeats are refused."""
     names = [t.strip() for t in str(text).split(",") if t.strip()]
     if not names:
         raise ValueError("--conventions needs at least one preset name, e.g. paper,raw")
-    seen: list[Conventions] = []
-    for name in names:
-        c = get_conventions(name)
-        if c not in seen:
-            seen.append(c)
-    return seen
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise ValueError(f"--conventions names {repeated} more than once; give each preset once")
+    return [get_conventions(name) for name in names]
 
 
 def add_arguments(parser: argparse.ArgumentParser, several: bool = False) -> None:

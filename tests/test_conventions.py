@@ -32,7 +32,9 @@ def test_presets_and_overrides():
     assert get_conventions().to_dict() == {"name": "paper", "length_unit": "m",
                                            "spectrum": "gram", "row_weighting": "none",
                                            "column_scaling": "none"}
-    assert parse_presets("paper, raw,paper") == [PRESETS["paper"], PRESETS["raw"]]
+    assert parse_presets("paper, raw") == [PRESETS["paper"], PRESETS["raw"]]
+    with pytest.raises(ValueError, match="more than once"):
+        parse_presets("paper,raw,paper")
     with pytest.raises(ValueError, match="unknown conventions preset 'metric'"):
         get_conventions("metric")
     with pytest.raises(ValueError, match="unknown length unit 'cm'"):

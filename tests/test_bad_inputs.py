@@ -1,0 +1,186 @@
+"""Hostile but realistic command lines: every one ends in one line ``error: ...``, exit 2,
+and nothing that existed before is changed (checksums before and after).
+
+The cases are generated per command from the options it takes and values that are wrong
+for them (type, sign, size, unknown names, missing or wrong kinds of files).
+"""
+
+import hashlib
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from study.cli import main
+
+NOT_INT = ["abc", "1.5", "", "1e3"]
+NOT_POSITIVE = ["0", "-1"]
+HUGE = ["99999999999"]
+NOT_FLOAT = ["abc", "", "nan", "inf", "-inf"]
+
+
+def _cases() -> list[tuple[str, list[str]]]:
+    ds, blocks, npy_bad, txt, folder = "{ds}", "{blocks}", "{npy_bad}", "{txt}", "{folder}"
+    out = "{new}"
+    cases: list[tuple[str, list[str]]] = []
+
+    def add(name: str, base: list[str], option: str, values: list[str]) -> None:
+        for v in values:
+            cases.append((f"{name} {option}={v!r}", [*base, option, v]))
+
+    # model
+    add("model", ["model"], "--model", ["nope", ""])
+    add("model", ["model"], "--poses", NOT_INT + NOT_POSITIVE + HUGE)
+    add("model", ["model"], "--seed", [*NOT_INT, "-1"])
+    # select
+    sel = ["select", ds, "-k", "6"]
+    add("select", ["select", ds], "-k", NOT_INT + NOT_POSITIVE + ["99", "2"])
+    add("select", sel, "--criterion", ["O9", "", "o"])
+    add("select", sel, "--search", ["tabu", ""])
+    add("select", sel, "--iterations", NOT_INT + NOT_POSITIVE)
+    add("select", sel, "--seed", [*NOT_INT, "-5"])
+    add("select", sel, "--conventions", ["metric", "", "paper,raw", ","])
+    add("select", sel, "--length-unit", ["cm", ""])
+    add("select", sel, "--spectrum", ["eigen"])
+    add("select", sel, "--row-weighting", ["sigma"])
+    add("select", sel, "--column-scaling", ["max"])
+    add("select", sel, "--model", ["p18"])
+    add("select", sel, "--export-blocks", [folder, ""])
+    add("select", [*sel, "--search", "exhaustive"], "--max-subsets", ["abc", "10"])
+    cases += [("select no input", ["select", "-k", "5"]),
+              ("select both inputs", ["select", ds, "--blocks", blocks, "-k", "5"]),
+              ("select missing blocks", ["select", "--blocks", "{missing}.npy", "-k", "5"]),
+              ("select bad npy", ["select", "--blocks", npy_bad, "-k", "5"]),
+              ("select text as npy", ["select", "--blocks", txt, "-k", "5"]),
+              ("select blocks + unit", ["select", "--blocks", blocks, "-k", "5",
+                                        "--length-unit", "mm"]),
+              ("select missing folder", ["select", "{missing}", "-k", "5"]),
+              ("select file as folder", ["select", txt, "-k", "5"])]
+    # simulate
+    sim = ["simulate", "--out", out]
+    add("simulate", sim, "--scenario", ["dirty", ""])
+    add("simulate", sim, "--poses", NOT_INT + NOT_POSITIVE + HUGE)
+    add("simulate", sim, "--verification", [*NOT_INT, "-1", *HUGE])
+    add("simulate", sim, "--seed", [*NOT_INT, "-1"])
+    add("simulate", sim, "--noise-scale", [*NOT_FLOAT, "-0.5"])
+    add("simulate", ["simulate"], "--out", ["", folder, txt])
+    # calibrate
+    add("calibrate", ["calibrate", ds], "--poses", ["9-3", "a-b", "0-99999999999", "1,,x",
+                                                     "500"])
+    add("calibrate", ["calibrate", ds], "--model", ["p18"])
+    add("calibrate", ["calibrate", ds], "--objective", ["l1", ""])
+    cases += [("calibrate missing", ["calibrate", "{missing}"]),
+              ("calibrate file", ["calibrate", txt])]
+    # reproduce
+    rep = ["reproduce", "--no-figures", "--no-spread", "--out", out]
+    add("reproduce", rep, "--scenario", ["dirty"])
+    add("reproduce", rep, "--seed", [*NOT_INT, "-1"])
+    add("reproduce", rep, "--conventions", ["metric", "paper,raw"])
+    add("reproduce", rep, "--length-unit", ["km"])
+    add("reproduce", rep, "--objective", ["huber"])
+    add("reproduce", rep, "--model", ["big"])
+    add("reproduce", ["reproduce", "--no-figures"], "--out", ["", folder, txt])
+    # montecarlo
+    mc = ["montecarlo", "--trials", "2", "--out", out]
+    add("montecarlo", ["montecarlo", "--out", out], "--trials", NOT_INT + NOT_POSITIVE)
+    add("montecarlo", mc, "--case", ["7of9", ""])
+    add("montecarlo", mc, "--scenario", ["dirty"])
+    add("montecarlo", mc, "--seed", [*NOT_INT, "-2"])
+    add("montecarlo", mc, "--workers", NOT_INT + NOT_POSITIVE + HUGE)
+    add("montecarlo", mc, "--searches", ["tabu", "elimination,,", ""])
+    add("montecarlo", [*mc, "--case", "50of100"], "--searches", ["exhaustive"])
+    add("montecarlo", mc, "--conventions", ["metric", "paper,paper"])
+    add("montecarlo", mc, "--objective", ["l1"])
+    add("montecarlo", mc, "--dask", ["tcp://127.0.0.1:9", "tcp://nohost:x"])
+    add("montecarlo", [*mc, "--k-sweep"], "--sweep-pool", NOT_INT + NOT_POSITIVE + HUGE)
+    add("montecarlo", [*mc, "--k-sweep"], "--sweep-ks", ["0", "2", "abc", "999"])
+    add("montecarlo", ["montecarlo", "--trials", "2"], "--out", ["", folder, txt])
+    # env-eval
+    add("env-eval", ["env-eval"], "--episodes", NOT_INT + NOT_POSITIVE)
+    add("env-eval", ["env-eval"], "--seed", ["-1"])
+    add("env-eval", ["env-eval"], "--pool", [*NOT_POSITIVE, "abc"])
+    add("env-eval", ["env-eval"], "-k", ["0", "2", "25"])
+    add("env-eval", ["env-eval"], "--scenario", ["dirty"])
+    add("env-eval", ["env-eval"], "--criterion", ["O7"])
+    add("env-eval", ["env-eval"], "--conventions", ["metric"])
+    # import-ndi
+    ndi = ["import-ndi", txt, txt, "--out", out]
+    cases += [("import-ndi missing", ["import-ndi", "{missing}.csv", txt, "--out", out]),
+              ("import-ndi not ndi", ndi)]
+    add("import-ndi", ndi, "--tool", [*NOT_POSITIVE, "abc"])
+    add("import-ndi", ndi, "--cutoff", [*NOT_FLOAT, "-1"])
+    # render
+    ren = ["render", "--out", "{new}.png"]
+    add("render", ["render"], "--out", ["", folder, "{new}.txt", txt])
+    add("render", ren, "--width", [*NOT_POSITIVE, "abc", "100000"])
+    add("render", ren, "--height", ["0", "99999"])
+    cases += [("render pose count", [*ren, "--pose", "1", "2"]),
+              ("render pose nan", [*ren, "--pose", "nan", "0", "0", "0"]),
+              ("render pose huge", [*ren, "--pose", "1e9", "0", "0", "0"])]
+    # bench
+    cases += [("bench unknown", ["bench", "everything"])]
+    add("bench", ["bench", "kinematics"], "--repeats", [*NOT_POSITIVE, "abc"])
+    return cases
+
+
+CASES = _cases()
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory):
+    from sim.dataset import write_dataset
+    from sim.simulate import simulate
+
+    root = tmp_path_factory.mktemp("world")
+    write_dataset(simulate("clean", 12, 4, seed=1), root / "ds")
+    np.save(root / "blocks.npy", np.random.default_rng(0).standard_normal((12, 6, 18)))
+    (root / "bad.npy").write_bytes(b"\x93NUMPY garbage")
+    (root / "notes.txt").write_text("not data\n")
+    (root / "folder").mkdir()
+    (root / "folder" / "mine.md").write_text("mine\n")
+    return root
+
+
+def checksums(root: Path) -> dict[str, str]:
+    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def test_there_are_at_least_150_cases():
+    assert len(CASES) >= 150 and len({tuple(a) for _, a in CASES}) == len(CASES)
+
+
+@pytest.mark.parametrize("name, args", CASES, ids=[n for n, _ in CASES])
+def test_bad_command_line_is_one_clean_line(world, capsys, name, args):
+    subs = {"{ds}": str(world / "ds"), "{blocks}": str(world / "blocks.npy"),
+            "{npy_bad}": str(world / "bad.npy"), "{txt}": str(world / "notes.txt"),
+            "{folder}": str(world / "folder"), "{missing}": str(world / "missing"),
+            "{new}": str(world / "new")}
+    argv = []
+    for a in args:
+        for key, value in subs.items():
+            a = a.replace(key, value)
+        argv.append(a)
+    before = checksums(world)
+    cwd = os.getcwd()
+    os.chdir(world)
+    try:
+        code = main(argv)
+    finally:
+        os.chdir(cwd)
+    captured = capsys.readouterr()
+    after = checksums(world)
+    created = [p for p in (world / "new", world / "new.png") if p.exists()]
+    for path in created:                     # keep one failure from failing the next cases
+        if path.is_dir():
+            shutil.rmtree(path)
+        else:
+            path.unlink()
+    err = "\n".join(line for line in captured.err.splitlines()
+                    if not line.startswith(("exhaustive C(", "case ", "trials")))
+    assert code == 2, (argv, captured.out[-300:], captured.err[-500:])
+    assert err.count("\n") == 0 and err.startswith("error: "), (argv, captured.err[-500:])
+    assert not created, argv
+    assert after == before, argv
