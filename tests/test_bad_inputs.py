@@ -184,3 +184,88 @@ def test_bad_command_line_is_one_clean_line(world, capsys, name, args):
     assert err.count("\n") == 0 and err.startswith("error: "), (argv, captured.err[-500:])
     assert not created, argv
     assert after == before, argv
+
+
+def _api_cases():
+    import gymnasium as gym
+
+    import study.env  # noqa: F401
+    from sim.simulate import simulate, simulate_pools
+    from study.calibration import calibrate
+    from study.conventions import Conventions, get_conventions
+    from study.jacobian import identification_jacobian
+    from study.montecarlo import TrialSpec
+    from study.selection import select
+
+    rng = np.random.default_rng(0)
+    blocks = rng.standard_normal((12, 6, 18))
+    q = rng.uniform(-0.3, 0.3, (6, 4))
+    eye = np.tile(np.eye(4), (6, 1, 1))
+    return [
+        ("select k str", lambda: select(blocks, "5")),
+        ("select k float", lambda: select(blocks, 5.5)),
+        ("select k bool", lambda: select(blocks, True)),
+        ("select k big", lambda: select(blocks, 99)),
+        ("select k small", lambda: select(blocks, 2)),
+        ("select criterion", lambda: select(blocks, 5, "O6")),
+        ("select search", lambda: select(blocks, 5, search="annealing")),
+        ("select spectrum", lambda: select(blocks, 5, spectrum="eigen")),
+        ("select random no rng", lambda: select(blocks, 5, search="random")),
+        ("select 2-d blocks", lambda: select(blocks[0], 5)),
+        ("select nan blocks", lambda: select(np.where(blocks > 2.5, np.nan, blocks), 5)),
+        ("select empty", lambda: select(np.zeros((0, 6, 18)), 1)),
+        ("select text", lambda: select([["a"]], 1)),
+        ("select rank deficient", lambda: select(np.zeros((12, 6, 18)), 5)),
+        ("select huge exhaustive", lambda: select(rng.standard_normal((60, 6, 18)), 30,
+                                                  search="exhaustive", with_bound=False)),
+        ("calibrate shapes", lambda: calibrate(q, eye[:3])),
+        ("calibrate nan", lambda: calibrate(q, np.where(eye == 1, np.nan, eye))),
+        ("calibrate too few", lambda: calibrate(q[:2], eye[:2])),
+        ("calibrate objective", lambda: calibrate(q, eye, objective="l2")),
+        ("calibrate weights", lambda: calibrate(q, eye, weights="robust")),
+        ("calibrate weights neg", lambda: calibrate(q, eye, weights=(-1, 1))),
+        ("calibrate not rigid", lambda: calibrate(q, eye * 2)),
+        ("calibrate model", lambda: calibrate(q, eye, "p18")),
+        ("calibrate q shape", lambda: calibrate(q[:, :3], eye)),
+        ("jacobian model", lambda: identification_jacobian(q, model="huge")),
+        ("jacobian weighting", lambda: identification_jacobian(q, row_weighting="x")),
+        ("jacobian scaling", lambda: identification_jacobian(q, column_scaling="x")),
+        ("jacobian unit", lambda: identification_jacobian(q, length_unit="in")),
+        ("conventions preset", lambda: get_conventions("si")),
+        ("conventions field", lambda: get_conventions("paper", colour="red")),
+        ("conventions spectrum", lambda: Conventions(spectrum="x")),
+        ("simulate scenario", lambda: simulate("dirty", 5)),
+        ("simulate poses", lambda: simulate("clean", 0)),
+        ("simulate verification", lambda: simulate("clean", 5, -1)),
+        ("simulate noise", lambda: simulate("clean", 5, noise_scale=float("nan"))),
+        ("simulate pools", lambda: simulate_pools("clean", [])),
+        ("trialspec k", lambda: TrialSpec(k=30).check()),
+        ("trialspec search", lambda: TrialSpec(searches=("tabu",)).check()),
+        ("trialspec criterion", lambda: TrialSpec(criteria=("O8",)).check()),
+        ("trialspec objective", lambda: TrialSpec(objective="l1").check()),
+        ("trialspec conventions", lambda: TrialSpec(conventions=("paper",)).check()),
+        ("trialspec rule", lambda: TrialSpec(rules=("nobody",)).check()),
+        ("env k", lambda: gym.make("posecal/PoseSelection-v0", k=2)),
+        ("env k > pool", lambda: gym.make("posecal/PoseSelection-v0", pool_size=5, k=6)),
+        ("env criterion", lambda: gym.make("posecal/PoseSelection-v0", criterion="O0")),
+        ("env reward", lambda: gym.make("posecal/PoseSelection-v0", reward_mode="speed")),
+        ("env conventions", lambda: gym.make("posecal/PoseSelection-v0", conventions="si")),
+        ("env scenario", lambda: gym.make("posecal/ActivePose-v0", scenario="dirty")),
+        ("env render", lambda: gym.make("posecal/ActivePose-v0", render_mode="video")),
+        ("env step first", lambda: gym.make("posecal/PoseSelection-v0").unwrapped.step(0)),
+    ]
+
+
+API_CASES = _api_cases()
+
+
+def test_api_and_command_cases_number_at_least_150():
+    assert len(CASES) + len(API_CASES) >= 150
+
+
+@pytest.mark.parametrize("name, call", API_CASES, ids=[n for n, _ in API_CASES])
+def test_bad_python_api_call_is_a_clear_one_line_error(name, call):
+    with pytest.raises((ValueError, TypeError, RuntimeError)) as info:
+        call()
+    message = str(info.value)
+    assert message and "\n" not in message and len(message) < 400, (name, message)
