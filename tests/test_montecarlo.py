@@ -274,3 +274,19 @@ def test_a_killed_worker_is_a_one_line_error_and_the_study_resumes(tmp_path):
     last = [line for line in err.splitlines() if line.startswith("error: ")]
     assert last and "a worker process died" in last[-1] and "resume" in last[-1]
     assert list(out.glob("trials/trial_*.json"))
+
+
+def test_two_concurrent_runs_into_one_folder_give_the_uninterrupted_table(tmp_path):
+    out = tmp_path / "shared"
+    settings = dict(scenario="clean", pool=10, k=6, verification=20, criteria=("O1",),
+                    grid_points=3)
+    script = (f"from study.montecarlo import TrialSpec, run_study\n"
+              f"run_study(TrialSpec(**{settings!r}), 6, seed=9, out={str(out)!r}, workers=1)\n")
+    procs = [subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE,
+                              text=True) for _ in range(2)]
+    for proc in procs:
+        _, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err
+    run_study(TrialSpec(**settings), 6, seed=9, out=tmp_path / "alone", workers=1)
+    assert digest(out) == digest(tmp_path / "alone")
+    assert not [p for p in (out / "trials").iterdir() if p.suffix != ".json"]

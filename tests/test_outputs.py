@@ -300,3 +300,27 @@ def test_exhaustive_search_beyond_the_limit_is_refused_at_once(tmp_path, capsys)
     assert err.count("\n") == 1 and "C(60,30) = 1.18e+17 subsets" in err and "elimination" in err
     assert main(["select", "--blocks", str(tmp_path / "b.npy"), "-k", "58", "--search",
                  "exhaustive", "--no-bound", "--max-subsets", "1e4", "--json"]) == 0
+
+
+def test_a_full_disk_is_one_line_and_leaves_nothing_half_written(tmp_path, capsys,
+                                                                 monkeypatch):
+    import errno
+
+    import sim.dataset
+
+    out = tmp_path / "ds"
+    assert main(["simulate", "--poses", "5", "--verification", "0", "--out", str(out)]) == 0
+    before = checksums(tmp_path)
+    real = sim.dataset.write_dataset
+
+    def full(dataset, directory):
+        real(dataset, directory)                    # half the work, then the disk is full
+        raise OSError(errno.ENOSPC, "No space left on device", str(directory))
+
+    monkeypatch.setattr(sim.dataset, "write_dataset", full)
+    assert main(["simulate", "--poses", "5", "--verification", "0", "--out", str(out),
+                 "--force"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "No space left on device" in err
+    assert checksums(tmp_path) == before
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
