@@ -186,3 +186,14 @@ def output_file(path: Path | str, force: bool = False) -> Iterator[Path]:
     except BaseException:
         staging.unlink(missing_ok=True)
         raise
+
+
+@contextlib.contextmanager
+def replaced_atomically(path: Path | str) -> Iterator[Path]:
+    """Rewrite a file of a folder this command owns: temporary name, then renamed in place.
+
+    For files a command legitimately replaces on every run (the tables of a resumable
+    Monte-Carlo folder): a reader or a crash never sees half a file.
+    """
+    with output_file(path, force=True) as staging:
+        yield staging

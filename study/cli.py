@@ -341,6 +341,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     """Run (or resume) a Monte-Carlo study and summarise it."""
     from pathlib import Path
 
+    from sim.outputs import replaced_atomically
     from study.conventions import from_arguments
     from study.mc_stats import sweep_plot, sweep_summary, write_summary
     from study.montecarlo import CASES, SweepSpec, TrialSpec, run_study
@@ -376,18 +377,20 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
           f"tables in {out}/trials.csv and {out}/trials.parquet")
     if args.k_sweep:
         summary = sweep_summary(report.table, args.seed)
-        summary.to_csv(out / "sweep.csv", index=False, float_format="%.6g")
+        with replaced_atomically(out / "sweep.csv") as path:
+            summary.to_csv(path, index=False, float_format="%.6g")
         sweep_plot(summary, out / "sweep.png")
-        (out / "summary.md").write_text(
-            f"# k-sweep: {args.scenario} scenario, {args.trials} trials\n\nCommand: "
-            f"`{command}`\n\n" + "".join(f"- conventions `{c.label}`: {c.describe()}\n"
-                                         for c in conventions)
-            + f"- calibration objective: {args.objective}\n\nTrue accuracy (translation, mm) "
-            "against the number of poses; mean with a 95 % bootstrap interval; each "
-            "criterion's elimination order against the random order at the same k: median "
-            "paired difference (negative = better), Wilcoxon signed-rank, Holm-corrected "
-            "over all rows.\n\n"
-            + summary.to_markdown(index=False, floatfmt=".4g") + "\n\n![sweep](sweep.png)\n")
+        text = (f"# k-sweep: {args.scenario} scenario, {args.trials} trials\n\nCommand: "
+                f"`{command}`\n\n" + "".join(f"- conventions `{c.label}`: {c.describe()}\n"
+                                             for c in conventions)
+                + f"- calibration objective: {args.objective}\n\nTrue accuracy (translation, "
+                "mm) against the number of poses; mean with a 95 % bootstrap interval; each "
+                "criterion's elimination order against the random order at the same k: "
+                "median paired difference (negative = better), Wilcoxon signed-rank, "
+                "Holm-corrected over all rows.\n\n"
+                + summary.to_markdown(index=False, floatfmt=".4g") + "\n\n![sweep](sweep.png)\n")
+        with replaced_atomically(out / "summary.md") as path:
+            path.write_text(text)
         print(summary.pivot_table(index="k", columns=["conventions", "method", "criterion"],
                                   values="mean").to_markdown(floatfmt=".3f"))
     else:

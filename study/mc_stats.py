@@ -25,6 +25,8 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from sim.outputs import replaced_atomically
+
 METRICS = {"verification_translation_mm": "verification RMS translation (mm)",
            "true_translation_mm": "true accuracy, translation (mm)",
            "true_rotation_deg": "true accuracy, rotation (deg)",
@@ -191,7 +193,8 @@ def box_plots(table: pd.DataFrame, path: Path, metric: str = "true_translation_m
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with replaced_atomically(path) as staging:
+        fig.savefig(staging, dpi=110)
     plt.close(fig)
     return path
 
@@ -262,7 +265,8 @@ def sweep_plot(summary: pd.DataFrame, path: Path) -> Path:
         ax.legend(fontsize=7)
     axes[0, 0].set_ylabel("true accuracy, translation (mm)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with replaced_atomically(path) as staging:
+        fig.savefig(staging, dpi=110)
     plt.close(fig)
     return path
 
@@ -278,9 +282,10 @@ def write_summary(out: Path, table: pd.DataFrame, scenario: str, command: str,
     answer = answer_table(table, scenario, seed)
     described = describe(table, seed)
     robust = robustness_table(answer)
-    answer.to_csv(out / "answer.csv", index=False, float_format="%.6g")
-    robust.to_csv(out / "robustness.csv", index=False)
-    described.to_csv(out / "describe.csv", index=False, float_format="%.6g")
+    for name, frame, fmt in (("answer.csv", answer, "%.6g"), ("robustness.csv", robust, None),
+                             ("describe.csv", described, "%.6g")):
+        with replaced_atomically(out / name) as path:
+            frame.to_csv(path, index=False, float_format=fmt)
     plots = [box_plots(table, out / f"box_{m}.png", m).name
              for m in ("true_translation_mm", "verification_translation_mm")]
     trials = table["trial"].nunique()
@@ -309,5 +314,6 @@ def write_summary(out: Path, table: pd.DataFrame, scenario: str, command: str,
                                                 "verification_translation_mm"])]
     lines += [view.to_markdown(index=False, floatfmt=".4g"), ""]
     lines += [f"![{p}]({p})" for p in plots]
-    (out / "summary.md").write_text("\n".join(lines) + "\n")
+    with replaced_atomically(out / "summary.md") as path:
+        path.write_text("\n".join(lines) + "\n")
     return answer

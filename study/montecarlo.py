@@ -34,6 +34,7 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
+from sim.outputs import replaced_atomically
 from study.calibration import DEFAULT_OBJECTIVE
 from study.conventions import Conventions, get_conventions
 
@@ -349,8 +350,10 @@ def assemble(out: Path, trials: int) -> pd.DataFrame:
             "criterion", *(["k"] if "k" in table.columns else [])]
     table = table.assign(_m=table["method"].map(method_order)).sort_values(
         keys, kind="stable").drop(columns="_m").reset_index(drop=True)
-    table.to_csv(out / "trials.csv", index=False, float_format="%.10g")
-    table.to_parquet(out / "trials.parquet", index=False)
+    with replaced_atomically(out / "trials.csv") as path:
+        table.to_csv(path, index=False, float_format="%.10g")
+    with replaced_atomically(out / "trials.parquet") as path:
+        table.to_parquet(path, index=False)
     return table
 
 
