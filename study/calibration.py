@@ -410,6 +410,8 @@ def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel
     m = get_model(model)
     q, measured = _check_inputs(q, measured, m)
     start = start or Parameters.nominal()
+    if isinstance(max_nfev, bool) or not isinstance(max_nfev, int | np.integer) or max_nfev < 1:
+        raise TypeError(f"max_nfev must be a positive integer, got {max_nfev!r}")
     if objective not in OBJECTIVES:
         raise ValueError(f"unknown objective {objective!r}; choose one of {list(OBJECTIVES)}")
     if isinstance(weights, str) and weights != "estimated":

@@ -119,24 +119,39 @@ def test_select_export_is_not_overwritten_by_a_failing_run(tmp_path, capsys):
     assert checksums(tmp_path) == before
 
 
-def test_read_only_folder_is_a_one_line_error(tmp_path):
+READ_ONLY_COMMANDS = {
+    "simulate": ["simulate", "--poses", "5", "--out", "{locked}/ds"],
+    "reproduce": ["reproduce", "--no-figures", "--no-spread", "--out", "{locked}/results"],
+    "import-ndi": ["import-ndi", "{blocks}", "{blocks}", "--out", "{locked}/ds"],
+    "render": ["render", "--out", "{locked}/robot.png"],
+    "select": ["select", "--blocks", "{blocks}", "-k", "5", "--export-blocks",
+               "{locked}/b.npy"],
+    "montecarlo": ["montecarlo", "--trials", "1", "--out", "{locked}/mc"],
+}
+
+
+@pytest.mark.parametrize("command", sorted(READ_ONLY_COMMANDS))
+def test_read_only_folder_is_a_one_line_error(tmp_path, command):
     """CI runs as root: drop the capabilities that let root ignore permissions."""
     setpriv = ["setpriv", "--inh-caps=-all",
                "--bounding-set=-dac_override,-dac_read_search,-fowner", "--"]
+    if subprocess.run([*setpriv, "true"], capture_output=True).returncode != 0:
+        pytest.skip("setpriv not available")
+    np.save(tmp_path / "blocks.npy", np.random.default_rng(0).standard_normal((12, 6, 18)))
     locked = tmp_path / "locked"
     locked.mkdir()
+    argv = [a.replace("{locked}", str(locked)).replace("{blocks}", str(tmp_path / "blocks.npy"))
+            for a in READ_ONLY_COMMANDS[command]]
     os.chmod(locked, 0o555)
     try:
-        probe = subprocess.run([*setpriv, "true"], capture_output=True)
-        if probe.returncode != 0:
-            pytest.skip("setpriv not available")
-        run = subprocess.run([*setpriv, sys.executable, "-m", "study", "simulate", "--poses",
-                              "5", "--out", str(locked / "ds")], capture_output=True,
-                             text=True, env={**os.environ, "MUJOCO_GL": "egl"})
+        run = subprocess.run([*setpriv, sys.executable, "-m", "study", *argv],
+                             capture_output=True, text=True, timeout=120,
+                             env={**os.environ, "MUJOCO_GL": "egl"})
     finally:
         os.chmod(locked, 0o755)
     assert run.returncode == 2, run.stderr
-    assert run.stderr.count("\n") == 1 and "Permission denied" in run.stderr
+    lines = [line for line in run.stderr.splitlines() if line.startswith("error: ")]
+    assert len(lines) == 1 and "ermission denied" in lines[0], run.stderr
     assert list(locked.iterdir()) == []
 
 

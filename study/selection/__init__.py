@@ -65,6 +65,9 @@ def select(blocks: Any, k: int, criterion: str = "O1", search: str = "eliminatio
     """
     if search not in SEARCHES:
         raise ValueError(f"unknown search {search!r}; choose one of {list(SEARCHES)}")
+    for name, flag in (("with_bound", with_bound), ("progress", progress)):
+        if not isinstance(flag, bool | np.bool_):
+            raise TypeError(f"{name} must be True or False, got {flag!r}")
     problem = Problem(blocks, criterion, spectrum)
     if search == "elimination":
         result = elimination(problem, k)

@@ -39,6 +39,8 @@ def random_search(problem: Problem, k: int, rng: np.random.Generator,
     k = problem.check_k(k)
     if not isinstance(rng, np.random.Generator):
         raise ValueError("random search needs a numpy.random.Generator (rng)")
+    if isinstance(iterations, bool) or not isinstance(iterations, int | np.integer):
+        raise TypeError(f"iterations must be an integer, got {iterations!r}")
     if iterations < 1:
         raise ValueError(f"iterations must be >= 1, got {iterations}")
     evaluations0 = problem.evaluations
