@@ -268,6 +268,7 @@ def test_api_and_command_cases_number_at_least_150():
     assert len(CASES) + len(API_CASES) >= 150
 
 
+@pytest.mark.filterwarnings("ignore:.*render_mode:UserWarning")   # gymnasium's, before ours
 @pytest.mark.parametrize("name, call", API_CASES, ids=[n for n, _ in API_CASES])
 def test_bad_python_api_call_is_a_clear_one_line_error(name, call):
     with pytest.raises((ValueError, TypeError, RuntimeError)) as info:
