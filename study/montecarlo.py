@@ -413,6 +413,41 @@ def _probe_scheduler(address: str, timeout: float = DASK_PROBE_SECONDS) -> None:
         raise ValueError(fail)
 
 
+def _run_on_dask(spec: Any, todo: list[int], seed: int, address: str,
+                 finish: Callable[[int, list[dict[str, Any]]], None]) -> None:
+    """Trials on a Dask cluster; ``finish`` saves each as it arrives."""
+    from distributed import as_completed
+
+    client = _dask_client(address)
+    try:
+        futures = {client.submit(spec.run, t, seed, pure=False): t for t in todo}
+        for future in as_completed(futures):
+            finish(futures[future], future.result())
+    finally:
+        client.close()
+
+
+def _run_in_processes(spec: Any, todo: list[int], seed: int, workers: int,
+                      finish: Callable[[int, list[dict[str, Any]]], None]) -> None:
+    """Trials in local worker processes; ``finish`` saves each as it arrives.
+
+    On any exception (Ctrl-C, a failed trial, a dead worker) the pending trials are dropped
+    and the workers stopped at once, instead of computing every pending trial first.
+    """
+    pool = ProcessPoolExecutor(min(workers, len(todo)), mp_context=get_context("spawn"),
+                               initializer=_watch_parent, initargs=(os.getpid(),))
+    try:
+        pending = {pool.submit(spec.run, t, seed): t for t in todo}
+        while pending:
+            ready, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in ready:
+                finish(pending.pop(future), future.result())
+    except BaseException:
+        _stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
 def _watch_parent(parent: int, interval: float = 0.5) -> None:
     """Worker initializer: exit when the parent process is gone (e.g. ``kill -9``)."""
     import threading
@@ -486,40 +521,17 @@ def run_study(spec: Any, trials: int, seed: int, out: Path | str, workers: int |
 
     try:
         if dask:
-            client = _dask_client(dask)
-            try:
-                futures = {client.submit(spec.run, t, seed, pure=False): t for t in todo}
-                from distributed import as_completed
-
-                for future in as_completed(futures):
-                    finish(futures[future], future.result())
-            finally:
-                client.close()
+            _run_on_dask(spec, todo, seed, dask, finish)
+        elif (workers or os.cpu_count() or 1) <= 1 or len(todo) <= 1:
+            for t in todo:
+                finish(t, spec.run(t, seed))
         else:
-            n = workers or os.cpu_count() or 1
-            if n <= 1 or len(todo) <= 1:
-                for t in todo:
-                    finish(t, spec.run(t, seed))
-            else:
-                pool = ProcessPoolExecutor(min(n, len(todo)), mp_context=get_context("spawn"),
-                                           initializer=_watch_parent, initargs=(os.getpid(),))
-                try:
-                    pending = {pool.submit(spec.run, t, seed): t for t in todo}
-                    while pending:
-                        ready, _ = wait(pending, return_when=FIRST_COMPLETED)
-                        for future in ready:
-                            finish(pending.pop(future), future.result())
-                except BrokenProcessPool:
-                    _stop_pool(pool)
-                    raise RuntimeError(f"a worker process died (killed, or out of memory); "
-                                       f"{len(computed)} finished trial(s) are kept in {out}; "
-                                       "run the same command again to resume") from None
-                except BaseException:
-                    # Ctrl-C or a failed trial: finished trials are saved; drop the rest now
-                    # instead of letting the workers compute every pending trial first
-                    _stop_pool(pool)
-                    raise
-                pool.shutdown(wait=True)
+            try:
+                _run_in_processes(spec, todo, seed, workers or os.cpu_count() or 1, finish)
+            except BrokenProcessPool:
+                raise RuntimeError(f"a worker process died (killed, or out of memory); "
+                                   f"{len(computed)} finished trial(s) are kept in {out}; run "
+                                   "the same command again to resume") from None
     finally:
         bar.close()
     missing = set(range(trials)) - finished_trials(out)
