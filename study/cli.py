@@ -12,6 +12,7 @@ import json
 import logging
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -254,18 +255,15 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
 def cmd_import_ndi(args: argparse.Namespace) -> int:
     """Turn an NDI Track export and an encoder log into a data set folder."""
-    from pathlib import Path
-
     from sim.dataset import write_dataset
     from sim.ndi import import_ndi
-    from sim.outputs import check_output_folder, output_folder
+    from sim.outputs import output_folder
 
     inputs = {"tracker": str(Path(args.tracker).absolute()),
               "encoders": str(Path(args.encoders).absolute()), "tool": args.tool,
               "cutoff": args.cutoff}
-    check_output_folder(args.out, "import-ndi", inputs, args.force)
-    data, report = import_ndi(args.tracker, args.encoders, args.tool, args.cutoff)
     with output_folder(args.out, "import-ndi", inputs, args.force) as staging:
+        data, report = import_ndi(args.tracker, args.encoders, args.tool, args.cutoff)
         written = [p.name for p in write_dataset(data, staging)]
     print(f"imported {report.kept} poses from {args.tracker} + {args.encoders}; skipped "
           f"{report.skipped or 'none'}")
@@ -274,11 +272,8 @@ def cmd_import_ndi(args: argparse.Namespace) -> int:
     return 0
 
 
-def _earlier_report(folder: object) -> bool:
+def _earlier_report(folder: Path) -> bool:
     """A results folder written by ``reproduce`` before output markers existed."""
-    from pathlib import Path
-
-    folder = Path(str(folder))
     try:
         summary = json.loads((folder / "summary.json").read_text())
         head = (folder / "report.md").read_text()[:40]
@@ -339,8 +334,6 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 def cmd_montecarlo(args: argparse.Namespace) -> int:
     """Run (or resume) a Monte-Carlo study and summarise it."""
-    from pathlib import Path
-
     from sim.outputs import replaced_atomically
     from study.conventions import from_arguments
     from study.mc_stats import sweep_plot, sweep_summary, write_summary
@@ -425,8 +418,6 @@ def cmd_env_eval(args: argparse.Namespace) -> int:
 
 def cmd_render(args: argparse.Namespace) -> int:
     """Draw the mechanism into a PNG (headless)."""
-    from pathlib import Path
-
     from sim.kinematics import JOINT_RANGES
     from sim.outputs import output_file
     from study.render import render_png
