@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 export MUJOCO_GL ?= egl
 
-.PHONY: install study test lint bench clean
+.PHONY: install study test lint bench models clean
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "error: Python 3.11+ is needed (found %d.%d); run: make PYTHON=python3.11" % sys.version_info[:2])'
@@ -24,6 +24,9 @@ test: $(STAMP)
 
 lint: $(STAMP)
 	$(PY) -m ruff check .
+
+models: $(STAMP)   # regenerate models/platform.xml and scene.xml from sim/mjcf.py
+	$(PY) -c "from sim.mjcf import write_model_files; print(*write_model_files())"
 
 bench: $(STAMP)
 	$(PY) -m study bench kinematics

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from sim.errors import InputError
 from sim.transforms import homogeneous, quaternion_to_matrix
 
 ENCODER_COLUMNS = ("j1_deg", "j2_deg", "j4_deg", "j5_deg")
@@ -35,7 +36,7 @@ MARKER_COLUMNS = tuple(f"m{i}{a}_mm" for i in (1, 2, 3) for a in "xyz")
 FLOAT_FORMAT = "%.10g"
 
 
-class DataSetError(ValueError):
+class DataSetError(InputError):
     """A data file that cannot be used; the message names file, row and column."""
 
 

@@ -25,11 +25,13 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+from sim.errors import InputError
+
 #: File inside every folder output: which command wrote it, from which inputs.
 MARKER = ".posecal-output.json"
 
 
-class OutputError(ValueError):
+class OutputError(InputError):
     """An output path that cannot or must not be written (one-line message)."""
 
 

@@ -16,6 +16,7 @@ Physical joint angles ``theta`` (rad) relate to encoder readings by
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -33,7 +34,7 @@ PIVOT_SPACING = 80.0
 _OFFSETS = np.array([CHAIN_INDEX[n] for n in ("offset1", "offset2", "offset4", "offset5")])
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class TrueRobot:
     """A true mechanism (see the module docstring).
 
@@ -57,6 +58,14 @@ class TrueRobot:
     bar2_delta: float = 0.0
     marker_errors: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
     pivot_spacing: float = PIVOT_SPACING
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, TrueRobot):
+            return NotImplemented
+        return self.to_dict() == other.to_dict()
+
+    def __hash__(self) -> int:
+        return hash(json.dumps(self.to_dict(), sort_keys=True))
 
     @property
     def markers(self) -> np.ndarray:

@@ -49,6 +49,7 @@ import numpy as np
 from scipy import stats
 from scipy.optimize import OptimizeResult, least_squares
 
+from sim.errors import RankDeficientError
 from sim.kinematics import (
     JOINT_RANGES,
     check_joint_angles,
@@ -429,9 +430,10 @@ def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel
     sv = np.linalg.svd(normalise_columns(stacked), compute_uv=False)
     rank = int(np.sum(sv > 1e-8 * sv[0]))
     if rank < m.n_parameters:
-        raise ValueError(f"rank-deficient design: these {q.shape[0]} poses identify only {rank} "
-                         f"of the {m.n_parameters} parameters of {m.name!r}; add poses that "
-                         "move every joint, or use a smaller model")
+        raise RankDeficientError(f"rank-deficient design: these {q.shape[0]} poses identify "
+                                 f"only {rank} of the {m.n_parameters} parameters of "
+                                 f"{m.name!r}; add poses that move every joint, or use a "
+                                 "smaller model")
     condition = float(sv[0] / sv[-1])
     if condition > ILL_CONDITIONED:
         log.warning("identification Jacobian is ill-conditioned at the start (condition "

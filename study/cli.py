@@ -17,12 +17,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from sim.errors import InputError, PosecalError
 from sim.parameters import DEFAULT_MODEL, MODELS, Parameters, get_model
 from study.conventions import Conventions
 
 
-class UsageError(Exception):
-    """A problem with the user's input; reported as one line, exit status 2."""
+class UsageError(InputError):
+    """A problem with the user's command line; reported as one line, exit status 2."""
 
 
 def _model_table(model_name: str) -> pd.DataFrame:
@@ -672,7 +673,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
-    except (UsageError, ValueError, FileNotFoundError, RuntimeError) as exc:
+    except (PosecalError, ValueError, FileNotFoundError, RuntimeError) as exc:
+        # PosecalError is the library's own; ValueError and RuntimeError are what numpy,
+        # scipy and argparse-level checks raise for input a user can fix
         print(f"error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except OSError as exc:                       # permissions, full disk, path is a file ...

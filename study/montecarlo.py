@@ -34,6 +34,7 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
+from sim.errors import InputError, RankDeficientError
 from sim.outputs import replaced_atomically
 from study.calibration import DEFAULT_OBJECTIVE
 from study.conventions import Conventions, get_conventions
@@ -50,7 +51,7 @@ SEARCHES = ("elimination", "random", "exhaustive", "greedy", "exchange")
 FORMAT_VERSION = 2            # 2: conventions column and conventions/objective in the spec
 
 
-class StudyFolderError(ValueError):
+class StudyFolderError(InputError):
     """The output folder holds another study's results."""
 
 
@@ -627,9 +628,7 @@ class SweepSpec:
         try:
             fit = calibrate(encoder_angles(chosen), measured_poses(chosen), self.model,
                             objective=self.objective)
-        except ValueError as exc:      # rank-deficient subset: recorded, not hidden
-            if "rank-deficient" not in str(exc):
-                raise
+        except RankDeficientError:     # recorded, not hidden
             row["identifiable"] = False
             cache[ids] = row
             return row

@@ -339,3 +339,17 @@ def test_a_full_disk_is_one_line_and_leaves_nothing_half_written(tmp_path, capsy
     assert err.count("\n") == 1 and "No space left on device" in err
     assert checksums(tmp_path) == before
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_error_hierarchy():
+    from sim.dataset import DataSetError
+    from sim.errors import InputError, PosecalError, RankDeficientError
+    from sim.outputs import OutputError
+    from study.calibration import calibrate
+    from study.montecarlo import StudyFolderError
+
+    for cls in (DataSetError, OutputError, StudyFolderError, RankDeficientError):
+        assert issubclass(cls, InputError) and issubclass(cls, PosecalError)
+        assert issubclass(cls, ValueError)          # existing `except ValueError` still works
+    with pytest.raises(RankDeficientError):
+        calibrate(np.zeros((6, 4)), np.tile(np.eye(4), (6, 1, 1)))

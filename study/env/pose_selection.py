@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from sim.errors import RankDeficientError
 from sim.kinematics import JOINT_RANGES
 from sim.scenarios import get_scenario
 from sim.simulate import spread_joint_angles
@@ -120,7 +121,7 @@ def calibration_outcome(readings: np.ndarray, poses: np.ndarray, truth: Any,
 
     try:
         result = calibrate(readings, poses)
-    except ValueError:                          # rank deficient: cannot be calibrated
+    except RankDeficientError:                  # these poses cannot be calibrated
         return {"calibrated": False, "true_translation_mm": float(failure_penalty),
                 "true_rotation_deg": 0.0}, None
     acc = AccuracyGrid(truth, 4).evaluate(result.parameters)

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from sim.errors import RankDeficientError
 from study.indices import (
     CRITERIA,
     RANK_RTOL,
@@ -192,9 +193,9 @@ class Problem:
                              f"< {self.n_params} parameters; choose k >= {need}")
         pool_rank = int(ranks(eigenvalues(self.info.sum(axis=0)), self.rtol))
         if pool_rank < self.n_params:
-            raise ValueError(f"rank-deficient design: the whole pool has rank {pool_rank} < "
-                             f"{self.n_params} parameters; drop unidentifiable parameters "
-                             "or add poses")
+            raise RankDeficientError(f"rank-deficient design: the whole pool has rank "
+                                     f"{pool_rank} < {self.n_params} parameters; drop "
+                                     "unidentifiable parameters or add poses")
         return k
 
     # --- exact evaluation ---------------------------------------------------------------

@@ -1,0 +1,29 @@
+"""The harness's exceptions: one base class, raised by the library, mapped once by the CLI.
+
+- :class:`PosecalError`: the base; catch it to catch everything the harness raises on
+  purpose.
+- :class:`InputError` (also a ``ValueError``): bad input a user can fix (a file, an option,
+  an array, an output path).
+- :class:`RankDeficientError` (an :class:`InputError`): a design that cannot identify every
+  parameter (too few or too similar poses).
+- :class:`NotConvergedError` (also a ``RuntimeError``): a solver that did not converge, for
+  callers that ask for convergence to be enforced.
+"""
+
+from __future__ import annotations
+
+
+class PosecalError(Exception):
+    """Base of every error the harness raises on purpose (one-line message)."""
+
+
+class InputError(PosecalError, ValueError):
+    """Bad input the user can fix; the message names the thing and the fix."""
+
+
+class RankDeficientError(InputError):
+    """The poses cannot identify every parameter of the model."""
+
+
+class NotConvergedError(PosecalError, RuntimeError):
+    """An iterative solver stopped without converging."""
