@@ -156,13 +156,10 @@ def cmd_select(args: argparse.Namespace) -> int:
     """Select poses from blocks (a .npy file or a data set folder)."""
     from sim.outputs import check_output_file, output_file
     from study.conventions import from_arguments
-    from study.indices import check_criterion
-    from study.selection import SEARCHES, select
+    from study.selection import select
 
-    criterion = check_criterion(args.criterion)
+    criterion = args.criterion                   # checked by the parser (choices)
     conv = _one_convention(from_arguments(args))
-    if args.search not in SEARCHES:
-        raise UsageError(f"unknown search {args.search!r}; choose one of {list(SEARCHES)}")
     if args.blocks and args.dataset:
         raise UsageError("give either --blocks FILE.npy or a data set folder, not both")
     if args.blocks:
@@ -349,8 +346,6 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
                          ks=tuple(args.sweep_ks), conventions=conventions,
                          objective=args.objective)
     else:
-        if args.case not in CASES:
-            raise UsageError(f"unknown case {args.case!r}; choose one of {sorted(CASES)}")
         pool, k = CASES[args.case]
         text = args.searches if args.searches is not None else (
             "elimination,random,exhaustive" if pool <= 20 else "elimination,random")
@@ -463,6 +458,9 @@ def build_parser() -> argparse.ArgumentParser:
     from study.bench import BENCHMARKS
     from study.calibration import DEFAULT_OBJECTIVE, PAPER_OBJECTIVE
     from study.conventions import add_arguments as add_convention_arguments
+    from study.indices import CRITERIA
+    from study.montecarlo import CASES
+    from study.selection import SEARCHES
 
     parser = _Parser(
         prog="python -m study",
@@ -493,9 +491,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--blocks", metavar="FILE.npy",
                    help="float array (n_poses, rows_per_pose, n_params)")
     p.add_argument("-k", type=int, required=True, help="number of poses to select")
-    p.add_argument("--criterion", default="O1", help="O1|O2|O3|O4|O5 (default: %(default)s)")
-    p.add_argument("--search", default="elimination",
-                   help="elimination|random|exhaustive|greedy|exchange (default: %(default)s)")
+    p.add_argument("--criterion", default="O1", type=str.upper, choices=CRITERIA,
+                   help="index to maximise (default: %(default)s)")
+    p.add_argument("--search", default="elimination", choices=SEARCHES,
+                   help="search (default: %(default)s)")
     p.add_argument("--iterations", type=int, default=100,
                    help="random subsets drawn by --search random (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="seed of the numpy Generator")
@@ -562,7 +561,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "noise and random baseline from SeedSequence(S).spawn(N); "
                                    "resumable; writes OUT/trials.csv, trials.parquet and "
                                    "summary.md.")
-    p.add_argument("--case", default="15of20", help="15of20|50of100 (default: %(default)s)")
+    p.add_argument("--case", default="15of20", choices=sorted(CASES),
+                   help="k of pool (default: %(default)s)")
     p.add_argument("--scenario", default="paper", help="clean|paper")
     p.add_argument("--trials", type=int, required=True, help="number of trials")
     p.add_argument("--seed", type=int, default=0, help="root seed")
@@ -591,7 +591,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pool", type=int, default=20, help="candidates per episode")
     p.add_argument("-k", type=int, default=15, help="poses to measure")
     p.add_argument("--scenario", default="clean", help="clean|paper")
-    p.add_argument("--criterion", default="O1", help="O1..O5 for the greedy policy")
+    p.add_argument("--criterion", default="O1", type=str.upper, choices=CRITERIA,
+                   help="index of the greedy policy (default: %(default)s)")
     add_convention_arguments(p)
     p.set_defaults(func=cmd_env_eval)
 

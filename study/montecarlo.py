@@ -38,6 +38,7 @@ from sim.errors import InputError, RankDeficientError
 from sim.outputs import replaced_atomically
 from study.calibration import DEFAULT_OBJECTIVE
 from study.conventions import Conventions, get_conventions
+from study.selection import SEARCHES
 
 log = logging.getLogger(__name__)
 
@@ -47,7 +48,6 @@ SelectionRule = Callable[[np.ndarray, int, np.random.Generator], Iterable[int]]
 CASES = {"15of20": (20, 15), "50of100": (100, 50)}
 #: Seconds a Dask address may take to greet us before it is refused.
 DASK_PROBE_SECONDS = 3.0
-SEARCHES = ("elimination", "random", "exhaustive", "greedy", "exchange")
 FORMAT_VERSION = 2            # 2: conventions column and conventions/objective in the spec
 
 

@@ -28,8 +28,13 @@ def subset_information(problem: Problem, subsets: np.ndarray) -> np.ndarray:
     return (indicator @ problem.info.reshape(problem.n_poses, p * p)).reshape(c, p, p)
 
 
-def batched_eigenvalues(info: np.ndarray, threads: int = N_THREADS) -> np.ndarray:
-    """``eigenvalues(info)`` for ``(c, p, p)``, split over threads when it pays."""
+def batched_eigenvalues(info: np.ndarray, threads: int | None = None) -> np.ndarray:
+    """``eigenvalues(info)`` for ``(c, p, p)``, split over threads when it pays.
+
+    ``threads`` defaults to the module's :data:`N_THREADS` at call time (a Monte-Carlo
+    worker sets it to 1: one trial per core, no nested threads).
+    """
+    threads = N_THREADS if threads is None else threads
     c = info.shape[0]
     if threads <= 1 or c < 2 * _MIN_PER_THREAD:
         return eigenvalues(info)
