@@ -187,8 +187,8 @@ def run_trial(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]
     """
     from sim.dataset import encoder_angles, measured_poses
     from sim.simulate import simulate_pools
-    from study.accuracy import grid_for_record, parameter_recovery, recovery_rms, truth_from_record
-    from study.calibration import calibrate, model_errors, rms_of
+    from study.accuracy import grid_for_record, truth_from_record
+    from study.outcome import calibration_outcome
     from study.selection import (
         Problem,
         elimination,
@@ -215,12 +215,10 @@ def run_trial(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]
         key = tuple(sorted(int(i) for i in ids))
         if key not in cache:
             chosen = pool.iloc[list(key)]
-            result = calibrate(encoder_angles(chosen), measured_poses(chosen), spec.model,
-                               objective=spec.objective)
-            ver = rms_of(model_errors(q_ver, T_ver, result.parameters))
-            acc = grid.evaluate(result.parameters)
-            rec = recovery_rms(parameter_recovery(result.x, result.std, truth.params,
-                                                  result.model)["error"], result.model)
+            out = calibration_outcome(encoder_angles(chosen), measured_poses(chosen),
+                                      spec.model, spec.objective, (q_ver, T_ver), truth, grid)
+            result, ver, acc, rec = out.result, out.verification, out.true_accuracy, \
+                out.recovery_rms
             cache[key] = {"converged": bool(result.converged),
                           "final_translation_mm": result.final.translation_mm,
                           "final_rotation_deg": result.final.rotation_deg,
@@ -611,7 +609,7 @@ class SweepSpec:
                T_ver: np.ndarray, grid: Any, cache: dict) -> dict[str, Any]:
         """Calibrate one subset and score it (cached: conventions often pick the same)."""
         from sim.dataset import encoder_angles, measured_poses
-        from study.calibration import calibrate, model_errors, rms_of
+        from study.outcome import calibration_outcome
 
         if ids in cache:
             return cache[ids]
@@ -626,20 +624,18 @@ class SweepSpec:
         # scores accuracy only, so that warning would repeat for every small subset
         calibration_log.setLevel(logging.ERROR)
         try:
-            fit = calibrate(encoder_angles(chosen), measured_poses(chosen), self.model,
-                            objective=self.objective)
+            out = calibration_outcome(encoder_angles(chosen), measured_poses(chosen),
+                                      self.model, self.objective, (q_ver, T_ver), grid=grid)
         except RankDeficientError:     # recorded, not hidden
             row["identifiable"] = False
             cache[ids] = row
             return row
         finally:
             calibration_log.setLevel(level)
-        ver = rms_of(model_errors(q_ver, T_ver, fit.parameters))
-        acc = grid.evaluate(fit.parameters)
-        row.update({"converged": bool(fit.converged),
-                    "verification_translation_mm": ver.translation_mm,
-                    "verification_rotation_deg": ver.rotation_deg,
-                    "true_translation_mm": acc.translation_mm,
-                    "true_rotation_deg": acc.rotation_deg})
+        row.update({"converged": bool(out.result.converged),
+                    "verification_translation_mm": out.verification.translation_mm,
+                    "verification_rotation_deg": out.verification.rotation_deg,
+                    "true_translation_mm": out.true_accuracy.translation_mm,
+                    "true_rotation_deg": out.true_accuracy.rotation_deg})
         cache[ids] = row
         return row

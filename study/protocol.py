@@ -30,17 +30,12 @@ from tqdm.auto import tqdm
 from sim.dataset import encoder_angles, measured_poses
 from sim.simulate import simulate_pools
 from sim.truth import TrueRobot
-from study.accuracy import (
-    AccuracyGrid,
-    grid_for_record,
-    parameter_recovery,
-    recovery_rms,
-    truth_from_record,
-)
-from study.calibration import PAPER_OBJECTIVE, calibrate, model_errors, rms_of
+from study.accuracy import AccuracyGrid, grid_for_record, truth_from_record
+from study.calibration import PAPER_OBJECTIVE
 from study.conventions import Conventions, get_conventions
 from study.indices import CRITERIA
 from study.jacobian import IdentificationJacobian
+from study.outcome import calibration_outcome
 from study.selection import (
     BOUNDED_CRITERIA,
     Problem,
@@ -176,18 +171,17 @@ class StudyResult:
 
 
 def _calibration_row(label: str, method: str, criterion: str, ids: np.ndarray,
-                     pool: pd.DataFrame, verification: pd.DataFrame, truth: TrueRobot,
-                     model: str, grid: AccuracyGrid, objective: str) -> CalibrationRow:
+                     pool: pd.DataFrame, verification: tuple[np.ndarray, np.ndarray],
+                     truth: TrueRobot, model: str, grid: AccuracyGrid,
+                     objective: str) -> CalibrationRow:
     chosen = pool.iloc[np.sort(ids)]
-    result = calibrate(encoder_angles(chosen), measured_poses(chosen), model,
-                       objective=objective)
-    ver = rms_of(model_errors(encoder_angles(verification), measured_poses(verification),
-                              result.parameters))
-    rec = parameter_recovery(result.x, result.std, truth.params, result.model)
+    out = calibration_outcome(encoder_angles(chosen), measured_poses(chosen), model, objective,
+                              verification, truth, grid)
+    result = out.result
     return CalibrationRow(label, method, criterion, [int(i) for i in np.sort(ids)],
                           result.converged, result.initial.to_dict(), result.final.to_dict(),
-                          ver.to_dict(), recovery_rms(rec["error"], result.model),
-                          grid.evaluate(result.parameters).to_dict())
+                          out.verification.to_dict(), out.recovery_rms,
+                          out.true_accuracy.to_dict())
 
 
 def _random_search_trials(problem: Problem, k: int, iterations: int, trials: int,
@@ -253,10 +247,11 @@ def run_case(spec: CaseSpec, pool: pd.DataFrame, verification: pd.DataFrame,
         jobs.append((f"{c} greedy", "greedy", c, greedy_results[c].selected))
         jobs.append((f"{c} exchange", "exchange", c, exchange_results[c].selected))
     truth = truth_from_record(truth_record)
+    verification_set = (encoder_angles(verification), measured_poses(verification))
     rows = []
     for label, method, crit, ids in tqdm(jobs, desc=f"case {spec.name}: calibrations",
                                          disable=not progress, leave=False):
-        rows.append(_calibration_row(label, method, crit, ids, pool, verification,
+        rows.append(_calibration_row(label, method, crit, ids, pool, verification_set,
                                      truth, config.model, grid, config.objective))
     seconds["calibration"] = time.perf_counter() - t0
     return CaseResult(spec, blocks, pool, dict(zip(CRITERIA, map(float, full), strict=True)),

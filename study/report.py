@@ -14,7 +14,7 @@ import pandas as pd
 from sim.dataset import encoder_angles, measured_poses
 from sim.simulate import simulate
 from study import paper_values
-from study.calibration import PAPER_OBJECTIVE, calibrate
+from study.calibration import PAPER_OBJECTIVE
 from study.conventions import Conventions, get_conventions
 from study.indices import CRITERIA, all_criteria
 from study.protocol import StudyResult
@@ -42,7 +42,7 @@ def seed_spread(scenario: str, seeds: range, pool: int = 20, verification: int =
     each criterion's full-pool value over the paper's (Table 1), and whether elimination
     found the exhaustive optimum of ``k`` of ``pool`` for each criterion.
     """
-    from study.calibration import model_errors, rms_of
+    from study.outcome import calibration_outcome
     from study.selection import Problem, elimination, exhaustive_all
 
     conventions = conventions or get_conventions()
@@ -51,9 +51,10 @@ def seed_spread(scenario: str, seeds: range, pool: int = 20, verification: int =
     for seed in seeds:
         data = simulate(scenario, pool, verification, seed=seed)
         q = encoder_angles(data.poses)
-        result = calibrate(q, measured_poses(data.poses), model, objective=objective)
-        ver = rms_of(model_errors(encoder_angles(data.verification),
-                                  measured_poses(data.verification), result.parameters))
+        out = calibration_outcome(q, measured_poses(data.poses), model, objective,
+                                  (encoder_angles(data.verification),
+                                   measured_poses(data.verification)))
+        result, ver = out.result, out.verification
         problem = Problem(conventions.blocks(q, model).blocks, "O1", conventions.spectrum)
         values, _ = all_criteria(problem.blocks, conventions.spectrum)
         exhaustive = exhaustive_all(problem, k)

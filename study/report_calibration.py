@@ -15,9 +15,9 @@ import pandas as pd
 
 from sim.dataset import encoder_angles, load_dataset, measured_poses
 from sim.parameters import Parameters
-from study.accuracy import grid_for_record, parameter_recovery, truth_from_record
-from study.calibration import calibrate, model_errors, rms_of
+from study.accuracy import grid_for_record, truth_from_record
 from study.datasets import select_rows
+from study.outcome import calibration_outcome
 
 
 def calibration_report(directory: Path | str, ids: list[int] | None = None,
@@ -27,18 +27,19 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
     data = load_dataset(directory)
     pool = data.poses if ids is None else select_rows(data.poses, ids,
                                                       f"{directory}/poses.csv")
-    result = calibrate(encoder_angles(pool), measured_poses(pool), model, objective=objective)
+    known = data.truth is not None
+    verification = (None if data.verification is None else
+                    (encoder_angles(data.verification), measured_poses(data.verification)))
+    outcome = calibration_outcome(
+        encoder_angles(pool), measured_poses(pool), model, objective, verification,
+        truth_from_record(data.truth) if known else None,
+        grid_for_record(data.truth) if known else None)
+    result, recovery = outcome.result, outcome.recovery
     rms = {"initial": result.initial.to_dict(), "final": result.final.to_dict()}
-    if data.verification is not None:
-        ver = rms_of(model_errors(encoder_angles(data.verification),
-                                  measured_poses(data.verification), result.parameters))
-        rms["verification"] = ver.to_dict()
+    if outcome.verification is not None:
+        rms["verification"] = outcome.verification.to_dict()
     nominal = Parameters.nominal()
     parameters = []
-    recovery = None
-    if data.truth is not None:
-        truth = truth_from_record(data.truth)
-        recovery = parameter_recovery(result.x, result.std, truth.params, result.model)
     interval = result.interval(0.95)
     for i, spec in enumerate(result.model.specs):
         f = spec.display_factor
@@ -64,8 +65,8 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
                            "rotation_deg": np.degrees(result.noise[3:]).tolist()},
         "rms": rms, "parameters": parameters,
     }
-    if data.truth is not None:
-        out["true_accuracy"] = grid_for_record(data.truth).evaluate(result.parameters).to_dict()
+    if known:
+        out["true_accuracy"] = outcome.true_accuracy.to_dict()
         out["scenario"] = data.truth.get("scenario")
     out["seconds"] = time.perf_counter() - t0
     return out

@@ -16,8 +16,8 @@ from study.conventions import DEFAULT_PRESET, Conventions
 from study.env.pose_selection import (
     LOG_SV_RANGE,
     InformationState,
-    calibration_outcome,
     configure,
+    episode_outcome,
 )
 
 
@@ -153,7 +153,7 @@ class ActivePoseEnv(gym.Env):
         return self._observation(), float(reward), terminated, truncated, info
 
     def _calibrate(self) -> dict[str, Any]:
-        outcome, _ = calibration_outcome(np.array(self.readings), np.array(self.poses),
+        outcome, _ = episode_outcome(np.array(self.readings), np.array(self.poses),
                                          self.truth, self.failure_penalty)
         return outcome
 

@@ -94,8 +94,8 @@ class InformationState:
         return gain
 
 
-def calibration_outcome(readings: np.ndarray, poses: np.ndarray, truth: Any,
-                        failure_penalty: float) -> tuple[dict[str, Any], Any]:
+def episode_outcome(readings: np.ndarray, poses: np.ndarray, truth: Any,
+                    failure_penalty: float) -> tuple[dict[str, Any], Any]:
     """Calibrate on measured poses and score the result against the true robot.
 
     Parameters
@@ -117,16 +117,16 @@ def calibration_outcome(readings: np.ndarray, poses: np.ndarray, truth: Any,
         The identified parameters (None if calibration was impossible).
     """
     from study.accuracy import AccuracyGrid
-    from study.calibration import calibrate
+    from study.outcome import calibration_outcome
 
     try:
-        result = calibrate(readings, poses)
+        out = calibration_outcome(readings, poses, grid=AccuracyGrid(truth, 4))
     except RankDeficientError:                  # these poses cannot be calibrated
         return {"calibrated": False, "true_translation_mm": float(failure_penalty),
                 "true_rotation_deg": 0.0}, None
-    acc = AccuracyGrid(truth, 4).evaluate(result.parameters)
+    acc = out.true_accuracy
     return {"calibrated": True, "true_translation_mm": acc.translation_mm,
-            "true_rotation_deg": acc.rotation_deg}, result.parameters
+            "true_rotation_deg": acc.rotation_deg}, out.result.parameters
 
 
 def _normalise(theta: np.ndarray) -> np.ndarray:
@@ -296,7 +296,7 @@ class PoseSelectionEnv(gym.Env):
         from study.calibration import model_errors, rms_of
 
         ids = np.array(sorted(self.order))
-        out, params = calibration_outcome(self.readings[ids], self.tracked_poses[ids],
+        out, params = episode_outcome(self.readings[ids], self.tracked_poses[ids],
                                           self.truth, self.failure_penalty)
         out["verification_translation_mm"] = 0.0
         if params is not None and self.verification:

@@ -1,0 +1,94 @@
+"""One calibration outcome: calibrate, verify, recover the truth, score the true accuracy.
+
+Every place that calibrates a selection and reports how good it is (the protocol, the
+Monte-Carlo trials and k-sweep, the gym environments, the ``calibrate`` report, the seed
+spread) calls :func:`calibration_outcome`, so every number of the harness comes from the
+same steps in the same order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.parameters import CalibrationModel
+from sim.truth import TrueRobot
+from study.accuracy import AccuracyGrid, parameter_recovery, recovery_rms
+from study.calibration import (
+    DEFAULT_OBJECTIVE,
+    CalibrationResult,
+    Rms,
+    calibrate,
+    model_errors,
+    rms_of,
+)
+
+
+@dataclass
+class CalibrationOutcome:
+    """What one calibration achieved.
+
+    Attributes
+    ----------
+    result : CalibrationResult
+        The fit (parameters, std, initial and final RMS, convergence).
+    verification : Rms or None
+        RMS error of the identified model on independent poses (when given).
+    recovery : dict or None
+        ``{"true", "error", "z"}``, each of shape ``(p,)`` (mm, rad), when the truth is known.
+    recovery_rms : dict or None
+        ``{"lengths_mm", "angles_deg"}``: RMS of identified - true by kind.
+    true_accuracy : Rms or None
+        RMS error against the true mechanism over the accuracy grid (when given).
+    """
+
+    result: CalibrationResult
+    verification: Rms | None = None
+    recovery: dict[str, np.ndarray] | None = None
+    recovery_rms: dict[str, float] | None = None
+    true_accuracy: Rms | None = None
+
+
+def calibration_outcome(q: np.ndarray, measured: np.ndarray,
+                        model: str | CalibrationModel = "paper18",
+                        objective: str = DEFAULT_OBJECTIVE,
+                        verification: tuple[np.ndarray, np.ndarray] | None = None,
+                        truth: TrueRobot | None = None,
+                        grid: AccuracyGrid | None = None) -> CalibrationOutcome:
+    """Calibrate on ``(q, measured)`` and score the result.
+
+    Parameters
+    ----------
+    q : ndarray, shape (n, 4)
+        Encoder readings (rad).
+    measured : ndarray, shape (n, 4, 4)
+        Tracker poses (mm).
+    model, objective
+        As in :func:`study.calibration.calibrate`.
+    verification : (ndarray (m, 4), ndarray (m, 4, 4)), optional
+        Independent poses: readings (rad) and tracker poses (mm).
+    truth : TrueRobot, optional
+        The true robot, for parameter recovery.
+    grid : AccuracyGrid, optional
+        The true robot's accuracy grid, for the true accuracy.
+
+    Returns
+    -------
+    CalibrationOutcome
+
+    Raises
+    ------
+    sim.errors.RankDeficientError
+        The poses cannot identify every parameter (from :func:`calibrate`).
+    """
+    result = calibrate(q, measured, model, objective=objective)
+    outcome = CalibrationOutcome(result)
+    if verification is not None:
+        outcome.verification = rms_of(model_errors(*verification, result.parameters))
+    if truth is not None:
+        outcome.recovery = parameter_recovery(result.x, result.std, truth.params, result.model)
+        outcome.recovery_rms = recovery_rms(outcome.recovery["error"], result.model)
+    if grid is not None:
+        outcome.true_accuracy = grid.evaluate(result.parameters)
+    return outcome
