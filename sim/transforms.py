@@ -1,8 +1,10 @@
 """Small rigid-body helpers, vectorised over a leading axis.
 
-Rotation vectors are in rad, translations in mm. ``pose_error(measured, model)`` is the 6-D
-error used throughout: ``[t_meas - t_model (mm, 3), log(R_meas R_model^T) (rad, 3)]``, both
-in the frame the poses are expressed in (the tracker frame).
+Rotation vectors are in rad, translations in mm. ``pose_error(pose, reference)`` is the 6-D
+difference used throughout: ``[t - t_ref (mm, 3), log(R R_ref^T) (rad, 3)]``, both in the
+frame the poses are expressed in (the tracker frame). The calibration's residual is
+``pose_error(model, measured)``: model minus measured, the sign of the identification
+Jacobian (derivatives of the model pose).
 """
 
 from __future__ import annotations
@@ -49,22 +51,22 @@ def rotation_exp(w: np.ndarray) -> np.ndarray:
     return Rotation.from_rotvec(w.reshape(-1, 3)).as_matrix().reshape(*shape, 3, 3)
 
 
-def pose_error(measured: np.ndarray, model: np.ndarray) -> np.ndarray:
-    """6-D error of measured poses against model poses.
+def pose_error(pose: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """6-D difference of poses from reference poses: ``pose - reference``.
 
     Parameters
     ----------
-    measured, model : ndarray, shape (n, 4, 4)
+    pose, reference : ndarray, shape (n, 4, 4)
         Homogeneous transforms in the same frame (mm).
 
     Returns
     -------
     ndarray, shape (n, 6)
-        ``[dx, dy, dz]`` (mm) and the rotation vector of ``R_meas R_model^T`` (rad).
+        ``[dx, dy, dz]`` (mm) and the rotation vector of ``R R_ref^T`` (rad).
 
     """
-    dt = measured[:, :3, 3] - model[:, :3, 3]
-    dw = rotation_log(measured[:, :3, :3] @ np.swapaxes(model[:, :3, :3], -1, -2))
+    dt = pose[:, :3, 3] - reference[:, :3, 3]
+    dw = rotation_log(pose[:, :3, :3] @ np.swapaxes(reference[:, :3, :3], -1, -2))
     return np.concatenate([dt, dw], axis=1)
 
 

@@ -57,7 +57,7 @@ class AccuracyGrid:
     def evaluate(self, identified: Parameters) -> Rms:
         """RMS error of the identified model over the grid (mm, deg)."""
         predicted = forward_kinematics(self.readings, identified)
-        return rms_of(pose_error(self.true_poses, predicted))
+        return rms_of(pose_error(predicted, self.true_poses))      # model - truth
 
 
 def grid_for_record(record: dict[str, Any], points: int = GRID_POINTS) -> AccuracyGrid:

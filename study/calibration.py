@@ -63,7 +63,7 @@ from sim.parameters import (
     expected_deviations,
     get_model,
 )
-from sim.transforms import rotation_log
+from sim.transforms import pose_error, rotation_log
 from study.identifiability import normalise_columns
 
 log = logging.getLogger(__name__)
@@ -127,10 +127,7 @@ def rms_of(errors: np.ndarray) -> Rms:
 
 def model_errors(q: np.ndarray, measured: np.ndarray, params: Parameters) -> np.ndarray:
     """``model - measured`` per pose, ``(n, 6)``: translation (mm), rotation vector (rad)."""
-    T = forward_kinematics(q, params)
-    dt = T[:, :3, 3] - measured[:, :3, 3]
-    dw = rotation_log(T[:, :3, :3] @ np.swapaxes(measured[:, :3, :3], 1, 2))
-    return np.concatenate([dt, dw], axis=1)
+    return pose_error(forward_kinematics(q, params), measured)
 
 
 def _inverse_left_jacobian(phi: np.ndarray) -> np.ndarray:
