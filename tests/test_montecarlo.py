@@ -60,13 +60,22 @@ def test_interrupted_then_resumed_equals_uninterrupted(reference, tmp_path):
     assert digest(tmp_path / "r") == digest(out)
 
 
+#: A small study run in a child process by the fault tests (6 trials, seed 9).
+SMALL_STUDY = dict(scenario="clean", pool=10, k=6, verification=20, criteria=("O1",),
+                   grid_points=3)
+
+
+def _study_process(out: Path, **popen: object) -> subprocess.Popen:
+    script = (f"from study.montecarlo import TrialSpec, run_study\n"
+              f"run_study(TrialSpec(**{SMALL_STUDY!r}), 6, seed=9, out={str(out)!r}, "
+              "workers=1)\n")
+    return subprocess.Popen([sys.executable, "-c", script], **popen)
+
+
 def test_killed_process_then_resumed_equals_uninterrupted(tmp_path):
     out = tmp_path / "killed"
-    settings = dict(scenario="clean", pool=10, k=6, verification=20, criteria=("O1",),
-                    grid_points=3)
-    script = (f"from study.montecarlo import TrialSpec, run_study\n"
-              f"run_study(TrialSpec(**{settings!r}), 6, seed=9, out={str(out)!r}, workers=1)\n")
-    proc = subprocess.Popen([sys.executable, "-c", script])
+    settings = SMALL_STUDY
+    proc = _study_process(out)
     deadline = time.time() + 120
     while time.time() < deadline and len(list(out.glob("trials/trial_*.json"))) < 2:
         time.sleep(0.05)
@@ -278,12 +287,8 @@ def test_a_killed_worker_is_a_one_line_error_and_the_study_resumes(tmp_path):
 
 def test_two_concurrent_runs_into_one_folder_give_the_uninterrupted_table(tmp_path):
     out = tmp_path / "shared"
-    settings = dict(scenario="clean", pool=10, k=6, verification=20, criteria=("O1",),
-                    grid_points=3)
-    script = (f"from study.montecarlo import TrialSpec, run_study\n"
-              f"run_study(TrialSpec(**{settings!r}), 6, seed=9, out={str(out)!r}, workers=1)\n")
-    procs = [subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE,
-                              text=True) for _ in range(2)]
+    settings = SMALL_STUDY
+    procs = [_study_process(out, stderr=subprocess.PIPE, text=True) for _ in range(2)]
     for proc in procs:
         _, err = proc.communicate(timeout=300)
         assert proc.returncode == 0, err
