@@ -223,8 +223,9 @@ def _why_section(study: StudyResult, info: dict) -> list[str]:
            if c.objective == "unweighted" else
            "Noise-weighted least squares (each residual group divided by its estimated "
            "noise), not the paper's plain sum of squares (`--objective unweighted`). ")
-        + "Both objectives land within the paper's Table 8 +-25 % on this robot; "
-        "`python -m study reproduce --objective weighted|unweighted` compares them.",
+        + "On the `paper` scenario, seed 0, both objectives land within the paper's Table 8 "
+        "+-25 % (measured, README); `python -m study reproduce --objective "
+        "weighted|unweighted` compares them on any robot.",
         "- The simulated robot is not the prototype: its geometry follows the paper's "
         "structure with our own sizes, and its error budget (sim/scenarios.py, "
         "models/README.md) uses physical magnitudes chosen to land near Table 8. The encoders "
