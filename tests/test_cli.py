@@ -56,3 +56,37 @@ def test_render_writes_a_png(tmp_path):
     image = plt.imread(path)
     assert image.shape[:2] == (120, 160)
     assert image[..., :3].std() > 0.01        # not a blank frame
+
+
+def test_every_command_has_a_working_success_path(tmp_path, capsys):
+    """Smoke: simulate -> calibrate -> select, reproduce, montecarlo (and its resume),
+    env-eval and a benchmark, each through the CLI entry point."""
+    import json
+
+    ds = tmp_path / "ds"
+    assert main(["simulate", "--scenario", "clean", "--poses", "12", "--verification", "5",
+                 "--out", str(ds)]) == 0
+    assert (ds / "truth.json").exists() and "wrote" in capsys.readouterr().out
+    assert main(["calibrate", str(ds), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["converged"] and report["n_poses"] == 12 and "true_accuracy" in report
+    assert main(["select", str(ds), "-k", "6", "--search", "exhaustive", "--json"]) == 0
+    chosen = json.loads(capsys.readouterr().out)
+    assert len(chosen["selected"]) == 6 and chosen["conventions"]["name"] == "paper"
+    assert main(["reproduce", "--no-figures", "--no-spread", "--out",
+                 str(tmp_path / "results")]) == 0
+    summary = json.loads((tmp_path / "results" / "summary.json").read_text())
+    assert summary["conventions"]["name"] == "paper" and "calibration_vs_paper" in summary
+    capsys.readouterr()
+    mc = ["montecarlo", "--scenario", "clean", "--trials", "2", "--workers", "1",
+          "--searches", "elimination", "--out", str(tmp_path / "mc")]
+    assert main(mc) == 0
+    assert "2 trials computed, 0 already done" in capsys.readouterr().out
+    assert main(mc) == 0
+    assert "0 trials computed, 2 already done" in capsys.readouterr().out
+    assert (tmp_path / "mc" / "robustness.csv").exists()
+    assert main(["env-eval", "--episodes", "2", "--pool", "8", "-k", "4"]) == 0
+    assert "greedy" in capsys.readouterr().out
+    assert main(["bench", "calibrate", "--repeats", "1", "--json"]) == 0
+    bench = json.loads(capsys.readouterr().out)
+    assert bench["name"] == "calibrate" and bench["rows"][0]["median_s"] > 0
