@@ -28,6 +28,7 @@ import pandas as pd
 
 from sim.errors import InputError
 from sim.transforms import homogeneous, quaternion_to_matrix
+from sim.truth_record import TruthRecord
 
 ENCODER_COLUMNS = ("j1_deg", "j2_deg", "j4_deg", "j5_deg")
 POSE_COLUMNS = ("tx_mm", "ty_mm", "tz_mm", "q0", "qx", "qy", "qz")
@@ -50,13 +51,13 @@ class DataSet:
         The calibration pool (columns as in the module docstring).
     verification : pandas.DataFrame or None
         Independent poses of the same robot.
-    truth : dict or None
+    truth : TruthRecord or None
         Contents of ``truth.json`` (simulated data only).
     """
 
     poses: pd.DataFrame
     verification: pd.DataFrame | None = None
-    truth: dict[str, Any] | None = None
+    truth: TruthRecord | None = None
 
 
 def encoder_angles(frame: pd.DataFrame) -> np.ndarray:
@@ -188,6 +189,7 @@ def load_dataset(directory: Path | str, require_verification: bool = False) -> D
         except json.JSONDecodeError as exc:
             raise DataSetError(f"{truth_path}: not valid JSON ({exc})") from None
         check_truth(truth, truth_path)
+        truth = TruthRecord.from_dict(truth)
     return DataSet(poses, verification, truth)
 
 
@@ -262,7 +264,7 @@ def write_dataset(dataset: DataSet, directory: Path | str) -> list[Path]:
         written.append(path)
     if dataset.truth is not None:
         path = directory / "truth.json"
-        path.write_text(json.dumps(dataset.truth, indent=2, sort_keys=True) + "\n")
+        path.write_text(json.dumps(dataset.truth.to_dict(), indent=2, sort_keys=True) + "\n")
         written.append(path)
     return written
 

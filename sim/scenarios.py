@@ -23,7 +23,7 @@ backlash); it does not change the true robot.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -151,6 +151,7 @@ class Scenario:
             "joint_play_deg": self.joint_play_deg, "compliant": self.compliant,
             "fixed_magnitude": self.fixed_magnitude,
             "servo_kp": self.model_options.servo_kp,
+            "model_options": asdict(self.model_options),
             "encoder_resolution_deg": self.encoder.resolution_deg,
             "encoder_backlash_deg": self.encoder.backlash_deg,
             "encoder_eccentricity_deg": self.encoder.eccentricity_deg,

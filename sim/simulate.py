@@ -32,6 +32,7 @@ from sim.placement import Mechanism
 from sim.scenarios import Scenario, get_scenario
 from sim.tracker import measure, rigid_fit
 from sim.truth import TrueRobot
+from sim.truth_record import TruthRecord
 
 log = logging.getLogger(__name__)
 
@@ -178,23 +179,20 @@ def collect(mechanism: Mechanism, scenario: Scenario, count: int,
 
 
 def truth_record(scenario: Scenario, seed: int, truth: TrueRobot, noise_scale: float,
-                 rejected: dict[str, dict[str, int]]) -> dict:
-    """Contents of ``truth.json``."""
+                 rejected: dict[str, dict[str, int]]) -> TruthRecord:
+    """The :class:`~sim.truth_record.TruthRecord` (``truth.json``) of a simulated robot."""
     from sim.parameters import Parameters
 
     record = truth.to_dict()
-    return {
-        "scenario": scenario.name, "seed": int(seed), "noise_scale": float(noise_scale),
-        "version": VERSION, "true": record["parameters"],
-        "nominal": Parameters.nominal().to_dict(),
-        "extra_errors": {k: v for k, v in record.items() if k != "parameters"},
-        "error_budget": scenario.summary(), "rejected": rejected,
-        "units": "lengths mm, angles deg",
-    }
+    return TruthRecord(scenario=scenario.name, seed=int(seed), true=record["parameters"],
+                       nominal=Parameters.nominal().to_dict(),
+                       extra_errors={k: v for k, v in record.items() if k != "parameters"},
+                       error_budget=scenario.summary(), rejected=rejected,
+                       noise_scale=float(noise_scale), version=VERSION)
 
 
 def simulate_pools(scenario: str | Scenario, sizes: list[int], seed: int = 0,
-                   noise_scale: float = 1.0) -> tuple[list, dict]:
+                   noise_scale: float = 1.0) -> tuple[list, TruthRecord]:
     """Several independent pose sets of one true robot.
 
     Parameters
@@ -212,7 +210,7 @@ def simulate_pools(scenario: str | Scenario, sizes: list[int], seed: int = 0,
     -------
     tables : list of pandas.DataFrame
         One poses table per size (ids 0..n-1).
-    truth : dict
+    truth : TruthRecord
         The ``truth.json`` record.
     """
     sc = scenario if isinstance(scenario, Scenario) else get_scenario(scenario)

@@ -23,6 +23,7 @@ from sim.kinematics import JOINT_RANGES, forward_kinematics
 from sim.parameters import CalibrationModel, Parameters
 from sim.transforms import pose_error
 from sim.truth import TrueRobot, true_tool_poses
+from sim.truth_record import TruthRecord
 from study.calibration import Rms, rms_of
 
 #: Grid points per joint of the accuracy grid (6^4 = 1,296 poses).
@@ -60,14 +61,17 @@ class AccuracyGrid:
         return rms_of(pose_error(predicted, self.true_poses))      # model - truth
 
 
-def grid_for_record(record: dict[str, Any], points: int = GRID_POINTS) -> AccuracyGrid:
-    """The accuracy grid of a ``truth.json`` record."""
+def grid_for_record(record: TruthRecord | dict[str, Any],
+                    points: int = GRID_POINTS) -> AccuracyGrid:
+    """The accuracy grid of a truth record (or its ``truth.json`` dict)."""
     return AccuracyGrid(truth_from_record(record), points)
 
 
-def truth_from_record(record: dict[str, Any]) -> TrueRobot:
-    """The :class:`TrueRobot` of a ``truth.json`` record."""
-    return TrueRobot.from_dict({"parameters": record["true"], **record.get("extra_errors", {})})
+def truth_from_record(record: TruthRecord | dict[str, Any]) -> TrueRobot:
+    """The :class:`TrueRobot` of a truth record (or its ``truth.json`` dict)."""
+    if isinstance(record, dict):
+        record = TruthRecord.from_dict(record)
+    return record.robot()
 
 
 def parameter_recovery(identified: np.ndarray, std: np.ndarray, truth: Parameters,

@@ -30,6 +30,7 @@ from tqdm.auto import tqdm
 from sim.dataset import encoder_angles, measured_poses
 from sim.simulate import simulate_pools
 from sim.truth import TrueRobot
+from sim.truth_record import TruthRecord
 from study.accuracy import AccuracyGrid, grid_for_record, truth_from_record
 from study.calibration import PAPER_OBJECTIVE
 from study.conventions import Conventions, get_conventions
@@ -164,7 +165,7 @@ class StudyResult:
     """A whole run: configuration, truth, verification set, cases and timings."""
 
     config: ProtocolConfig
-    truth: dict[str, Any]
+    truth: TruthRecord
     verification: pd.DataFrame
     cases: list[CaseResult]
     seconds: dict[str, float]
@@ -200,7 +201,7 @@ def _random_search_trials(problem: Problem, k: int, iterations: int, trials: int
 
 
 def run_case(spec: CaseSpec, pool: pd.DataFrame, verification: pd.DataFrame,
-             truth_record: dict, config: ProtocolConfig, rng_baseline: np.random.Generator,
+             truth_record: TruthRecord, config: ProtocolConfig, rng_baseline: np.random.Generator,
              rng_search: np.random.Generator, grid: AccuracyGrid,
              progress: bool = False) -> CaseResult:
     """Selection and calibration of one case (see the module docstring)."""
@@ -269,7 +270,7 @@ def run_protocol(config: ProtocolConfig | None = None, progress: bool = False) -
     t0 = time.perf_counter()
     sizes = [c.pool for c in config.cases] + [config.verification]
     tables, truth = simulate_pools(config.scenario, sizes, config.seed, config.noise_scale)
-    truth["study_seed"] = config.seed
+    truth = truth.with_extra(study_seed=config.seed)
     seconds["simulate"] = time.perf_counter() - t0
     verification = tables[-1]
     t0 = time.perf_counter()

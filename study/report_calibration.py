@@ -67,7 +67,7 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
     }
     if known:
         out["true_accuracy"] = outcome.true_accuracy.to_dict()
-        out["scenario"] = data.truth.get("scenario")
+        out["scenario"] = data.truth.scenario
     out["seconds"] = time.perf_counter() - t0
     return out
 

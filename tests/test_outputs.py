@@ -353,3 +353,21 @@ def test_error_hierarchy():
         assert issubclass(cls, ValueError)          # existing `except ValueError` still works
     with pytest.raises(RankDeficientError):
         calibrate(np.zeros((6, 4)), np.tile(np.eye(4), (6, 1, 1)))
+
+
+def test_truth_record_round_trips_exactly_and_rebuilds_the_mechanism(tmp_path):
+    from sim.dataset import load_dataset, write_dataset
+    from sim.scenarios import get_scenario
+    from sim.simulate import simulate
+    from sim.truth_record import TruthRecord
+
+    data = simulate("paper", 5, 0, seed=3)
+    write_dataset(data, tmp_path / "ds")
+    on_disk = json.loads((tmp_path / "ds" / "truth.json").read_text())
+    loaded = load_dataset(tmp_path / "ds").truth
+    assert isinstance(loaded, TruthRecord) and loaded.to_dict() == on_disk
+    assert TruthRecord.from_dict(on_disk).to_dict() == on_disk
+    assert loaded.robot() == get_scenario("paper").sample_truth(
+        np.random.default_rng(np.random.SeedSequence(3).spawn(3)[0]))
+    assert loaded.model_options() == get_scenario("paper").model_options
+    assert loaded.with_extra(study_seed=3).to_dict()["study_seed"] == 3

@@ -160,14 +160,14 @@ def test_same_seed_same_bytes(tmp_path):
 def test_noise_scale_zero_is_noise_free():
     data = simulate("clean", 30, 0, seed=2, noise_scale=0.0)
     assert data.poses["error_mm"].max() < 1e-9
-    assert data.truth["noise_scale"] == 0.0
+    assert data.truth.noise_scale == 0.0
 
 
 def test_pool_is_filtered_and_rejections_recorded():
     data = simulate("paper", 60, 10, seed=3)
     assert data.poses["error_mm"].max() <= 0.30
     assert len(data.poses) == 60 and len(data.verification) == 10
-    assert sum(data.truth["rejected"]["poses"].values()) > 0
+    assert sum(data.truth.rejected["poses"].values()) > 0
 
 
 def _write(tmp_path, frame):
