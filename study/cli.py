@@ -217,8 +217,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from sim.simulate import simulate
 
     scenario = get_scenario(args.scenario)
-    if args.poses < 1 or args.verification < 0:
-        raise UsageError("--poses must be >= 1 and --verification >= 0")
+    if args.verification < 0:                    # --poses: checked by _check_common
+        raise UsageError(f"--verification must be >= 0, got {args.verification}")
     if not np.isfinite(args.noise_scale) or args.noise_scale < 0:
         raise UsageError(f"--noise-scale must be >= 0, got {args.noise_scale}")
     inputs = {"scenario": scenario.name, "poses": args.poses, "verification": args.verification,
@@ -337,8 +337,6 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     from study.mc_stats import sweep_plot, sweep_summary, write_summary
     from study.montecarlo import CASES, SweepSpec, TrialSpec, run_study
 
-    if args.trials <= 0:
-        raise UsageError(f"--trials must be a positive integer, got {args.trials}")
     out = Path(args.out)
     conventions = tuple(from_arguments(args))
     if args.k_sweep:
@@ -399,8 +397,6 @@ def cmd_env_eval(args: argparse.Namespace) -> int:
     from study.conventions import from_arguments
     from study.env.policies import evaluate_policies
 
-    if args.episodes <= 0:
-        raise UsageError(f"--episodes must be a positive integer, got {args.episodes}")
     conv = _one_convention(from_arguments(args))
     table = evaluate_policies(args.episodes, args.seed, pool_size=args.pool, k=args.k,
                               scenario=args.scenario, criterion=args.criterion,

@@ -235,8 +235,10 @@ def run_trial(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]
                                                                    replace=False))
     rows.append(_row(trial, data_seed, "-", "random selection", "-", float("nan"),
                      evaluate(baseline)))
+    first_blocks = None
     for conv in spec.conventions:
         problem = Problem(conv.blocks(q_pool, spec.model).blocks, "O1", conv.spectrum)
+        first_blocks = problem.blocks if first_blocks is None else first_blocks
         # the same random draws under every convention: a fresh Generator of one stream
         search_rng = np.random.default_rng(search_seq)
         exhaustive = (exhaustive_all(problem, spec.k, tuple(spec.criteria))
@@ -262,8 +264,7 @@ def run_trial(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]
                 rows.append(_row(trial, data_seed, conv.label, search, criterion.upper(),
                                  float(result.value), evaluate(result.selected)))
     rule_rng = np.random.default_rng(rule_seq)
-    first = spec.conventions[0]
-    blocks = first.blocks(q_pool, spec.model).blocks
+    first, blocks = spec.conventions[0], first_blocks     # rules see the first convention
     for name in spec.rules:
         ids = np.asarray(list(RULES[name](blocks, spec.k, rule_rng)), dtype=int)
         if ids.size != spec.k or np.unique(ids).size != spec.k or ids.min() < 0 or \
