@@ -117,7 +117,7 @@ N_CHAIN = len(CHAIN)
 #: Order in which the pivoted QR prefers to keep parameters (first = most preferred).
 #: Encoder offsets first (a relative encoder always needs its offset), then the full
 #: tracker-to-base and marker-body transforms (every user has them), then the link
-#: geometry in chain order. See ``study.identifiability.select_identifiable``.
+#: geometry in chain order. See ``study.identification.identifiability.select_identifiable``.
 PREFERENCE_ORDER: tuple[str, ...] = (
     "offset1", "offset2", "offset4", "offset5",
     "base_x", "base_y", "base_z", "base_rx", "base_ry", "base_rz",
@@ -174,8 +174,9 @@ def _in_chain_order(names: Iterable[str]) -> tuple[str, ...]:
     return tuple(n for n in CHAIN_NAMES if n in wanted)
 
 
-#: The identifiable set: what ``study.identifiability.select_identifiable`` keeps from the
-#: chain with ``PREFERENCE_ORDER`` (a test recomputes it). Dropped, with the reason:
+#: The identifiable set: what
+#: ``study.identification.identifiability.select_identifiable`` keeps from the chain
+#: with ``PREFERENCE_ORDER`` (a test recomputes it). Dropped, with the reason:
 #: ``base_rz`` (the same motion as ``offset1``), ``tool_rz`` (``offset5`` plus a tool shift),
 #: ``tool_z`` and ``d1`` (a shift along the pitch axis, which J1, J4 and J5 share, is a base
 #: shift), ``a3`` (the ideal parallelogram's coupler keeps its orientation, so shifting the

@@ -122,8 +122,8 @@ def bench_select(repeats: int = 21, seed: int = 0) -> BenchResult:
     """Selection searches vs a plain reference (stacked rows + numpy SVD per subset)."""
     import tracemalloc
 
-    from study.indices import CRITERIA
-    from study.jacobian import identification_jacobian
+    from study.identification.indices import CRITERIA
+    from study.identification.jacobian import identification_jacobian
     from study.selection import Problem, elimination, exchange, exhaustive_all, greedy
 
     rng = np.random.default_rng(seed)
@@ -333,7 +333,7 @@ def bench_montecarlo(repeats: int = 1, seed: int = 0, trials: int = 16) -> Bench
     import tempfile
     from pathlib import Path
 
-    from study.montecarlo import TrialSpec, run_study
+    from study.experiments.montecarlo import TrialSpec, run_study
 
     spec = TrialSpec(scenario="paper")
     times = {}
@@ -402,7 +402,7 @@ def bench_zscores(repeats: int = 1, seeds: int = 200, first_seed: int = 1000) ->
     Seeds start at 1000, outside the tests' range. ``repeats`` is unused (a statistical
     check, not a timing).
     """
-    from study.zscores import zscore_check
+    from study.experiments.zscores import zscore_check
 
     result = BenchResult("zscores")
     for model in ("paper18", "full"):
@@ -416,7 +416,7 @@ def bench_zscores(repeats: int = 1, seeds: int = 200, first_seed: int = 1000) ->
                 "target": "mean z^2 in [0.9, 1.1], KS p > 0.01, coverage 93-97 %",
                 "meets_target": check.passes()})
     result.notes.append("std: group-wise sandwich covariance with the Student-t variance "
-                        "factor of Satterthwaite's degrees of freedom (study.calibration)")
+                        "factor of Satterthwaite's degrees of freedom (study.calibration.fit)")
     return result
 
 

@@ -19,7 +19,7 @@ import pandas as pd
 
 from sim.errors import InputError, PosecalError
 from sim.parameters import DEFAULT_MODEL, MODELS, Parameters, get_model
-from study.conventions import Conventions
+from study.identification.conventions import Conventions
 
 
 class UsageError(InputError):
@@ -40,7 +40,7 @@ def _model_table(model_name: str) -> pd.DataFrame:
 
 def cmd_model(args: argparse.Namespace) -> int:
     """Print the parameter table and the identifiability result of a calibration model."""
-    from study.identifiability import analyse
+    from study.identification.identifiability import analyse
 
     report = analyse(args.model, n_poses=args.poses, seed=args.seed)
     table = _model_table(args.model)
@@ -144,7 +144,7 @@ def _one_convention(conventions: list[Conventions]) -> Conventions:
 
 def _convention_options(conv: Conventions) -> str:
     """The options that reproduce ``conv`` on the command line."""
-    from study.conventions import FIELDS, PRESETS
+    from study.identification.conventions import FIELDS, PRESETS
 
     if conv.name != "custom":
         return f"--conventions {conv.name}"
@@ -155,7 +155,7 @@ def _convention_options(conv: Conventions) -> str:
 def cmd_select(args: argparse.Namespace) -> int:
     """Select poses from blocks (a .npy file or a data set folder)."""
     from sim.outputs import check_output_file, output_file
-    from study.conventions import from_arguments
+    from study.identification.conventions import from_arguments
     from study.selection import select
 
     criterion = args.criterion                   # checked by the parser (choices)
@@ -172,7 +172,7 @@ def cmd_select(args: argparse.Namespace) -> int:
                        "spectrum": conv.spectrum, "row_weighting": "as given",
                        "column_scaling": "as given"}
     elif args.dataset:
-        from study.datasets import dataset_blocks
+        from study.identification.dataset_blocks import dataset_blocks
 
         ij = dataset_blocks(args.dataset, model=args.model, conventions=conv)
         blocks, source, conventions = ij.blocks, args.dataset, conv.to_dict()
@@ -239,8 +239,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
     """Calibrate on a data set; verify and compare with the truth when available."""
-    from study.datasets import parse_ids
-    from study.report_calibration import calibration_report, format_report
+    from study.identification.dataset_blocks import parse_ids
+    from study.reporting.calibration_report import calibration_report, format_report
 
     ids = parse_ids(args.poses) if args.poses else None
     report = calibration_report(args.dataset, ids, args.model, args.objective)
@@ -287,9 +287,9 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
     from sim.outputs import output_folder
     from sim.scenarios import get_scenario
-    from study.conventions import from_arguments
-    from study.protocol import ProtocolConfig, run_protocol
-    from study.report import write_report
+    from study.experiments.protocol import ProtocolConfig, run_protocol
+    from study.identification.conventions import from_arguments
+    from study.reporting.report import write_report
 
     get_scenario(args.scenario)
     conv = _one_convention(from_arguments(args))
@@ -333,9 +333,9 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 def cmd_montecarlo(args: argparse.Namespace) -> int:
     """Run (or resume) a Monte-Carlo study and summarise it."""
     from sim.outputs import replaced_atomically
-    from study.conventions import from_arguments
-    from study.mc_stats import sweep_plot, sweep_summary, write_summary
-    from study.montecarlo import CASES, SweepSpec, TrialSpec, run_study
+    from study.experiments.montecarlo import CASES, SweepSpec, TrialSpec, run_study
+    from study.experiments.statistics import sweep_plot, sweep_summary, write_summary
+    from study.identification.conventions import from_arguments
 
     out = Path(args.out)
     conventions = tuple(from_arguments(args))
@@ -381,7 +381,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         print(summary.pivot_table(index="k", columns=["conventions", "method", "criterion"],
                                   values="mean").to_markdown(floatfmt=".3f"))
     else:
-        from study.mc_stats import robustness_table
+        from study.experiments.statistics import robustness_table
 
         answer = write_summary(out, report.table, args.scenario, command, args.seed,
                                conventions, args.objective)
@@ -394,8 +394,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
 def cmd_env_eval(args: argparse.Namespace) -> int:
     """Compare the baseline policies of PoseSelection-v0 on the same episodes."""
-    from study.conventions import from_arguments
     from study.env.policies import evaluate_policies
+    from study.identification.conventions import from_arguments
 
     conv = _one_convention(from_arguments(args))
     table = evaluate_policies(args.episodes, args.seed, pool_size=args.pool, k=args.k,
@@ -412,7 +412,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     """Draw the mechanism into a PNG (headless)."""
     from sim.kinematics import JOINT_RANGES
     from sim.outputs import output_file
-    from study.render import render_png
+    from sim.render import render_png
 
     pose = np.radians(np.array(args.pose, dtype=float))
     outside = ~np.isfinite(pose) | (pose < JOINT_RANGES[:, 0]) | (pose > JOINT_RANGES[:, 1])
@@ -440,7 +440,7 @@ def _add_force(parser: argparse.ArgumentParser) -> None:
 
 
 def add_objective_argument(parser: argparse.ArgumentParser, default: str) -> None:
-    """``--objective weighted|unweighted`` (see study.calibration)."""
+    """``--objective weighted|unweighted`` (see study.calibration.fit)."""
     from study.calibration import OBJECTIVES
 
     parser.add_argument("--objective", choices=OBJECTIVES, default=default,
@@ -453,9 +453,9 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
     from study.bench import BENCHMARKS
     from study.calibration import DEFAULT_OBJECTIVE, PAPER_OBJECTIVE
-    from study.conventions import add_arguments as add_convention_arguments
-    from study.indices import CRITERIA
-    from study.montecarlo import CASES
+    from study.experiments.montecarlo import CASES
+    from study.identification.conventions import add_arguments as add_convention_arguments
+    from study.identification.indices import CRITERIA
     from study.selection import SEARCHES
 
     parser = _Parser(

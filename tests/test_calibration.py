@@ -7,8 +7,8 @@ from scipy import stats
 from sim.dataset import encoder_angles, measured_poses, write_dataset
 from sim.parameters import Parameters, get_model
 from sim.simulate import simulate
-from study.accuracy import truth_from_record
 from study.calibration import calibrate, residual_functions
+from study.calibration.accuracy import truth_from_record
 from study.cli import main
 
 

@@ -44,7 +44,7 @@ def test_help_lists_commands():
 
 
 def test_render_writes_a_png(tmp_path):
-    from study.render import render_png
+    from sim.render import render_png
 
     try:
         path = render_png(tmp_path / "robot.png", [10.0, -5.0, 20.0, 0.0], width=160,

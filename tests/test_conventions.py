@@ -9,14 +9,14 @@ from sim.dataset import encoder_angles, measured_poses
 from sim.parameters import get_model
 from sim.scenarios import get_scenario
 from sim.simulate import measure_poses, simulate, simulate_pools, spread_joint_angles
-from study import paper_values
 from study.calibration import calibrate
 from study.cli import main
-from study.conventions import PRESETS, Conventions, get_conventions, parse_presets
-from study.indices import CRITERIA, all_criteria
-from study.jacobian import identification_jacobian
-from study.montecarlo import TrialSpec, run_study
-from study.zscores import zscore_check
+from study.experiments.montecarlo import TrialSpec, run_study
+from study.experiments.zscores import zscore_check
+from study.identification.conventions import PRESETS, Conventions, get_conventions, parse_presets
+from study.identification.indices import CRITERIA, all_criteria
+from study.identification.jacobian import identification_jacobian
+from study.reporting import paper_values
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +79,7 @@ def test_unweighted_objective_recovers_noise_free_truth():
     data = simulate("clean", 15, 0, seed=2, noise_scale=0.0)
     q, T = encoder_angles(data.poses), measured_poses(data.poses)
     result = calibrate(q, T, objective="unweighted")
-    from study.accuracy import truth_from_record
+    from study.calibration.accuracy import truth_from_record
 
     true = truth_from_record(data.truth).params.to_vector("paper18")
     assert result.objective == "unweighted" and result.converged

@@ -2,7 +2,7 @@ import numpy as np
 
 from sim.kinematics import pose_and_jacobian, sample_joint_angles
 from sim.parameters import CHAIN_NAMES, FULL_PARAMETERS, PREFERENCE_ORDER, get_model
-from study.identifiability import analyse, numerical_rank, select_identifiable
+from study.identification.identifiability import analyse, numerical_rank, select_identifiable
 
 
 def test_chain_rank_is_22_and_qr_reproduces_full_model():

@@ -4,7 +4,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.stats import ortho_group
 
-from study.indices import (
+from study.identification.indices import (
     CRITERIA,
     all_criteria,
     criteria_from_eigenvalues,

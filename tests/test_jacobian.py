@@ -3,7 +3,7 @@ import pytest
 
 from sim.kinematics import pose_and_jacobian, sample_joint_angles
 from sim.parameters import DEG, Parameters, expected_deviations, get_model
-from study.jacobian import identification_jacobian, numerical_identification_jacobian
+from study.identification.jacobian import identification_jacobian, numerical_identification_jacobian
 
 
 @pytest.fixture

@@ -11,8 +11,8 @@ import pandas as pd
 import pytest
 
 from study.cli import main
-from study.mc_stats import answer_table, bootstrap_ci, describe, paired_vs_random
-from study.montecarlo import StudyFolderError, SweepSpec, TrialSpec, run_study
+from study.experiments.montecarlo import StudyFolderError, SweepSpec, TrialSpec, run_study
+from study.experiments.statistics import answer_table, bootstrap_ci, describe, paired_vs_random
 
 SPEC = TrialSpec(scenario="clean", pool=10, k=6, verification=20, criteria=("O1", "O3"),
                  searches=("elimination", "random", "exhaustive"), random_iterations=10,
@@ -66,7 +66,7 @@ SMALL_STUDY = dict(scenario="clean", pool=10, k=6, verification=20, criteria=("O
 
 
 def _study_process(out: Path, **popen: object) -> subprocess.Popen:
-    script = (f"from study.montecarlo import TrialSpec, run_study\n"
+    script = (f"from study.experiments.montecarlo import TrialSpec, run_study\n"
               f"run_study(TrialSpec(**{SMALL_STUDY!r}), 6, seed=9, out={str(out)!r}, "
               "workers=1)\n")
     return subprocess.Popen([sys.executable, "-c", script], **popen)
@@ -176,7 +176,7 @@ def test_readme_example_runs_as_written(tmp_path):
 
 
 def test_robustness_table_names_verdicts_that_depend_on_the_conventions():
-    from study.mc_stats import robustness_table
+    from study.experiments.statistics import robustness_table
 
     answer = pd.DataFrame({
         "conventions": ["paper", "raw", "paper", "raw"], "method": ["elimination"] * 4,

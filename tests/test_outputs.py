@@ -346,7 +346,7 @@ def test_error_hierarchy():
     from sim.errors import InputError, PosecalError, RankDeficientError
     from sim.outputs import OutputError
     from study.calibration import calibrate
-    from study.montecarlo import StudyFolderError
+    from study.experiments.montecarlo import StudyFolderError
 
     for cls in (DataSetError, OutputError, StudyFolderError, RankDeficientError):
         assert issubclass(cls, InputError) and issubclass(cls, PosecalError)

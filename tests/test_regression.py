@@ -15,8 +15,8 @@ import pytest
 
 from sim.dataset import encoder_angles, measured_poses
 from sim.simulate import simulate
-from study.accuracy import grid_for_record
 from study.calibration import calibrate, model_errors, rms_of
+from study.calibration.accuracy import grid_for_record
 
 REFERENCE = Path(__file__).parent / "data" / "regression.json"
 CASES = {"clean": 21, "paper": 22}

@@ -7,10 +7,10 @@ import pytest
 from sim.dataset import encoder_angles, measured_poses
 from study.calibration import calibrate
 from study.cli import main
-from study.indices import CRITERIA, criterion_value
-from study.protocol import CaseSpec, ProtocolConfig, run_protocol
-from study.report import write_report
-from study.tables import build_tables
+from study.experiments.protocol import CaseSpec, ProtocolConfig, run_protocol
+from study.identification.indices import CRITERIA, criterion_value
+from study.reporting.report import write_report
+from study.reporting.tables import build_tables
 
 SMALL = ProtocolConfig(seed=3, cases=(CaseSpec("A", 10, 6, True), CaseSpec("B", 14, 8)),
                        verification=20, random_subsets=3, random_trials=2,

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from study.cli import main
-from study.indices import CRITERIA
+from study.identification.indices import CRITERIA
 from study.selection import (
     Problem,
     elimination,

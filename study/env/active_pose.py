@@ -12,13 +12,13 @@ from sim.kinematics import JOINT_RANGES
 from sim.placement import Mechanism
 from sim.simulate import joint_play
 from sim.tracker import measure, rigid_fit
-from study.conventions import DEFAULT_PRESET, Conventions
 from study.env.pose_selection import (
     LOG_SV_RANGE,
     InformationState,
     configure,
     episode_outcome,
 )
+from study.identification.conventions import DEFAULT_PRESET, Conventions
 
 
 class ActivePoseEnv(gym.Env):
@@ -51,7 +51,7 @@ class ActivePoseEnv(gym.Env):
 
     ## Arguments
     ``k`` (15), ``scenario`` ("clean"), ``criterion`` ("O1"), ``conventions`` ("paper", or a
-    :class:`~study.conventions.Conventions`), ``spectrum`` (None: the conventions'),
+    :class:`~study.identification.conventions.Conventions`), ``spectrum`` (None: the conventions'),
     ``reward_mode`` ("index"), ``invalid_action_penalty`` (-1.0), ``failure_penalty``
     (100.0), ``max_steps`` (None), ``render_mode`` (None, "ansi" or "rgb_array").
 
@@ -176,7 +176,7 @@ class ActivePoseEnv(gym.Env):
             return (f"ActivePose-v0 | measured {len(self.theta)}/{self.k} | {self.criterion} "
                     f"{self.state.value:.5g} | rejected {self.rejected}\n")
         if self.render_mode == "rgb_array":
-            from study.render import render_image
+            from sim.render import render_image
 
             theta = self.theta[-1] if self.theta else np.zeros(4)
             return render_image(np.degrees(theta), self.truth, width=320, height=240)

@@ -14,8 +14,8 @@ from sim.scenarios import get_scenario
 from sim.simulate import spread_joint_angles
 from sim.tracker import measure
 from sim.truth import true_marker_positions
-from study.conventions import DEFAULT_PRESET, Conventions, get_conventions
-from study.indices import (
+from study.identification.conventions import DEFAULT_PRESET, Conventions, get_conventions
+from study.identification.indices import (
     CRITERIA,
     check_criterion,
     check_spectrum,
@@ -116,8 +116,8 @@ def episode_outcome(readings: np.ndarray, poses: np.ndarray, truth: Any,
     parameters : Parameters or None
         The identified parameters (None if calibration was impossible).
     """
-    from study.accuracy import AccuracyGrid
-    from study.outcome import calibration_outcome
+    from study.calibration.accuracy import AccuracyGrid
+    from study.calibration.outcome import calibration_outcome
 
     try:
         out = calibration_outcome(readings, poses, grid=AccuracyGrid(truth, 4))
@@ -323,7 +323,7 @@ class PoseSelectionEnv(gym.Env):
             import os
 
             os.environ.setdefault("MUJOCO_GL", "egl")
-            from study.render import render_image
+            from sim.render import render_image
 
             theta = self.theta[self.order[-1]] if self.order else np.zeros(4)
             return render_image(np.degrees(theta), self.truth, width=320, height=240)

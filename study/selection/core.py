@@ -7,9 +7,10 @@ a subset's information matrix is the sum of its members'.
 Candidate moves (remove a pose, add one, swap two) are scored without computing every
 candidate's spectrum: with the current ``M = V diag(lambda) V^T``, a candidate ``M'`` has
 Rayleigh quotients ``d_k = v_k^T M' v_k = lambda_k -+ ||J_i v_k||^2``, which give a rigorous
-upper bound on its index (:func:`study.indices.upper_bounds_from_rayleigh`). Candidates are
-then evaluated exactly (``eigvalsh``) in decreasing order of their bound until no remaining
-bound can beat the best exact value. The result is the same as evaluating every candidate;
+upper bound on its index (:func:`study.identification.indices.upper_bounds_from_rayleigh`).
+Candidates are then evaluated exactly (``eigvalsh``) in decreasing order of their bound until
+no remaining bound can beat the best exact value.
+The result is the same as evaluating every candidate;
 ties go to the lowest pose index.
 """
 
@@ -22,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from sim.errors import RankDeficientError
-from study.indices import (
+from study.identification.indices import (
     CRITERIA,
     RANK_RTOL,
     check_criterion,

@@ -16,7 +16,7 @@ import time
 import numpy as np
 from tqdm.auto import tqdm
 
-from study.indices import CRITERIA
+from study.identification.indices import CRITERIA
 from study.selection.core import Problem, SelectionResult
 from study.selection.subsets import evaluate_subsets
 

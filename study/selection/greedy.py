@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from study.indices import eigenvalues, ranks, single_criterion_from_sorted
+from study.identification.indices import eigenvalues, ranks, single_criterion_from_sorted
 from study.selection.core import Problem, SelectionResult
 
 

@@ -11,7 +11,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from study.indices import criteria_from_eigenvalues, eigenvalues
+from study.identification.indices import criteria_from_eigenvalues, eigenvalues
 from study.selection.core import Problem
 
 #: Threads for batched eigenvalue problems (both cores of the target machine).

@@ -6,8 +6,8 @@ then ``[wx, wy, wz]`` (rad, small rotation vector in the tracker frame); columns
 model's parameters in model order, per mm for lengths and per rad for angles.
 
 Every observability index depends on these units and on the three options below, so they are
-explicit and travel with the blocks (:class:`IdentificationJacobian`); :mod:`study.conventions`
-bundles them with the spectrum into one named setting:
+explicit and travel with the blocks (:class:`IdentificationJacobian`);
+:mod:`study.identification.conventions` bundles them with the spectrum into one named setting:
 
 - ``length_unit``: ``"mm"`` (the internal unit) or ``"m"``: translation rows in metres and
   length columns per metre. With noise row weighting and non-trivial column scaling the unit

@@ -11,8 +11,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from sim.dataset import measured_poses
-from study.indices import CRITERIA
-from study.protocol import StudyResult
+from study.experiments.protocol import StudyResult
+from study.identification.indices import CRITERIA
 
 METHOD_MARKERS = {"elimination": "o", "exhaustive": "s", "greedy": "^", "exchange": "D"}
 

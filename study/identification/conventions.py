@@ -34,8 +34,8 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from sim.parameters import CalibrationModel, Parameters
-from study.indices import SPECTRA
-from study.jacobian import (
+from study.identification.indices import SPECTRA
+from study.identification.jacobian import (
     COLUMN_SCALINGS,
     DEFAULT_NOISE_STD,
     LENGTH_UNITS,

@@ -15,9 +15,9 @@ import pandas as pd
 
 from sim.dataset import encoder_angles, load_dataset, measured_poses
 from sim.parameters import Parameters
-from study.accuracy import grid_for_record, truth_from_record
-from study.datasets import select_rows
-from study.outcome import calibration_outcome
+from study.calibration.accuracy import grid_for_record, truth_from_record
+from study.calibration.outcome import calibration_outcome
+from study.identification.dataset_blocks import select_rows
 
 
 def calibration_report(directory: Path | str, ids: list[int] | None = None,

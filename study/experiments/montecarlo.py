@@ -37,7 +37,7 @@ from tqdm.auto import tqdm
 from sim.errors import InputError, RankDeficientError
 from sim.outputs import replaced_atomically
 from study.calibration import DEFAULT_OBJECTIVE
-from study.conventions import Conventions, get_conventions
+from study.identification.conventions import Conventions, get_conventions
 from study.selection import SEARCHES
 
 log = logging.getLogger(__name__)
@@ -107,7 +107,7 @@ class TrialSpec:
         """Raise a one-line error for impossible settings."""
         from sim.scenarios import get_scenario
         from study.calibration import OBJECTIVES
-        from study.indices import check_criterion
+        from study.identification.indices import check_criterion
 
         get_scenario(self.scenario)
         _check_conventions(self.conventions)
@@ -124,7 +124,7 @@ class TrialSpec:
         missing = [r for r in self.rules if r not in RULES]
         if missing:
             raise ValueError(f"selection rule(s) {missing} not registered; call "
-                             "study.montecarlo.register_rule(name, function) first")
+                             "study.experiments.montecarlo.register_rule(name, function) first")
 
     def run(self, trial: int, seed: int) -> list[dict[str, Any]]:
         """Rows of one trial (see :func:`run_trial`)."""
@@ -149,8 +149,8 @@ def register_rule(name: str, rule: SelectionRule) -> None:
 def _check_conventions(conventions: object) -> None:
     if not isinstance(conventions, tuple) or not conventions or not all(
             isinstance(c, Conventions) for c in conventions):
-        raise ValueError("conventions must be a non-empty tuple of study.conventions."
-                         "Conventions, e.g. (get_conventions('paper'),)")
+        raise ValueError("conventions must be a non-empty tuple of Conventions (study."
+                         "identification.conventions), e.g. (get_conventions('paper'),)")
     labels = [c.label for c in conventions]
     if len(set(labels)) != len(labels):
         raise ValueError(f"conventions repeat: {labels}; give each once")
@@ -187,8 +187,8 @@ def run_trial(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]
     """
     from sim.dataset import encoder_angles, measured_poses
     from sim.simulate import simulate_pools
-    from study.accuracy import grid_for_record, truth_from_record
-    from study.outcome import calibration_outcome
+    from study.calibration.accuracy import grid_for_record, truth_from_record
+    from study.calibration.outcome import calibration_outcome
     from study.selection import (
         Problem,
         elimination,
@@ -572,7 +572,7 @@ class SweepSpec:
         """Rows (trial, k, method, criterion, errors) of one sweep trial."""
         from sim.dataset import encoder_angles, measured_poses
         from sim.simulate import simulate_pools
-        from study.accuracy import grid_for_record
+        from study.calibration.accuracy import grid_for_record
         from study.selection import Problem, elimination
 
         sequence = np.random.SeedSequence(seed, spawn_key=(trial,))
@@ -610,7 +610,7 @@ class SweepSpec:
                T_ver: np.ndarray, grid: Any, cache: dict) -> dict[str, Any]:
         """Calibrate one subset and score it (cached: conventions often pick the same)."""
         from sim.dataset import encoder_angles, measured_poses
-        from study.outcome import calibration_outcome
+        from study.calibration.outcome import calibration_outcome
 
         if ids in cache:
             return cache[ids]
@@ -619,7 +619,7 @@ class SweepSpec:
                "verification_translation_mm": float("nan"),
                "verification_rotation_deg": float("nan"),
                "true_translation_mm": float("nan"), "true_rotation_deg": float("nan")}
-        calibration_log = logging.getLogger("study.calibration")
+        calibration_log = logging.getLogger("study.calibration.fit")
         level = calibration_log.level
         # small k legitimately leaves too few degrees of freedom for a finite std; the sweep
         # scores accuracy only, so that warning would repeat for every small subset

@@ -1,6 +1,6 @@
 """Nonlinear least-squares calibration of the chain from measured poses.
 
-Residuals (per pose, rows as in :mod:`study.jacobian`): ``model(x) - measured`` in
+Residuals (per pose, rows as in :mod:`study.identification.jacobian`): ``model(x) - measured`` in
 translation (mm) and ``log(R_model R_meas^T)`` in rotation (rad), multiplied by row weights
 ``1 / sigma`` (one sigma per row component). The Jacobian is analytic: the chain's screw
 Jacobian times the inverse left Jacobian of SO(3) for the rotation rows, so it is exact
@@ -21,20 +21,7 @@ six sigmas fixes them. ``objective="unweighted"`` is the paper's eq. (7): the pl
 squared pose errors, translation in metres and rotation in radians (the units its index
 tables are in), with no weighting.
 
-Uncertainty (the same for both objectives): the residual components fall into four noise
-groups (:data:`NOISE_GROUPS`: lateral and depth translation, lateral and depth rotation of
-the camera frame); each group's noise level is estimated at the solution as
-``s_g^2 = sum r_g^2 / (rows_g - sum h)`` with the leverages ``h`` of the group's rows (so the
-degrees of freedom sum to ``6n - p``). The covariance is the group-wise sandwich
-``A^-1 (sum_g s_g^2 J_g^T J_g) A^-1`` with ``A = J^T J`` of the weighted Jacobian: ``s^2 A^-1``
-when the weights are right, and still right when they are not (the unweighted objective).
-The noise levels are estimates, so an estimate divided by its scale is Student-t, not
-normal: each parameter's effective degrees of freedom ``nu`` follow from Satterthwaite's
-formula over the groups, the reported ``std`` includes the t variance factor
-``nu / (nu - 2)`` (so ``E[z^2] = 1``), and :meth:`CalibrationResult.interval` gives t-based
-intervals. Before this, six sigmas estimated from 15 poses (about 12 degrees of freedom each)
-with ``s^2 (J^T W J)^-1`` made mean z^2 1.27 and 95 % intervals cover 92 %
-(``python -m study bench zscores`` measures it).
+Uncertainty: see :mod:`study.calibration.uncertainty`.
 """
 
 from __future__ import annotations
@@ -50,21 +37,11 @@ from scipy import stats
 from scipy.optimize import OptimizeResult, least_squares
 
 from sim.errors import RankDeficientError
-from sim.kinematics import (
-    JOINT_RANGES,
-    check_joint_angles,
-    forward_kinematics,
-    pose_and_jacobian,
-)
-from sim.parameters import (
-    DEG,
-    CalibrationModel,
-    Parameters,
-    expected_deviations,
-    get_model,
-)
-from sim.transforms import pose_error, rotation_log
-from study.identifiability import normalise_columns
+from sim.kinematics import JOINT_RANGES, check_joint_angles, pose_and_jacobian
+from sim.parameters import DEG, CalibrationModel, Parameters, expected_deviations, get_model
+from study.calibration.residuals import Rms, model_errors, residual_functions, rms_of
+from study.calibration.uncertainty import NOISE_GROUPS, component_noise, sandwich_covariance
+from study.identification.identifiability import normalise_columns
 
 log = logging.getLogger(__name__)
 
@@ -74,10 +51,6 @@ DEFAULT_SIGMA = (0.2, 0.3)
 #: i.e. the plain sum of squares in metres and radians.
 UNWEIGHTED_SIGMA = (1000.0, float(np.degrees(1.0)))
 OBJECTIVES: tuple[str, ...] = ("weighted", "unweighted")
-#: Which residual components share a noise level: an optical tracker's noise is the same
-#: across its two lateral axes and larger along its depth axis (z of the camera frame), for
-#: positions and for rotations alike, so x and y share a group and z is its own.
-NOISE_GROUPS: tuple[int, ...] = (0, 0, 1, 2, 2, 3)
 #: The objective of :func:`calibrate` unless told otherwise (statistically efficient; its
 #: standard deviations are the ones ``bench zscores`` checks).
 DEFAULT_OBJECTIVE = "weighted"
@@ -101,46 +74,6 @@ class StopReason(enum.Enum):
     def converged(self) -> bool:
         """Whether this reason means convergence."""
         return self.value > 0
-
-
-@dataclass
-class Rms:
-    """RMS pose error: translation (mm) and rotation (deg) over poses."""
-
-    translation_mm: float
-    rotation_deg: float
-
-    def to_dict(self) -> dict[str, float]:
-        """``{"translation_mm": ..., "rotation_deg": ...}``."""
-        return {"translation_mm": float(self.translation_mm),
-                "rotation_deg": float(self.rotation_deg)}
-
-
-def rms_of(errors: np.ndarray) -> Rms:
-    """RMS of 6-D errors ``(n, 6)`` (mm, rad): sqrt of the mean squared norm of each part."""
-    if errors.shape[0] == 0:
-        return Rms(float("nan"), float("nan"))
-    t = np.sqrt(np.mean(np.sum(errors[:, :3] ** 2, axis=1)))
-    r = np.sqrt(np.mean(np.sum(errors[:, 3:] ** 2, axis=1))) / DEG
-    return Rms(float(t), float(r))
-
-
-def model_errors(q: np.ndarray, measured: np.ndarray, params: Parameters) -> np.ndarray:
-    """``model - measured`` per pose, ``(n, 6)``: translation (mm), rotation vector (rad)."""
-    return pose_error(forward_kinematics(q, params), measured)
-
-
-def _inverse_left_jacobian(phi: np.ndarray) -> np.ndarray:
-    """Inverse left Jacobian of SO(3) at rotation vectors ``(n, 3)`` -> ``(n, 3, 3)``."""
-    theta = np.linalg.norm(phi, axis=1)
-    K = np.zeros((phi.shape[0], 3, 3))
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -phi[:, 2], phi[:, 1], -phi[:, 0]
-    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = phi[:, 2], -phi[:, 1], phi[:, 0]
-    small = theta < 1e-6
-    safe = np.where(small, 1.0, theta)
-    coef = np.where(small, 1.0 / 12.0,
-                    1.0 / safe**2 - (1 + np.cos(safe)) / (2 * safe * np.sin(safe)))
-    return np.eye(3) - 0.5 * K + coef[:, None, None] * (K @ K)
 
 
 @dataclass
@@ -268,48 +201,6 @@ def _sigma_rows(weights: Any) -> np.ndarray:
     return arr
 
 
-def residual_functions(q: np.ndarray, measured: np.ndarray, model: CalibrationModel,
-                       start: Parameters, sigma: np.ndarray) -> tuple[Any, Any, np.ndarray]:
-    """Weighted residual ``fun(x) -> (6n,)`` and its analytic Jacobian ``jac(x) -> (6n, p)``.
-
-    ``x`` holds the model's parameters (mm, rad); the others stay at ``start``. Rows are
-    pose-major: pose 0's six components, then pose 1's, ...; each divided by ``sigma``.
-
-    Returns
-    -------
-    fun, jac : callable
-    x0 : ndarray, shape (p,)
-        The start in model coordinates.
-    """
-    idx = model.indices
-    weights = 1.0 / sigma
-    base = start.vector.copy()
-    cache: dict[str, Any] = {}
-
-    def evaluate(x: np.ndarray) -> None:
-        if cache.get("x") is not None and np.array_equal(cache["x"], x):
-            return
-        vec = base.copy()
-        vec[idx] = x
-        T, jac = pose_and_jacobian(q, vec)
-        dt = T[:, :3, 3] - measured[:, :3, 3]
-        phi = rotation_log(T[:, :3, :3] @ np.swapaxes(measured[:, :3, :3], 1, 2))
-        J = jac[:, :, idx]
-        J_rot = _inverse_left_jacobian(phi) @ J[:, 3:, :]
-        cache["x"] = x.copy()
-        cache["r"] = (np.concatenate([dt, phi], axis=1) * weights).ravel()
-        cache["J"] = (np.concatenate([J[:, :3, :], J_rot], axis=1)
-                      * weights[None, :, None]).reshape(-1, idx.size)
-
-    def fun(x: np.ndarray) -> np.ndarray:
-        evaluate(x)
-        return cache["r"]
-
-    def jac(x: np.ndarray) -> np.ndarray:
-        evaluate(x)
-        return cache["J"]
-
-    return fun, jac, base[idx].copy()
 
 
 def _solve(q: np.ndarray, measured: np.ndarray, model: CalibrationModel, start: Parameters,
@@ -319,56 +210,6 @@ def _solve(q: np.ndarray, measured: np.ndarray, model: CalibrationModel, start: 
         model), ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=max_nfev)
 
 
-def component_noise(J: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Noise variance of each group of residual components, with leverage-based dof.
-
-    Parameters
-    ----------
-    J : ndarray, shape (6n, p)
-        Weighted Jacobian, pose-major rows.
-    r : ndarray, shape (6n,)
-        Weighted residuals at the solution.
-
-    Returns
-    -------
-    variance : ndarray, shape (n_groups,)
-        ``sum r_g^2 / dof_g`` over the rows of each group of :data:`NOISE_GROUPS`
-        (weighted units).
-    dof : ndarray, shape (n_groups,)
-        Rows of the group minus the sum of their leverages; sums to ``6n - p``.
-    """
-    q, _ = np.linalg.qr(J)
-    leverage = np.sum(q**2, axis=1).reshape(-1, 6)
-    groups = np.asarray(NOISE_GROUPS)
-    dof = np.bincount(groups, leverage.shape[0] - leverage.sum(axis=0))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        variance = np.bincount(groups, np.sum(r.reshape(-1, 6) ** 2, axis=0)) / dof
-    return variance, dof
-
-
-def sandwich_covariance(J: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Group-wise sandwich covariance ``(p, p)`` and Satterthwaite dof ``(p,)``.
-
-    See the module docstring. Units are those of the columns of ``J``.
-
-    Raises
-    ------
-    numpy.linalg.LinAlgError
-        If ``J^T J`` is singular.
-    """
-    variance, dof_g = component_noise(J, r)
-    groups = np.asarray(NOISE_GROUPS)
-    A_inv = np.linalg.inv(J.T @ J)
-    rows = J.reshape(-1, 6, J.shape[1])
-    meat = np.zeros_like(A_inv)
-    terms = np.zeros((variance.size, J.shape[1]))    # each group's share of each variance
-    for g in range(variance.size):
-        Jg = rows[:, groups == g, :].reshape(-1, J.shape[1])
-        meat += variance[g] * Jg.T @ Jg
-        terms[g] = variance[g] * np.sum((Jg @ A_inv) ** 2, axis=0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dof = terms.sum(axis=0) ** 2 / np.sum(terms**2 / dof_g[:, None], axis=0)
-    return A_inv @ meat @ A_inv, dof
 
 
 def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel = "paper18",

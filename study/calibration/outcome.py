@@ -14,15 +14,9 @@ import numpy as np
 
 from sim.parameters import CalibrationModel
 from sim.truth import TrueRobot
-from study.accuracy import AccuracyGrid, parameter_recovery, recovery_rms
-from study.calibration import (
-    DEFAULT_OBJECTIVE,
-    CalibrationResult,
-    Rms,
-    calibrate,
-    model_errors,
-    rms_of,
-)
+from study.calibration.accuracy import AccuracyGrid, parameter_recovery, recovery_rms
+from study.calibration.fit import DEFAULT_OBJECTIVE, CalibrationResult, calibrate
+from study.calibration.residuals import Rms, model_errors, rms_of
 
 
 @dataclass
@@ -65,7 +59,7 @@ def calibration_outcome(q: np.ndarray, measured: np.ndarray,
     measured : ndarray, shape (n, 4, 4)
         Tracker poses (mm).
     model, objective
-        As in :func:`study.calibration.calibrate`.
+        As in :func:`study.calibration.fit.calibrate`.
     verification : (ndarray (m, 4), ndarray (m, 4, 4)), optional
         Independent poses: readings (rad) and tracker poses (mm).
     truth : TrueRobot, optional

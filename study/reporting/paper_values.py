@@ -34,7 +34,8 @@ ELIMINATION_SECONDS = {"A": {"O1": 39, "O2": 40, "O3": 38, "O4": 40, "O5": 37},
 EXHAUSTIVE_SECONDS = {"O1": 3.52 * 3600, "O2": 3.86 * 3600, "O3": 3.98 * 3600,
                       "O4": 5.54 * 3600, "O5": 6.07 * 3600}
 
-#: The paper's index tables (eigenvalues of JᵀJ, lengths in metres: see study.conventions).
+#: The paper's index tables (eigenvalues of JᵀJ, lengths in metres: see
+#: study.identification.conventions).
 #: Per table and criterion: the printed columns. Baseline and random-search tables give
 #: (average, SD, max, min); baseline tables add "full" (the whole pool); elimination and
 #: exhaustive tables give (initial, final).

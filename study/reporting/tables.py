@@ -1,7 +1,7 @@
 """The study's tables as DataFrames, numbered and titled like the paper's, then the new ones.
 
-Every table is built from a :class:`~study.protocol.StudyResult` only, so tests can rebuild
-any entry from the underlying results and compare.
+Every table is built from a :class:`~study.experiments.protocol.StudyResult` only, so tests
+can rebuild any entry from the underlying results and compare.
 """
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from study import paper_values
-from study.indices import CRITERIA
-from study.protocol import CalibrationRow, CaseResult, StudyResult
+from study.experiments.protocol import CalibrationRow, CaseResult, StudyResult
+from study.identification.indices import CRITERIA
+from study.reporting import paper_values
 from study.selection import BOUNDED_CRITERIA
 
 STAT_ROWS = ("Average", "SD", "Max", "Min")
@@ -67,7 +67,7 @@ def with_paper_values(frame: pd.DataFrame, table: int) -> pd.DataFrame:
     """Add the paper's value and harness / paper beside every value column of an index table.
 
     ``table`` is the paper's table number (1-5, 10-13); columns are matched by position to
-    the paper's printed columns (:data:`study.paper_values.INDEX_TABLES`).
+    the paper's printed columns (:data:`study.reporting.paper_values.INDEX_TABLES`).
     """
     paper = paper_values.INDEX_TABLES.get(table)
     if paper is None:

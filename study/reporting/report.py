@@ -13,12 +13,12 @@ import pandas as pd
 
 from sim.dataset import encoder_angles, measured_poses
 from sim.simulate import simulate
-from study import paper_values
 from study.calibration import PAPER_OBJECTIVE
-from study.conventions import Conventions, get_conventions
-from study.indices import CRITERIA, all_criteria
-from study.protocol import StudyResult
-from study.tables import (
+from study.experiments.protocol import StudyResult
+from study.identification.conventions import Conventions, get_conventions
+from study.identification.indices import CRITERIA, all_criteria
+from study.reporting import paper_values
+from study.reporting.tables import (
     UNINFORMATIVE_CV,
     Table,
     baseline_calibration,
@@ -42,7 +42,7 @@ def seed_spread(scenario: str, seeds: range, pool: int = 20, verification: int =
     each criterion's full-pool value over the paper's (Table 1), and whether elimination
     found the exhaustive optimum of ``k`` of ``pool`` for each criterion.
     """
-    from study.outcome import calibration_outcome
+    from study.calibration.outcome import calibration_outcome
     from study.selection import Problem, elimination, exhaustive_all
 
     conventions = conventions or get_conventions()
@@ -160,7 +160,7 @@ def write_report(study: StudyResult, out: Path | str, command: str,
     (out / "summary.json").write_text(json.dumps(info, indent=2, sort_keys=True) + "\n")
     figure_files: list[str] = []
     if figures:
-        from study import figures as figs
+        from study.reporting import figures as figs
 
         figure_files.append(figs.pools_3d(study, out / "pools_3d.png").name)
         figure_files.append(figs.elimination_traces(study, out / "elimination_traces.png").name)
@@ -168,7 +168,7 @@ def write_report(study: StudyResult, out: Path | str, command: str,
                             .name)
     if render:
         try:
-            from study.render import render_png
+            from sim.render import render_png
 
             render_png(out / "mechanism.png", np.array([20.0, 15.0, -25.0, 10.0]))
             figure_files.append("mechanism.png")

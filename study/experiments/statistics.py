@@ -276,8 +276,8 @@ def write_summary(out: Path, table: pd.DataFrame, scenario: str, command: str,
                   objective: str | None = None) -> pd.DataFrame:
     """Write ``summary.md``, ``answer.csv``, ``describe.csv`` and box plots; return answer.
 
-    ``conventions`` (:class:`study.conventions.Conventions`) and ``objective`` are named in
-    ``summary.md`` when given.
+    ``conventions`` (:class:`study.identification.conventions.Conventions`) and
+    ``objective`` are named in ``summary.md`` when given.
     """
     answer = answer_table(table, scenario, seed)
     described = describe(table, seed)

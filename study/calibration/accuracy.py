@@ -24,7 +24,7 @@ from sim.parameters import CalibrationModel, Parameters
 from sim.transforms import pose_error
 from sim.truth import TrueRobot, true_tool_poses
 from sim.truth_record import TruthRecord
-from study.calibration import Rms, rms_of
+from study.calibration.residuals import Rms, rms_of
 
 #: Grid points per joint of the accuracy grid (6^4 = 1,296 poses).
 GRID_POINTS = 6

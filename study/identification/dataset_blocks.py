@@ -8,15 +8,15 @@ import numpy as np
 import pandas as pd
 
 from sim.dataset import encoder_angles, load_dataset
-from study.conventions import Conventions, get_conventions
-from study.jacobian import IdentificationJacobian
+from study.identification.conventions import Conventions, get_conventions
+from study.identification.jacobian import IdentificationJacobian
 
 
 def dataset_blocks(directory: Path | str, model: str = "paper18",
                    conventions: Conventions | None = None) -> IdentificationJacobian:
     """Identification blocks of a data set's pool at nominal parameters (rows = poses.csv).
 
-    ``conventions`` default to the ``paper`` preset (see :mod:`study.conventions`).
+    ``conventions`` default to the ``paper`` preset (see :mod:`study.identification.conventions`).
     """
     data = load_dataset(directory)
     return (conventions or get_conventions()).blocks(encoder_angles(data.poses), model)

@@ -2,7 +2,7 @@
 
 On the ``clean`` scenario the calibration model is exact, so ``z = (identified - true) / std``
 should have mean ``E[z^2] = 1``, and the 95 % intervals of
-:meth:`study.calibration.CalibrationResult.interval` should cover the truth 95 % of the time.
+:meth:`study.calibration.fit.CalibrationResult.interval` should cover the truth 95 % of the time.
 Each seed is another robot and another pose set; z-scores are pooled over seeds and
 parameters (parameters of one seed are correlated, so the KS p-value is a screen, not an
 exact test).
@@ -18,8 +18,8 @@ from tqdm.auto import tqdm
 
 from sim.dataset import encoder_angles, measured_poses
 from sim.simulate import simulate
-from study.accuracy import truth_from_record
 from study.calibration import calibrate
+from study.calibration.accuracy import truth_from_record
 
 
 @dataclass(frozen=True)

@@ -31,12 +31,12 @@ from sim.dataset import encoder_angles, measured_poses
 from sim.simulate import simulate_pools
 from sim.truth import TrueRobot
 from sim.truth_record import TruthRecord
-from study.accuracy import AccuracyGrid, grid_for_record, truth_from_record
 from study.calibration import PAPER_OBJECTIVE
-from study.conventions import Conventions, get_conventions
-from study.indices import CRITERIA
-from study.jacobian import IdentificationJacobian
-from study.outcome import calibration_outcome
+from study.calibration.accuracy import AccuracyGrid, grid_for_record, truth_from_record
+from study.calibration.outcome import calibration_outcome
+from study.identification.conventions import Conventions, get_conventions
+from study.identification.indices import CRITERIA
+from study.identification.jacobian import IdentificationJacobian
 from study.selection import (
     BOUNDED_CRITERIA,
     Problem,
@@ -91,7 +91,7 @@ class ProtocolConfig:
     noise_scale : float
         Scales every random measurement error.
     objective : {"unweighted", "weighted"}
-        Calibration objective (see :func:`study.calibration.calibrate`); default the
+        Calibration objective (see :func:`study.calibration.fit.calibrate`); default the
         paper's unweighted sum of squares.
     """
 

@@ -1,0 +1,101 @@
+"""Pose residuals of the chain: ``model - measured`` and their RMS.
+
+Also the weighted residual function with its analytic Jacobian (what
+:func:`study.calibration.calibrate` minimises).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from sim.kinematics import forward_kinematics, pose_and_jacobian
+from sim.parameters import DEG, CalibrationModel, Parameters
+from sim.transforms import pose_error, rotation_log
+
+
+@dataclass
+class Rms:
+    """RMS pose error: translation (mm) and rotation (deg) over poses."""
+
+    translation_mm: float
+    rotation_deg: float
+
+    def to_dict(self) -> dict[str, float]:
+        """``{"translation_mm": ..., "rotation_deg": ...}``."""
+        return {"translation_mm": float(self.translation_mm),
+                "rotation_deg": float(self.rotation_deg)}
+
+
+def rms_of(errors: np.ndarray) -> Rms:
+    """RMS of 6-D errors ``(n, 6)`` (mm, rad): sqrt of the mean squared norm of each part."""
+    if errors.shape[0] == 0:
+        return Rms(float("nan"), float("nan"))
+    t = np.sqrt(np.mean(np.sum(errors[:, :3] ** 2, axis=1)))
+    r = np.sqrt(np.mean(np.sum(errors[:, 3:] ** 2, axis=1))) / DEG
+    return Rms(float(t), float(r))
+
+
+def model_errors(q: np.ndarray, measured: np.ndarray, params: Parameters) -> np.ndarray:
+    """``model - measured`` per pose, ``(n, 6)``: translation (mm), rotation vector (rad)."""
+    return pose_error(forward_kinematics(q, params), measured)
+
+
+def _inverse_left_jacobian(phi: np.ndarray) -> np.ndarray:
+    """Inverse left Jacobian of SO(3) at rotation vectors ``(n, 3)`` -> ``(n, 3, 3)``."""
+    theta = np.linalg.norm(phi, axis=1)
+    K = np.zeros((phi.shape[0], 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -phi[:, 2], phi[:, 1], -phi[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = phi[:, 2], -phi[:, 1], phi[:, 0]
+    small = theta < 1e-6
+    safe = np.where(small, 1.0, theta)
+    coef = np.where(small, 1.0 / 12.0,
+                    1.0 / safe**2 - (1 + np.cos(safe)) / (2 * safe * np.sin(safe)))
+    return np.eye(3) - 0.5 * K + coef[:, None, None] * (K @ K)
+
+
+
+def residual_functions(q: np.ndarray, measured: np.ndarray, model: CalibrationModel,
+                       start: Parameters, sigma: np.ndarray) -> tuple[Any, Any, np.ndarray]:
+    """Weighted residual ``fun(x) -> (6n,)`` and its analytic Jacobian ``jac(x) -> (6n, p)``.
+
+    ``x`` holds the model's parameters (mm, rad); the others stay at ``start``. Rows are
+    pose-major: pose 0's six components, then pose 1's, ...; each divided by ``sigma``.
+
+    Returns
+    -------
+    fun, jac : callable
+    x0 : ndarray, shape (p,)
+        The start in model coordinates.
+    """
+    idx = model.indices
+    weights = 1.0 / sigma
+    base = start.vector.copy()
+    cache: dict[str, Any] = {}
+
+    def evaluate(x: np.ndarray) -> None:
+        if cache.get("x") is not None and np.array_equal(cache["x"], x):
+            return
+        vec = base.copy()
+        vec[idx] = x
+        T, jac = pose_and_jacobian(q, vec)
+        dt = T[:, :3, 3] - measured[:, :3, 3]
+        phi = rotation_log(T[:, :3, :3] @ np.swapaxes(measured[:, :3, :3], 1, 2))
+        J = jac[:, :, idx]
+        J_rot = _inverse_left_jacobian(phi) @ J[:, 3:, :]
+        cache["x"] = x.copy()
+        cache["r"] = (np.concatenate([dt, phi], axis=1) * weights).ravel()
+        cache["J"] = (np.concatenate([J[:, :3, :], J_rot], axis=1)
+                      * weights[None, :, None]).reshape(-1, idx.size)
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        evaluate(x)
+        return cache["r"]
+
+    def jac(x: np.ndarray) -> np.ndarray:
+        evaluate(x)
+        return cache["J"]
+
+    return fun, jac, base[idx].copy()

@@ -1,0 +1,78 @@
+"""Uncertainty of the identified parameters.
+
+The same for both objectives. The residual components fall into four noise
+groups (:data:`NOISE_GROUPS`: lateral and depth translation, lateral and depth rotation of
+the camera frame); each group's noise level is estimated at the solution as
+``s_g^2 = sum r_g^2 / (rows_g - sum h)`` with the leverages ``h`` of the group's rows (so the
+degrees of freedom sum to ``6n - p``). The covariance is the group-wise sandwich
+``A^-1 (sum_g s_g^2 J_g^T J_g) A^-1`` with ``A = J^T J`` of the weighted Jacobian: ``s^2 A^-1``
+when the weights are right, and still right when they are not (the unweighted objective).
+The noise levels are estimates, so an estimate divided by its scale is Student-t, not
+normal: each parameter's effective degrees of freedom ``nu`` follow from Satterthwaite's
+formula over the groups, the reported ``std`` includes the t variance factor
+``nu / (nu - 2)`` (so ``E[z^2] = 1``), and :meth:`CalibrationResult.interval` gives t-based
+intervals. Before this, six sigmas estimated from 15 poses (about 12 degrees of freedom each)
+with ``s^2 (J^T W J)^-1`` made mean z^2 1.27 and 95 % intervals cover 92 %
+(``python -m study bench zscores`` measures it).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Which residual components share a noise level: an optical tracker's noise is the same
+#: across its two lateral axes and larger along its depth axis (z of the camera frame), for
+#: positions and for rotations alike, so x and y share a group and z is its own.
+NOISE_GROUPS: tuple[int, ...] = (0, 0, 1, 2, 2, 3)
+
+
+def component_noise(J: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Noise variance of each group of residual components, with leverage-based dof.
+
+    Parameters
+    ----------
+    J : ndarray, shape (6n, p)
+        Weighted Jacobian, pose-major rows.
+    r : ndarray, shape (6n,)
+        Weighted residuals at the solution.
+
+    Returns
+    -------
+    variance : ndarray, shape (n_groups,)
+        ``sum r_g^2 / dof_g`` over the rows of each group of :data:`NOISE_GROUPS`
+        (weighted units).
+    dof : ndarray, shape (n_groups,)
+        Rows of the group minus the sum of their leverages; sums to ``6n - p``.
+    """
+    q, _ = np.linalg.qr(J)
+    leverage = np.sum(q**2, axis=1).reshape(-1, 6)
+    groups = np.asarray(NOISE_GROUPS)
+    dof = np.bincount(groups, leverage.shape[0] - leverage.sum(axis=0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        variance = np.bincount(groups, np.sum(r.reshape(-1, 6) ** 2, axis=0)) / dof
+    return variance, dof
+
+
+def sandwich_covariance(J: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Group-wise sandwich covariance ``(p, p)`` and Satterthwaite dof ``(p,)``.
+
+    See the module docstring. Units are those of the columns of ``J``.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If ``J^T J`` is singular.
+    """
+    variance, dof_g = component_noise(J, r)
+    groups = np.asarray(NOISE_GROUPS)
+    A_inv = np.linalg.inv(J.T @ J)
+    rows = J.reshape(-1, 6, J.shape[1])
+    meat = np.zeros_like(A_inv)
+    terms = np.zeros((variance.size, J.shape[1]))    # each group's share of each variance
+    for g in range(variance.size):
+        Jg = rows[:, groups == g, :].reshape(-1, J.shape[1])
+        meat += variance[g] * Jg.T @ Jg
+        terms[g] = variance[g] * np.sum((Jg @ A_inv) ** 2, axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dof = terms.sum(axis=0) ** 2 / np.sum(terms**2 / dof_g[:, None], axis=0)
+    return A_inv @ meat @ A_inv, dof
