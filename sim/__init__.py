@@ -1,0 +1,45 @@
+"""The simulated robot and its measurement.
+
+Its parameters, the true robot, MuJoCo placement, encoders, tracker and data sets. ``sim``
+never imports ``study``.
+
+The names below are the public API (imported on first use).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from sim.lazy_exports import lazy_exports
+
+_EXPORTS = {
+    "CalibrationModel": "sim.parameters", "Parameters": "sim.parameters",
+    "get_model": "sim.parameters",
+    "forward_kinematics": "sim.kinematics", "pose_and_jacobian": "sim.kinematics",
+    "JOINT_RANGES": "sim.kinematics",
+    "TrueRobot": "sim.truth",
+    "Scenario": "sim.scenarios", "get_scenario": "sim.scenarios",
+    "Mechanism": "sim.placement",
+    "simulate": "sim.simulate", "simulate_pools": "sim.simulate",
+    "measure_poses": "sim.simulate",
+    "DataSet": "sim.dataset", "load_dataset": "sim.dataset", "write_dataset": "sim.dataset",
+    "encoder_angles": "sim.dataset", "measured_poses": "sim.dataset",
+    "TruthRecord": "sim.truth_record",
+    "render_image": "sim.render",
+    "PosecalError": "sim.errors", "InputError": "sim.errors",
+    "RankDeficientError": "sim.errors", "NotConvergedError": "sim.errors",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+
+if TYPE_CHECKING:
+    from sim.dataset import DataSet, encoder_angles, load_dataset, measured_poses, write_dataset
+    from sim.errors import InputError, NotConvergedError, PosecalError, RankDeficientError
+    from sim.kinematics import JOINT_RANGES, forward_kinematics, pose_and_jacobian
+    from sim.parameters import CalibrationModel, Parameters, get_model
+    from sim.placement import Mechanism
+    from sim.render import render_image
+    from sim.scenarios import Scenario, get_scenario
+    from sim.simulate import measure_poses, simulate, simulate_pools
+    from sim.truth import TrueRobot
+    from sim.truth_record import TruthRecord

@@ -333,7 +333,8 @@ def bench_montecarlo(repeats: int = 1, seed: int = 0, trials: int = 16) -> Bench
     import tempfile
     from pathlib import Path
 
-    from study.experiments.montecarlo import TrialSpec, run_study
+    from study.experiments.montecarlo import run_study
+    from study.experiments.trials import TrialSpec
 
     spec = TrialSpec(scenario="paper")
     times = {}

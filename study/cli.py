@@ -333,9 +333,11 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 def cmd_montecarlo(args: argparse.Namespace) -> int:
     """Run (or resume) a Monte-Carlo study and summarise it."""
     from sim.outputs import replaced_atomically
-    from study.experiments.montecarlo import CASES, SweepSpec, TrialSpec, run_study
-    from study.experiments.statistics import sweep_plot, sweep_summary, write_summary
+    from study.experiments.montecarlo import run_study
+    from study.experiments.statistics import sweep_summary
+    from study.experiments.trials import CASES, SweepSpec, TrialSpec
     from study.identification.conventions import from_arguments
+    from study.reporting.montecarlo_report import sweep_plot, write_summary
 
     out = Path(args.out)
     conventions = tuple(from_arguments(args))
@@ -453,7 +455,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
     from study.bench import BENCHMARKS
     from study.calibration import DEFAULT_OBJECTIVE, PAPER_OBJECTIVE
-    from study.experiments.montecarlo import CASES
+    from study.experiments.trials import CASES
     from study.identification.conventions import add_arguments as add_convention_arguments
     from study.identification.indices import CRITERIA
     from study.selection import SEARCHES

@@ -192,7 +192,7 @@ def _api_cases():
     import study.env  # noqa: F401
     from sim.simulate import simulate, simulate_pools
     from study.calibration import calibrate
-    from study.experiments.montecarlo import TrialSpec
+    from study.experiments.trials import TrialSpec
     from study.identification.conventions import Conventions, get_conventions
     from study.identification.jacobian import identification_jacobian
     from study.selection import select

@@ -11,7 +11,8 @@ from sim.scenarios import get_scenario
 from sim.simulate import measure_poses, simulate, simulate_pools, spread_joint_angles
 from study.calibration import calibrate
 from study.cli import main
-from study.experiments.montecarlo import TrialSpec, run_study
+from study.experiments.montecarlo import run_study
+from study.experiments.trials import TrialSpec
 from study.experiments.zscores import zscore_check
 from study.identification.conventions import PRESETS, Conventions, get_conventions, parse_presets
 from study.identification.indices import CRITERIA, all_criteria

@@ -11,8 +11,9 @@ import pandas as pd
 import pytest
 
 from study.cli import main
-from study.experiments.montecarlo import StudyFolderError, SweepSpec, TrialSpec, run_study
+from study.experiments.montecarlo import StudyFolderError, run_study
 from study.experiments.statistics import answer_table, bootstrap_ci, describe, paired_vs_random
+from study.experiments.trials import SweepSpec, TrialSpec
 
 SPEC = TrialSpec(scenario="clean", pool=10, k=6, verification=20, criteria=("O1", "O3"),
                  searches=("elimination", "random", "exhaustive"), random_iterations=10,
@@ -66,7 +67,8 @@ SMALL_STUDY = dict(scenario="clean", pool=10, k=6, verification=20, criteria=("O
 
 
 def _study_process(out: Path, **popen: object) -> subprocess.Popen:
-    script = (f"from study.experiments.montecarlo import TrialSpec, run_study\n"
+    script = (f"from study.experiments.montecarlo import run_study\n"
+              f"from study.experiments.trials import TrialSpec\n"
               f"run_study(TrialSpec(**{SMALL_STUDY!r}), 6, seed=9, out={str(out)!r}, "
               "workers=1)\n")
     return subprocess.Popen([sys.executable, "-c", script], **popen)

@@ -1,0 +1,140 @@
+"""Monte-Carlo outputs: box plots, the k-sweep plot, and ``summary.md`` with its tables."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from sim.outputs import replaced_atomically
+from study.experiments.statistics import (
+    BASELINE,
+    METRICS,
+    answer_table,
+    describe,
+    robustness_table,
+    with_conventions,
+)
+
+
+def box_plots(table: pd.DataFrame, path: Path, metric: str = "true_translation_mm") -> Path:
+    """Box plots of a metric per method and criterion, one panel per index convention.
+
+    Every panel starts with the random-selection baseline (the same trials in each panel).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    table = with_conventions(table)
+    base = table[table["method"] == BASELINE][metric].dropna().to_numpy()
+    others = table[table["method"] != BASELINE]
+    panels = list(dict.fromkeys(others["conventions"])) or ["-"]
+    width = max(len(g) for g in (others[others["conventions"] == p].groupby(
+        ["method", "criterion"], sort=False).groups for p in panels)) + 1 if len(others) else 1
+    fig, axes = plt.subplots(len(panels), 1, figsize=(max(6, 0.7 * width), 3.4 * len(panels)),
+                             sharey=True, squeeze=False)
+    for ax, panel in zip(axes[:, 0], panels, strict=True):
+        groups = list(others[others["conventions"] == panel].groupby(["method", "criterion"],
+                                                                      sort=False))
+        labels = [BASELINE, *[f"{c}\n{m}" for (m, c), _ in groups]]
+        data = [base, *[g[metric].dropna().to_numpy() for _, g in groups]]
+        ax.boxplot(data, showfliers=True)
+        ax.set_xticks(range(1, len(labels) + 1), labels, fontsize=7)
+        ax.set_ylabel(METRICS.get(metric, metric), fontsize=8)
+        ax.set_title(f"conventions: {panel}", fontsize=9)
+        ax.axhline(np.median(base), color="k", lw=0.8, ls="--", label=f"median {BASELINE}")
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    with replaced_atomically(path) as staging:
+        fig.savefig(staging, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def sweep_plot(summary: pd.DataFrame, path: Path) -> Path:
+    """True accuracy against the number of poses, one panel per convention, with CIs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    summary = with_conventions(summary)
+    base = summary[summary["method"] == BASELINE]
+    others = summary[summary["method"] != BASELINE]
+    panels = list(dict.fromkeys(others["conventions"])) or ["-"]
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 4.0), sharey=True,
+                             squeeze=False)
+    for ax, panel in zip(axes[0], panels, strict=True):
+        parts = [(BASELINE, base), *[(f"{c} {m}", g) for (m, c), g in others[
+            others["conventions"] == panel].groupby(["method", "criterion"], sort=False)]]
+        for label, group in parts:
+            style = {"color": "k", "lw": 2} if label == BASELINE else {}
+            ax.plot(group["k"], group["mean"], marker="o", ms=3, label=label, **style)
+            ax.fill_between(group["k"], group["ci_low"], group["ci_high"], alpha=0.12,
+                            color=style.get("color"))
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_title(f"conventions: {panel}", fontsize=9)
+        ax.set_xlabel("number of calibration poses k")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    axes[0, 0].set_ylabel("true accuracy, translation (mm)")
+    fig.tight_layout()
+    with replaced_atomically(path) as staging:
+        fig.savefig(staging, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_summary(out: Path, table: pd.DataFrame, scenario: str, command: str,
+                  seed: int = 0, conventions: Sequence[Any] = (),
+                  objective: str | None = None) -> pd.DataFrame:
+    """Write ``summary.md``, ``answer.csv``, ``describe.csv`` and box plots; return answer.
+
+    ``conventions`` (:class:`study.identification.conventions.Conventions`) and
+    ``objective`` are named in ``summary.md`` when given.
+    """
+    answer = answer_table(table, scenario, seed)
+    described = describe(table, seed)
+    robust = robustness_table(answer)
+    for name, frame, fmt in (("answer.csv", answer, "%.6g"), ("robustness.csv", robust, None),
+                             ("describe.csv", described, "%.6g")):
+        with replaced_atomically(out / name) as path:
+            frame.to_csv(path, index=False, float_format=fmt)
+    plots = [box_plots(table, out / f"box_{m}.png", m).name
+             for m in ("true_translation_mm", "verification_translation_mm")]
+    trials = table["trial"].nunique()
+    lines = [f"# Monte-Carlo study: {scenario} scenario, {trials} trials", "",
+             f"Command: `{command}`", ""]
+    if conventions:
+        lines += ["Index conventions (the `conventions` column):", "",
+                  *[f"- `{c.label}`: {c.describe()}" for c in conventions], ""]
+    if objective:
+        lines += [f"Calibration objective: {objective}.", ""]
+    lines += [
+             "Each trial is its own true robot, pool, noise and random baseline. Differences "
+             "are paired per trial against random selection on the same pool (negative = "
+             "better); test: Wilcoxon signed-rank, two-sided, Holm-corrected over all rows "
+             "of the study (every conventions x method x criterion); intervals: percentile "
+             "bootstrap, 95 %, 2,000 resamples.", "",
+             "## Robustness: the verdict under each index convention", "",
+             "Every convention's selections are made on the same robots, pools, noise and "
+             "random baseline. Only a verdict that holds under all conventions answers the "
+             "question; one that depends on them is an artefact of the unit or spectrum.", "",
+             robust.to_markdown(index=False), "",
+             "## Does the criterion beat random selection? (true accuracy, translation)", "",
+             answer.to_markdown(index=False, floatfmt=".4g"), "",
+             "## Means and medians with 95 % bootstrap intervals", ""]
+    view = described[described["metric"].isin(["true_translation_mm",
+                                                "verification_translation_mm"])]
+    lines += [view.to_markdown(index=False, floatfmt=".4g"), ""]
+    lines += [f"![{p}]({p})" for p in plots]
+    with replaced_atomically(out / "summary.md") as path:
+        path.write_text("\n".join(lines) + "\n")
+    return answer

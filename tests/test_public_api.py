@@ -1,0 +1,58 @@
+"""The packages' public API: every exported name resolves, and the lazy table agrees with
+the imports type checkers see."""
+
+import ast
+import importlib
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _type_checking_imports(package: str) -> dict[str, str]:
+    tree = ast.parse((ROOT / package / "__init__.py").read_text())
+    names = {}
+    for node in tree.body:
+        if isinstance(node, ast.If) and getattr(node.test, "id", "") == "TYPE_CHECKING":
+            for imp in node.body:
+                assert isinstance(imp, ast.ImportFrom)
+                names.update({a.name: imp.module for a in imp.names})
+    return names
+
+
+@pytest.mark.parametrize("package", ["sim", "study"])
+def test_exports_resolve_and_match_type_checking_imports(package):
+    module = importlib.import_module(package)
+    exports = module._EXPORTS
+    assert module.__all__ == sorted(exports)
+    assert _type_checking_imports(package) == exports
+    for name, source in exports.items():
+        assert getattr(module, name) is getattr(importlib.import_module(source), name)
+    assert sorted(dir(module)) == sorted(exports)
+
+
+def test_unknown_name_is_an_attribute_error():
+    import study
+
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        study.nope  # noqa: B018
+
+
+def test_import_study_is_cheap():
+    """``import study`` must not pull in the heavy layers (the CLI's start-up time)."""
+    code = ("import sys, study, sim; heavy = [m for m in ('scipy', 'pandas', 'mujoco') "
+            "if m in sys.modules]; print(heavy)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=ROOT)
+    assert out.stdout.strip() == "[]"
+
+
+def test_sim_never_imports_study():
+    offenders = [str(p.relative_to(ROOT)) for p in (ROOT / "sim").rglob("*.py")
+                 if any(isinstance(n, ast.ImportFrom | ast.Import) and any(
+                     (getattr(n, "module", None) or a.name).split(".")[0] == "study"
+                     for a in n.names) for n in ast.walk(ast.parse(p.read_text())))]
+    assert offenders == []
