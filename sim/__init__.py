@@ -3,7 +3,9 @@
 Its parameters, the true robot, MuJoCo placement, encoders, tracker and data sets. ``sim``
 never imports ``study``.
 
-The names below are the public API (imported on first use).
+The names below are the public API (imported on first use). ``simulate`` is not among
+them: it would clash with the module :mod:`sim.simulate` (use
+``from sim.simulate import simulate``).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ _EXPORTS = {
     "TrueRobot": "sim.truth",
     "Scenario": "sim.scenarios", "get_scenario": "sim.scenarios",
     "Mechanism": "sim.placement",
-    "simulate": "sim.simulate", "simulate_pools": "sim.simulate",
+    "simulate_pools": "sim.simulate",
     "measure_poses": "sim.simulate",
     "DataSet": "sim.dataset", "load_dataset": "sim.dataset", "write_dataset": "sim.dataset",
     "encoder_angles": "sim.dataset", "measured_poses": "sim.dataset",
@@ -40,6 +42,6 @@ if TYPE_CHECKING:
     from sim.placement import Mechanism
     from sim.render import render_image
     from sim.scenarios import Scenario, get_scenario
-    from sim.simulate import measure_poses, simulate, simulate_pools
+    from sim.simulate import measure_poses, simulate_pools
     from sim.truth import TrueRobot
     from sim.truth_record import TruthRecord

@@ -30,8 +30,8 @@ from sim.dataset import DataSet, poses_table
 from sim.kinematics import JOINT_RANGES
 from sim.placement import Mechanism
 from sim.scenarios import Scenario, get_scenario
-from sim.tracker import measure, rigid_fit
-from sim.truth import TrueRobot
+from sim.tracker import TrackerMeasurement, measure, rigid_fit
+from sim.truth import TrueRobot, true_marker_positions
 from sim.truth_record import TruthRecord
 
 log = logging.getLogger(__name__)
@@ -103,6 +103,42 @@ def measure_poses(mechanism: Mechanism, scenario: Scenario, commanded: np.ndarra
             counts[r] = counts.get(r, 0) + 1
     return Measurements(readings[keep], tracked.poses[keep], tracked.fit_error[keep],
                         tracked.markers[keep], theta[keep], counts)
+
+
+def measure_rigid(theta: np.ndarray, truth: TrueRobot, scenario: Scenario,
+                  rng: np.random.Generator) -> tuple[np.ndarray, TrackerMeasurement, np.ndarray]:
+    """Track and read poses of the rigid mechanism placed exactly (the fast path).
+
+    The analytic placement equals MuJoCo's exact placement (``sim.placement``); wire
+    settling, joint play and the wire-tension check are not simulated, so this is for many
+    candidate poses at once (the ``PoseSelection`` env's pools). :func:`measure_poses` is
+    the full path.
+
+    Parameters
+    ----------
+    theta : ndarray, shape (n, 4)
+        Physical joint angles J1, J2, J4, J5 (rad).
+    truth : TrueRobot
+        The robot measured.
+    scenario : Scenario
+        Tracker and encoder models.
+    rng : numpy.random.Generator
+        Tracker noise first, then encoder noise.
+
+    Returns
+    -------
+    readings : ndarray, shape (n, 4)
+        Encoder readings (rad).
+    tracked : TrackerMeasurement
+        Every pose, visible or not.
+    keep : ndarray of bool, shape (n,)
+        Visible and within the tracker's fit-error cut-off.
+    """
+    markers, bodies = true_marker_positions(theta, truth)
+    tracked = measure(markers, bodies, rng, scenario.tracker)
+    keep = tracked.passes_filter(scenario.tracker.cutoff_mm)
+    readings = scenario.encoder.read(theta, truth.offsets, rng)
+    return readings, tracked, keep
 
 
 def joint_play(markers: np.ndarray, anchors: np.ndarray, axes: np.ndarray, play: float,

@@ -32,6 +32,10 @@ def test_exports_resolve_and_match_type_checking_imports(package):
     for name, source in exports.items():
         assert getattr(module, name) is getattr(importlib.import_module(source), name)
     assert sorted(dir(module)) == sorted(exports)
+    # a name equal to a submodule's would be replaced by the module once that is imported
+    submodules = {p.stem for p in (ROOT / package).iterdir()
+                  if p.suffix == ".py" or (p / "__init__.py").exists()}
+    assert not submodules & set(exports)
 
 
 def test_unknown_name_is_an_attribute_error():

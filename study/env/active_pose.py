@@ -2,26 +2,19 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
 from sim.kinematics import JOINT_RANGES
 from sim.placement import Mechanism
-from sim.simulate import joint_play
-from sim.tracker import measure, rigid_fit
-from study.env.pose_selection import (
-    LOG_SV_RANGE,
-    InformationState,
-    configure,
-    episode_outcome,
-)
+from sim.simulate import measure_poses
+from study.env.base import LOG_SV_RANGE, CalibrationEnv, episode_outcome, normalise_angles
 from study.identification.conventions import DEFAULT_PRESET, Conventions
 
 
-class ActivePoseEnv(gym.Env):
+class ActivePoseEnv(CalibrationEnv):
     """Active calibration with a continuous pose choice.
 
     ## Description
@@ -59,16 +52,13 @@ class ActivePoseEnv(gym.Env):
     - v0: initial version.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["ansi", "rgb_array"],
-                                          "render_fps": 4}
-
     def __init__(self, k: int = 15, scenario: str = "clean", criterion: str = "O1",
                  spectrum: str | None = None, reward_mode: str = "index",
                  invalid_action_penalty: float = -1.0, failure_penalty: float = 100.0,
                  max_steps: int | None = None, render_mode: str | None = None,
                  conventions: str | Conventions = DEFAULT_PRESET) -> None:
-        configure(self, k, scenario, criterion, spectrum, reward_mode, invalid_action_penalty,
-                  failure_penalty, max_steps, render_mode, conventions)
+        self._configure(k, scenario, criterion, spectrum, reward_mode, invalid_action_penalty,
+                        failure_penalty, max_steps, render_mode, conventions)
         self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         self.observation_space = spaces.Dict({
             "measured": spaces.Box(-1.0, 1.0, (self.k, 4), np.float32),
@@ -86,44 +76,22 @@ class ActivePoseEnv(gym.Env):
         self.theta: list[np.ndarray] = []
         self.readings: list[np.ndarray] = []
         self.poses: list[np.ndarray] = []
-        self.state = InformationState(self.criterion, self.spectrum)
-        self.steps = 0
-        self._done = False
+        self._start_episode()
         self.rejected: dict[str, int] = {}
         return self._observation(), self._info()
 
     def _measure(self, theta: np.ndarray) -> tuple[str, np.ndarray | None, np.ndarray | None]:
-        mech = self._mechanism
-        sc = self.scenario
-        placement = (mech.place_compliant(theta[None], wires=True) if sc.compliant
-                     else mech.place_exact(theta[None]))
-        if not placement.accepted[0]:
-            return placement.reasons[0], None, None
-        if not sc.compliant and not mech.wire_tensions(placement.qpos)[1][0]:
-            return "no feasible wire tension", None, None
-        markers = placement.markers
-        if sc.joint_play_deg > 0:
-            anchors, axes = mech.joint_axes(placement.qpos)
-            markers = joint_play(markers, anchors, axes, np.radians(sc.joint_play_deg),
-                                 self.np_random)
-        body, _ = rigid_fit(self.truth.markers, markers)
-        tracked = measure(markers, body, self.np_random, sc.tracker)
-        if not tracked.visible[0]:
-            return "not visible to the tracker", None, None
-        if not tracked.passes_filter(sc.tracker.cutoff_mm)[0]:
-            return "fit error above the cut-off", None, None
-        settled = placement.qpos[:, [0, 1, 3, 4]]        # the encoders sit on the joints
-        reading = sc.encoder.read(settled, self.truth.offsets, self.np_random)[0]
-        return "", reading, tracked.poses[0]
+        """Measure one commanded pose: ``(rejection reason or "", reading, tracker pose)``."""
+        assert self._mechanism is not None
+        got = measure_poses(self._mechanism, self.scenario, theta[None], self.np_random)
+        if got.rejected:
+            return next(iter(got.rejected)), None, None
+        return "", got.readings[0], got.poses[0]
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool,
                                                 dict[str, Any]]:
         """Command the pose ``action`` and measure it."""
-        if self._mechanism is None:
-            raise RuntimeError("call reset() before step()")
-        if self._done:
-            raise RuntimeError("the episode is over (terminated or truncated); call reset() "
-                               "before step()")
+        self._check_can_step(self._mechanism is not None)
         a = np.clip(np.asarray(action, dtype=float).reshape(4), -1.0, 1.0)
         lo, hi = JOINT_RANGES[:, 0], JOINT_RANGES[:, 1]
         theta = lo + (a + 1.0) * 0.5 * (hi - lo)
@@ -141,16 +109,10 @@ class ActivePoseEnv(gym.Env):
             gain = self.state.add(block.T @ block)
             if self.reward_mode == "index":
                 reward = gain
-        terminated = len(self.theta) >= self.k
-        truncated = not terminated and self.steps >= self.max_steps
-        self._done = terminated or truncated
         info = self._info()
         info["rejected_reason"] = reason
-        if terminated and self.reward_mode == "accuracy":
-            outcome = self._calibrate()
-            info.update(outcome)
-            reward = -outcome["true_translation_mm"]
-        return self._observation(), float(reward), terminated, truncated, info
+        reward, terminated, truncated = self._end_of_step(len(self.theta), reward, info)
+        return self._observation(), reward, terminated, truncated, info
 
     def _calibrate(self) -> dict[str, Any]:
         outcome, _ = episode_outcome(np.array(self.readings), np.array(self.poses),
@@ -160,9 +122,7 @@ class ActivePoseEnv(gym.Env):
     def _observation(self) -> dict[str, np.ndarray]:
         measured = np.zeros((self.k, 4), dtype=np.float32)
         if self.theta:
-            lo, hi = JOINT_RANGES[:, 0], JOINT_RANGES[:, 1]
-            t = np.array(self.theta)
-            measured[: len(t)] = np.clip(2 * (t - lo) / (hi - lo) - 1, -1, 1)
+            measured[: len(self.theta)] = np.clip(normalise_angles(np.array(self.theta)), -1, 1)
         return {"measured": measured, "log_singular_values": self.state.log_sv.copy(),
                 "progress": np.array([len(self.theta) / self.k], dtype=np.float32)}
 
@@ -170,14 +130,9 @@ class ActivePoseEnv(gym.Env):
         return {"index": float(self.state.value), "measured": len(self.theta),
                 "attempts": self.steps}
 
-    def render(self) -> str | np.ndarray | None:
-        """``ansi``: a status line; ``rgb_array``: the mechanism at the last measured pose."""
-        if self.render_mode == "ansi":
-            return (f"ActivePose-v0 | measured {len(self.theta)}/{self.k} | {self.criterion} "
-                    f"{self.state.value:.5g} | rejected {self.rejected}\n")
-        if self.render_mode == "rgb_array":
-            from sim.render import render_image
+    def _status(self) -> str:
+        return (f"ActivePose-v0 | measured {len(self.theta)}/{self.k} | {self.criterion} "
+                f"{self.state.value:.5g} | rejected {self.rejected}\n")
 
-            theta = self.theta[-1] if self.theta else np.zeros(4)
-            return render_image(np.degrees(theta), self.truth, width=320, height=240)
-        return None
+    def _last_theta(self) -> np.ndarray:
+        return self.theta[-1] if self.theta else np.zeros(4)

@@ -41,12 +41,10 @@ from study.selection import (
     BOUNDED_CRITERIA,
     Problem,
     SelectionResult,
-    elimination,
-    exchange,
     exhaustive_all,
-    greedy,
     random_subsets,
     relaxation_bound,
+    run_search,
 )
 from study.selection.subsets import evaluate_subsets
 
@@ -216,7 +214,8 @@ def run_case(spec: CaseSpec, pool: pd.DataFrame, verification: pd.DataFrame,
     seconds["criteria"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    elim = {c: elimination(problem.with_criterion(c), spec.k) for c in CRITERIA}
+    elim = {c: run_search(problem.with_criterion(c), spec.k, "elimination")
+            for c in CRITERIA}
     seconds["elimination"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     random_best, random_sets = {}, {}
@@ -230,9 +229,10 @@ def run_case(spec: CaseSpec, pool: pd.DataFrame, verification: pd.DataFrame,
         exhaustive = exhaustive_all(problem, spec.k, progress=progress)
         seconds["exhaustive"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    greedy_results = {c: greedy(problem.with_criterion(c), spec.k) for c in CRITERIA}
-    exchange_results = {c: exchange(problem.with_criterion(c), spec.k,
-                                    start=elim[c].selected) for c in CRITERIA}
+    greedy_results = {c: run_search(problem.with_criterion(c), spec.k, "greedy")
+                      for c in CRITERIA}
+    exchange_results = {c: run_search(problem.with_criterion(c), spec.k, "exchange",
+                                      start=elim[c].selected) for c in CRITERIA}
     bounds = {c: relaxation_bound(problem.with_criterion(c), spec.k)[0]
               for c in BOUNDED_CRITERIA}
     seconds["greedy, exchange, bounds"] = time.perf_counter() - t0

@@ -24,7 +24,7 @@ import pandas as pd
 from sim.errors import RankDeficientError
 from study.calibration import DEFAULT_OBJECTIVE
 from study.identification.conventions import Conventions, get_conventions
-from study.selection import SEARCHES
+from study.selection import check_search
 
 #: A selection rule: ``rule(blocks (n, 6, p), k, rng) -> k pose positions``.
 SelectionRule = Callable[[np.ndarray, int, np.random.Generator], Iterable[int]]
@@ -93,9 +93,8 @@ class TrialSpec:
                              f"{list(OBJECTIVES)}")
         for c in self.criteria:
             check_criterion(c)
-        unknown = [s for s in self.searches if s not in SEARCHES]
-        if unknown:
-            raise ValueError(f"unknown search(es) {unknown}; choose from {list(SEARCHES)}")
+        for search in self.searches:
+            check_search(search)
         if not 1 <= self.k <= self.pool:
             raise ValueError(f"k={self.k} must be between 1 and the pool size {self.pool}")
         missing = [r for r in self.rules if r not in RULES]
@@ -166,14 +165,7 @@ def run_trial(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]
     from sim.simulate import simulate_pools
     from study.calibration.accuracy import grid_for_record, truth_from_record
     from study.calibration.outcome import calibration_outcome
-    from study.selection import (
-        Problem,
-        elimination,
-        exchange,
-        exhaustive_all,
-        greedy,
-        random_search,
-    )
+    from study.selection import Problem, SelectionResult, exhaustive_all, run_search
     from study.selection import subsets as subset_module
 
     subset_module.N_THREADS = 1            # one trial per core: no nested threads
@@ -222,21 +214,17 @@ def run_trial(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]
                       if "exhaustive" in spec.searches else None)
         for criterion in spec.criteria:
             pc = problem.with_criterion(criterion)
-            results = {}
+            results: dict[str, SelectionResult] = {}
             for search in spec.searches:
-                if search == "elimination":
-                    results[search] = elimination(pc, spec.k)
-                elif search == "random":
-                    results[search] = random_search(pc, spec.k, search_rng,
-                                                    spec.random_iterations)
-                elif search == "exhaustive":
+                if search == "exhaustive":          # one pass served every criterion
                     results[search] = exhaustive[criterion.upper()]
-                elif search == "greedy":
-                    results[search] = greedy(pc, spec.k)
-                else:
-                    start = results["elimination"].selected if "elimination" in results else (
-                        elimination(pc, spec.k).selected)
-                    results[search] = exchange(pc, spec.k, start=start)
+                    continue
+                options = {}
+                if search == "exchange":            # from elimination's subset
+                    options["start"] = (results["elimination"] if "elimination" in results
+                                        else run_search(pc, spec.k, "elimination")).selected
+                results[search] = run_search(pc, spec.k, search, rng=search_rng,
+                                             iterations=spec.random_iterations, **options)
             for search, result in results.items():
                 rows.append(_row(trial, data_seed, conv.label, search, criterion.upper(),
                                  float(result.value), evaluate(result.selected)))

@@ -1,0 +1,198 @@
+"""What both environments share: settings, the information state, the episode's outcome."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+
+from sim.errors import RankDeficientError
+from sim.kinematics import JOINT_RANGES
+from sim.scenarios import Scenario, get_scenario
+from sim.truth import TrueRobot
+from study.identification.conventions import DEFAULT_PRESET, Conventions, get_conventions
+from study.identification.indices import (
+    CRITERIA,
+    check_criterion,
+    check_spectrum,
+    criterion_of_spectrum,
+)
+
+#: Range of the observed log10 singular values; zero singular values sit at the bottom.
+LOG_SV_RANGE = (-12.0, 12.0)
+REWARD_MODES: tuple[str, ...] = ("index", "accuracy")
+
+
+class CalibrationEnv(gym.Env):
+    """Base of the active-calibration environments: settings, checks and rendering.
+
+    Subclasses call :meth:`_configure` first in ``__init__``.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["ansi", "rgb_array"],
+                                          "render_fps": 4}
+    k: int
+    scenario: Scenario
+    criterion: str
+    conventions: Conventions
+    spectrum: str
+    reward_mode: str
+    invalid_action_penalty: float
+    failure_penalty: float
+    max_steps: int
+    truth: TrueRobot
+    state: InformationState
+    steps: int
+    _done: bool
+
+    def _configure(self, k: int, scenario: str, criterion: str, spectrum: str | None,
+                   reward_mode: str, invalid_action_penalty: float, failure_penalty: float,
+                   max_steps: int | None, render_mode: str | None,
+                   conventions: str | Conventions = DEFAULT_PRESET) -> None:
+        """Check and store the settings both environments share (one-line errors)."""
+        if reward_mode not in REWARD_MODES:
+            raise ValueError(f"unknown reward_mode {reward_mode!r}; use one of "
+                             f"{list(REWARD_MODES)}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"unknown render_mode {render_mode!r}; use "
+                             f"{self.metadata['render_modes']} or None")
+        if k < 3:
+            raise ValueError(f"k={k} must be at least 3 (18 parameters, 6 rows per pose)")
+        self.k = int(k)
+        self.scenario = get_scenario(scenario)
+        self.criterion = check_criterion(criterion)
+        if spectrum is not None:
+            check_spectrum(spectrum)
+        self.conventions = get_conventions(conventions, spectrum=spectrum)
+        self.spectrum = self.conventions.spectrum
+        self.reward_mode = reward_mode
+        self.invalid_action_penalty = float(invalid_action_penalty)
+        self.failure_penalty = float(failure_penalty)
+        self.max_steps = int(max_steps or 3 * k)
+        self.render_mode = render_mode
+
+    def _start_episode(self) -> None:
+        """Nothing measured, no steps taken."""
+        self.state = InformationState(self.criterion, self.spectrum)
+        self.steps = 0
+        self._done = False
+
+    def _check_can_step(self, ready: bool) -> None:
+        if not ready:
+            raise RuntimeError("call reset() before step()")
+        if self._done:
+            raise RuntimeError("the episode is over (terminated or truncated); call reset() "
+                               "before step()")
+
+    def _end_of_step(self, measured: int, reward: float, info: dict[str, Any]
+                     ) -> tuple[float, bool, bool]:
+        """Termination, truncation and, at the end in accuracy mode, the final reward."""
+        terminated = measured >= self.k
+        truncated = not terminated and self.steps >= self.max_steps
+        self._done = terminated or truncated
+        if terminated and self.reward_mode == "accuracy":
+            outcome = self._calibrate()
+            info.update(outcome)
+            reward = -outcome["true_translation_mm"]
+        return float(reward), terminated, truncated
+
+    def _calibrate(self) -> dict[str, Any]:
+        raise NotImplementedError
+
+    def _status(self) -> str:
+        raise NotImplementedError
+
+    def _last_theta(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def render(self) -> str | np.ndarray | None:  # type: ignore[override]
+        """``ansi``: a status line; ``rgb_array``: the mechanism at the last measured pose."""
+        if self.render_mode == "ansi":
+            return self._status()
+        if self.render_mode == "rgb_array":
+            from sim.render import render_image
+
+            return render_image(np.degrees(self._last_theta()), self.truth, width=320,
+                                height=240)
+        return None
+
+
+class InformationState:
+    """The measured poses' information matrix, its log singular values and criterion value.
+
+    Parameters
+    ----------
+    criterion : str
+        ``"O1"`` .. ``"O5"``.
+    spectrum : str
+        ``"singular"`` or ``"gram"``.
+    n_params : int
+        Columns of the identification Jacobian.
+    """
+
+    def __init__(self, criterion: str, spectrum: str, n_params: int = 18) -> None:
+        self.column = CRITERIA.index(criterion)
+        self.spectrum = spectrum
+        self.n_params = n_params
+        self.reset()
+
+    def reset(self) -> None:
+        """Nothing measured."""
+        self.matrix = np.zeros((self.n_params, self.n_params))
+        self.value = 0.0
+        self.log_sv = np.full(self.n_params, LOG_SV_RANGE[0], dtype=np.float32)
+
+    def add(self, info: np.ndarray) -> float:
+        """Add one pose's information matrix ``(p, p)``; return the gain in the criterion.
+
+        While the set is rank deficient its criterion counts as 0.
+        """
+        self.matrix = self.matrix + info
+        lam = np.maximum(np.linalg.eigvalsh(self.matrix), 1e-300)
+        value = criterion_of_spectrum(lam, self.column, self.spectrum)
+        self.log_sv = np.clip(0.5 * np.log10(lam), *LOG_SV_RANGE).astype(np.float32)
+        new_value = value if value == value else 0.0        # NaN (rank deficient) -> 0
+        gain, self.value = new_value - self.value, new_value
+        return gain
+
+
+def episode_outcome(readings: np.ndarray, poses: np.ndarray, truth: Any,
+                    failure_penalty: float) -> tuple[dict[str, Any], Any]:
+    """Calibrate on measured poses and score the result against the true robot.
+
+    Parameters
+    ----------
+    readings : ndarray, shape (n, 4)
+        Encoder readings (rad).
+    poses : ndarray, shape (n, 4, 4)
+        Tracker poses (mm).
+    truth : TrueRobot
+        The episode's robot.
+    failure_penalty : float
+        Reported as the true translation error (mm) when the poses cannot be calibrated.
+
+    Returns
+    -------
+    outcome : dict
+        ``calibrated``, ``true_translation_mm``, ``true_rotation_deg``.
+    parameters : Parameters or None
+        The identified parameters (None if calibration was impossible).
+    """
+    from study.calibration.accuracy import AccuracyGrid
+    from study.calibration.outcome import calibration_outcome
+
+    try:
+        out = calibration_outcome(readings, poses, grid=AccuracyGrid(truth, 4))
+    except RankDeficientError:                  # these poses cannot be calibrated
+        return {"calibrated": False, "true_translation_mm": float(failure_penalty),
+                "true_rotation_deg": 0.0}, None
+    acc = out.true_accuracy
+    return {"calibrated": True, "true_translation_mm": acc.translation_mm,
+            "true_rotation_deg": acc.rotation_deg}, out.result.parameters
+
+
+def normalise_angles(theta: np.ndarray) -> np.ndarray:
+    """Joint angles (rad) mapped to [-1, 1] over the joint ranges (float32)."""
+    lo, hi = JOINT_RANGES[:, 0], JOINT_RANGES[:, 1]
+    return (2.0 * (theta - lo) / (hi - lo) - 1.0).astype(np.float32)
