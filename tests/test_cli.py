@@ -5,6 +5,7 @@ import sys
 import pytest
 
 from study.cli import main
+from study.cli import main as cli_main
 
 
 def test_model_json(capsys):
@@ -58,10 +59,30 @@ def test_render_writes_a_png(tmp_path):
     assert image[..., :3].std() > 0.01        # not a blank frame
 
 
+def _can_render() -> bool:
+    from sim.render import render_image
+
+    try:
+        render_image(width=32, height=24)
+    except Exception:
+        return False
+    return True
+
+
 def test_every_command_has_a_working_success_path(tmp_path, capsys):
-    """Smoke: simulate -> calibrate -> select, reproduce, montecarlo (and its resume),
-    env-eval and a benchmark, each through the CLI entry point."""
+    """Smoke: simulate -> calibrate -> select, reproduce, montecarlo (and its resume, and a
+    k-sweep), env-eval, model, render and a benchmark, each through the CLI entry point;
+    import-ndi's success path is in test_ndi.py. A command added without a smoke run here
+    fails the last assertion."""
     import json
+
+    from study.cli import COMMANDS, build_parser
+
+    ran = set()
+
+    def main(argv):
+        ran.add(argv[0])
+        return cli_main(argv)
 
     ds = tmp_path / "ds"
     assert main(["simulate", "--scenario", "clean", "--poses", "12", "--verification", "5",
@@ -90,3 +111,20 @@ def test_every_command_has_a_working_success_path(tmp_path, capsys):
     assert main(["bench", "calibrate", "--repeats", "1", "--json"]) == 0
     bench = json.loads(capsys.readouterr().out)
     assert bench["name"] == "calibrate" and bench["rows"][0]["median_s"] > 0
+    sweep = ["montecarlo", "--k-sweep", "--scenario", "clean", "--trials", "2", "--workers",
+             "1", "--sweep-pool", "12", "--sweep-ks", "4", "8", "--out", str(tmp_path / "sw")]
+    assert main(sweep) == 0
+    assert (tmp_path / "sw" / "sweep.csv").exists() and (tmp_path / "sw" / "summary.md").exists()
+    assert main(["model", "--poses", "30"]) == 0
+    assert "rank of 'paper18': 18 of 18" in capsys.readouterr().out
+    png = tmp_path / "robot.png"
+    status = main(["render", "--out", str(png), "--width", "64", "--height", "48"])
+    if _can_render():
+        assert status == 0 and png.stat().st_size > 0, capsys.readouterr().err
+    else:                               # no OpenGL here: one line that says so, no file
+        assert status != 0 and capsys.readouterr().err.count("\n") == 1
+        assert not png.exists()
+    commands = {m.__name__.rsplit(".", 1)[1].replace("_", "-") for m in COMMANDS}
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    assert set(sub.choices) == commands
+    assert commands - ran == {"import-ndi"}

@@ -164,7 +164,6 @@ def test_internal_errors_and_interrupts_are_one_line(monkeypatch, capsys):
     def interrupted(args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "cmd_model", boom)
     parser = cli.build_parser
     monkeypatch.setattr(cli, "build_parser", lambda: _with(parser(), "model", boom))
     assert cli.main(["model"]) == 1

@@ -138,3 +138,20 @@ def write_summary(out: Path, table: pd.DataFrame, scenario: str, command: str,
     with replaced_atomically(out / "summary.md") as path:
         path.write_text("\n".join(lines) + "\n")
     return answer
+
+
+def write_sweep_summary(out: Path, summary: pd.DataFrame, scenario: str, trials: int,
+                        command: str, conventions: Sequence[Any], objective: str) -> Path:
+    """Write the k-sweep's ``summary.md`` (``summary`` from ``sweep_summary``); return it."""
+    text = (f"# k-sweep: {scenario} scenario, {trials} trials\n\nCommand: "
+            f"`{command}`\n\n" + "".join(f"- conventions `{c.label}`: {c.describe()}\n"
+                                         for c in conventions)
+            + f"- calibration objective: {objective}\n\nTrue accuracy (translation, "
+            "mm) against the number of poses; mean with a 95 % bootstrap interval; each "
+            "criterion's elimination order against the random order at the same k: "
+            "median paired difference (negative = better), Wilcoxon signed-rank, "
+            "Holm-corrected over all rows.\n\n"
+            + summary.to_markdown(index=False, floatfmt=".4g") + "\n\n![sweep](sweep.png)\n")
+    with replaced_atomically(out / "summary.md") as path:
+        path.write_text(text)
+    return out / "summary.md"

@@ -104,3 +104,10 @@ CALIBRATION_SPREAD = {
           "Max": ((25.90, 6.91, 7.72), (3.53, 2.49, 1.44)),
           "Min": ((24.51, 4.60, 6.57), (2.72, 1.27, 1.32))},
 }
+
+
+def full_set_text(case: str = "A") -> str:
+    """The paper's full-set calibration row as ``"25.36 / 6.24 / 7.08 mm, 2.77 / ... deg"``."""
+    translation, rotation = CALIBRATION[case]["Full set"]
+    return (" / ".join(f"{v:.2f}" for v in translation) + " mm, "
+            + " / ".join(f"{v:.2f}" for v in rotation) + " deg")

@@ -214,7 +214,7 @@ def _markdown(study: StudyResult, tables: list[Table], info: dict, command: str,
                   f"{a['translation_mm']['verification']:.2f} mm, rotation "
                   f"{a['rotation_deg']['initial']:.2f} / {a['rotation_deg']['final']:.2f} / "
                   f"{a['rotation_deg']['verification']:.2f} deg (initial / final / "
-                  f"verification); paper 25.36 / 6.24 / 7.08 mm, 2.77 / 1.18 / 1.45 deg: "
+                  f"verification); paper {paper_values.full_set_text()}: "
                   f"{verdict} +-25 % for every value.",
                   f"- True accuracy of that calibration: "
                   f"{a['true_accuracy']['translation_mm']:.2f} mm, "

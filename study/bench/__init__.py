@@ -1,0 +1,28 @@
+"""Benchmarks: medians over repeats, with a plain reference measured in the same run.
+
+Each benchmark returns a :class:`~study.bench.timing.BenchResult`; the CLI prints it.
+Machines here are shared and noisy, so the numbers that matter are medians and the ratio
+against the reference.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from study.bench.kernels import bench_kinematics, bench_select
+from study.bench.pipeline import (
+    bench_calibrate,
+    bench_env,
+    bench_montecarlo,
+    bench_sim,
+    bench_zscores,
+)
+from study.bench.timing import BenchResult, median_time
+
+#: Every benchmark by the name ``python -m study bench NAME`` takes.
+BENCHMARKS: dict[str, Callable[..., BenchResult]] = {
+    "kinematics": bench_kinematics, "select": bench_select, "calibrate": bench_calibrate,
+    "sim": bench_sim, "montecarlo": bench_montecarlo, "env": bench_env, "zscores": bench_zscores,
+}
+
+__all__ = ["BENCHMARKS", "BenchResult", "median_time"]

@@ -1,0 +1,47 @@
+"""``python -m study calibrate``.
+
+Calibrate on a data set; verify and compare with the truth when available.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+from sim.parameters import DEFAULT_MODEL, MODELS
+from study.cli.common import (
+    add_objective_argument,
+)
+
+
+def add_parser(sub: Any) -> None:
+    """Register the command's parser on the subparsers ``sub``."""
+    from study.calibration import DEFAULT_OBJECTIVE
+
+    p = sub.add_parser("calibrate", help="calibrate, verify and (simulated data) compare "
+                                         "with the truth",
+                       description="Nonlinear least-squares calibration on DIR/poses.csv; "
+                                   "verification on DIR/verification.csv if present; "
+                                   "recovery and true accuracy if DIR/truth.json exists.")
+    p.add_argument("dataset", help="data set folder")
+    p.add_argument("--poses", help="pose ids to calibrate on, e.g. 0,2,5-9 (default: all)")
+    p.add_argument("--model", choices=sorted(MODELS), default=DEFAULT_MODEL,
+                   help="calibration model (default: %(default)s)")
+    add_objective_argument(p, DEFAULT_OBJECTIVE)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Calibrate on a data set; verify and compare with the truth when available."""
+    from study.identification.dataset_blocks import parse_ids
+    from study.reporting.calibration_report import calibration_report, format_report
+
+    ids = parse_ids(args.poses) if args.poses else None
+    report = calibration_report(args.dataset, ids, args.model, args.objective)
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        print(format_report(report))
+    return 0

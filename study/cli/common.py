@@ -1,0 +1,88 @@
+"""What every command shares: the error type, the parser class, shared options, checks."""
+
+from __future__ import annotations
+
+import argparse
+
+from sim.errors import InputError
+from study.identification.conventions import Conventions
+
+
+class UsageError(InputError):
+    """A problem with the user's command line; reported as one line, exit status 2."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on stderr (exit status 2)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        """Print ``message`` as one line and exit with status 2."""
+        self.exit(2, f"error: {message} (see {self.prog} --help)\n")
+
+
+def one_convention(conventions: list[Conventions]) -> Conventions:
+    """The single conventions preset of a command that takes one."""
+    if len(conventions) != 1:
+        raise UsageError("this command takes one --conventions preset; montecarlo takes a "
+                         "comma-separated list")
+    return conventions[0]
+
+
+def convention_options(conv: Conventions) -> str:
+    """The options that reproduce ``conv`` on the command line."""
+    from study.identification.conventions import FIELDS, PRESETS
+
+    if conv.name != "custom":
+        return f"--conventions {conv.name}"
+    values = " ".join(f"--{f.replace('_', '-')} {getattr(conv, f)}" for f in FIELDS)
+    return f"--conventions {next(iter(PRESETS))} {values}"
+
+
+def add_force(parser: argparse.ArgumentParser) -> None:
+    """``--force``: replace an output that is not this command's own."""
+    parser.add_argument("--force", action="store_true",
+                        help="replace an existing output that is not this command's own "
+                             "output for the same inputs")
+
+
+def add_objective_argument(parser: argparse.ArgumentParser, default: str) -> None:
+    """``--objective weighted|unweighted`` (see study.calibration.fit)."""
+    from study.calibration import OBJECTIVES
+
+    parser.add_argument("--objective", choices=OBJECTIVES, default=default,
+                        help="calibration objective: weighted (noise-weighted least squares) | "
+                             "unweighted (the paper's plain sum of squared pose errors, m and "
+                             "rad); default: %(default)s")
+
+
+#: Largest pose count a command simulates or stacks (about 1 GB of blocks at 1e6 poses).
+MAX_POSES = 1_000_000
+#: Largest worker count (processes beyond this only add start-up time on one machine).
+MAX_WORKERS = 256
+
+
+def check_common(args: argparse.Namespace) -> None:
+    """Checks every command shares: counts, seeds, workers, sizes (before any work)."""
+    for name in ("poses", "repeats", "trials", "episodes"):
+        value = getattr(args, name, None)
+        if isinstance(value, int) and value <= 0:
+            raise UsageError(f"--{name} must be a positive integer, got {value}")
+    for name in ("poses", "verification", "sweep_pool"):
+        value = getattr(args, name, None)
+        if isinstance(value, int) and value > MAX_POSES:
+            raise UsageError(f"--{name.replace('_', '-')} {value:,} is more than the "
+                             f"{MAX_POSES:,} poses this machine can hold; use fewer")
+    seed = getattr(args, "seed", None)
+    if isinstance(seed, int) and seed < 0:
+        raise UsageError(f"--seed must be >= 0, got {seed}")
+    workers = getattr(args, "workers", None)
+    if workers is not None and not 1 <= workers <= MAX_WORKERS:
+        raise UsageError(f"--workers must be between 1 and {MAX_WORKERS}, got {workers}")
+    out = getattr(args, "out", None)
+    if isinstance(out, str) and not out.strip():
+        raise UsageError("--out is empty; give a folder or file name")
+
+
+def one_line(exc: BaseException) -> str:
+    """An exception's message on one line (its type name if it has none)."""
+    return " ".join(str(exc).split()) or type(exc).__name__

@@ -1,0 +1,82 @@
+"""``python -m study model``.
+
+Print the parameter table and the identifiability result of a calibration model.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+import pandas as pd
+
+from sim.parameters import DEFAULT_MODEL, MODELS, Parameters, get_model
+
+
+def add_parser(sub: Any) -> None:
+    """Register the command's parser on the subparsers ``sub``."""
+    p = sub.add_parser("model", help="parameter table and identifiability of a model",
+                       description="Print the calibration model's parameters (name, unit, "
+                                   "nominal) and its identifiability over random poses.")
+    p.add_argument("--model", choices=sorted(MODELS), default=DEFAULT_MODEL,
+                   help="calibration model (default: %(default)s)")
+    p.add_argument("--poses", type=int, default=200,
+                   help="random poses stacked for the rank test (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random poses")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+
+
+def _model_table(model_name: str) -> pd.DataFrame:
+    m = get_model(model_name)
+    nominal = Parameters.nominal()
+    return pd.DataFrame({
+        "name": m.parameter_names,
+        "unit": [s.unit for s in m.specs],
+        "nominal": [round(nominal[s.name] * s.display_factor, 6) for s in m.specs],
+        "group": [s.group for s in m.specs],
+        "meaning": [s.description for s in m.specs],
+    })
+
+
+def run(args: argparse.Namespace) -> int:
+    """Print the parameter table and the identifiability result of a calibration model."""
+    from study.identification.identifiability import analyse
+
+    report = analyse(args.model, n_poses=args.poses, seed=args.seed)
+    table = _model_table(args.model)
+    if args.json:
+        out = {
+            "model": report.model.name,
+            "n_parameters": report.model.n_parameters,
+            "rank": report.rank,
+            "full_column_rank": report.full_column_rank,
+            "identifiable_full": report.identifiable_full,
+            "n_chain_parameters": len(Parameters.nominal().vector),
+            "n_poses": report.n_poses,
+            "identifiable_set": list(report.identifiable_set),
+            "dropped": [{"name": d.name, "equivalent_to": d.combination}
+                        for d in report.dropped],
+            "parameters": table[["name", "unit", "nominal"]].to_dict(orient="records"),
+        }
+        print(json.dumps(out, indent=2))
+        return 0
+    m = report.model
+    print(f"Calibration model '{m.name}': {m.description}")
+    print(f"{m.n_parameters} parameters (lengths in mm, angles in deg; internal units mm, rad)\n")
+    print(table.to_markdown(index=False))
+    sv = report.model_singular_values
+    print(f"\nIdentifiability over {report.n_poses} random poses in the joint ranges "
+          "(stacked Jacobian at nominal, unit-norm columns):")
+    print(f"  rank of '{m.name}': {report.rank} of {m.n_parameters} "
+          f"({'full column rank' if report.full_column_rank else 'RANK DEFICIENT'}); "
+          f"condition number {sv[0] / sv[-1]:.3g}")
+    print(f"  rank of the over-parameterised chain: {report.identifiable_full} of "
+          f"{len(Parameters.nominal().vector)}")
+    print("  dropped by the preference-order QR (and what reproduces their column):")
+    for d in report.dropped:
+        combo = ", ".join(f"{v:+.3f}*{k}" for k, v in d.combination.items())
+        print(f"    {d.name:8s} = {combo}")
+    print(f"  residual gap kept/dropped: {report.residual_gap:.1e}")
+    return 0

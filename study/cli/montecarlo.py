@@ -1,0 +1,107 @@
+"""``python -m study montecarlo``: run (or resume) a Monte-Carlo study and summarise it."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from study.cli.common import (
+    UsageError,
+    add_objective_argument,
+)
+
+
+def add_parser(sub: Any) -> None:
+    """Register the command's parser on the subparsers ``sub``."""
+    from study.calibration import DEFAULT_OBJECTIVE
+    from study.experiments.trials import CASES
+    from study.identification.conventions import add_arguments as add_convention_arguments
+
+    p = sub.add_parser("montecarlo", help="repeat the protocol over many robots, with "
+                                          "statistics (parallel, Dask, resumable)",
+                       description="Monte-Carlo study: every trial its own true robot, pool, "
+                                   "noise and random baseline from SeedSequence(S).spawn(N); "
+                                   "resumable; writes OUT/trials.csv, trials.parquet and "
+                                   "summary.md.")
+    p.add_argument("--case", default="15of20", choices=sorted(CASES),
+                   help="k of pool (default: %(default)s)")
+    p.add_argument("--scenario", default="paper", help="clean|paper")
+    p.add_argument("--trials", type=int, required=True, help="number of trials")
+    p.add_argument("--seed", type=int, default=0, help="root seed")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local worker processes (default: all cores)")
+    p.add_argument("--dask", metavar="ADDRESS", help="run on a Dask scheduler, e.g. "
+                                                     "tcp://127.0.0.1:8786")
+    p.add_argument("--searches", default=None,
+                   help="comma-separated searches (default elimination,random and, for "
+                        "15of20, exhaustive)")
+    add_convention_arguments(p, several=True)
+    add_objective_argument(p, DEFAULT_OBJECTIVE)
+    p.add_argument("--k-sweep", action="store_true",
+                   help="true accuracy against k for random selection and each criterion")
+    p.add_argument("--sweep-pool", type=int, default=200, help="pool of the k-sweep")
+    p.add_argument("--sweep-ks", type=int, nargs="+",
+                   default=[4, 5, 6, 8, 10, 15, 20, 30, 50, 75, 100], help="k values")
+    p.add_argument("--out", required=True, help="study folder (resumed if it exists)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run (or resume) a Monte-Carlo study and summarise it."""
+    from sim.outputs import replaced_atomically
+    from study.experiments.montecarlo import run_study
+    from study.experiments.statistics import sweep_summary
+    from study.experiments.trials import CASES, SweepSpec, TrialSpec
+    from study.identification.conventions import from_arguments
+    from study.reporting.montecarlo_report import (
+        sweep_plot,
+        write_summary,
+        write_sweep_summary,
+    )
+
+    out = Path(args.out)
+    conventions = tuple(from_arguments(args))
+    if args.k_sweep:
+        spec = SweepSpec(scenario=args.scenario, pool=args.sweep_pool,
+                         ks=tuple(args.sweep_ks), conventions=conventions,
+                         objective=args.objective)
+    else:
+        pool, k = CASES[args.case]
+        text = args.searches if args.searches is not None else (
+            "elimination,random,exhaustive" if pool <= 20 else "elimination,random")
+        searches = tuple(s.strip() for s in text.split(","))
+        if not all(searches):
+            raise UsageError(f"--searches {text!r} has an empty name; give a comma-separated "
+                             "list such as elimination,random")
+        if pool > 20 and "exhaustive" in searches:
+            raise UsageError(f"exhaustive search is not feasible for --case {args.case} "
+                             "(about 1e29 subsets); drop it from --searches")
+        spec = TrialSpec(scenario=args.scenario, pool=pool, k=k, searches=searches,
+                         conventions=conventions, objective=args.objective)
+    report = run_study(spec, args.trials, args.seed, out, args.workers, args.dask,
+                       progress=True)
+    command = " ".join(["python -m study montecarlo", *sys.argv[2:]]) if sys.argv[1:2] == [
+        "montecarlo"] else "python -m study montecarlo ..."
+    print(f"{len(report.computed)} trials computed, {len(report.skipped)} already done; "
+          f"tables in {out}/trials.csv and {out}/trials.parquet")
+    if args.k_sweep:
+        summary = sweep_summary(report.table, args.seed)
+        with replaced_atomically(out / "sweep.csv") as path:
+            summary.to_csv(path, index=False, float_format="%.6g")
+        sweep_plot(summary, out / "sweep.png")
+        write_sweep_summary(out, summary, args.scenario, args.trials, command, conventions,
+                            args.objective)
+        print(summary.pivot_table(index="k", columns=["conventions", "method", "criterion"],
+                                  values="mean").to_markdown(floatfmt=".3f"))
+    else:
+        from study.experiments.statistics import robustness_table
+
+        answer = write_summary(out, report.table, args.scenario, command, args.seed,
+                               conventions, args.objective)
+        print(answer.to_markdown(index=False, floatfmt=".4g"))
+        print()
+        print(robustness_table(answer).to_markdown(index=False))
+    print(f"summary: {out}/summary.md")
+    return 0

@@ -1,0 +1,103 @@
+"""``python -m study reproduce``.
+
+Run the paper's study on the simulated robot and write the report.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from sim.parameters import DEFAULT_MODEL, MODELS
+from study.cli.common import (
+    add_force,
+    add_objective_argument,
+    convention_options,
+    one_convention,
+)
+
+
+def add_parser(sub: Any) -> None:
+    """Register the command's parser on the subparsers ``sub``."""
+    from study.calibration import PAPER_OBJECTIVE
+    from study.identification.conventions import add_arguments as add_convention_arguments
+
+    p = sub.add_parser("reproduce", help="the paper's whole study on the simulated robot "
+                                         "(the main job)",
+                       description="Regenerate the paper's Tables 1-15 on a simulated robot, "
+                                   "plus recovery, true accuracy, stronger searches, bounds "
+                                   "and figures, into OUT/report.md.")
+    p.add_argument("--scenario", default="paper", help="clean|paper (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="root seed (default: %(default)s)")
+    p.add_argument("--out", default="results", help="output folder (default: %(default)s)")
+    add_convention_arguments(p)
+    add_objective_argument(p, PAPER_OBJECTIVE)
+    p.add_argument("--model", choices=sorted(MODELS), default=DEFAULT_MODEL,
+                   help="calibration model (default: %(default)s)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--no-spread", action="store_true",
+                   help="skip the 10-robot seed-sensitivity table")
+    add_force(p)
+    p.set_defaults(func=run)
+
+
+def _earlier_report(folder: Path) -> bool:
+    """A results folder written by ``reproduce`` before output markers existed."""
+    try:
+        summary = json.loads((folder / "summary.json").read_text())
+        head = (folder / "report.md").read_text()[:40]
+    except (OSError, ValueError):
+        return False
+    return (isinstance(summary, dict) and "calibration_full_pool_case_a" in summary
+            and head.startswith("# Pose selection study"))
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the paper's study on the simulated robot and write the report."""
+    import time
+
+    from sim.outputs import output_folder
+    from sim.scenarios import get_scenario
+    from study.experiments.protocol import ProtocolConfig, run_protocol
+    from study.identification.conventions import from_arguments
+    from study.reporting import paper_values
+    from study.reporting.report import write_report
+
+    get_scenario(args.scenario)
+    conv = one_convention(from_arguments(args))
+    t0 = time.perf_counter()
+    config = ProtocolConfig(scenario=args.scenario, seed=args.seed, conventions=conv,
+                            model=args.model, objective=args.objective)
+    command = (f"python -m study reproduce --scenario {args.scenario} --seed {args.seed} "
+               f"--model {args.model} --objective {args.objective} "
+               + convention_options(conv))
+    inputs = {"command": command, "spread": not args.no_spread, "figures": not args.no_figures}
+    with output_folder(args.out, "reproduce", inputs, args.force,
+                       recognise=_earlier_report) as staging:
+        study = run_protocol(config, progress=True)
+        info = write_report(study, staging, command, spread_seeds=0 if args.no_spread else 10,
+                            figures=not args.no_figures, render=not args.no_figures)
+    total = time.perf_counter() - t0
+    a = info.get("calibration_full_pool_case_a", {})
+    print(f"study written to {args.out}/report.md ({args.scenario} scenario, seed {args.seed}; "
+          f"{conv.describe()}; objective {args.objective})")
+    if a:
+        t, r = a["translation_mm"], a["rotation_deg"]
+        print(f"  case A, full set of 20: translation {t['initial']:.2f} / {t['final']:.2f} / "
+              f"{t['verification']:.2f} mm, rotation {r['initial']:.2f} / {r['final']:.2f} / "
+              f"{r['verification']:.2f} deg (initial / final / verification)")
+        print(f"  paper {paper_values.full_set_text()}")
+    full, paper = info["indices_full_pool"], info["paper_indices_full_pool"]
+    for key in paper:
+        print(f"  {key.replace('_', ' ')} full-pool index / paper: " + ", ".join(
+            f"{c} {full[key][c] / paper[key][c]:.2f}" for c in full[key]))
+    v = info["calibration_vs_paper"]
+    print(f"  all {v['n']} calibration numbers vs paper: median ratio {v['median_ratio']:.2f}, "
+          f"{100 * v['within_30_percent']:.0f} % within 30 %")
+    if "elimination_equals_exhaustive" in info:
+        print(f"  elimination = exhaustive: {info['elimination_equals_exhaustive']}")
+    print("  time per part: " + ", ".join(f"{k} {v:.2f} s" for k, v in study.seconds.items()))
+    print(f"  total {total:.1f} s")
+    return 0

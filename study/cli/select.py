@@ -1,0 +1,126 @@
+"""``python -m study select``: select poses from blocks (a .npy file or a data set folder)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+import numpy as np
+
+from sim.parameters import DEFAULT_MODEL, MODELS
+from study.cli.common import (
+    UsageError,
+    add_force,
+    one_convention,
+    one_line,
+)
+
+
+def add_parser(sub: Any) -> None:
+    """Register the command's parser on the subparsers ``sub``."""
+    from study.identification.conventions import add_arguments as add_convention_arguments
+    from study.identification.indices import CRITERIA
+    from study.selection import SEARCHES
+
+    p = sub.add_parser(
+        "select", help="choose calibration poses by an observability index",
+        description="Choose k poses from per-pose identification Jacobian blocks, from a "
+                    ".npy file (used as given) or a data set folder (blocks at nominal).")
+    p.add_argument("dataset", nargs="?", help="data set folder with poses.csv")
+    p.add_argument("--blocks", metavar="FILE.npy",
+                   help="float array (n_poses, rows_per_pose, n_params)")
+    p.add_argument("-k", type=int, required=True, help="number of poses to select")
+    p.add_argument("--criterion", default="O1", type=str.upper, choices=CRITERIA,
+                   help="index to maximise (default: %(default)s)")
+    p.add_argument("--search", default="elimination", choices=SEARCHES,
+                   help="search (default: %(default)s)")
+    p.add_argument("--iterations", type=int, default=100,
+                   help="random subsets drawn by --search random (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the numpy Generator")
+    add_convention_arguments(p)
+    p.add_argument("--model", choices=sorted(MODELS), default=DEFAULT_MODEL,
+                   help="parameters of the blocks computed from a data set")
+    p.add_argument("--no-bound", action="store_true",
+                   help="skip the certified relaxation bound (O1, O3, O5)")
+    p.add_argument("--export-blocks", metavar="FILE.npy", help="also write the blocks used")
+    p.add_argument("--max-subsets", type=float, default=1e9,
+                   help="refuse an exhaustive search over more subsets (default: %(default)g, "
+                        "about 1.5 h)")
+    add_force(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+
+
+def _load_blocks(path: str) -> np.ndarray:
+    try:
+        arr = np.load(path, allow_pickle=False)
+    except FileNotFoundError:
+        raise UsageError(f"blocks file {path!r} not found") from None
+    except (ValueError, OSError, EOFError) as exc:
+        raise UsageError(f"blocks file {path!r} is not a readable .npy array "
+                         f"({one_line(exc)})") from None
+    if not isinstance(arr, np.ndarray) or arr.ndim != 3:
+        shape = getattr(arr, "shape", None)
+        raise UsageError(f"blocks file {path!r} must hold an array of shape (n_poses, "
+                         f"rows_per_pose, n_params), got shape {shape}")
+    if not np.issubdtype(arr.dtype, np.floating) and not np.issubdtype(arr.dtype, np.integer):
+        raise UsageError(f"blocks file {path!r} must hold numbers, got dtype {arr.dtype}")
+    return arr.astype(float)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Select poses from blocks (a .npy file or a data set folder)."""
+    from sim.outputs import check_output_file, output_file
+    from study.identification.conventions import from_arguments
+    from study.selection import select
+
+    criterion = args.criterion                   # checked by the parser (choices)
+    conv = one_convention(from_arguments(args))
+    if args.blocks and args.dataset:
+        raise UsageError("give either --blocks FILE.npy or a data set folder, not both")
+    if args.blocks:
+        blocks, source = _load_blocks(args.blocks), args.blocks
+        if (args.length_unit or args.row_weighting or args.column_scaling) is not None:
+            raise UsageError("--length-unit, --row-weighting and --column-scaling apply to "
+                             "blocks the harness computes from a data set; blocks from "
+                             "--blocks are used as given (only --spectrum applies)")
+        conventions = {"name": "as given", "length_unit": "as given",
+                       "spectrum": conv.spectrum, "row_weighting": "as given",
+                       "column_scaling": "as given"}
+    elif args.dataset:
+        from study.identification.dataset_blocks import dataset_blocks
+
+        ij = dataset_blocks(args.dataset, model=args.model, conventions=conv)
+        blocks, source, conventions = ij.blocks, args.dataset, conv.to_dict()
+    else:
+        raise UsageError("no input: give --blocks FILE.npy or a data set folder")
+    if args.iterations < 1:
+        raise UsageError(f"--iterations must be >= 1, got {args.iterations}")
+    if args.export_blocks is not None:
+        check_output_file(args.export_blocks, args.force)
+    rng = np.random.default_rng(args.seed)
+    options = {"max_subsets": args.max_subsets} if args.search == "exhaustive" else {}
+    result = select(blocks, args.k, criterion, args.search, rng=rng,
+                    iterations=args.iterations, spectrum=conv.spectrum,
+                    with_bound=not args.no_bound, progress=not args.json, **options)
+    if args.export_blocks is not None:
+        with output_file(args.export_blocks, args.force) as staging:
+            np.save(staging, blocks)
+    out = result.to_dict()
+    out.update({"source": source, "conventions": conventions, "seed": args.seed})
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"{result.search} search, {criterion}, {args.k} of {result.n_poses} poses from "
+          f"{source}; " + ", ".join(f"{k} {v}" for k, v in conventions.items()))
+    print(f"  value {result.value:.6g} (rank {result.rank})"
+          + (f", certified bound {result.bound:.6g}, gap {100 * result.gap:.3f}%"
+             if result.gap is not None else ""))
+    print(f"  selected (0-based): {out['selected']}")
+    label = "removed in order" if result.search == "elimination" else "not selected"
+    print(f"  {label} (0-based): {out['removed']}")
+    print(f"  {result.seconds * 1e3:.1f} ms, {result.evaluations} spectra evaluated")
+    if args.export_blocks:
+        print(f"  blocks written to {args.export_blocks} (shape {blocks.shape})")
+    return 0
