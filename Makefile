@@ -22,8 +22,9 @@ study: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
-lint: $(STAMP)
+lint: $(STAMP)   # ruff, then the type checker (config in pyproject.toml)
 	$(PY) -m ruff check .
+	$(PY) -m mypy
 
 models: $(STAMP)   # regenerate models/platform.xml and scene.xml from sim/mjcf.py
 	$(PY) -c "from sim.mjcf import write_model_files; print(*write_model_files())"

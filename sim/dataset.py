@@ -59,6 +59,20 @@ class DataSet:
     verification: pd.DataFrame | None = None
     truth: TruthRecord | None = None
 
+    def require_verification(self) -> pd.DataFrame:
+        """:attr:`verification`, or a one-line error if the data set has none."""
+        if self.verification is None:
+            raise DataSetError("this data set has no verification poses "
+                               "(verification.csv); simulate or import some")
+        return self.verification
+
+    def require_truth(self) -> TruthRecord:
+        """:attr:`truth`, or a one-line error if the data set is not simulated."""
+        if self.truth is None:
+            raise DataSetError("this data set has no ground truth (truth.json): only "
+                               "simulated data sets have one")
+        return self.truth
+
 
 def encoder_angles(frame: pd.DataFrame) -> np.ndarray:
     """Encoder readings ``(n, 4)`` in rad from a poses table."""

@@ -216,6 +216,7 @@ def _frames(q: np.ndarray, p: np.ndarray, first_op: int = 0,
 def _single_matrix(op: _Op, p: np.ndarray) -> np.ndarray:
     """The 4x4 matrix of an op that does not depend on the joints."""
     if op.kind == _FIXED:
+        assert op.matrix is not None
         return op.matrix
     value = op.const + sum(c * p[i] for i, c in op.params)
     return _op_matrices(op, np.array([value]))[0]

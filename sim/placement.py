@@ -232,8 +232,8 @@ class Mechanism:
         control[:, 0, :4] = theta
         if tensions is not None:
             control[:, 0, 4:] = -tensions              # wire actuators pull: force <= 0
-            for i in np.flatnonzero(~feasible):
-                exact.reasons[i] = exact.reasons[i] or "no feasible wire tension"
+            for bad in np.flatnonzero(~feasible):
+                exact.reasons[bad] = exact.reasons[i] or "no feasible wire tension"
         nstep = max(1, round(settle_time / m.opt.timestep))
         nthread = threads or os.cpu_count() or 1
         datas = [mujoco.MjData(m) for _ in range(nthread)]
@@ -382,6 +382,6 @@ class Mechanism:
             s, residual = nnls(a, b)
             t = min_tension + s
             tensions[i] = t
-            scale = max(np.linalg.norm(motion.T @ d.qfrc_bias), 1e-9)
-            feasible[i] = residual <= 1e-6 * scale and t.max() <= max_tension
+            scale = max(float(np.linalg.norm(motion.T @ d.qfrc_bias)), 1e-9)
+            feasible[i] = residual <= 1e-6 * scale and float(t.max()) <= max_tension
         return tensions, feasible

@@ -25,6 +25,7 @@ import logging
 from dataclasses import dataclass, field
 
 import numpy as np
+import pandas as pd
 
 from sim.dataset import DataSet, poses_table
 from sim.kinematics import JOINT_RANGES
@@ -195,7 +196,8 @@ def collect(mechanism: Mechanism, scenario: Scenario, count: int,
         If ``max_rounds`` rounds do not give enough poses (the message gives the counts).
     """
     parts: list[Measurements] = []
-    kept, rejected = 0, {}
+    kept = 0
+    rejected: dict[str, int] = {}
     size = batch or max(16, int(1.3 * count))
     for _ in range(max_rounds):
         if kept >= count:
@@ -260,7 +262,8 @@ def simulate_pools(scenario: str | Scenario, sizes: list[int], seed: int = 0,
     mechanism = Mechanism(truth, sc.model_options)
     workspace_rng = np.random.default_rng(workspace_seq)
     noise_rng = np.random.default_rng(noise_seq)
-    tables, rejected = [], {}
+    tables: list[pd.DataFrame | None] = []
+    rejected: dict[str, dict[str, int]] = {}
     for k, size in enumerate(sizes):
         if size == 0:
             tables.append(None)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 
@@ -108,7 +109,7 @@ def bench_select(repeats: int = 21, seed: int = 0) -> BenchResult:
 
     blocks10k = identification_jacobian(sample_joint_angles(10_000, rng)).blocks
     big = Problem(blocks10k, "O1")
-    timing: dict[str, float] = {}
+    timing: dict[str, Any] = {}
 
     def run_greedy() -> None:
         start = time.perf_counter()

@@ -8,6 +8,7 @@ import numpy as np
 
 from sim.kinematics import sample_joint_angles
 from sim.parameters import Parameters, get_model
+from sim.placement import Mechanism
 from study.bench.timing import BenchResult, median_time
 
 
@@ -57,7 +58,7 @@ def bench_calibrate(repeats: int = 21, seed: int = 0) -> BenchResult:
     return result
 
 
-def _reference_exact(mechanism: object, theta: np.ndarray) -> None:
+def _reference_exact(mechanism: Mechanism, theta: np.ndarray) -> None:
     """Plain exact placement: full mj_forward per Gauss-Newton step, numpy lstsq."""
     import mujoco
 
@@ -78,7 +79,7 @@ def _reference_exact(mechanism: object, theta: np.ndarray) -> None:
             d.qpos[mechanism.passive_q] -= step
 
 
-def _reference_compliant(mechanism: object, theta: np.ndarray, tolerance: float) -> None:
+def _reference_compliant(mechanism: Mechanism, theta: np.ndarray, tolerance: float) -> None:
     """Plain compliant placement: mj_step in Python from the exact pose until settled."""
     import mujoco
 

@@ -9,6 +9,7 @@ same steps in the same order.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 
@@ -17,6 +18,8 @@ from sim.truth import TrueRobot
 from study.calibration.accuracy import AccuracyGrid, parameter_recovery, recovery_rms
 from study.calibration.fit import DEFAULT_OBJECTIVE, CalibrationResult, calibrate
 from study.calibration.residuals import Rms, model_errors, rms_of
+
+T = TypeVar("T")
 
 
 @dataclass
@@ -42,6 +45,25 @@ class CalibrationOutcome:
     recovery: dict[str, np.ndarray] | None = None
     recovery_rms: dict[str, float] | None = None
     true_accuracy: Rms | None = None
+
+    def verified(self) -> Rms:
+        """:attr:`verification`, or a one-line error if no verification poses were given."""
+        return _given(self.verification, "verification", "verification poses")
+
+    def accuracy(self) -> Rms:
+        """:attr:`true_accuracy`, or a one-line error if no accuracy grid was given."""
+        return _given(self.true_accuracy, "grid", "the true robot's accuracy grid")
+
+    def recovered(self) -> dict[str, float]:
+        """:attr:`recovery_rms`, or a one-line error if the truth was not given."""
+        return _given(self.recovery_rms, "truth", "the true robot")
+
+
+def _given(value: T | None, argument: str, what: str) -> T:
+    if value is None:
+        raise ValueError(f"this outcome was computed without {what}; pass {argument}= to "
+                         "calibration_outcome")
+    return value
 
 
 def calibration_outcome(q: np.ndarray, measured: np.ndarray,

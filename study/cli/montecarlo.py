@@ -63,6 +63,7 @@ def run(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     conventions = tuple(from_arguments(args))
+    spec: SweepSpec | TrialSpec
     if args.k_sweep:
         spec = SweepSpec(scenario=args.scenario, pool=args.sweep_pool,
                          ks=tuple(args.sweep_ks), conventions=conventions,

@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
           f"{len(data.poses)} calibration + {args.verification} verification poses")
     print(f"  tracker fit error of kept poses: mean {errors.mean():.3f} mm, range "
           f"{errors.min():.3f}-{errors.max():.3f} mm")
-    print(f"  rejected: {data.truth.rejected}")
+    print(f"  rejected: {data.require_truth().rejected}")
     for name in written:
         print(f"  wrote {args.out}/{name}")
     return 0

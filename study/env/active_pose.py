@@ -98,7 +98,7 @@ class ActivePoseEnv(CalibrationEnv):
         self.steps += 1
         reason, reading, pose = self._measure(theta)
         reward = 0.0
-        if reason:
+        if reading is None or pose is None:
             self.rejected[reason] = self.rejected.get(reason, 0) + 1
             reward = self.invalid_action_penalty
         else:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -30,8 +30,8 @@ class CalibrationEnv(gym.Env):
     Subclasses call :meth:`_configure` first in ``__init__``.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["ansi", "rgb_array"],
-                                          "render_fps": 4}
+    metadata: dict[str, Any] = {"render_modes": ["ansi", "rgb_array"],  # noqa: RUF012
+                                "render_fps": 4}
     k: int
     scenario: Scenario
     criterion: str
@@ -106,7 +106,7 @@ class CalibrationEnv(gym.Env):
     def _last_theta(self) -> np.ndarray:
         raise NotImplementedError
 
-    def render(self) -> str | np.ndarray | None:  # type: ignore[override]
+    def render(self) -> str | np.ndarray | None:
         """``ansi``: a status line; ``rgb_array``: the mechanism at the last measured pose."""
         if self.render_mode == "ansi":
             return self._status()
@@ -187,7 +187,7 @@ def episode_outcome(readings: np.ndarray, poses: np.ndarray, truth: Any,
     except RankDeficientError:                  # these poses cannot be calibrated
         return {"calibrated": False, "true_translation_mm": float(failure_penalty),
                 "true_rotation_deg": 0.0}, None
-    acc = out.true_accuracy
+    acc = out.accuracy()
     return {"calibrated": True, "true_translation_mm": acc.translation_mm,
             "true_rotation_deg": acc.rotation_deg}, out.result.parameters
 

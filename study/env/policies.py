@@ -53,7 +53,7 @@ def run_episode(env: gym.Env, policy: Any, seed: int) -> dict[str, Any]:
     while not done:
         action = policy(env, observation, info)
         observation, reward, terminated, truncated, info = env.step(action)
-        total += reward
+        total += float(reward)
         done = terminated or truncated
     return {**info, "return": total}
 

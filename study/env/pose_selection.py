@@ -135,7 +135,9 @@ class PoseSelectionEnv(CalibrationEnv):
     def step(self, action: int) -> tuple[dict[str, np.ndarray], float, bool, bool,
                                          dict[str, Any]]:
         """Measure candidate ``action`` (a masked one is a penalised no-op)."""
-        self._check_can_step(self._problem is not None)
+        problem = self._problem
+        self._check_can_step(problem is not None)
+        assert problem is not None
         action = int(action)
         self.steps += 1
         reward = 0.0
@@ -144,7 +146,7 @@ class PoseSelectionEnv(CalibrationEnv):
         else:
             self.chosen_mask[action] = True
             self.order.append(action)
-            gain = self.state.add(self._problem.info[action])
+            gain = self.state.add(problem.info[action])
             if self.reward_mode == "index":
                 reward = gain
         info = self._info()

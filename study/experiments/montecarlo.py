@@ -82,7 +82,7 @@ def _trial_path(out: Path, trial: int) -> Path:
 
 def finished_trials(out: Path) -> set[int]:
     """Trials whose result file exists and is complete."""
-    done = set()
+    done: set[int] = set()
     folder = out / "trials"
     if not folder.exists():
         return done

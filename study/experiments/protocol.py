@@ -157,6 +157,12 @@ class CaseResult:
     calibrations: list[CalibrationRow] = field(default_factory=list)
     seconds: dict[str, float] = field(default_factory=dict)
 
+    def exhaustive_results(self) -> dict[str, SelectionResult]:
+        """:attr:`exhaustive`, or a one-line error for a case run without it."""
+        if self.exhaustive is None:
+            raise ValueError(f"case {self.spec.name} ran without exhaustive search")
+        return self.exhaustive
+
 
 @dataclass
 class StudyResult:
@@ -179,8 +185,8 @@ def _calibration_row(label: str, method: str, criterion: str, ids: np.ndarray,
     result = out.result
     return CalibrationRow(label, method, criterion, [int(i) for i in np.sort(ids)],
                           result.converged, result.initial.to_dict(), result.final.to_dict(),
-                          out.verification.to_dict(), out.recovery_rms,
-                          out.true_accuracy.to_dict())
+                          out.verified().to_dict(), out.recovered(),
+                          out.accuracy().to_dict())
 
 
 def _random_search_trials(problem: Problem, k: int, iterations: int, trials: int,

@@ -32,9 +32,9 @@ def seed_spread(scenario: str, seeds: range, pool: int = 20, verification: int =
         data = simulate(scenario, pool, verification, seed=seed)
         q = encoder_angles(data.poses)
         out = calibration_outcome(q, measured_poses(data.poses), model, objective,
-                                  (encoder_angles(data.verification),
-                                   measured_poses(data.verification)))
-        result, ver = out.result, out.verification
+                                  (encoder_angles(data.require_verification()),
+                                   measured_poses(data.require_verification())))
+        result, ver = out.result, out.verified()
         problem = Problem(conventions.blocks(q, model).blocks, "O1", conventions.spectrum)
         values, _ = all_criteria(problem.blocks, conventions.spectrum)
         exhaustive = exhaustive_all(problem, k)

@@ -17,6 +17,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 import pandas as pd
 from scipy import stats
@@ -29,7 +32,7 @@ BASELINE = "random selection"
 ALPHA = 0.05
 
 
-def bootstrap_ci(values: np.ndarray, statistic, rng: np.random.Generator,
+def bootstrap_ci(values: np.ndarray, statistic: Callable[..., Any], rng: np.random.Generator,
                  resamples: int = 2000) -> tuple[float, float]:
     """Percentile bootstrap 95 % interval of ``statistic`` over the first axis."""
     values = np.asarray(values, dtype=float)
@@ -167,7 +170,8 @@ def sweep_summary(table: pd.DataFrame, seed: int = 0,
             ["k", "conventions", "method", "criterion"], sort=True):
         v = group[metric].to_numpy(float)
         lo, hi = bootstrap_ci(v, np.mean, rng)
-        row = {"k": int(k), "conventions": conv, "method": method, "criterion": criterion,
+        row = {"k": int(group["k"].iloc[0]), "conventions": conv, "method": method,
+               "criterion": criterion,
                "identifiable (%)": 100 * float(group["identifiable"].mean()),
                "mean": float(np.nanmean(v)) if np.isfinite(v).any() else float("nan"),
                "ci_low": lo, "ci_high": hi, "median_difference": float("nan"),

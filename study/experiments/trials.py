@@ -186,8 +186,8 @@ def run_trial(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]
             chosen = pool.iloc[list(key)]
             out = calibration_outcome(encoder_angles(chosen), measured_poses(chosen),
                                       spec.model, spec.objective, (q_ver, T_ver), truth, grid)
-            result, ver, acc, rec = out.result, out.verification, out.true_accuracy, \
-                out.recovery_rms
+            result, ver, acc, rec = out.result, out.verified(), out.accuracy(), \
+                out.recovered()
             cache[key] = {"converged": bool(result.converged),
                           "final_translation_mm": result.final.translation_mm,
                           "final_rotation_deg": result.final.rotation_deg,
@@ -217,9 +217,10 @@ def run_trial(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]
             results: dict[str, SelectionResult] = {}
             for search in spec.searches:
                 if search == "exhaustive":          # one pass served every criterion
+                    assert exhaustive is not None
                     results[search] = exhaustive[criterion.upper()]
                     continue
-                options = {}
+                options: dict[str, Any] = {}
                 if search == "exchange":            # from elimination's subset
                     options["start"] = (results["elimination"] if "elimination" in results
                                         else run_search(pc, spec.k, "elimination")).selected
@@ -230,8 +231,9 @@ def run_trial(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]
                                  float(result.value), evaluate(result.selected)))
     rule_rng = np.random.default_rng(rule_seq)
     first, blocks = spec.conventions[0], first_blocks     # rules see the first convention
+    assert blocks is not None
     for name in spec.rules:
-        ids = np.asarray(list(RULES[name](blocks, spec.k, rule_rng)), dtype=int)
+        ids = np.array([int(i) for i in RULES[name](blocks, spec.k, rule_rng)], dtype=np.int64)
         if ids.size != spec.k or np.unique(ids).size != spec.k or ids.min() < 0 or \
                 ids.max() >= spec.pool:
             raise ValueError(f"selection rule {name!r} must return {spec.k} distinct positions "
@@ -336,9 +338,9 @@ class SweepSpec:
         finally:
             calibration_log.setLevel(level)
         row.update({"converged": bool(out.result.converged),
-                    "verification_translation_mm": out.verification.translation_mm,
-                    "verification_rotation_deg": out.verification.rotation_deg,
-                    "true_translation_mm": out.true_accuracy.translation_mm,
-                    "true_rotation_deg": out.true_accuracy.rotation_deg})
+                    "verification_translation_mm": out.verified().translation_mm,
+                    "verification_rotation_deg": out.verified().rotation_deg,
+                    "true_translation_mm": out.accuracy().translation_mm,
+                    "true_rotation_deg": out.accuracy().rotation_deg})
         cache[ids] = row
         return row

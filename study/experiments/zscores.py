@@ -75,7 +75,7 @@ def zscore_check(n_poses: int, model: str, seeds: range, scenario: str = "clean"
                      leave=False):
         data = simulate(scenario, n_poses, 0, seed=seed)
         result = calibrate(encoder_angles(data.poses), measured_poses(data.poses), model)
-        true = truth_from_record(data.truth).params.to_vector(model)
+        true = truth_from_record(data.require_truth()).params.to_vector(model)
         z.append((result.x - true) / result.std)
         lo, hi = result.interval(0.95).T
         inside.append((lo <= true) & (true <= hi))

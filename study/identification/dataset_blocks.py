@@ -35,8 +35,8 @@ def parse_ids(text: str) -> list[int]:
             continue
         try:
             if "-" in part[1:]:
-                lo, hi = part.split("-", 1) if not part.startswith("-") else (part, part)
-                lo, hi = int(lo), int(hi)
+                first, last = part.split("-", 1) if not part.startswith("-") else (part, part)
+                lo, hi = int(first), int(last)
             else:
                 lo = hi = int(part)
         except ValueError:

@@ -27,13 +27,13 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
     data = load_dataset(directory)
     pool = data.poses if ids is None else select_rows(data.poses, ids,
                                                       f"{directory}/poses.csv")
-    known = data.truth is not None
+    truth = data.truth
     verification = (None if data.verification is None else
                     (encoder_angles(data.verification), measured_poses(data.verification)))
     outcome = calibration_outcome(
         encoder_angles(pool), measured_poses(pool), model, objective, verification,
-        truth_from_record(data.truth) if known else None,
-        grid_for_record(data.truth) if known else None)
+        truth_from_record(truth) if truth is not None else None,
+        grid_for_record(truth) if truth is not None else None)
     result, recovery = outcome.result, outcome.recovery
     rms = {"initial": result.initial.to_dict(), "final": result.final.to_dict()}
     if outcome.verification is not None:
@@ -65,9 +65,9 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
                            "rotation_deg": np.degrees(result.noise[3:]).tolist()},
         "rms": rms, "parameters": parameters,
     }
-    if known:
-        out["true_accuracy"] = outcome.true_accuracy.to_dict()
-        out["scenario"] = data.truth.scenario
+    if truth is not None:
+        out["true_accuracy"] = outcome.accuracy().to_dict()
+        out["scenario"] = truth.scenario
     out["seconds"] = time.perf_counter() - t0
     return out
 

@@ -27,9 +27,10 @@ CALIBRATION = {
 }
 
 #: Elimination search time per criterion (s): Table 2 (A) and Table 11 (B).
-ELIMINATION_SECONDS = {"A": {"O1": 39, "O2": 40, "O3": 38, "O4": 40, "O5": 37},
-                       "B": {"O1": 4.28 * 3600, "O2": 2.75 * 3600, "O3": 4.15 * 3600,
-                             "O4": 2.73 * 3600, "O5": 2.39 * 3600}}
+ELIMINATION_SECONDS: dict[str, dict[str, float]] = {
+    "A": {"O1": 39, "O2": 40, "O3": 38, "O4": 40, "O5": 37},
+    "B": {"O1": 4.28 * 3600, "O2": 2.75 * 3600, "O3": 4.15 * 3600, "O4": 2.73 * 3600,
+          "O5": 2.39 * 3600}}
 #: Exhaustive search time per criterion (s), Table 5.
 EXHAUSTIVE_SECONDS = {"O1": 3.52 * 3600, "O2": 3.86 * 3600, "O3": 3.98 * 3600,
                       "O4": 5.54 * 3600, "O5": 6.07 * 3600}

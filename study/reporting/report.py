@@ -35,7 +35,8 @@ def _format(frame: pd.DataFrame) -> str:
         if isinstance(v, float | np.floating):
             if not np.isfinite(v):
                 return "-"
-            return f"{v:.4g}" if (abs(v) >= 1e-3 or v == 0) else f"{v:.4e}"
+            x = float(v)
+            return f"{x:.4g}" if (abs(x) >= 1e-3 or x == 0) else f"{x:.4e}"
         return v
     return frame.map(fmt).to_markdown(index=False)
 

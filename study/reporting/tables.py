@@ -7,6 +7,7 @@ can rebuild any entry from the underlying results and compare.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -77,7 +78,7 @@ def with_paper_values(frame: pd.DataFrame, table: int) -> pd.DataFrame:
     value_columns = [c for c in frame.columns if c != "Criterion" and "Time" not in c]
     for column, key in zip(value_columns, keys, strict=False):
         p = out["Criterion"].map(lambda c, key=key: paper[c][key])
-        position = out.columns.get_loc(column) + 1
+        position = list(out.columns).index(column) + 1
         out.insert(position, f"{column}: paper", p)
         out.insert(position + 1, f"{column}: harness / paper", out[column] / p)
     return out
@@ -108,7 +109,7 @@ def random_search_criteria(case: CaseResult, iterations: int) -> pd.DataFrame:
 
 def exhaustive_criteria(case: CaseResult) -> pd.DataFrame:
     """Exhaustive search: value of the first k poses, optimum, time of the one pass."""
-    ex = case.exhaustive
+    ex = case.exhaustive_results()
     return pd.DataFrame([[c, ex[c].info["initial_value"], ex[c].value, ex[c].seconds]
                          for c in CRITERIA],
                         columns=["Criterion", f"Initial value (poses 1-{case.spec.k})",
@@ -117,7 +118,7 @@ def exhaustive_criteria(case: CaseResult) -> pd.DataFrame:
 
 def poses_not_selected(case: CaseResult, search: str) -> pd.DataFrame:
     """Poses not selected, numbered 1..n (elimination: in removal order)."""
-    results = case.elimination if search == "elimination" else case.exhaustive
+    results = case.elimination if search == "elimination" else case.exhaustive_results()
     width = case.spec.pool - case.spec.k
     rows = [[c, *[i + 1 for i in results[c].removed]] for c in CRITERIA]
     return pd.DataFrame(rows, columns=["Criterion", *[str(j + 1) for j in range(width)]])
@@ -160,7 +161,8 @@ def baseline_calibration(case: CaseResult) -> pd.DataFrame:
 
 def criteria_calibration(case: CaseResult, methods: tuple[str, ...]) -> pd.DataFrame:
     """Each criterion's selection by the given methods (identical sets are merged)."""
-    labels, rows = [], []
+    labels: list[str] = []
+    rows: list[dict[str, Any]] = []
     for c in CRITERIA:
         seen: dict[tuple[int, ...], int] = {}
         for method in methods:
@@ -289,7 +291,8 @@ def index_comparison(study: StudyResult) -> dict[str, dict[str, dict[str, float]
 
 def elimination_equals_exhaustive(case: CaseResult) -> dict[str, bool]:
     """Whether elimination found the exhaustive optimum, per criterion (same subset)."""
-    return {c: bool(np.array_equal(case.elimination[c].selected, case.exhaustive[c].selected))
+    exhaustive = case.exhaustive_results()
+    return {c: bool(np.array_equal(case.elimination[c].selected, exhaustive[c].selected))
             for c in CRITERIA}
 
 
@@ -324,7 +327,7 @@ def build_tables(study: StudyResult) -> list[Table]:
                                 with_paper_values(random_search_criteria(case, iterations),
                                                   number), "index",
                                 f"best value of each of {study.config.random_trials} trials"))
-        if case.exhaustive is not None and n[4] is not None:
+        if case.exhaustive is not None and n[4] is not None and n[5] and n[6]:
             tables.append(Table(n[4], f"Criterion Results Using an Exhaustive Search ({label})",
                                 with_paper_values(exhaustive_criteria(case), n[4]), "index"))
             tables.append(Table(n[5], f"Elimination Search, Poses Not Selected ({label})",

@@ -65,7 +65,8 @@ def exchange(problem: Problem, k: int, rng: np.random.Generator | None = None,
     start_members = members.copy()
     value, rank = problem.value_of(members)
     key = value if np.isfinite(value) else -np.inf
-    trace, swaps = [value], []
+    trace = [value]
+    swaps: list[tuple[int, int]] = []
     improved = True
     while improved and len(swaps) < max_swaps:
         improved = False

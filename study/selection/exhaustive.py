@@ -12,6 +12,7 @@ import itertools
 import logging
 import math
 import time
+from collections.abc import Iterator
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -31,7 +32,7 @@ MAX_SUBSETS = 10**9
 SUBSETS_PER_SECOND = 2e5
 
 
-def _chunks(n: int, k: int, chunk: int):
+def _chunks(n: int, k: int, chunk: int) -> Iterator[np.ndarray]:
     combos = itertools.combinations(range(n), k)
     while True:
         flat = np.fromiter(itertools.chain.from_iterable(itertools.islice(combos, chunk)),
@@ -113,6 +114,7 @@ def exhaustive_all(problem: Problem, k: int, criteria: tuple[str, ...] = CRITERI
         bar.update(subsets.shape[0])
     bar.close()
     seconds = time.perf_counter() - start_time
+    assert first_values is not None          # at least one chunk was evaluated
     out = {}
     for c, crit in enumerate(criteria):
         value, rank = problem.with_criterion(crit).value_of(best_subset[c])
