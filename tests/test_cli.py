@@ -14,7 +14,7 @@ def test_model_json(capsys):
     assert out["model"] == "paper18"
     assert out["n_parameters"] == 18 == len(out["parameters"])
     assert out["rank"] == 18
-    assert out["identifiable_full"] == 22
+    assert out["full_chain_rank"] == 22
     assert set(out["parameters"][0]) >= {"name", "unit", "nominal"}
 
 

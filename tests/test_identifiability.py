@@ -7,7 +7,7 @@ from study.identification.identifiability import analyse, numerical_rank, select
 
 def test_chain_rank_is_22_and_qr_reproduces_full_model():
     report = analyse("full", n_poses=200, seed=0)
-    assert report.identifiable_full == 22
+    assert report.full_chain_rank == 22
     assert report.identifiable_set == FULL_PARAMETERS
     assert report.rank == 22 and report.full_column_rank
     assert report.residual_gap > 1e6     # the choice is far from the tolerance

@@ -41,7 +41,7 @@ from sim.kinematics import JOINT_RANGES, check_joint_angles, pose_and_jacobian
 from sim.parameters import DEG, CalibrationModel, Parameters, expected_deviations, get_model
 from study.calibration.residuals import Rms, model_errors, residual_functions, rms_of
 from study.calibration.uncertainty import NOISE_GROUPS, component_noise, sandwich_covariance
-from study.identification.identifiability import normalise_columns
+from study.identification.identifiability import SVD_RANK_RTOL, normalise_columns
 
 log = logging.getLogger(__name__)
 
@@ -266,7 +266,7 @@ def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel
     _, jac0 = pose_and_jacobian(q, start)
     stacked = (jac0[:, :, m.indices] / sigma[None, :, None]).reshape(-1, m.n_parameters)
     sv = np.linalg.svd(normalise_columns(stacked), compute_uv=False)
-    rank = int(np.sum(sv > 1e-8 * sv[0]))
+    rank = int(np.sum(sv > SVD_RANK_RTOL * sv[0]))
     if rank < m.n_parameters:
         raise RankDeficientError(f"rank-deficient design: these {q.shape[0]} poses identify "
                                  f"only {rank} of the {m.n_parameters} parameters of "

@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
             "n_parameters": report.model.n_parameters,
             "rank": report.rank,
             "full_column_rank": report.full_column_rank,
-            "identifiable_full": report.identifiable_full,
+            "full_chain_rank": report.full_chain_rank,
             "n_chain_parameters": len(Parameters.nominal().vector),
             "n_poses": report.n_poses,
             "identifiable_set": list(report.identifiable_set),
@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"  rank of '{m.name}': {report.rank} of {m.n_parameters} "
           f"({'full column rank' if report.full_column_rank else 'RANK DEFICIENT'}); "
           f"condition number {sv[0] / sv[-1]:.3g}")
-    print(f"  rank of the over-parameterised chain: {report.identifiable_full} of "
+    print(f"  rank of the over-parameterised chain: {report.full_chain_rank} of "
           f"{len(Parameters.nominal().vector)}")
     print("  dropped by the preference-order QR (and what reproduces their column):")
     for d in report.dropped:

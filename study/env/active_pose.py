@@ -10,7 +10,13 @@ from gymnasium import spaces
 from sim.kinematics import JOINT_RANGES
 from sim.placement import Mechanism
 from sim.simulate import measure_poses
-from study.env.base import LOG_SV_RANGE, CalibrationEnv, episode_outcome, normalise_angles
+from study.env.base import (
+    LOG_SV_RANGE,
+    N_PARAMETERS,
+    CalibrationEnv,
+    episode_outcome,
+    normalise_angles,
+)
 from study.identification.conventions import DEFAULT_PRESET, Conventions
 
 
@@ -62,7 +68,7 @@ class ActivePoseEnv(CalibrationEnv):
         self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         self.observation_space = spaces.Dict({
             "measured": spaces.Box(-1.0, 1.0, (self.k, 4), np.float32),
-            "log_singular_values": spaces.Box(*LOG_SV_RANGE, (18,), np.float32),
+            "log_singular_values": spaces.Box(*LOG_SV_RANGE, (N_PARAMETERS,), np.float32),
             "progress": spaces.Box(0.0, 1.0, (1,), np.float32),
         })
         self._mechanism: Mechanism | None = None

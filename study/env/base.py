@@ -9,6 +9,7 @@ import numpy as np
 
 from sim.errors import RankDeficientError
 from sim.kinematics import JOINT_RANGES
+from sim.parameters import DEFAULT_MODEL, get_model
 from sim.scenarios import Scenario, get_scenario
 from sim.truth import TrueRobot
 from study.identification.conventions import DEFAULT_PRESET, Conventions, get_conventions
@@ -22,6 +23,8 @@ from study.identification.indices import (
 #: Range of the observed log10 singular values; zero singular values sit at the bottom.
 LOG_SV_RANGE = (-12.0, 12.0)
 REWARD_MODES: tuple[str, ...] = ("index", "accuracy")
+#: Parameters the environments identify (the default calibration model's).
+N_PARAMETERS = get_model(DEFAULT_MODEL).n_parameters
 
 
 class CalibrationEnv(gym.Env):
@@ -57,8 +60,10 @@ class CalibrationEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"unknown render_mode {render_mode!r}; use "
                              f"{self.metadata['render_modes']} or None")
-        if k < 3:
-            raise ValueError(f"k={k} must be at least 3 (18 parameters, 6 rows per pose)")
+        least = -(-N_PARAMETERS // 6)
+        if k < least:
+            raise ValueError(f"k={k} must be at least {least} ({N_PARAMETERS} parameters, 6 rows "
+                             "per pose)")
         self.k = int(k)
         self.scenario = get_scenario(scenario)
         self.criterion = check_criterion(criterion)
@@ -131,7 +136,7 @@ class InformationState:
         Columns of the identification Jacobian.
     """
 
-    def __init__(self, criterion: str, spectrum: str, n_params: int = 18) -> None:
+    def __init__(self, criterion: str, spectrum: str, n_params: int = N_PARAMETERS) -> None:
         self.column = CRITERIA.index(criterion)
         self.spectrum = spectrum
         self.n_params = n_params

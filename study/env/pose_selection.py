@@ -10,6 +10,7 @@ from gymnasium import spaces
 from sim.simulate import measure_rigid, spread_joint_angles
 from study.env.base import (
     LOG_SV_RANGE,
+    N_PARAMETERS,
     CalibrationEnv,
     episode_outcome,
     normalise_angles,
@@ -92,7 +93,7 @@ class PoseSelectionEnv(CalibrationEnv):
             raise ValueError(f"k={k} is larger than pool_size={pool_size}")
         self.pool_size = int(pool_size)
         self.verification = int(verification)
-        self.n_params = 18
+        self.n_params = N_PARAMETERS
         self.action_space = spaces.Discrete(self.pool_size)
         self.observation_space = spaces.Dict({
             "candidates": spaces.Box(-1.0, 1.0, (self.pool_size, 4), np.float32),

@@ -268,9 +268,12 @@ class SweepSpec:
         TrialSpec(self.scenario, self.pool, max(self.ks), self.verification, self.criteria,
                   ("elimination",), model=self.model, conventions=self.conventions,
                   objective=self.objective).check()
-        if min(self.ks) * 6 < 18:
-            raise ValueError(f"smallest k {min(self.ks)} cannot identify 18 parameters; "
-                             "start the sweep at k >= 3")
+        from sim.parameters import get_model
+
+        p = get_model(self.model).n_parameters
+        if min(self.ks) * 6 < p:
+            raise ValueError(f"smallest k {min(self.ks)} cannot identify {p} parameters; "
+                             f"start the sweep at k >= {-(-p // 6)}")
 
     def run(self, trial: int, seed: int) -> list[dict[str, Any]]:
         """Rows (trial, k, method, criterion, errors) of one sweep trial."""

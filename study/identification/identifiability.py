@@ -1,7 +1,7 @@
 """Which parameters can be identified: SVD rank and a pivoted QR with a fixed preference order.
 
 Both work on the stacked Jacobian with unit-norm columns (so mm and rad columns compare) over
-many random poses. The rank is the number of singular values above ``RANK_RTOL`` times the
+many random poses. The rank is the number of singular values above ``SVD_RANK_RTOL`` times the
 largest. The preference-order QR is a Gram-Schmidt pass over the columns in
 ``sim.parameters.PREFERENCE_ORDER``: a column is kept when the part of it that the kept
 columns do not explain has norm above ``KEEP_TOL``; otherwise it is dropped, and the kept
@@ -29,7 +29,7 @@ from sim.parameters import (
 log = logging.getLogger(__name__)
 
 #: Relative tolerance on singular values (of the unit-column stacked Jacobian) for the rank.
-RANK_RTOL = 1e-8
+SVD_RANK_RTOL = 1e-8
 #: Residual norm (of a unit column) below which the QR pass treats a column as dependent.
 KEEP_TOL = 1e-8
 
@@ -40,7 +40,7 @@ def normalise_columns(stacked: np.ndarray) -> np.ndarray:
     return stacked / np.where(norms > 0, norms, 1.0)
 
 
-def numerical_rank(stacked: np.ndarray, rtol: float = RANK_RTOL) -> tuple[int, np.ndarray]:
+def numerical_rank(stacked: np.ndarray, rtol: float = SVD_RANK_RTOL) -> tuple[int, np.ndarray]:
     """Rank of a stacked Jacobian ``(N, p)`` after column normalisation.
 
     Returns
@@ -140,7 +140,7 @@ class IdentifiabilityReport:
         Number of random poses stacked.
     rank : int
         Rank of the model's stacked Jacobian (full column rank when == n_parameters).
-    identifiable_full : int
+    full_chain_rank : int
         Rank of the over-parameterised chain (27 columns).
     identifiable_set : tuple of str
         What the preference-order QR keeps from the chain.
@@ -158,7 +158,7 @@ class IdentifiabilityReport:
     model: CalibrationModel
     n_poses: int
     rank: int
-    identifiable_full: int
+    full_chain_rank: int
     identifiable_set: tuple[str, ...]
     dropped: list[Dependency] = field(default_factory=list)
     model_singular_values: np.ndarray = field(default_factory=lambda: np.zeros(0))

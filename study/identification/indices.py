@@ -16,7 +16,7 @@ the sum of its poses'), whose eigenvalues are ``lambda_i = s_i^2``. Two conventi
 - ``spectrum="gram"``: ``s_i = lambda_i``, the eigenvalues of ``J^T J``; this reproduces the
   paper's tables, whose O1, O3, O5 scale linearly with the number of poses.
 
-Rank: ``m`` counts singular values above ``RANK_RTOL * s_max``. Eigenvalues of ``J^T J``
+Rank: ``m`` counts singular values above ``GRAM_RANK_RTOL * s_max``. Eigenvalues of ``J^T J``
 resolve singular values down to about ``sqrt(p * eps) * s_max`` (~1e-7 for p = 18), so the
 tolerance is set above that; use column scaling when a design's true ``s_min / s_max`` is
 smaller. A subset with ``m < p`` does not identify every parameter: its index values are NaN
@@ -30,7 +30,7 @@ import numpy as np
 CRITERIA: tuple[str, ...] = ("O1", "O2", "O3", "O4", "O5")
 SPECTRA: tuple[str, ...] = ("singular", "gram")
 #: Relative tolerance on singular values for the rank (see the module docstring).
-RANK_RTOL = 1e-6
+GRAM_RANK_RTOL = 1e-6
 
 
 def check_criterion(criterion: str) -> str:
@@ -74,7 +74,7 @@ def spectrum_values(lam: np.ndarray, spectrum: str = "singular") -> np.ndarray:
     return np.sqrt(lam) if spectrum == "singular" else lam
 
 
-def ranks(lam: np.ndarray, rtol: float = RANK_RTOL) -> np.ndarray:
+def ranks(lam: np.ndarray, rtol: float = GRAM_RANK_RTOL) -> np.ndarray:
     """Rank from eigenvalues ``(..., p)``: singular values above ``rtol * s_max``."""
     s = np.sqrt(np.clip(lam, 0.0, None))
     smax = s.max(axis=-1, keepdims=True)
@@ -82,7 +82,7 @@ def ranks(lam: np.ndarray, rtol: float = RANK_RTOL) -> np.ndarray:
 
 
 def criteria_from_eigenvalues(lam: np.ndarray, spectrum: str = "singular",
-                              rtol: float = RANK_RTOL) -> tuple[np.ndarray, np.ndarray]:
+                              rtol: float = GRAM_RANK_RTOL) -> tuple[np.ndarray, np.ndarray]:
     """All five indices from eigenvalues of information matrices.
 
     Parameters
@@ -118,7 +118,7 @@ def criteria_from_eigenvalues(lam: np.ndarray, spectrum: str = "singular",
 
 
 def single_criterion_from_sorted(lam: np.ndarray, column: int, spectrum: str = "singular",
-                                 rtol: float = RANK_RTOL) -> tuple[np.ndarray, np.ndarray]:
+                                 rtol: float = GRAM_RANK_RTOL) -> tuple[np.ndarray, np.ndarray]:
     """One index (``column`` 0..4 for O1..O5) from ascending eigenvalues ``(b, p)``.
 
     The fast path of the searches: ``lam`` must already be sorted ascending (as ``eigvalsh``
@@ -151,7 +151,7 @@ def single_criterion_from_sorted(lam: np.ndarray, column: int, spectrum: str = "
 
 
 def criterion_of_spectrum(lam: np.ndarray, column: int, spectrum: str = "singular",
-                          rtol: float = RANK_RTOL) -> float:
+                          rtol: float = GRAM_RANK_RTOL) -> float:
     """One index from the ascending eigenvalues ``(p,)`` of one information matrix.
 
     The scalar fast path of the gym environment; NaN when rank deficient.
@@ -173,7 +173,7 @@ def criterion_of_spectrum(lam: np.ndarray, column: int, spectrum: str = "singula
 
 
 def criterion_value(blocks: np.ndarray, criterion: str, spectrum: str = "singular",
-                    rtol: float = RANK_RTOL) -> float:
+                    rtol: float = GRAM_RANK_RTOL) -> float:
     """One index of the stacked blocks ``(n_poses, rows, p)`` (NaN if rank deficient)."""
     c = CRITERIA.index(check_criterion(criterion))
     lam = eigenvalues(information_matrices(blocks).sum(axis=0))
@@ -182,7 +182,7 @@ def criterion_value(blocks: np.ndarray, criterion: str, spectrum: str = "singula
 
 
 def all_criteria(blocks: np.ndarray, spectrum: str = "singular",
-                 rtol: float = RANK_RTOL) -> tuple[dict[str, float], int]:
+                 rtol: float = GRAM_RANK_RTOL) -> tuple[dict[str, float], int]:
     """``({"O1": ..., ..., "O5": ...}, rank)`` of the stacked blocks ``(n_poses, rows, p)``."""
     lam = eigenvalues(information_matrices(blocks).sum(axis=0))
     values, rank = criteria_from_eigenvalues(lam, spectrum, rtol)
@@ -190,7 +190,7 @@ def all_criteria(blocks: np.ndarray, spectrum: str = "singular",
 
 
 def upper_bounds_from_rayleigh(d: np.ndarray, criterion: str, spectrum: str = "singular",
-                               rtol: float = RANK_RTOL) -> np.ndarray:
+                               rtol: float = GRAM_RANK_RTOL) -> np.ndarray:
     """Upper bounds on an index from Rayleigh quotients in any orthonormal basis.
 
     If ``d[..., k] = v_k^T M' v_k`` for an orthonormal basis ``v_k``, then

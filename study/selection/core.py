@@ -25,7 +25,7 @@ import numpy as np
 from sim.errors import RankDeficientError
 from study.identification.indices import (
     CRITERIA,
-    RANK_RTOL,
+    GRAM_RANK_RTOL,
     check_criterion,
     check_spectrum,
     eigenvalues,
@@ -159,7 +159,7 @@ class Problem:
     """
 
     def __init__(self, blocks: Any, criterion: str = "O1", spectrum: str = "singular",
-                 rtol: float = RANK_RTOL) -> None:
+                 rtol: float = GRAM_RANK_RTOL) -> None:
         self.blocks = check_blocks(blocks)
         self.criterion = check_criterion(criterion)
         self.spectrum = check_spectrum(spectrum)
