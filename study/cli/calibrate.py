@@ -7,15 +7,15 @@ from __future__ import annotations
 
 import argparse
 import json
-from typing import Any
 
 from sim.parameters import DEFAULT_MODEL, MODELS
 from study.cli.common import (
+    Subparsers,
     add_objective_argument,
 )
 
 
-def add_parser(sub: Any) -> None:
+def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
     from study.calibration import DEFAULT_OBJECTIVE
 

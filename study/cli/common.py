@@ -7,6 +7,9 @@ import argparse
 from sim.errors import InputError
 from study.identification.conventions import Conventions
 
+#: What ``add_subparsers`` returns; each command module registers its parser on it.
+Subparsers = argparse._SubParsersAction
+
 
 class UsageError(InputError):
     """A problem with the user's command line; reported as one line, exit status 2."""

@@ -6,14 +6,14 @@ Compare the baseline policies of PoseSelection-v0 on the same episodes.
 from __future__ import annotations
 
 import argparse
-from typing import Any
 
 from study.cli.common import (
+    Subparsers,
     one_convention,
 )
 
 
-def add_parser(sub: Any) -> None:
+def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
     from study.identification.conventions import add_arguments as add_convention_arguments
     from study.identification.indices import CRITERIA

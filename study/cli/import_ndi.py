@@ -7,14 +7,14 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
 
 from study.cli.common import (
+    Subparsers,
     add_force,
 )
 
 
-def add_parser(sub: Any) -> None:
+def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
     p = sub.add_parser("import-ndi", help="import an NDI Track CSV export + encoder log",
                        description="Join tool transforms (Q0..Error blocks) of an NDI Track "

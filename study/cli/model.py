@@ -7,14 +7,14 @@ from __future__ import annotations
 
 import argparse
 import json
-from typing import Any
 
 import pandas as pd
 
 from sim.parameters import DEFAULT_MODEL, MODELS, Parameters, get_model
+from study.cli.common import Subparsers
 
 
-def add_parser(sub: Any) -> None:
+def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
     p = sub.add_parser("model", help="parameter table and identifiability of a model",
                        description="Print the calibration model's parameters (name, unit, "

@@ -5,15 +5,15 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
 
 from study.cli.common import (
+    Subparsers,
     UsageError,
     add_objective_argument,
 )
 
 
-def add_parser(sub: Any) -> None:
+def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
     from study.calibration import DEFAULT_OBJECTIVE
     from study.experiments.trials import CASES

@@ -4,17 +4,17 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from study.cli.common import (
+    Subparsers,
     UsageError,
     add_force,
 )
 
 
-def add_parser(sub: Any) -> None:
+def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
     p = sub.add_parser("render", help="draw the mechanism into a PNG (headless)",
                        description="Render the nominal mechanism with MuJoCo (MUJOCO_GL=egl).")

@@ -8,10 +8,10 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Any
 
 from sim.parameters import DEFAULT_MODEL, MODELS
 from study.cli.common import (
+    Subparsers,
     add_force,
     add_objective_argument,
     convention_options,
@@ -19,7 +19,7 @@ from study.cli.common import (
 )
 
 
-def add_parser(sub: Any) -> None:
+def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
     from study.calibration import PAPER_OBJECTIVE
     from study.identification.conventions import add_arguments as add_convention_arguments

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
-from typing import Any
 
 import numpy as np
 
 from sim.parameters import DEFAULT_MODEL, MODELS
 from study.cli.common import (
+    Subparsers,
     UsageError,
     add_force,
     one_convention,
@@ -17,7 +17,7 @@ from study.cli.common import (
 )
 
 
-def add_parser(sub: Any) -> None:
+def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
     from study.identification.conventions import add_arguments as add_convention_arguments
     from study.identification.indices import CRITERIA

@@ -3,17 +3,17 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
 
 import numpy as np
 
 from study.cli.common import (
+    Subparsers,
     UsageError,
     add_force,
 )
 
 
-def add_parser(sub: Any) -> None:
+def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
     p = sub.add_parser("simulate", help="simulate a data set of the true robot",
                        description="Write poses.csv, verification.csv and truth.json of a "

@@ -9,7 +9,7 @@ import numpy as np
 
 from sim.errors import RankDeficientError
 from sim.kinematics import JOINT_RANGES
-from sim.parameters import DEFAULT_MODEL, get_model
+from sim.parameters import DEFAULT_MODEL, Parameters, get_model
 from sim.scenarios import Scenario, get_scenario
 from sim.truth import TrueRobot
 from study.identification.conventions import DEFAULT_PRESET, Conventions, get_conventions
@@ -162,8 +162,8 @@ class InformationState:
         return gain
 
 
-def episode_outcome(readings: np.ndarray, poses: np.ndarray, truth: Any,
-                    failure_penalty: float) -> tuple[dict[str, Any], Any]:
+def episode_outcome(readings: np.ndarray, poses: np.ndarray, truth: TrueRobot,
+                    failure_penalty: float) -> tuple[dict[str, Any], Parameters | None]:
     """Calibrate on measured poses and score the result against the true robot.
 
     Parameters

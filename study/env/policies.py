@@ -14,6 +14,7 @@ import gymnasium as gym
 import numpy as np
 import pandas as pd
 
+from study.env.pose_selection import PoseSelectionEnv
 from study.selection.core import Problem
 from study.selection.greedy import next_pose
 
@@ -26,7 +27,7 @@ class RandomPolicy:
     def __init__(self, rng: np.random.Generator) -> None:
         self.rng = rng
 
-    def __call__(self, env: Any, observation: dict, info: dict) -> int:
+    def __call__(self, env: gym.Env, observation: dict, info: dict) -> int:
         """Pick an action for the current state."""
         return int(self.rng.choice(np.flatnonzero(info["action_mask"])))
 
@@ -36,9 +37,13 @@ class GreedyIndexPolicy:
 
     name = "greedy"
 
-    def __call__(self, env: Any, observation: dict, info: dict) -> int:
+    def __call__(self, env: gym.Env, observation: dict, info: dict) -> int:
         """Pick an action for the current state."""
         base = env.unwrapped
+        if not isinstance(base, PoseSelectionEnv):
+            raise TypeError(f"the greedy policy plays PoseSelection environments, got "
+                            f"{type(base).__name__}")
+        assert base._problem is not None, "reset() the environment first"
         index = np.flatnonzero(base.visible)          # the measurable pool
         problem = Problem(base._problem.blocks[index], base.criterion, base.spectrum)
         chosen = [int(np.searchsorted(index, c)) for c in base.order]

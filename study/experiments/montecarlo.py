@@ -18,7 +18,7 @@ import logging
 import os
 import tempfile
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, is_dataclass
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +28,12 @@ from tqdm.auto import tqdm
 
 from sim.errors import InputError
 from sim.outputs import replaced_atomically
-from study.experiments.runner import probe_scheduler, run_in_processes, run_on_dask
+from study.experiments.runner import (
+    StudySpec,
+    probe_scheduler,
+    run_in_processes,
+    run_on_dask,
+)
 
 log = logging.getLogger(__name__)
 
@@ -41,12 +46,15 @@ class StudyFolderError(InputError):
 
 # --- the study folder -----------------------------------------------------------------
 
-def _settings(spec: Any, seed: int) -> dict[str, Any]:
+def _settings(spec: StudySpec, seed: int) -> dict[str, Any]:
+    if not is_dataclass(spec) or isinstance(spec, type):
+        raise TypeError(f"a study spec must be a dataclass instance (its fields are recorded "
+                        f"in study.json), got {type(spec).__name__}")
     return {"format": FORMAT_VERSION, "kind": type(spec).__name__, "seed": int(seed),
             "spec": asdict(spec)}
 
 
-def prepare_folder(out: Path, spec: Any, seed: int) -> None:
+def prepare_folder(out: Path, spec: StudySpec, seed: int) -> None:
     """Create the study folder or check that it holds this very study."""
     out.mkdir(parents=True, exist_ok=True)
     path = out / "study.json"
@@ -128,7 +136,7 @@ class RunReport:
     skipped: list[int] = field(default_factory=list)
 
 
-def run_study(spec: Any, trials: int, seed: int, out: Path | str, workers: int | None = None,
+def run_study(spec: StudySpec, trials: int, seed: int, out: Path | str, workers: int | None = None,
               dask: str | None = None, progress: bool = False,
               stop_after: int | None = None) -> RunReport:
     """Run (or resume) a Monte-Carlo study.

@@ -12,7 +12,18 @@ import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from multiprocessing import get_context
-from typing import Any
+from typing import Any, Protocol
+
+
+class StudySpec(Protocol):
+    """What a study runs: a dataclass that checks its settings and runs one trial."""
+
+    def check(self) -> None:
+        """Raise a one-line error for impossible settings."""
+
+    def run(self, trial: int, seed: int) -> list[dict[str, Any]]:
+        """Rows of trial ``trial`` of the study with root seed ``seed``."""
+        ...
 
 #: Seconds a Dask address may take to greet us before it is refused.
 DASK_PROBE_SECONDS = 3.0
@@ -66,7 +77,7 @@ def probe_scheduler(address: str, timeout: float = DASK_PROBE_SECONDS) -> None:
         raise ValueError(fail)
 
 
-def run_on_dask(spec: Any, todo: list[int], seed: int, address: str,
+def run_on_dask(spec: StudySpec, todo: list[int], seed: int, address: str,
                  finish: Callable[[int, list[dict[str, Any]]], None]) -> None:
     """Trials on a Dask cluster; ``finish`` saves each as it arrives."""
     from distributed import as_completed
@@ -80,7 +91,7 @@ def run_on_dask(spec: Any, todo: list[int], seed: int, address: str,
         client.close()
 
 
-def run_in_processes(spec: Any, todo: list[int], seed: int, workers: int,
+def run_in_processes(spec: StudySpec, todo: list[int], seed: int, workers: int,
                       finish: Callable[[int, list[dict[str, Any]]], None]) -> None:
     """Trials in local worker processes; ``finish`` saves each as it arrives.
 
