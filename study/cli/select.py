@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -15,6 +16,9 @@ from study.cli.common import (
     one_convention,
     one_line,
 )
+
+if TYPE_CHECKING:
+    from study.selection.core import SelectionResult
 
 
 def add_parser(sub: Subparsers) -> None:
@@ -31,8 +35,9 @@ def add_parser(sub: Subparsers) -> None:
     p.add_argument("--blocks", metavar="FILE.npy",
                    help="float array (n_poses, rows_per_pose, n_params)")
     p.add_argument("-k", type=int, required=True, help="number of poses to select")
-    p.add_argument("--criterion", default="O1", type=str.upper, choices=CRITERIA,
-                   help="index to maximise (default: %(default)s)")
+    p.add_argument("--criterion", default="O1", type=str.upper, choices=[*CRITERIA, "ALL"],
+                   help="index to maximise, or 'all' (exhaustive, elimination, exact: every "
+                        "criterion in one JSON object; default: %(default)s)")
     p.add_argument("--search", default="elimination", choices=SEARCHES,
                    help="search (default: %(default)s)")
     p.add_argument("--iterations", type=int, default=100,
@@ -44,6 +49,16 @@ def add_parser(sub: Subparsers) -> None:
     p.add_argument("--no-bound", action="store_true",
                    help="skip the certified relaxation bound (O1, O3, O5)")
     p.add_argument("--export-blocks", metavar="FILE.npy", help="also write the blocks used")
+    p.add_argument("--time-limit", type=float, default=60.0,
+                   help="exact: stop after this many seconds with the certified gap "
+                        "(default: %(default)g)")
+    p.add_argument("--node-limit", type=int, default=None,
+                   help="exact: stop after this many branch-and-bound nodes")
+    p.add_argument("--starts", type=int, default=1,
+                   help="greedy, exchange: independent seeded starts, best kept (default: 1)")
+    p.add_argument("--start", choices=("greedy", "relaxation"), default="greedy",
+                   help="exchange: start from the greedy subset or the convex relaxation's "
+                        "k largest weights (default: %(default)s)")
     p.add_argument("--max-subsets", type=float, default=1e9,
                    help="refuse an exhaustive search over more subsets (default: %(default)g, "
                         "about 1.5 h)")
@@ -100,27 +115,100 @@ def run(args: argparse.Namespace) -> int:
     if args.export_blocks is not None:
         check_output_file(args.export_blocks, args.force)
     rng = np.random.default_rng(args.seed)
-    options = {"max_subsets": args.max_subsets} if args.search == "exhaustive" else {}
-    result = select(blocks, args.k, criterion, args.search, rng=rng,
-                    iterations=args.iterations, spectrum=conv.spectrum,
-                    with_bound=not args.no_bound, progress=not args.json, **options)
+    options = _search_options(args)
+    results: dict[str, SelectionResult | str]
+    if criterion == "ALL":
+        results = _all_criteria(args, blocks, conv.spectrum, rng, options)
+    else:
+        results = {criterion: select(blocks, args.k, criterion, args.search, rng=rng,
+                                     iterations=args.iterations, spectrum=conv.spectrum,
+                                     with_bound=not args.no_bound, progress=not args.json,
+                                     **options)}
     if args.export_blocks is not None:
         with output_file(args.export_blocks, args.force) as staging:
             np.save(staging, blocks)
-    out = result.to_dict()
-    out.update({"source": source, "conventions": conventions, "seed": args.seed})
+    extra = {"source": source, "conventions": conventions, "seed": args.seed}
     if args.json:
-        print(json.dumps(out, indent=2))
+        if criterion == "ALL":
+            body = {"results": {c: r.to_dict() if not isinstance(r, str) else {"skipped": r}
+                                for c, r in results.items()}, **extra}
+        else:
+            only = results[criterion]
+            assert not isinstance(only, str)
+            body = {**only.to_dict(), **extra}
+        print(json.dumps(body, indent=2))
         return 0
-    print(f"{result.search} search, {criterion}, {args.k} of {result.n_poses} poses from "
-          f"{source}; " + ", ".join(f"{k} {v}" for k, v in conventions.items()))
-    print(f"  value {result.value:.6g} (rank {result.rank})"
-          + (f", certified bound {result.bound:.6g}, gap {100 * result.gap:.3f}%"
-             if result.gap is not None else ""))
-    print(f"  selected (0-based): {out['selected']}")
-    label = "removed in order" if result.search == "elimination" else "not selected"
-    print(f"  {label} (0-based): {out['removed']}")
-    print(f"  {result.seconds * 1e3:.1f} ms, {result.evaluations} spectra evaluated")
+    print(f"{args.search} search, {args.k} of {len(blocks)} poses from {source}; "
+          + ", ".join(f"{k} {v}" for k, v in conventions.items()))
+    for name, result in results.items():
+        if isinstance(result, str):
+            print(f"  {name}: skipped ({result})")
+            continue
+        _print_result(name, result)
     if args.export_blocks:
         print(f"  blocks written to {args.export_blocks} (shape {blocks.shape})")
     return 0
+
+
+def _search_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The options of ``args.search``; options given to another search are refused."""
+    if args.starts < 1:
+        raise UsageError(f"--starts must be >= 1, got {args.starts}")
+    if args.starts > 1 and args.search not in ("greedy", "exchange"):
+        raise UsageError(f"--starts applies to greedy and exchange, not {args.search}")
+    if not args.time_limit > 0:
+        raise UsageError(f"--time-limit must be > 0 seconds, got {args.time_limit}")
+    if args.node_limit is not None and args.node_limit < 1:
+        raise UsageError(f"--node-limit must be >= 1, got {args.node_limit}")
+    options: dict[str, Any] = {}
+    if args.search == "exhaustive":
+        options["max_subsets"] = args.max_subsets
+    elif args.search == "exact":
+        options.update(time_limit=args.time_limit, node_limit=args.node_limit)
+    elif args.search in ("greedy", "exchange") and args.starts > 1:
+        options["starts"] = args.starts
+    if args.search == "exchange":
+        options["start"] = args.start
+    return options
+
+
+def _all_criteria(args: argparse.Namespace, blocks: np.ndarray, spectrum: str,
+                  rng: np.random.Generator, options: dict[str, Any]
+                  ) -> dict[str, SelectionResult | str]:
+    """Every criterion's result for ``--criterion all`` (exhaustive: one pass for all)."""
+    from study.identification.indices import CRITERIA
+    from study.selection import BOUNDED_CRITERIA, Problem, exhaustive_all, select
+
+    if args.search not in ("exhaustive", "elimination", "exact"):
+        raise UsageError(f"--criterion all works with --search exhaustive, elimination or "
+                         f"exact, not {args.search}")
+    if args.search == "exhaustive":
+        found = exhaustive_all(Problem(blocks, "O1", spectrum), args.k, progress=not args.json,
+                               **options)
+        return dict(found)
+    out: dict[str, SelectionResult | str] = {}
+    for c in CRITERIA:
+        if args.search == "exact" and c not in BOUNDED_CRITERIA:
+            out[c] = (f"exact search needs a concave criterion ({', '.join(BOUNDED_CRITERIA)});"
+                      f" use --search exhaustive for {c}")
+            continue
+        out[c] = select(blocks, args.k, c, args.search, rng=rng, iterations=args.iterations,
+                        spectrum=spectrum, with_bound=not args.no_bound,
+                        progress=not args.json, **options)
+    return out
+
+
+def _print_result(criterion: str, result: SelectionResult) -> None:
+    out = result.to_dict()
+    print(f"  {criterion}: value {result.value:.6g} (rank {result.rank})"
+          + (f", certified bound {result.bound:.6g}, gap {100 * result.gap:.3g} %"
+             if result.gap is not None else ""))
+    if result.search == "exact":
+        info = result.info
+        print(f"    {'proved optimal' if info['exact'] else 'stopped by ' + info['stopped_by']}"
+              f" after {info['nodes']} nodes ({info['fixed']} poses fixed by reduced costs); "
+              f"certified gap {100 * info['gap']:.3g} %")
+    print(f"    selected (0-based): {out['selected']}")
+    label = "removed in order" if result.search == "elimination" else "not selected"
+    print(f"    {label} (0-based): {out['removed']}")
+    print(f"    {result.seconds * 1e3:.1f} ms, {result.evaluations} spectra evaluated")

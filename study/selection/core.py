@@ -139,7 +139,9 @@ class SelectionResult:
             "trace": [float(v) for v in self.trace],
             "seconds": float(self.seconds), "evaluations": int(self.evaluations),
             "bound": None if self.bound is None else float(self.bound),
-            "gap": self.gap, **({"info": self.info} if self.info else {}),
+            "gap": self.gap,
+            **{key: self.info[key] for key in ("exact", "nodes") if key in self.info},
+            **({"info": self.info} if self.info else {}),
         }
 
 

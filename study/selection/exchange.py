@@ -33,8 +33,9 @@ def exchange(problem: Problem, k: int, rng: np.random.Generator | None = None,
         Subset size.
     rng : numpy.random.Generator, optional
         Draws the start subset when ``start="random"``.
-    start : {"greedy", "random"} or array_like of int
-        Start subset: the greedy solution, a random full-rank k-subset, or given positions.
+    start : {"greedy", "random", "relaxation"} or array_like of int
+        Start subset: the greedy solution, a random k-subset, the k largest weights of the
+        convex relaxation (O1, O3, O5), or given positions.
     max_swaps : int
         Safety cap on the number of swaps.
 
@@ -51,12 +52,18 @@ def exchange(problem: Problem, k: int, rng: np.random.Generator | None = None,
     evaluations0 = problem.evaluations
     if isinstance(start, str) and start == "greedy":
         members = greedy(problem, k).selected.copy()
+    elif isinstance(start, str) and start == "relaxation":
+        from study.selection.relaxation import relaxation_bound
+
+        _, weights, _ = relaxation_bound(problem, k)
+        members = np.sort(np.argsort(-weights, kind="stable")[:k])
     elif isinstance(start, str) and start == "random":
         if rng is None:
             raise ValueError("exchange with start='random' needs a numpy Generator (rng)")
         members = np.sort(rng.choice(problem.n_poses, size=k, replace=False))
     elif isinstance(start, str):
-        raise ValueError(f"unknown exchange start {start!r}; use 'greedy', 'random' or ids")
+        raise ValueError(f"unknown exchange start {start!r}; use 'greedy', 'random', "
+                         "'relaxation' or ids")
     else:
         members = np.unique(np.asarray(start, dtype=np.intp))
         if members.size != k or members.min() < 0 or members.max() >= problem.n_poses:

@@ -9,6 +9,7 @@ candidate gives full rank, the candidate with the best criterion is added.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -66,7 +67,7 @@ def next_pose(problem: Problem, chosen: list[int], info: np.ndarray, rank: int) 
 
 
 def greedy(problem: Problem, k: int, rng: np.random.Generator | None = None,
-           ) -> SelectionResult:
+           first: Sequence[int] = ()) -> SelectionResult:
     """Forward greedy selection of ``k`` poses.
 
     Parameters
@@ -77,6 +78,8 @@ def greedy(problem: Problem, k: int, rng: np.random.Generator | None = None,
         Poses to select.
     rng : numpy.random.Generator, optional
         Unused (deterministic); accepted for a uniform interface.
+    first : sequence of int
+        Poses taken before the greedy additions (a multi-start's seed); default none.
 
     Returns
     -------
@@ -88,10 +91,14 @@ def greedy(problem: Problem, k: int, rng: np.random.Generator | None = None,
     k = problem.check_k(k)
     evaluations0 = problem.evaluations
     p = problem.n_params
-    chosen: list[int] = []
-    info = np.zeros((p, p))
+    chosen: list[int] = [int(i) for i in first]
+    if len(set(chosen)) != len(chosen) or len(chosen) > k or any(
+            not 0 <= i < problem.n_poses for i in chosen):
+        raise ValueError(f"first poses must be at most k={k} distinct positions in "
+                         f"[0, {problem.n_poses}), got {chosen}")
+    info = problem.info[chosen].sum(axis=0) if chosen else np.zeros((p, p))
     trace: list[float] = []
-    rank = 0
+    rank = problem.value_of(np.array(chosen))[1] if chosen else 0
     while len(chosen) < k:
         pose = next_pose(problem, chosen, info, rank)
         chosen.append(pose)

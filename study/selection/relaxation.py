@@ -30,58 +30,28 @@ import time
 
 import numpy as np
 
+from study.selection.concave import (
+    BOUNDED_CRITERIA,
+    certificate,
+    phi_and_gradient,
+    project_capped_simplex,
+    value_of_phi,
+)
 from study.selection.core import Problem
 
-BOUNDED_CRITERIA: tuple[str, ...] = ("O1", "O3", "O5")
-
-
-def project_capped_simplex(v: np.ndarray, k: float) -> np.ndarray:
-    """Euclidean projection of ``v`` (n,) onto ``{0 <= w <= 1, sum(w) = k}``."""
-    lo, hi = v.min() - 1.0, v.max()
-    for _ in range(100):
-        tau = 0.5 * (lo + hi)
-        if np.clip(v - tau, 0.0, 1.0).sum() > k:
-            lo = tau
-        else:
-            hi = tau
-    return np.clip(v - 0.5 * (lo + hi), 0.0, 1.0)
+__all__ = ["BOUNDED_CRITERIA", "project_capped_simplex", "relaxation_bound"]
 
 
 def _phi_and_gradient(problem: Problem, w: np.ndarray, beta: float,
                       ) -> tuple[float, np.ndarray]:
     p = problem.n_params
-    M = np.tensordot(w, problem.info, axes=1)
-    lam, V = np.linalg.eigh(M)
-    if lam[0] <= 0:
-        return -np.inf, np.zeros_like(w)
-    c = problem.criterion
-    if c == "O1":
-        phi = float(np.sum(np.log(lam)))
-        G = (V / lam) @ V.T
-    elif c == "O3":
-        shifted = -beta * (lam - lam[0])
-        weights = np.exp(shifted)
-        total = weights.sum()
-        phi = float(lam[0] - np.log(total) / beta)
-        G = (V * (weights / total)) @ V.T
-    else:
-        power = 0.5 if problem.spectrum == "singular" else 1.0
-        phi = float(-np.sum(lam**-power))
-        G = (V * (power * lam ** (-power - 1.0))) @ V.T
-    grad = problem.info.reshape(problem.n_poses, p * p) @ G.reshape(p * p)
-    return phi, grad
+    return phi_and_gradient(problem.criterion, problem.spectrum, np.zeros((p, p)),
+                            problem.info, w, beta)
 
 
 def _to_index(problem: Problem, phi_bound: float, beta: float) -> float:
-    p = problem.n_params
-    singular = problem.spectrum == "singular"
-    c = problem.criterion
-    if c == "O1":
-        return float(np.exp(phi_bound / (2 * p if singular else p)) / np.sqrt(p))
-    if c == "O3":
-        lam_min = max(phi_bound + np.log(p) / beta, 0.0)
-        return float(np.sqrt(lam_min) if singular else lam_min)
-    return float(1.0 / -phi_bound) if phi_bound < 0 else float("inf")
+    return value_of_phi(problem.criterion, problem.spectrum, problem.n_params, phi_bound, beta)
+
 
 
 def _ascend(problem: Problem, w: np.ndarray, k: int, beta: float, iterations: int,
@@ -92,8 +62,7 @@ def _ascend(problem: Problem, w: np.ndarray, k: int, beta: float, iterations: in
     step = 1.0 / max(np.abs(grad).max(), 1e-300)
     used = 0
     for used in range(1, iterations + 1):  # noqa: B007 (reported after the loop)
-        top = np.sort(grad)[-k:].sum()
-        best_bound = min(best_bound, phi + top - grad @ w)
+        best_bound = min(best_bound, certificate(phi, grad, w, k))
         if best_bound - phi <= rtol * max(abs(phi), 1e-300):
             break
         while True:

@@ -12,14 +12,17 @@ import numpy as np
 
 from study.selection.core import Problem, SelectionResult
 from study.selection.elimination import elimination
+from study.selection.exact import exact
 from study.selection.exchange import exchange
 from study.selection.exhaustive import exhaustive
 from study.selection.greedy import greedy
+from study.selection.multistart import multi_start
 from study.selection.random_search import random_search
 from study.selection.relaxation import BOUNDED_CRITERIA, relaxation_bound
 
 #: Every search :func:`run_search` knows, in the order reports list them.
-SEARCHES: tuple[str, ...] = ("elimination", "random", "exhaustive", "greedy", "exchange")
+SEARCHES: tuple[str, ...] = ("elimination", "random", "exhaustive", "greedy", "exchange",
+                             "exact")
 
 
 def check_search(search: str) -> str:
@@ -47,11 +50,18 @@ def run_search(problem: Problem, k: int, search: str, *, rng: np.random.Generato
     iterations : int
         Random subsets drawn by ``random``.
     progress : bool
-        Progress bar (exhaustive search).
+        Progress bar (exhaustive and exact search).
     **options
-        ``start``, ``max_swaps`` for exchange; ``max_subsets`` for exhaustive.
+        ``start``, ``max_swaps`` for exchange; ``starts`` for greedy and exchange (multi-start,
+        needs ``rng``); ``max_subsets`` for exhaustive; ``time_limit``, ``node_limit`` for
+        exact.
     """
     check_search(search)
+    starts = options.pop("starts", 1)
+    if starts != 1:
+        if search not in ("greedy", "exchange"):
+            raise ValueError(f"--starts applies to greedy and exchange, not {search}")
+        return multi_start(problem, k, search, starts, rng, options.get("start", "greedy"))
     if search == "elimination":
         return elimination(problem, k)
     if search == "random":
@@ -62,6 +72,8 @@ def run_search(problem: Problem, k: int, search: str, *, rng: np.random.Generato
         return exhaustive(problem, k, progress=progress, **options)
     if search == "greedy":
         return greedy(problem, k)
+    if search == "exact":
+        return exact(problem, k, progress=progress, **options)
     return exchange(problem, k, rng, **options)
 
 
@@ -106,7 +118,7 @@ def select(blocks: Any, k: int, criterion: str = "O1", search: str = "eliminatio
     problem = Problem(blocks, criterion, spectrum)
     result = run_search(problem, k, search, rng=rng, iterations=iterations, progress=progress,
                         **options)
-    if with_bound and problem.criterion in BOUNDED_CRITERIA:
+    if with_bound and problem.criterion in BOUNDED_CRITERIA and search != "exact":
         result.bound, _, details = relaxation_bound(problem, k)
         result.info["bound_seconds"] = details["seconds"]
     return result

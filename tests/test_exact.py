@@ -1,0 +1,121 @@
+"""Exact selection (branch and bound), multi-start searches and ``--criterion all``."""
+
+import json
+
+import numpy as np
+import pytest
+
+from sim.kinematics import sample_joint_angles
+from study.cli import main
+from study.identification.jacobian import identification_jacobian
+from study.selection import Problem, exhaustive, exhaustive_all, multi_start, run_search
+from study.selection.exact import exact
+
+
+def _blocks(seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    if seed % 2:                 # random blocks with column scales spread over 2.6 decades
+        return rng.normal(size=(13, 6, 10)) * np.exp(rng.uniform(-3, 3, 10))
+    return identification_jacobian(sample_joint_angles(13, rng)).blocks
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("criterion", ["O1", "O3", "O5"])
+@pytest.mark.parametrize("spectrum", ["singular", "gram"])
+def test_exact_equals_exhaustive(seed, criterion, spectrum):
+    problem = Problem(_blocks(seed), criterion, spectrum)
+    k = 6 + seed % 4
+    truth = exhaustive(problem, k)
+    found = exact(problem, k, leaf_subsets=0 if seed < 3 else 2048)   # pure B&B, then mixed
+    assert found.info["exact"] and found.info["gap"] == 0.0
+    assert found.value >= truth.value * (1 - 1e-9)
+    assert found.value <= truth.value * (1 + 1e-12)       # nothing beats the optimum
+    assert found.bound == pytest.approx(found.value)
+
+
+def test_exact_paper_pool_15_of_20_matches_all_five_exhaustive():
+    rng = np.random.default_rng(3)
+    problem = Problem(identification_jacobian(sample_joint_angles(20, rng)).blocks, "O1")
+    optimum = exhaustive_all(problem, 15)
+    for c in ("O1", "O3", "O5"):
+        found = exact(problem.with_criterion(c), 15)
+        assert np.array_equal(found.selected, optimum[c].selected)
+
+
+def test_limits_stop_with_a_valid_certified_gap():
+    problem = Problem(_blocks(1), "O1")
+    truth = exhaustive(problem, 7)
+    stopped = exact(problem, 7, node_limit=1, leaf_subsets=0)
+    assert not stopped.info["exact"] and stopped.info["stopped_by"] == "node limit"
+    assert stopped.info["nodes"] == 1
+    assert stopped.bound >= truth.value * (1 - 1e-12)      # the gap is a real bound
+    assert stopped.value <= truth.value * (1 + 1e-12)
+    assert stopped.info["gap"] == pytest.approx(stopped.bound / stopped.value - 1)
+    timed = exact(problem, 7, time_limit=1e-9, leaf_subsets=0)
+    assert timed.info["stopped_by"] == "time limit"
+
+
+def test_exact_says_when_no_subset_has_full_rank():
+    from sim.errors import RankDeficientError
+
+    problem = Problem(_blocks(0), "O1")            # 13 poses of the 18-parameter platform
+    if np.isfinite(exhaustive(problem, 4).value):
+        pytest.skip("this pool has a full-rank 4-subset")
+    with pytest.raises(RankDeficientError, match="no 4-subset"):
+        exact(problem, 4)
+
+
+def test_exact_refuses_ratio_criteria_and_bad_tolerance():
+    problem = Problem(_blocks(0), "O2")
+    with pytest.raises(ValueError, match="concave criterion"):
+        exact(problem, 6)
+    with pytest.raises(ValueError, match="rtol"):
+        exact(problem.with_criterion("O1"), 6, rtol=0)
+
+
+def test_multi_start_keeps_the_best_and_is_seeded():
+    problem = Problem(_blocks(1), "O1")
+    plain = run_search(problem, 6, "exchange")
+    best = multi_start(problem, 6, "exchange", 6, np.random.default_rng(4))
+    again = multi_start(problem, 6, "exchange", 6, np.random.default_rng(4))
+    assert best.value >= plain.value and best.info["starts"] == 6
+    assert best.value == max(best.info["start_values"])
+    assert np.array_equal(best.selected, again.selected)
+    assert best.info["start_values"][0] == pytest.approx(plain.value)
+    greedy5 = run_search(problem, 6, "greedy", rng=np.random.default_rng(0), starts=5)
+    assert greedy5.value >= run_search(problem, 6, "greedy").value
+    with pytest.raises(ValueError, match="Generator"):
+        multi_start(problem, 6, "greedy", 3, None)
+    with pytest.raises(ValueError, match="starts"):
+        run_search(problem, 6, "elimination", starts=3)
+
+
+def test_exchange_from_the_relaxation():
+    problem = Problem(_blocks(2), "O1")
+    result = run_search(problem, 6, "exchange", start="relaxation")
+    assert result.value >= problem.value_of(result.info["start"])[0] - 1e-12
+
+
+def test_cli_exact_and_criterion_all(tmp_path, capsys):
+    blocks = tmp_path / "b.npy"
+    np.save(blocks, _blocks(0))
+    assert main(["select", "--blocks", str(blocks), "-k", "6", "--search", "exact",
+                 "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["exact"] is True and out["gap"] == 0 and out["nodes"] >= 1
+    assert out["seconds"] > 0 and "certificate" in out["info"]
+    assert main(["select", "--blocks", str(blocks), "-k", "6", "--search", "exhaustive",
+                 "--criterion", "all", "--json"]) == 0
+    every = json.loads(capsys.readouterr().out)["results"]
+    assert sorted(every) == ["O1", "O2", "O3", "O4", "O5"]
+    assert main(["select", "--blocks", str(blocks), "-k", "6", "--search", "exact",
+                 "--criterion", "all", "--json"]) == 0
+    exact_all = json.loads(capsys.readouterr().out)["results"]
+    for c in ("O1", "O3", "O5"):
+        assert exact_all[c]["selected"] == every[c]["selected"]
+    assert "skipped" in exact_all["O2"]
+    assert main(["select", "--blocks", str(blocks), "-k", "6", "--search", "elimination",
+                 "--starts", "3"]) == 2
+    assert "--starts applies to greedy and exchange" in capsys.readouterr().err
+    assert main(["select", "--blocks", str(blocks), "-k", "6", "--search", "greedy",
+                 "--criterion", "all"]) == 2
