@@ -39,6 +39,7 @@ from scipy.optimize import OptimizeResult, least_squares
 from sim.errors import RankDeficientError
 from sim.kinematics import JOINT_RANGES, check_joint_angles, pose_and_jacobian
 from sim.parameters import DEG, CalibrationModel, Parameters, expected_deviations, get_model
+from sim.threads import limit_blas_threads
 from study.calibration.residuals import Rms, model_errors, residual_functions, rms_of
 from study.calibration.uncertainty import NOISE_GROUPS, component_noise, sandwich_covariance
 from study.identification.identifiability import SVD_RANK_RTOL, normalise_columns
@@ -246,6 +247,7 @@ def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel
         message says which parameters cannot be told apart and what to do).
     """
     t0 = time.perf_counter()
+    limit_blas_threads()
     m = get_model(model)
     q, measured = _check_inputs(q, measured, m)
     start = start or Parameters.nominal()

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 from sim.errors import InputError
-from study.identification.conventions import Conventions
+
+if TYPE_CHECKING:
+    from study.identification.conventions import Conventions
 
 #: What ``add_subparsers`` returns; each command module registers its parser on it.
 Subparsers = argparse._SubParsersAction

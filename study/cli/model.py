@@ -7,11 +7,13 @@ from __future__ import annotations
 
 import argparse
 import json
-
-import pandas as pd
+from typing import TYPE_CHECKING
 
 from sim.parameters import DEFAULT_MODEL, MODELS, Parameters, get_model
 from study.cli.common import Subparsers
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 def add_parser(sub: Subparsers) -> None:
@@ -29,6 +31,8 @@ def add_parser(sub: Subparsers) -> None:
 
 
 def _model_table(model_name: str) -> pd.DataFrame:
+    import pandas as pd
+
     m = get_model(model_name)
     nominal = Parameters.nominal()
     return pd.DataFrame({

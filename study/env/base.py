@@ -11,6 +11,7 @@ from sim.errors import RankDeficientError
 from sim.kinematics import JOINT_RANGES
 from sim.parameters import DEFAULT_MODEL, Parameters, get_model
 from sim.scenarios import Scenario, get_scenario
+from sim.threads import limit_blas_threads
 from sim.truth import TrueRobot
 from study.identification.conventions import DEFAULT_PRESET, Conventions, get_conventions
 from study.identification.indices import (
@@ -54,6 +55,7 @@ class CalibrationEnv(gym.Env):
                    max_steps: int | None, render_mode: str | None,
                    conventions: str | Conventions = DEFAULT_PRESET) -> None:
         """Check and store the settings both environments share (one-line errors)."""
+        limit_blas_threads()
         if reward_mode not in REWARD_MODES:
             raise ValueError(f"unknown reward_mode {reward_mode!r}; use one of "
                              f"{list(REWARD_MODES)}")

@@ -91,6 +91,8 @@ class ProtocolConfig:
     objective : {"unweighted", "weighted"}
         Calibration objective (see :func:`study.calibration.fit.calibrate`); default the
         paper's unweighted sum of squares.
+    exact_time_limit : float
+        Seconds each exact (branch-and-bound) search of O1, O3, O5 may take; 0 skips them.
     """
 
     scenario: str = "paper"
@@ -104,6 +106,7 @@ class ProtocolConfig:
     conventions: Conventions = field(default_factory=get_conventions)
     noise_scale: float = 1.0
     objective: str = PAPER_OBJECTIVE
+    exact_time_limit: float = 30.0
 
 
 @dataclass
@@ -156,6 +159,7 @@ class CaseResult:
     bounds: dict[str, float]
     calibrations: list[CalibrationRow] = field(default_factory=list)
     seconds: dict[str, float] = field(default_factory=dict)
+    exact: dict[str, SelectionResult] = field(default_factory=dict)
 
     def exhaustive_results(self) -> dict[str, SelectionResult]:
         """:attr:`exhaustive`, or a one-line error for a case run without it."""
@@ -242,6 +246,12 @@ def run_case(spec: CaseSpec, pool: pd.DataFrame, verification: pd.DataFrame,
     bounds = {c: relaxation_bound(problem.with_criterion(c), spec.k)[0]
               for c in BOUNDED_CRITERIA}
     seconds["greedy, exchange, bounds"] = time.perf_counter() - t0
+    exact = {}
+    if config.exact_time_limit > 0:
+        t0 = time.perf_counter()
+        exact = {c: run_search(problem.with_criterion(c), spec.k, "exact",
+                               time_limit=config.exact_time_limit) for c in BOUNDED_CRITERIA}
+        seconds["exact"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     jobs: list[tuple[str, str, str, np.ndarray]] = [("Full set", "full", "-",
@@ -263,7 +273,7 @@ def run_case(spec: CaseSpec, pool: pd.DataFrame, verification: pd.DataFrame,
     seconds["calibration"] = time.perf_counter() - t0
     return CaseResult(spec, blocks, pool, dict(zip(CRITERIA, map(float, full), strict=True)),
                       baseline, baseline_values, elim, random_best, random_sets, exhaustive,
-                      greedy_results, exchange_results, bounds, rows, seconds)
+                      greedy_results, exchange_results, bounds, rows, seconds, exact)
 
 
 def run_protocol(config: ProtocolConfig | None = None, progress: bool = False) -> StudyResult:

@@ -113,8 +113,12 @@ def run_in_processes(spec: StudySpec, todo: list[int], seed: int, workers: int,
 
 
 def _watch_parent(parent: int, interval: float = 0.5) -> None:
-    """Worker initializer: exit when the parent process is gone (e.g. ``kill -9``)."""
+    """Worker initializer: one BLAS thread; exit when the parent is gone (``kill -9``)."""
     import threading
+
+    from sim.threads import limit_blas_threads
+
+    limit_blas_threads(force=True)       # workers, one per core: never oversubscribe
 
     def watch() -> None:
         while True:

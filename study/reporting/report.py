@@ -64,6 +64,13 @@ def summary(study: StudyResult, spread: pd.DataFrame | None) -> dict[str, Any]:
         out[f"calibration_full_pool_case_{case.spec.name.lower()}"] = entry
         if case.exhaustive is not None:
             out["elimination_equals_exhaustive"] = elimination_equals_exhaustive(case)
+        if case.exact:
+            out.setdefault("exact_optimum", {})[case.spec.name] = {
+                c: {"value": r.value, "proved_optimal": bool(r.info["exact"]),
+                    "gap": r.info["gap"], "nodes": r.info["nodes"], "seconds": r.seconds,
+                    **{f"{name}_below_optimum": (r.value - getattr(case, name)[c].value)
+                       / r.value for name in ("elimination", "greedy", "exchange")}}
+                for c, r in case.exact.items()}
     paper = paper_values.CALIBRATION["A"]["Full set"]
     got = out.get("calibration_full_pool_case_a")
     if got is not None:
@@ -192,6 +199,17 @@ def _why_section(study: StudyResult, info: dict) -> list[str]:
         "models/README.md) uses physical magnitudes chosen to land near Table 8. The encoders "
         "sit on the joints, so the actuation's compliance is not an error source.",
         ""]
+    for case_name, found in info.get("exact_optimum", {}).items():
+        case = next(cs for cs in study.cases if cs.spec.name == case_name)
+        proved = [c for c, r in found.items() if r["proved_optimal"]]
+        lines.insert(-1, (
+            f"- Exact optimum, case {case_name} ({case.spec.k} of {case.spec.pool}), "
+            f"branch and bound: {', '.join(proved) or 'none'} proved optimal. Below the "
+            "optimum: " + "; ".join(
+                f"{c} elimination {100 * r['elimination_below_optimum']:.3g} %, greedy "
+                f"{100 * r['greedy_below_optimum']:.3g} %, exchange "
+                f"{100 * r['exchange_below_optimum']:.3g} %" for c, r in found.items())
+            + ". The paper could not know how far its searches were from the best subset."))
     return lines
 
 

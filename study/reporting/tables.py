@@ -194,6 +194,14 @@ def searches_and_bounds(case: CaseResult) -> pd.DataFrame:
         row = {"Criterion": c, **values, "bound": bound if bound is not None else np.nan}
         for name, v in values.items():
             row[f"gap {name} (%)"] = 100 * (bound - v) / bound if bound else np.nan
+        if case.exact:
+            found = case.exact.get(c)
+            optimum = found.value if found is not None else np.nan
+            row["exact optimum"] = optimum
+            row["proved optimal"] = ("yes" if found.info["exact"] else "no") if found else "-"
+            for name in ("elimination", "greedy", "exchange"):
+                row[f"{name} below optimum (%)"] = (100 * (optimum - values[name]) / optimum
+                                                   if found is not None else np.nan)
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -352,7 +360,11 @@ def build_tables(study: StudyResult) -> list[Table]:
                                     f"({_pose_case_label(case)})",
                             searches_and_bounds(case), "index",
                             f"bound: convex relaxation, {', '.join(BOUNDED_CRITERIA)} only; "
-                            "gap = (bound - value) / bound"))
+                            "gap = (bound - value) / bound"
+                            + ("; exact optimum: branch and bound (--search exact), proved "
+                               "optimal to 1e-9 unless marked; 'below optimum' is how far "
+                               "each search is from it, which the paper could not know"
+                               if case.exact else "")))
         number += 1
         tables.append(Table(number, f"Calibration with the Stronger Searches "
                                     f"({_pose_case_label(case)})",

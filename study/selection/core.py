@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from sim.errors import RankDeficientError
+from sim.threads import limit_blas_threads
 from study.identification.indices import (
     CRITERIA,
     GRAM_RANK_RTOL,
@@ -162,6 +163,7 @@ class Problem:
 
     def __init__(self, blocks: Any, criterion: str = "O1", spectrum: str = "singular",
                  rtol: float = GRAM_RANK_RTOL) -> None:
+        limit_blas_threads()
         self.blocks = check_blocks(blocks)
         self.criterion = check_criterion(criterion)
         self.spectrum = check_spectrum(spectrum)

@@ -65,6 +65,7 @@ class _Relaxation:
     base: float                 # phi - g^T w: the linearisation's constant
     gradient: np.ndarray        # g at the weights (free poses)
     beta: float
+    steps: int = 0              # solver iterations
 
 
 class BranchAndBound:
@@ -135,12 +136,12 @@ class BranchAndBound:
             return self._newton(base, info, pr.blocks[free], w, r, cheap)
         return self._gradient(base, info, w, r, cheap)
 
-    def _finish(self, phi: float, g: np.ndarray, w: np.ndarray, r: int, cheap: float
-                ) -> _Relaxation:
+    def _finish(self, phi: float, g: np.ndarray, w: np.ndarray, r: int, cheap: float,
+                steps: int) -> _Relaxation:
         cert = certificate(phi, g, w, r)
         bound = min(cheap, value_of_phi(self.problem.criterion, self.problem.spectrum, self.p,
                                         cert, self._beta))
-        return _Relaxation(bound, w, float(phi - g @ w), g, self._beta)
+        return _Relaxation(bound, w, float(phi - g @ w), g, self._beta, steps)
 
     def _newton(self, base: np.ndarray, info: np.ndarray, blocks: np.ndarray, w: np.ndarray,
                 r: int, cheap: float) -> _Relaxation:
@@ -148,8 +149,10 @@ class BranchAndBound:
         n = w.size
         mu = 1.0
         phi, g = -np.inf, np.zeros(n)
+        steps = 0
         for _ in range(60):
             for _ in range(30):
+                steps += 1
                 M = base + np.tensordot(w, info, axes=1)
                 try:
                     L = np.linalg.cholesky(M)
@@ -187,7 +190,7 @@ class BranchAndBound:
             if 2 * n * mu < 1e-11 * max(1.0, abs(phi)):
                 break
             mu *= 0.1
-        return self._finish(phi, g, w, r, cheap)
+        return self._finish(phi, g, w, r, cheap, steps)
 
     def _gradient(self, base: np.ndarray, info: np.ndarray, w: np.ndarray, r: int,
                   cheap: float, iterations: int = 200) -> _Relaxation:
@@ -196,7 +199,8 @@ class BranchAndBound:
         phi, g = phi_and_gradient(pr.criterion, pr.spectrum, base, info, w, self._beta)
         best_phi_bound, best = np.inf, (phi, g, w)
         step = 1.0 / max(float(np.abs(g).max()), 1e-300)
-        for _ in range(iterations):
+        used = 0
+        for used in range(1, iterations + 1):  # noqa: B007 (reported after the loop)
             cert = certificate(phi, g, w, r)
             if cert < best_phi_bound:
                 best_phi_bound, best = cert, (phi, g, w)
@@ -215,7 +219,7 @@ class BranchAndBound:
                 break
             w, phi, g = w_new, phi_new, g_new
             step *= 2.0
-        return self._finish(*best, r, cheap)
+        return self._finish(*best, r, cheap, used)
 
     @property
     def _beta(self) -> float:

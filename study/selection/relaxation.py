@@ -78,6 +78,10 @@ def _ascend(problem: Problem, w: np.ndarray, k: int, beta: float, iterations: in
     return w, phi, best_bound, used
 
 
+#: O1's relaxation is solved by Newton (an n x n system per step) up to this pool size.
+NEWTON_MAX_POSES = 1500
+
+
 def relaxation_bound(problem: Problem, k: int, iterations: int = 300, rtol: float = 1e-4,
                      ) -> tuple[float, np.ndarray, dict]:
     """Certified upper bound on the best k-subset value of O1, O3 or O5.
@@ -100,7 +104,15 @@ def relaxation_bound(problem: Problem, k: int, iterations: int = 300, rtol: floa
     weights : ndarray, shape (n_poses,)
         Relaxed weights at the last iterate.
     info : dict
-        ``iterations``, ``relaxed_value`` (index at the relaxed weights) and ``seconds``.
+        ``iterations``, ``relaxed_value`` (index at the relaxed weights), ``seconds`` and
+        ``certificate`` (how the bound was proved).
+
+    Notes
+    -----
+    O1 on pools of up to :data:`NEWTON_MAX_POSES` poses is solved by the log-barrier Newton
+    method of :mod:`study.selection.exact` to about 1e-12 in log det; O3, O5 and larger
+    pools by projected gradient ascent, stopped at ``rtol`` (relative, in the surrogate).
+    Either way the bound is the linearisation certificate at the final weights.
     """
     if problem.criterion not in BOUNDED_CRITERIA:
         raise ValueError(f"no relaxation bound for {problem.criterion}; bounds exist for "
@@ -108,6 +120,18 @@ def relaxation_bound(problem: Problem, k: int, iterations: int = 300, rtol: floa
     start_time = time.perf_counter()
     k = problem.check_k(k)
     n = problem.n_poses
+    if problem.criterion == "O1" and n <= NEWTON_MAX_POSES:
+        from study.selection.exact import BranchAndBound
+
+        root = BranchAndBound(problem, k, rtol).relax(np.zeros(n, bool), np.arange(n), k, None)
+        assert root is not None                  # check_k: the pool has full rank
+        phi = root.base + float(root.gradient @ root.weights)
+        return root.bound, root.weights, {
+            "iterations": root.steps,
+            "relaxed_value": value_of_phi("O1", problem.spectrum, problem.n_params, phi),
+            "seconds": time.perf_counter() - start_time,
+            "certificate": "log-barrier Newton, linearisation at the final weights (the k "
+                           "largest gradients)"}
     w = np.full(n, k / n)
     lam0 = np.linalg.eigvalsh(np.tensordot(w, problem.info, axes=1))
     # O3's softmin is loose by log(p)/beta: continuation from 1 % to 0.01 % of the uniform
@@ -127,4 +151,9 @@ def relaxation_bound(problem: Problem, k: int, iterations: int = 300, rtol: floa
     relaxed = _to_index(problem, phi, beta) if problem.criterion != "O3" else float(
         np.sqrt(max(phi, 0)) if problem.spectrum == "singular" else phi)
     return bound, w, {"iterations": used, "relaxed_value": relaxed,
-                      "seconds": time.perf_counter() - start_time}
+                      "seconds": time.perf_counter() - start_time,
+                      "certificate": f"projected gradient ascent stopped at rtol {rtol:g}, "
+                                     "linearisation at the best iterate (the k largest "
+                                     "gradients)"
+                                     + ("; O3 through softmin, its slack added"
+                                        if problem.criterion == "O3" else "")}

@@ -121,4 +121,5 @@ def select(blocks: Any, k: int, criterion: str = "O1", search: str = "eliminatio
     if with_bound and problem.criterion in BOUNDED_CRITERIA and search != "exact":
         result.bound, _, details = relaxation_bound(problem, k)
         result.info["bound_seconds"] = details["seconds"]
+        result.info["bound_certificate"] = details["certificate"]
     return result
