@@ -126,3 +126,18 @@ def test_cli_reproduce_default_protocol(tmp_path, capsys):
     assert summary["within_25_percent_of_paper"] == all(abs(r - 1) <= 0.25
                                                         for r in ratios.values())
     assert main(["reproduce", "--scenario", "nope", "--out", str(tmp_path)]) == 2
+
+
+def test_exact_optimum_is_proved_and_bounds_every_search(study, written):
+    _out, info = written
+    case_a = next(c for c in study.cases if c.spec.name == "A")
+    for case in study.cases:
+        for c, result in case.exact.items():
+            assert result.info["exact"], (case.spec.name, c)
+            for name in ("elimination", "greedy", "exchange"):
+                assert getattr(case, name)[c].value <= result.value * (1 + 1e-9)
+            assert result.value <= case.bounds[c] * (1 + 1e-9)
+    for c, result in case_a.exact.items():          # case A also has exhaustive search
+        assert np.array_equal(result.selected, case_a.exhaustive[c].selected)
+    stored = info["exact_optimum"]["B"]["O1"]
+    assert stored["proved_optimal"] and stored["elimination_below_optimum"] >= -1e-9

@@ -261,10 +261,12 @@ class Problem:
             How many candidates were evaluated exactly.
         """
         ub = upper_bounds_from_rayleigh(d, self.criterion, self.spectrum, self.rtol)
-        order = np.argsort(-ub, kind="stable")
+        order = _stable_top(-ub, LEADING)          # usually enough; all of them if not
         best_key, best_idx, best_rank = -np.inf, int(order[0]), 0
         start, chunk = 0, 4
-        while start < order.size:
+        while start < ub.size:
+            if start >= order.size:
+                order = np.argsort(-ub, kind="stable")
             # a small relative margin absorbs rounding in bounds that are tight
             if start > 0 and ub[order[start]] < best_key - BOUND_MARGIN * abs(best_key):
                 break
@@ -279,3 +281,18 @@ class Problem:
             # every bound is -inf or every candidate rank deficient: lowest index wins
             best_idx = int(np.min(order[:start])) if start else int(order[0])
         return best_idx, best_key, best_rank, start
+
+
+#: Candidates ordered by bound up front (the first five chunks); the rest only if needed.
+LEADING = 124
+
+
+def _stable_top(values: np.ndarray, m: int) -> np.ndarray:
+    """``np.argsort(values, kind="stable")[:m]``, without sorting everything."""
+    if values.size <= 4 * m:
+        return np.argsort(values, kind="stable")
+    threshold = np.partition(values, m - 1)[m - 1]
+    below = np.flatnonzero(values < threshold)
+    ties = np.flatnonzero(values == threshold)[:m - below.size]
+    chosen = np.concatenate([below, ties])
+    return chosen[np.lexsort((chosen, values[chosen]))]

@@ -75,18 +75,21 @@ def exchange(problem: Problem, k: int, rng: np.random.Generator | None = None,
     trace = [value]
     swaps: list[tuple[int, int]] = []
     improved = True
+    current = False                  # the spectrum and projections below are of `members`
     while improved and len(swaps) < max_swaps:
         improved = False
         for position in range(k):
-            info = problem.subset_info(members)
-            outside = np.setdiff1d(np.arange(problem.n_poses), members)
+            if not current:          # only a swap changes them: not recomputed per position
+                info = problem.subset_info(members)
+                outside = np.setdiff1d(np.arange(problem.n_poses), members)
+                lam, vec = problem.eig(info)
+                projected = problem.projections(vec)           # every pose, (n, p)
+                current = True
             if outside.size == 0:
                 break
-            lam, vec = problem.eig(info)
-            proj_out = problem.projections(vec, outside)
             leaving = members[position]
             base = info - problem.info[leaving]
-            d = (lam - problem.projections(vec, members[[position]])[0])[None, :] + proj_out
+            d = (lam - projected[leaving])[None, :] + projected[outside]
 
             def build(idx: np.ndarray, base: np.ndarray = base,
                       outside: np.ndarray = outside) -> np.ndarray:
@@ -101,6 +104,7 @@ def exchange(problem: Problem, k: int, rng: np.random.Generator | None = None,
                 key, rank = cand_key, cand_rank
                 trace.append(float(key))
                 improved = True
+                current = False
         members = np.sort(members)
     members = np.sort(members)
     value, rank = problem.value_of(members)
