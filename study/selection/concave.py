@@ -17,6 +17,8 @@ That is the certificate both :mod:`~study.selection.relaxation` and the branch a
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 #: The criteria with a concave surrogate (O2 and O4 are ratios: not concave).
@@ -109,3 +111,19 @@ def project_capped_simplex(v: np.ndarray, k: float) -> np.ndarray:
     else:
         tau = taus[j] + (f[j] - k) * (taus[j + 1] - taus[j]) / (f[j] - f[j + 1])
     return np.clip(v - tau, 0.0, 1.0)
+
+
+def ascent_step(evaluate: Callable[[np.ndarray], tuple[float, np.ndarray]], w: np.ndarray,
+                phi: float, gradient: np.ndarray, step: float, r: float,
+                ) -> tuple[np.ndarray, float, np.ndarray, float]:
+    """One projected-gradient ascent step on the capped simplex, with Armijo backtracking.
+
+    Returns the new weights, ``phi`` and gradient there (``evaluate(w)`` gives both), and the
+    step length used.
+    """
+    while True:
+        w_new = project_capped_simplex(w + step * gradient, r)
+        phi_new, gradient_new = evaluate(w_new)
+        if phi_new >= phi + 1e-4 * gradient @ (w_new - w) or step < 1e-30:
+            return w_new, phi_new, gradient_new, step
+        step *= 0.5

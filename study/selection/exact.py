@@ -37,6 +37,7 @@ from tqdm.auto import tqdm
 from sim.errors import RankDeficientError
 from study.selection.concave import (
     BOUNDED_CRITERIA,
+    ascent_step,
     certificate,
     phi_and_gradient,
     project_capped_simplex,
@@ -196,7 +197,12 @@ class BranchAndBound:
                   cheap: float, iterations: int = 200) -> _Relaxation:
         """Projected gradient ascent (O3, O5), stopped when the node closes or converges."""
         pr = self.problem
-        phi, g = phi_and_gradient(pr.criterion, pr.spectrum, base, info, w, self._beta)
+        beta = self._beta
+
+        def evaluate(x: np.ndarray) -> tuple[float, np.ndarray]:
+            return phi_and_gradient(pr.criterion, pr.spectrum, base, info, x, beta)
+
+        phi, g = evaluate(w)
         best_phi_bound, best = np.inf, (phi, g, w)
         step = 1.0 / max(float(np.abs(g).max()), 1e-300)
         used = 0
@@ -208,13 +214,7 @@ class BranchAndBound:
                 break
             if cert - phi <= 1e-7 * max(abs(phi), 1e-300):     # solved enough to branch
                 break
-            while True:
-                w_new = project_capped_simplex(w + step * g, r)
-                phi_new, g_new = phi_and_gradient(pr.criterion, pr.spectrum, base, info, w_new,
-                                                  self._beta)
-                if phi_new >= phi + 1e-4 * g @ (w_new - w) or step < 1e-30:
-                    break
-                step *= 0.5
+            w_new, phi_new, g_new, step = ascent_step(evaluate, w, phi, g, step, r)
             if np.allclose(w_new, w, rtol=0, atol=1e-15):
                 break
             w, phi, g = w_new, phi_new, g_new

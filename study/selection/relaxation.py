@@ -32,6 +32,7 @@ import numpy as np
 
 from study.selection.concave import (
     BOUNDED_CRITERIA,
+    ascent_step,
     certificate,
     phi_and_gradient,
     project_capped_simplex,
@@ -65,12 +66,8 @@ def _ascend(problem: Problem, w: np.ndarray, k: int, beta: float, iterations: in
         best_bound = min(best_bound, certificate(phi, grad, w, k))
         if best_bound - phi <= rtol * max(abs(phi), 1e-300):
             break
-        while True:
-            w_new = project_capped_simplex(w + step * grad, k)
-            phi_new, grad_new = _phi_and_gradient(problem, w_new, beta)
-            if phi_new >= phi + 1e-4 * grad @ (w_new - w) or step < 1e-30:
-                break
-            step *= 0.5
+        w_new, phi_new, grad_new, step = ascent_step(
+            lambda x: _phi_and_gradient(problem, x, beta), w, phi, grad, step, k)
         if np.allclose(w_new, w, rtol=0, atol=1e-15):
             break
         w, phi, grad = w_new, phi_new, grad_new
