@@ -10,7 +10,13 @@ them: it would clash with the module :mod:`sim.simulate` (use
 
 from __future__ import annotations
 
+import os
 from typing import TYPE_CHECKING
+
+# MuJoCo picks its OpenGL backend when it is first imported: without a display, choose the
+# headless EGL one unless the user chose (render() otherwise fails with mujoco.FatalError)
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"
 
 from sim.lazy_exports import lazy_exports
 

@@ -22,6 +22,7 @@ from study.calibration.fit import (
     PAPER_OBJECTIVE,
     CalibrationResult,
     StopReason,
+    accuracy_only,
     calibrate,
 )
 from study.calibration.outcome import CalibrationOutcome, calibration_outcome
@@ -30,7 +31,8 @@ from study.calibration.uncertainty import NOISE_GROUPS, component_noise, sandwic
 
 __all__ = [
     "DEFAULT_OBJECTIVE", "DEFAULT_SIGMA", "NOISE_GROUPS", "OBJECTIVES", "PAPER_OBJECTIVE",
-    "AccuracyGrid", "CalibrationOutcome", "CalibrationResult", "Rms", "StopReason", "calibrate",
+    "AccuracyGrid", "CalibrationOutcome", "CalibrationResult", "Rms", "StopReason",
+    "accuracy_only", "calibrate",
     "calibration_outcome", "component_noise", "grid_for_record", "model_errors",
     "parameter_recovery", "recovery_rms", "residual_functions", "rms_of", "sandwich_covariance",
     "truth_from_record", "workspace_grid",

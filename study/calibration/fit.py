@@ -29,6 +29,9 @@ from __future__ import annotations
 import enum
 import logging
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -45,6 +48,23 @@ from study.calibration.uncertainty import NOISE_GROUPS, component_noise, sandwic
 from study.identification.identifiability import SVD_RANK_RTOL, normalise_columns
 
 log = logging.getLogger(__name__)
+#: Whether calibrate warns about non-finite standard deviations (see :func:`accuracy_only`).
+_WARN_STD: ContextVar[bool] = ContextVar("warn_std", default=True)
+
+
+@contextmanager
+def accuracy_only() -> Iterator[None]:
+    """Calibrations inside score accuracy only: no warning about non-finite std.
+
+    Small subsets legitimately leave too few degrees of freedom for a finite standard
+    deviation; callers that use only the identified parameters (the k-sweep, the gym
+    environments) would otherwise repeat that warning for every episode.
+    """
+    token = _WARN_STD.set(False)
+    try:
+        yield
+    finally:
+        _WARN_STD.reset(token)
 
 #: Default tracker noise for the first weighting pass: translation mm, rotation deg.
 DEFAULT_SIGMA = (0.2, 0.3)
@@ -295,7 +315,7 @@ def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel
         with np.errstate(invalid="ignore", divide="ignore"):
             factor = np.where(dof > 2, dof / (dof - 2), np.nan)
         std = np.sqrt(np.clip(np.diag(cov), 0.0, None) * factor)
-        if not np.all(np.isfinite(std)):
+        if not np.all(np.isfinite(std)) and _WARN_STD.get():
             log.warning("too few poses for a finite standard deviation of %s (effective "
                         "degrees of freedom <= 2); add poses",
                         [m.parameter_names[i] for i in np.flatnonzero(~np.isfinite(std))])

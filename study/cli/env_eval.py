@@ -1,11 +1,9 @@
-"""``python -m study env-eval``.
-
-Compare the baseline policies of PoseSelection-v0 on the same episodes.
-"""
+"""``python -m study env-eval``: policies compared on the same episodes of a gym env."""
 
 from __future__ import annotations
 
 import argparse
+import json
 
 from study.cli.common import (
     Subparsers,
@@ -18,31 +16,51 @@ def add_parser(sub: Subparsers) -> None:
     from study.identification.conventions import add_arguments as add_convention_arguments
     from study.identification.indices import CRITERIA
 
-    p = sub.add_parser("env-eval", help="compare random and greedy policies in the gym env",
-                       description="Play PoseSelection-v0 (accuracy reward mode) with the "
-                                   "random and greedy-by-index policies on the same episodes.")
+    p = sub.add_parser("env-eval", help="compare policies in a gym env on the same episodes",
+                       description="Play an environment with baseline policies (random, "
+                                   "greedy, exchange) or a saved stable-baselines3 model; "
+                                   "episode i is reset(seed=S+i) for every policy; true "
+                                   "accuracy scored at the end of each episode.")
+    p.add_argument("--env", default="posecal/PoseSelection-v1",
+                   choices=("posecal/PoseSelection-v0", "posecal/PoseSelection-v1"),
+                   help="environment id (default: %(default)s)")
+    p.add_argument("--policy", action="append", default=None, metavar="NAME|FILE.zip",
+                   help="random, greedy, exchange or a model file; repeat for several "
+                        "(default: random and greedy)")
     p.add_argument("--episodes", type=int, default=10, help="episodes per policy")
     p.add_argument("--seed", type=int, default=0, help="first episode seed")
     p.add_argument("--pool", type=int, default=20, help="candidates per episode")
-    p.add_argument("-k", type=int, default=15, help="poses to measure")
+    p.add_argument("-k", type=int, default=None,
+                   help="poses to measure (default: the environment's, 15 for v0, 6 for v1)")
     p.add_argument("--scenario", default="clean", help="clean|paper")
     p.add_argument("--criterion", default="O1", type=str.upper, choices=CRITERIA,
-                   help="index of the greedy policy (default: %(default)s)")
+                   help="the environment's criterion (default: %(default)s)")
     add_convention_arguments(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Compare the baseline policies of PoseSelection-v0 on the same episodes."""
-    from study.env.policies import evaluate_policies
+    """Compare policies on the same episodes of one environment."""
+    from study.env.policies import evaluate
     from study.identification.conventions import from_arguments
 
     conv = one_convention(from_arguments(args))
-    table = evaluate_policies(args.episodes, args.seed, pool_size=args.pool, k=args.k,
-                              scenario=args.scenario, criterion=args.criterion,
-                              conventions=conv)
-    print(f"PoseSelection-v0, {args.k} of {args.pool} candidates, {args.scenario} scenario, "
-          f"criterion {args.criterion}, {args.episodes} episodes (same seeds per policy); "
-          f"{conv.describe()}")
-    print(table.to_markdown(index=False, floatfmt=".4g"))
+    policies = args.policy or ["random", "greedy"]
+    kwargs = {"pool_size": args.pool, "scenario": args.scenario, "criterion": args.criterion,
+              "conventions": conv, **({"k": args.k} if args.k is not None else {})}
+    result = evaluate(args.env, policies, args.episodes, args.seed, **kwargs)
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    print(f"{args.env}, {args.pool} candidates, {args.scenario} scenario, criterion "
+          f"{args.criterion}, {args.episodes} episodes (seeds {args.seed}.."
+          f"{args.seed + args.episodes - 1}, the same for every policy); {conv.describe()}")
+    print("| policy | final index (mean +- SD) | true accuracy (mm) | true accuracy (deg) | "
+          "return | success |")
+    print("|---|---|---|---|---|---|")
+    for name, v in result["policies"].items():
+        print(f"| {name} | {v['index_mean']:.4g} +- {v['index_std']:.2g} | "
+              f"{v['true_translation_mm_mean']:.4g} | {v['true_rotation_deg_mean']:.4g} | "
+              f"{v['return_mean']:.4g} | {100 * v['success_rate']:.0f} % |")
     return 0

@@ -1,7 +1,9 @@
 """Gymnasium environments for active pose selection, registered on import.
 
 - ``posecal/PoseSelection-v0``: pick the next pose from a discrete candidate pool;
-- ``posecal/ActivePose-v0``: command continuous joint angles, measured in MuJoCo.
+- ``posecal/ActivePose-v0``: command continuous joint angles, measured in MuJoCo;
+- ``posecal/PoseSelection-v1``: v0 with per-candidate features, log-scale rewards, pool
+  seeding and bring-your-own pools (what an agent can learn across pools).
 """
 
 from __future__ import annotations
@@ -10,10 +12,13 @@ from gymnasium.envs.registration import register, registry
 
 from study.env.active_pose import ActivePoseEnv
 from study.env.pose_selection import PoseSelectionEnv
+from study.env.pose_selection_v1 import PoseSelectionV1Env
 
-__all__ = ["ActivePoseEnv", "PoseSelectionEnv"]
+__all__ = ["ActivePoseEnv", "PoseSelectionEnv", "PoseSelectionV1Env"]
 
 for _id, _entry in (("posecal/PoseSelection-v0", "study.env.pose_selection:PoseSelectionEnv"),
-                    ("posecal/ActivePose-v0", "study.env.active_pose:ActivePoseEnv")):
+                    ("posecal/ActivePose-v0", "study.env.active_pose:ActivePoseEnv"),
+                    ("posecal/PoseSelection-v1",
+                     "study.env.pose_selection_v1:PoseSelectionV1Env")):
     if _id not in registry:
         register(id=_id, entry_point=_entry)

@@ -53,7 +53,8 @@ class CalibrationEnv(gym.Env):
     def _configure(self, k: int, scenario: str, criterion: str, spectrum: str | None,
                    reward_mode: str, invalid_action_penalty: float, failure_penalty: float,
                    max_steps: int | None, render_mode: str | None,
-                   conventions: str | Conventions = DEFAULT_PRESET) -> None:
+                   conventions: str | Conventions = DEFAULT_PRESET,
+                   n_params: int = N_PARAMETERS, rows: int = 6) -> None:
         """Check and store the settings both environments share (one-line errors)."""
         limit_blas_threads()
         if reward_mode not in REWARD_MODES:
@@ -62,10 +63,10 @@ class CalibrationEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"unknown render_mode {render_mode!r}; use "
                              f"{self.metadata['render_modes']} or None")
-        least = -(-N_PARAMETERS // 6)
+        least = -(-n_params // rows)
         if k < least:
-            raise ValueError(f"k={k} must be at least {least} ({N_PARAMETERS} parameters, 6 rows "
-                             "per pose)")
+            raise ValueError(f"k={k} must be at least {least} to reach full rank ({n_params} "
+                             f"parameters, {rows} rows per pose)")
         self.k = int(k)
         self.scenario = get_scenario(scenario)
         self.criterion = check_criterion(criterion)
@@ -156,7 +157,16 @@ class InformationState:
         While the set is rank deficient its criterion counts as 0.
         """
         self.matrix = self.matrix + info
-        lam = np.maximum(np.linalg.eigvalsh(self.matrix), 1e-300)
+        return self._update(np.linalg.eigvalsh(self.matrix))
+
+    def add_with_vectors(self, info: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """As :meth:`add`, also returning the eigenvalues and eigenvectors of the sum."""
+        self.matrix = self.matrix + info
+        lam, vectors = np.linalg.eigh(self.matrix)
+        return self._update(lam), lam, vectors
+
+    def _update(self, lam: np.ndarray) -> float:
+        lam = np.maximum(lam, 1e-300)
         value = criterion_of_spectrum(lam, self.column, self.spectrum)
         self.log_sv = np.clip(0.5 * np.log10(lam), *LOG_SV_RANGE).astype(np.float32)
         new_value = value if value == value else 0.0        # NaN (rank deficient) -> 0
@@ -186,11 +196,12 @@ def episode_outcome(readings: np.ndarray, poses: np.ndarray, truth: TrueRobot,
     parameters : Parameters or None
         The identified parameters (None if calibration was impossible).
     """
-    from study.calibration.accuracy import AccuracyGrid
+    from study.calibration import AccuracyGrid, accuracy_only
     from study.calibration.outcome import calibration_outcome
 
     try:
-        out = calibration_outcome(readings, poses, grid=AccuracyGrid(truth, 4))
+        with accuracy_only():            # the episode scores accuracy only
+            out = calibration_outcome(readings, poses, grid=AccuracyGrid(truth, 4))
     except RankDeficientError:                  # these poses cannot be calibrated
         return {"calibrated": False, "true_translation_mm": float(failure_penalty),
                 "true_rotation_deg": 0.0}, None

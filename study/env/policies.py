@@ -1,22 +1,52 @@
-"""Baseline policies for ``PoseSelection-v0`` and an evaluation loop.
+"""Baseline policies for the pose-selection environments and an evaluation loop.
 
 - :class:`RandomPolicy`: a uniformly random unmasked candidate (``np.random.Generator``).
 - :class:`GreedyIndexPolicy`: the candidate that the selection engine's forward greedy
   search would add next (:func:`study.selection.greedy.next_pose`), so a greedy episode
   ends with exactly the engine's greedy selection.
+- :class:`ExchangePolicy`: the engine's exchange subset of the measurable pool (from the
+  greedy subset), measured in ascending order.
+- :class:`SavedPolicy`: a stable-baselines3 model file (``.zip``; the optional ``rl`` extra).
+
+Both ``PoseSelection-v0`` and ``-v1`` expose the pool as ``pool_problem()``.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from pathlib import Path
+from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
 import pandas as pd
 
-from study.env.pose_selection import PoseSelectionEnv
 from study.selection.core import Problem
 from study.selection.greedy import next_pose
+
+#: The baseline policies ``env-eval --policy`` knows by name.
+BASELINES: tuple[str, ...] = ("random", "greedy", "exchange")
+
+
+class Policy(Protocol):
+    """Anything that picks an action from the environment's state."""
+
+    name: str
+
+    def __call__(self, env: gym.Env, observation: Any, info: dict) -> Any:
+        """The next action."""
+        ...
+
+
+def _pool(env: gym.Env) -> tuple[Any, Problem, np.ndarray]:
+    """The base env, its measurable pool as a Problem, and the pool's positions."""
+    base: Any = env.unwrapped
+    getter = getattr(base, "pool_problem", None)
+    if getter is None:
+        raise TypeError(f"this policy plays the PoseSelection environments, got "
+                        f"{type(base).__name__}")
+    problem = getter()
+    index = np.flatnonzero(base.visible)
+    return base, Problem(problem.blocks[index], base.criterion, base.spectrum), index
 
 
 class RandomPolicy:
@@ -27,7 +57,7 @@ class RandomPolicy:
     def __init__(self, rng: np.random.Generator) -> None:
         self.rng = rng
 
-    def __call__(self, env: gym.Env, observation: dict, info: dict) -> int:
+    def __call__(self, env: gym.Env, observation: Any, info: dict) -> int:
         """Pick an action for the current state."""
         return int(self.rng.choice(np.flatnonzero(info["action_mask"])))
 
@@ -37,21 +67,74 @@ class GreedyIndexPolicy:
 
     name = "greedy"
 
-    def __call__(self, env: gym.Env, observation: dict, info: dict) -> int:
+    def __call__(self, env: gym.Env, observation: Any, info: dict) -> int:
         """Pick an action for the current state."""
-        base = env.unwrapped
-        if not isinstance(base, PoseSelectionEnv):
-            raise TypeError(f"the greedy policy plays PoseSelection environments, got "
-                            f"{type(base).__name__}")
-        assert base._problem is not None, "reset() the environment first"
-        index = np.flatnonzero(base.visible)          # the measurable pool
-        problem = Problem(base._problem.blocks[index], base.criterion, base.spectrum)
+        base, problem, index = _pool(env)
         chosen = [int(np.searchsorted(index, c)) for c in base.order]
         rank = problem.value_of(np.array(chosen))[1] if chosen else 0
         return int(index[next_pose(problem, chosen, base.state.matrix, rank)])
 
 
-def run_episode(env: gym.Env, policy: Any, seed: int) -> dict[str, Any]:
+class ExchangePolicy:
+    """The exchange subset (from greedy) of the measurable pool, measured in order."""
+
+    name = "exchange"
+
+    def __init__(self) -> None:
+        self._plan: list[int] = []
+
+    def __call__(self, env: gym.Env, observation: Any, info: dict) -> int:
+        """Pick an action for the current state."""
+        from study.selection import exchange
+
+        base, problem, index = _pool(env)
+        if not base.order:                        # a new episode: plan it
+            self._plan = [int(index[i]) for i in exchange(problem, base.k).selected]
+        return next(i for i in self._plan if i not in base.order)
+
+
+class SavedPolicy:
+    """A stable-baselines3 model saved as ``FILE.zip`` (MaskablePPO, PPO or SAC).
+
+    Discrete actions are taken deterministically with the action mask; continuous ones are
+    sampled (stochastic: deterministic continuous policies scored below random on
+    ``ActivePose``), and the name says which.
+    """
+
+    def __init__(self, path: str | Path, env: gym.Env) -> None:
+        path = Path(path)
+        if not path.exists():
+            raise FileNotFoundError(f"policy file {str(path)!r} not found")
+        try:
+            import sb3_contrib
+            import stable_baselines3
+        except ImportError:
+            raise ImportError("a saved policy needs the rl extra: pip install "
+                              "'posecal[rl]' (sb3-contrib, CPU torch)") from None
+        self.discrete = isinstance(env.action_space, gym.spaces.Discrete)
+        loaders = ([sb3_contrib.MaskablePPO] if self.discrete else []) + [
+            stable_baselines3.PPO, stable_baselines3.SAC]
+        for loader in loaders:
+            try:
+                self.model = loader.load(str(path), device="cpu")
+                break
+            except Exception:
+                continue
+        else:
+            raise ValueError(f"{str(path)!r} is not a MaskablePPO, PPO or SAC model file")
+        self.name = f"{path.name} ({'deterministic' if self.discrete else 'stochastic'})"
+
+    def __call__(self, env: gym.Env, observation: Any, info: dict) -> Any:
+        """Pick an action for the current state."""
+        if self.discrete:
+            action, _ = self.model.predict(observation, deterministic=True,
+                                           action_masks=info["action_mask"].astype(bool))
+            return int(action)
+        action, _ = self.model.predict(observation, deterministic=False)
+        return action
+
+
+def run_episode(env: gym.Env, policy: Policy, seed: int) -> dict[str, Any]:
     """Play one episode; return the final info plus the return."""
     observation, info = env.reset(seed=seed)
     total, done = 0.0, False
@@ -63,24 +146,59 @@ def run_episode(env: gym.Env, policy: Any, seed: int) -> dict[str, Any]:
     return {**info, "return": total}
 
 
-def evaluate_policies(episodes: int, seed: int = 0, **env_kwargs: Any) -> pd.DataFrame:
-    """Random vs greedy on the same episodes (same seeds), in accuracy reward mode.
+def make_policy(name: str, env: gym.Env, seed: int) -> Policy:
+    """A baseline by name (:data:`BASELINES`) or a saved model (``FILE.zip``)."""
+    if name == "random":
+        return RandomPolicy(np.random.default_rng(seed))
+    if name == "greedy":
+        return GreedyIndexPolicy()
+    if name == "exchange":
+        return ExchangePolicy()
+    if name.endswith(".zip"):
+        return SavedPolicy(name, env)
+    raise ValueError(f"unknown policy {name!r}; use {', '.join(BASELINES)} or a FILE.zip")
 
-    Returns one row per policy: mean final index, verification RMS and true accuracy.
+
+def evaluation_kwargs(env_id: str) -> dict[str, Any]:
+    """Settings that make an env report true accuracy at the end of every episode."""
+    return {"score_episode": True} if env_id.endswith("-v1") else {"reward_mode": "accuracy"}
+
+
+def evaluate(env_id: str, policies: list[str], episodes: int, seed: int = 0,
+             **env_kwargs: Any) -> dict[str, Any]:
+    """Every policy on the same episodes: episode ``i`` is ``reset(seed=seed + i)``.
+
+    Returns
+    -------
+    dict
+        ``{"env", "seeds", "policies": {name: {"index_mean", "index_std",
+        "true_translation_mm_mean", "true_rotation_deg_mean", "return_mean",
+        "success_rate", "episodes"}}}``.
     """
     import study.env  # noqa: F401 (registers the environments)
 
-    rows = []
-    for policy in (RandomPolicy(np.random.default_rng(seed)), GreedyIndexPolicy()):
-        env = gym.make("posecal/PoseSelection-v0", reward_mode="accuracy", **env_kwargs)
-        results = [run_episode(env, policy, seed + e) for e in range(episodes)]
-        frame = pd.DataFrame(results)
-        rows.append({"policy": policy.name, "episodes": episodes,
-                     "final index": frame["index"].mean(),
-                     "verification RMS (mm)": frame["verification_translation_mm"].mean(),
-                     "true accuracy (mm)": frame["true_translation_mm"].mean(),
-                     "true accuracy SD (mm)": frame["true_translation_mm"].std(ddof=1)
-                     if episodes > 1 else float("nan"),
-                     "calibrated (%)": 100 * frame["calibrated"].mean()})
+    seeds = [seed + e for e in range(episodes)]
+    out: dict[str, Any] = {"env": env_id, "seeds": seeds, "policies": {}}
+    for name in policies:
+        env = gym.make(env_id, **{**evaluation_kwargs(env_id), **env_kwargs})
+        policy = make_policy(name, env, seed)
+        frame = pd.DataFrame([run_episode(env, policy, s) for s in seeds])
         env.close()
-    return pd.DataFrame(rows)
+        success = frame["is_success"] if "is_success" in frame else frame.get("calibrated")
+        out["policies"][policy.name] = {
+            "index_mean": float(frame["index"].mean()),
+            "index_std": float(frame["index"].std(ddof=1)) if episodes > 1 else 0.0,
+            "true_translation_mm_mean": float(frame["true_translation_mm"].mean()),
+            "true_rotation_deg_mean": float(frame["true_rotation_deg"].mean()),
+            "return_mean": float(frame["return"].mean()),
+            "success_rate": float(success.mean()) if success is not None else float("nan"),
+            "episodes": episodes}
+    return out
+
+
+def evaluate_policies(episodes: int, seed: int = 0, **env_kwargs: Any) -> pd.DataFrame:
+    """Random vs greedy on ``PoseSelection-v0`` (accuracy mode), one row per policy."""
+    result = evaluate("posecal/PoseSelection-v0", ["random", "greedy"], episodes, seed,
+                      **env_kwargs)
+    return pd.DataFrame([{"policy": name, **values}
+                         for name, values in result["policies"].items()])

@@ -129,6 +129,12 @@ class PoseSelectionEnv(CalibrationEnv):
         self._start_episode()
         return self._observation(), self._info()
 
+    def pool_problem(self) -> Problem:
+        """The episode's pool as a selection :class:`~study.selection.core.Problem`."""
+        if self._problem is None:
+            raise RuntimeError("call reset() first")
+        return self._problem
+
     def action_masks(self) -> np.ndarray:
         """Candidates that may be chosen (bool, shape ``(pool_size,)``)."""
         return self.visible & ~self.chosen_mask

@@ -13,7 +13,6 @@ processes, one process or a Dask cluster give the same bytes.
 
 from __future__ import annotations
 
-import logging
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
@@ -317,6 +316,7 @@ class SweepSpec:
                T_ver: np.ndarray, grid: Any, cache: dict) -> dict[str, Any]:
         """Calibrate one subset and score it (cached: conventions often pick the same)."""
         from sim.dataset import encoder_angles, measured_poses
+        from study.calibration import accuracy_only
         from study.calibration.outcome import calibration_outcome
 
         if ids in cache:
@@ -326,20 +326,15 @@ class SweepSpec:
                "verification_translation_mm": float("nan"),
                "verification_rotation_deg": float("nan"),
                "true_translation_mm": float("nan"), "true_rotation_deg": float("nan")}
-        calibration_log = logging.getLogger("study.calibration.fit")
-        level = calibration_log.level
-        # small k legitimately leaves too few degrees of freedom for a finite std; the sweep
-        # scores accuracy only, so that warning would repeat for every small subset
-        calibration_log.setLevel(logging.ERROR)
         try:
-            out = calibration_outcome(encoder_angles(chosen), measured_poses(chosen),
-                                      self.model, self.objective, (q_ver, T_ver), grid=grid)
+            with accuracy_only():      # the sweep scores accuracy only
+                out = calibration_outcome(encoder_angles(chosen), measured_poses(chosen),
+                                          self.model, self.objective, (q_ver, T_ver),
+                                          grid=grid)
         except RankDeficientError:     # recorded, not hidden
             row["identifiable"] = False
             cache[ids] = row
             return row
-        finally:
-            calibration_log.setLevel(level)
         row.update({"converged": bool(out.result.converged),
                     "verification_translation_mm": out.verified().translation_mm,
                     "verification_rotation_deg": out.verified().rotation_deg,

@@ -1,0 +1,301 @@
+"""``posecal/PoseSelection-v1``: pose selection an agent can learn across pools."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from sim.simulate import measure_rigid, spread_joint_angles
+from study.env.base import (
+    LOG_SV_RANGE,
+    N_PARAMETERS,
+    CalibrationEnv,
+    episode_outcome,
+    normalise_angles,
+)
+from study.env.features import CandidateFeatures
+from study.identification.conventions import DEFAULT_PRESET, Conventions
+from study.identification.indices import ranks
+from study.selection.core import Problem
+
+#: Pools drawn at most per reset before giving up (too few measurable candidates).
+MAX_POOL_DRAWS = 20
+
+
+def _squash(x: np.ndarray) -> np.ndarray:
+    return np.tanh(x).astype(np.float32)
+
+
+class PoseSelectionV1Env(CalibrationEnv):
+    """Choose, one at a time, which of a pool of candidate poses to measure (learnable).
+
+    ## Description
+    As ``PoseSelection-v0`` (a true robot and a pool of candidates per episode, ``k``
+    measurements), with an observation that carries what each candidate would add if
+    measured next (:mod:`study.env.features`), rewards on a log scale comparable across
+    criteria, spectra and robots, and pools that can be seeded apart from the robot, fixed,
+    or brought by the user (joint angles or Jacobian blocks).
+
+    ## Action Space
+    ``Discrete(pool_size)``. A masked candidate (measured, or not visible) is a no-op with
+    ``invalid_action_penalty``; the mask is ``observation["action_mask"]``,
+    ``info["action_mask"]`` (int8) and :meth:`action_masks`.
+
+    ## Observation Space
+    ``Dict`` of float32 boxes, all bounded:
+
+    - ``candidates`` ``(pool_size, 4)`` in [-1, 1]: joint angles J1 J2 J4 J5 over the joint
+      ranges (zeros with ``blocks=``);
+    - ``logdet_gain`` ``(pool_size,)`` in [0, 1]: ``tanh(gain / p)`` of the log-det gain;
+    - ``criterion_gain`` ``(pool_size,)`` in [-1, 1]: ``tanh`` of the log-ratio of the
+      criterion if the candidate is measured next (the reward it would earn);
+    - ``leverage`` ``(pool_size,)`` in [0, 1];
+    - ``action_mask`` ``(pool_size,)`` in {0, 1}: candidates that may be chosen;
+    - ``log_singular_values`` ``(p,)`` in [-12, 12]: log10 singular values of the measured
+      poses' Jacobian, ascending (zeros at -12);
+    - ``steps_left`` ``(1,)`` in [0, 1]: measurements left / k.
+
+    Gains are of the unmasked candidates; masked ones read 0.
+
+    ## Rewards
+    ``reward_mode="index"``: per measurement, ``log c(M_t + R) - log c(M_{t-1} + R)``
+    (``c`` the criterion, ``R`` a prior of 1e-3 of the pool's mean information matrix), so
+    the return is the log of the final criterion over the prior's, the same scale for
+    O1..O5, either spectrum and any units (a few units per episode); plus ``full_rank_bonus``
+    once when the measured set first identifies every parameter, minus ``measurement_cost``
+    per measurement. ``reward_mode="accuracy"``: 0 until the end, then minus the true
+    accuracy (mm) of the calibrated model (``-failure_penalty`` if it cannot be calibrated).
+
+    ## Episode End
+    Terminated after ``k`` measurements; truncated after ``max_steps`` steps (default
+    ``3 k``). At the end (either), ``info`` has ``is_success`` (full rank reached, and the
+    calibration succeeded when scored) and, when ``score_episode`` (default: in accuracy
+    mode; pass True in index mode to evaluate, at about 10 ms an episode),
+    ``verification_translation_mm``, ``true_translation_mm`` and ``true_rotation_deg``.
+
+    ## Arguments
+    See the README's table: ``pool_size`` (20), ``k`` (6), ``scenario`` ("clean"),
+    ``criterion`` ("O1"), ``conventions`` ("paper"), ``spectrum`` (None), ``reward_mode``
+    ("index"), ``invalid_action_penalty`` (-1), ``full_rank_bonus`` (1), ``measurement_cost``
+    (0), ``failure_penalty`` (100), ``max_steps`` (None: 3 k), ``verification`` (30),
+    ``pool_seed`` (None: the pool comes from the reset seed), ``fixed_pool`` (False),
+    ``candidates`` (None), ``blocks`` (None), ``render_mode`` (None, "ansi", "rgb_array"),
+    ``score_episode`` (None: in accuracy mode).
+
+    ## Version History
+    - v1: candidate features, log-scale rewards, pool seeding and bring-your-own pools.
+    - v0: ``posecal/PoseSelection-v0`` (unchanged).
+    """
+
+    def __init__(self, pool_size: int = 20, k: int = 6, scenario: str = "clean",
+                 criterion: str = "O1", spectrum: str | None = None,
+                 reward_mode: str = "index", invalid_action_penalty: float = -1.0,
+                 full_rank_bonus: float = 1.0, measurement_cost: float = 0.0,
+                 failure_penalty: float = 100.0, max_steps: int | None = None,
+                 verification: int = 30, pool_seed: int | None = None,
+                 fixed_pool: bool = False, candidates: np.ndarray | None = None,
+                 blocks: np.ndarray | None = None, render_mode: str | None = None,
+                 conventions: str | Conventions = DEFAULT_PRESET,
+                 score_episode: bool | None = None) -> None:
+        if candidates is not None and blocks is not None:
+            raise ValueError("give candidates= (joint angles) or blocks=, not both")
+        self._given_blocks = None if blocks is None else self._check_blocks(blocks)
+        self._given_theta = None if candidates is None else self._check_candidates(candidates)
+        rows, n_params = (self._given_blocks.shape[1:] if self._given_blocks is not None
+                          else (6, N_PARAMETERS))
+        self._configure(k, scenario, criterion, spectrum, reward_mode, invalid_action_penalty,
+                        failure_penalty, max_steps, render_mode, conventions, n_params, rows)
+        given = self._given_blocks if self._given_blocks is not None else self._given_theta
+        if given is not None:
+            pool_size = given.shape[0]
+        if self._given_blocks is not None and reward_mode == "accuracy":
+            raise ValueError("reward_mode='accuracy' needs a simulated robot; blocks= has "
+                             "none (give candidates= joint angles instead)")
+        if k > pool_size:
+            raise ValueError(f"k={k} is larger than pool_size={pool_size}")
+        self.pool_size = int(pool_size)
+        self.n_params = int(n_params)
+        self.score_episode = (reward_mode == "accuracy" if score_episode is None
+                              else bool(score_episode)) and self._given_blocks is None
+        self.full_rank_bonus = float(full_rank_bonus)
+        self.measurement_cost = float(measurement_cost)
+        self.verification = int(verification)
+        self.fixed_pool = bool(fixed_pool)
+        self.pool_seed = pool_seed
+        self._pool_rng = np.random.default_rng(pool_seed) if pool_seed is not None else None
+        self._fixed_theta: np.ndarray | None = None
+        if self.fixed_pool and self._given_theta is None and self._given_blocks is None:
+            self._fixed_theta = spread_joint_angles(self.pool_size,
+                                                    np.random.default_rng(pool_seed or 0))
+        n = self.pool_size
+        self.action_space = spaces.Discrete(n)
+        self.observation_space = spaces.Dict({
+            "candidates": spaces.Box(-1.0, 1.0, (n, 4), np.float32),
+            "logdet_gain": spaces.Box(0.0, 1.0, (n,), np.float32),
+            "criterion_gain": spaces.Box(-1.0, 1.0, (n,), np.float32),
+            "leverage": spaces.Box(0.0, 1.0, (n,), np.float32),
+            "action_mask": spaces.Box(0.0, 1.0, (n,), np.float32),
+            "log_singular_values": spaces.Box(*LOG_SV_RANGE, (self.n_params,), np.float32),
+            "steps_left": spaces.Box(0.0, 1.0, (1,), np.float32),
+        })
+        self._features: CandidateFeatures | None = None
+        self._problem: Problem | None = None
+
+    # --- settings -----------------------------------------------------------------------
+    @staticmethod
+    def _check_blocks(blocks: Any) -> np.ndarray:
+        from study.selection.core import check_blocks
+
+        return check_blocks(blocks)
+
+    @staticmethod
+    def _check_candidates(candidates: Any) -> np.ndarray:
+        from sim.kinematics import check_joint_angles
+
+        return check_joint_angles(candidates)
+
+    def _pool_theta(self) -> np.ndarray:
+        if self._given_theta is not None:
+            return self._given_theta
+        if self._fixed_theta is not None:
+            return self._fixed_theta
+        rng = self._pool_rng if self._pool_rng is not None else self.np_random
+        return spread_joint_angles(self.pool_size, rng)
+
+    # --- episode ------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None,
+              ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Draw a robot (and a pool, unless fixed or given); nothing measured."""
+        super().reset(seed=seed)
+        rng = self.np_random
+        self.visible = np.ones(self.pool_size, dtype=bool)
+        if self._given_blocks is not None:
+            blocks = self._given_blocks
+            self.theta = np.zeros((self.pool_size, 4))
+            self._candidates = np.zeros((self.pool_size, 4), dtype=np.float32)
+        else:
+            for _ in range(MAX_POOL_DRAWS):
+                self.truth = self.scenario.sample_truth(rng)
+                self.theta = self._pool_theta()
+                self.readings, tracked, self.visible = measure_rigid(self.theta, self.truth,
+                                                                     self.scenario, rng)
+                if self.visible.sum() >= self.k:
+                    break
+            else:
+                raise RuntimeError(f"{MAX_POOL_DRAWS} pools of {self.pool_size} candidates had "
+                                   f"fewer than k={self.k} measurable poses under scenario "
+                                   f"{self.scenario.name!r}; use a larger pool or smaller k")
+            self.tracked_poses = tracked.poses
+            self._candidates = np.clip(normalise_angles(self.theta), -1.0, 1.0)
+            blocks = self.conventions.blocks(self.readings).blocks
+        self._features = CandidateFeatures(blocks, self.criterion, self.spectrum)
+        self._problem = Problem(blocks, self.criterion, self.spectrum)
+        self._start_episode()
+        self.state.n_params = self.n_params
+        self.state.reset()
+        self.chosen_mask = np.zeros(self.pool_size, dtype=bool)
+        self.order: list[int] = []
+        self.rank = 0
+        lam, vectors = self._features.spectrum_of(self.state.matrix)
+        self._log_value = self._features.log_criterion(lam)
+        self._refresh(lam, vectors)
+        return self._observation(), self._info()
+
+    def pool_problem(self) -> Problem:
+        """The episode's pool as a selection :class:`~study.selection.core.Problem`."""
+        if self._problem is None:
+            raise RuntimeError("call reset() first")
+        return self._problem
+
+    def action_masks(self) -> np.ndarray:
+        """Candidates that may be chosen (bool, shape ``(pool_size,)``)."""
+        return self.visible & ~self.chosen_mask
+
+    def step(self, action: int) -> tuple[dict[str, np.ndarray], float, bool, bool,
+                                         dict[str, Any]]:
+        """Measure candidate ``action`` (a masked one is a penalised no-op)."""
+        features = self._features
+        self._check_can_step(features is not None)
+        assert features is not None
+        action = int(action)
+        self.steps += 1
+        reward = 0.0
+        if not 0 <= action < self.pool_size or not self.action_masks()[action]:
+            reward = self.invalid_action_penalty
+        else:
+            self.chosen_mask[action] = True
+            self.order.append(action)
+            self.state.add(features.info[action])
+            lam, vectors = features.spectrum_of(self.state.matrix)
+            log_value = features.log_criterion(lam)
+            reward = log_value - self._log_value - self.measurement_cost
+            self._log_value = log_value
+            rank = int(ranks(np.linalg.eigvalsh(self.state.matrix)[None])[0])
+            if rank >= self.n_params > self.rank:
+                reward += self.full_rank_bonus
+            self.rank = rank
+            if self.reward_mode != "index":
+                reward = 0.0
+            self._refresh(lam, vectors)
+        info = self._info()
+        reward, terminated, truncated = self._end_of_step(len(self.order), reward, info)
+        if terminated or truncated:
+            self._finish_info(info, terminated)
+        return self._observation(), reward, terminated, truncated, info
+
+    # --- helpers ------------------------------------------------------------------------
+    def _refresh(self, lam: np.ndarray, vectors: np.ndarray) -> None:
+        assert self._features is not None
+        open_ = np.flatnonzero(self.action_masks())
+        logdet, leverage, crit = self._features.compute(self.state.matrix, lam, vectors, open_)
+        self._logdet = _squash(logdet / self.n_params)
+        self._leverage = np.clip(leverage, 0.0, 1.0).astype(np.float32)
+        self._crit = _squash(crit)
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        return {"candidates": self._candidates.copy(), "logdet_gain": self._logdet.copy(),
+                "criterion_gain": self._crit.copy(), "leverage": self._leverage.copy(),
+                "action_mask": self.action_masks().astype(np.float32),
+                "log_singular_values": self.state.log_sv.copy(),
+                "steps_left": np.array([1.0 - len(self.order) / self.k], dtype=np.float32)}
+
+    def _info(self) -> dict[str, Any]:
+        return {"action_mask": self.action_masks().astype(np.int8),
+                "index": float(self.state.value), "rank": int(self.rank),
+                "measured": len(self.order), "steps": int(self.steps)}
+
+    def _finish_info(self, info: dict[str, Any], terminated: bool) -> None:
+        """End-of-episode facts, on termination and on truncation alike."""
+        success = self.rank >= self.n_params
+        if self.score_episode and "true_translation_mm" not in info:
+            info.update(self._calibrate() if success else {
+                "calibrated": False, "true_translation_mm": float(self.failure_penalty),
+                "true_rotation_deg": 0.0, "verification_translation_mm": 0.0})
+        if "calibrated" in info:
+            success = success and bool(info["calibrated"])
+        info["is_success"] = bool(success)
+
+    def _calibrate(self) -> dict[str, Any]:
+        from study.calibration import model_errors, rms_of
+
+        ids = np.array(sorted(self.order))
+        out, params = episode_outcome(self.readings[ids], self.tracked_poses[ids], self.truth,
+                                      self.failure_penalty)
+        out["verification_translation_mm"] = 0.0
+        if params is not None and self.verification:
+            theta = spread_joint_angles(self.verification, self.np_random)
+            readings, tracked, keep = measure_rigid(theta, self.truth, self.scenario,
+                                                    self.np_random)
+            ver = rms_of(model_errors(readings[keep], tracked.poses[keep], params))
+            out["verification_translation_mm"] = ver.translation_mm
+        return out
+
+    def _status(self) -> str:
+        chosen = " ".join(f"{i + 1}" for i in self.order)
+        return (f"PoseSelection-v1 | measured {len(self.order)}/{self.k} | {self.criterion} "
+                f"{self.state.value:.5g} | rank {self.rank} | poses (1-based): {chosen}\n")
+
+    def _last_theta(self) -> np.ndarray:
+        return self.theta[self.order[-1]] if self.order else np.zeros(4)

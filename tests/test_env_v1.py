@@ -1,0 +1,163 @@
+"""``posecal/PoseSelection-v1``: features, log-scale rewards, pool settings, evaluation."""
+
+import json
+import os
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import study.env  # noqa: F401 (registers the environments)
+from study.cli import main
+from study.env.features import CandidateFeatures
+from study.env.policies import GreedyIndexPolicy, RandomPolicy, run_episode
+from study.selection import Problem, greedy
+
+ID = "posecal/PoseSelection-v1"
+
+
+def _play(env, seed, policy=None):
+    obs, info = env.reset(seed=seed)
+    policy = policy or RandomPolicy(np.random.default_rng(seed))
+    trajectory, done = [], False
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(policy(env, obs, info))
+        trajectory.append((obs, reward, info))
+        done = terminated or truncated
+    return trajectory
+
+
+def test_passes_the_gymnasium_checker_and_stays_in_its_spaces():
+    env = gym.make(ID, k=6)
+    check_env(env.unwrapped, skip_render_check=True)
+    for obs, reward, info in _play(env, 3):
+        assert env.observation_space.contains(obs)
+        assert np.isfinite(reward) and np.isfinite(info["index"])
+        assert np.array_equal(obs["action_mask"].astype(np.int8), info["action_mask"])
+
+
+def test_same_seed_same_bytes_and_seeds_differ():
+    a = [r for _, r, _ in _play(gym.make(ID), 11)]
+    b = [r for _, r, _ in _play(gym.make(ID), 11)]
+    c = [r for _, r, _ in _play(gym.make(ID), 12)]
+    assert a == b and a != c
+
+
+@pytest.mark.parametrize("criterion", ["O1", "O2", "O3", "O4", "O5"])
+@pytest.mark.parametrize("spectrum", ["singular", "gram"])
+def test_rewards_telescope_to_the_log_criterion_and_share_one_scale(criterion, spectrum):
+    env = gym.make(ID, criterion=criterion, spectrum=spectrum, full_rank_bonus=0.5,
+                   measurement_cost=0.01)
+    trajectory = _play(env, 5)
+    base = env.unwrapped
+    f = CandidateFeatures(base.pool_problem().blocks, criterion, spectrum)
+    final = f.log_criterion(f.spectrum_of(base.state.matrix)[0])
+    start = f.log_criterion(f.spectrum_of(np.zeros_like(base.state.matrix))[0])
+    expected = final - start + 0.5 - 0.01 * 6
+    total = sum(r for _, r, _ in trajectory)
+    assert total == pytest.approx(expected, rel=1e-9, abs=1e-9)
+    assert -10 < total < 60          # log-ratios: the same few-unit scale for every index
+
+
+def test_first_step_already_rewards_and_gains_predict_it():
+    env = gym.make(ID, criterion="O3", spectrum="singular")
+    obs, _ = env.reset(seed=2)
+    action = int(np.argmax(np.where(obs["action_mask"] > 0, obs["criterion_gain"], -9)))
+    _, reward, _, _, _ = env.step(action)
+    assert reward != 0
+    assert np.tanh(reward) == pytest.approx(obs["criterion_gain"][action], abs=1e-6)
+
+
+def test_pool_seed_separates_the_pool_from_the_robot():
+    one = gym.make(ID, pool_seed=7).unwrapped
+    two = gym.make(ID, pool_seed=7).unwrapped
+    one.reset(seed=1)
+    two.reset(seed=2)
+    assert np.array_equal(one.theta, two.theta)            # the same first pool
+    assert not np.array_equal(one.truth.params.vector, two.truth.params.vector)
+    first = one.theta.copy()
+    one.reset(seed=1)
+    assert not np.array_equal(first, one.theta)            # the pool stream moves on
+
+
+def test_fixed_pool_and_given_candidates():
+    env = gym.make(ID, fixed_pool=True, pool_seed=3).unwrapped
+    env.reset(seed=0)
+    first = env.theta.copy()
+    env.reset(seed=1)
+    assert np.array_equal(first, env.theta)
+    given = first[:12]
+    mine = gym.make(ID, candidates=given, k=5).unwrapped
+    obs, _ = mine.reset(seed=4)
+    assert mine.pool_size == 12 and obs["candidates"].shape == (12, 4)
+    assert np.array_equal(mine.theta, given)
+
+
+def test_bring_your_own_blocks_and_refusals():
+    rng = np.random.default_rng(0)
+    blocks = rng.normal(size=(15, 3, 8))
+    env = gym.make(ID, blocks=blocks, k=4)
+    trajectory = _play(env, 0)
+    assert trajectory[-1][2]["rank"] == 8 and trajectory[-1][2]["is_success"]
+    with pytest.raises(ValueError, match="accuracy"):
+        gym.make(ID, blocks=blocks, k=4, reward_mode="accuracy")
+    with pytest.raises(ValueError, match="full rank"):
+        gym.make(ID, blocks=blocks, k=2)
+    with pytest.raises(ValueError, match="full rank"):
+        gym.make(ID, k=2)
+    with pytest.raises(ValueError, match="not both"):
+        gym.make(ID, blocks=blocks, candidates=np.zeros((5, 4)))
+    with pytest.raises(ValueError, match="k=30"):
+        gym.make(ID, k=30)
+
+
+def test_end_of_episode_info_also_on_truncation():
+    env = gym.make(ID, k=6, max_steps=3, score_episode=True).unwrapped
+    env.reset(seed=1)
+    for _ in range(3):
+        _, _, terminated, truncated, info = env.step(int(np.flatnonzero(
+            env.action_masks())[0]))
+    assert truncated and not terminated
+    assert info["is_success"] is False and "true_translation_mm" in info
+    done = _play(gym.make(ID, score_episode=True), 1)[-1][2]
+    assert done["is_success"] and done["true_translation_mm"] > 0
+    assert done["verification_translation_mm"] > 0 and "true_rotation_deg" in done
+
+
+def test_greedy_policy_ends_with_the_engines_greedy_subset():
+    env = gym.make(ID, k=6)
+    final = run_episode(env, GreedyIndexPolicy(), 8)
+    base = env.unwrapped
+    index = np.flatnonzero(base.visible)
+    problem = Problem(base.pool_problem().blocks[index], base.criterion, base.spectrum)
+    assert sorted(base.order) == sorted(index[greedy(problem, 6).selected].tolist())
+    assert final["index"] == pytest.approx(greedy(problem, 6).value)
+
+
+def test_renders_without_the_user_setting_mujoco_gl():
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY")}
+    code = ("import gymnasium as gym, study.env\n"
+            "e = gym.make('posecal/PoseSelection-v1', render_mode='rgb_array')\n"
+            "e.reset(seed=0)\n"
+            "try:\n    print(e.render().shape)\n"
+            "except Exception as exc:\n    print(type(exc).__name__, exc)\n")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, check=True).stdout.strip()
+    assert out == "(240, 320, 3)" or (out.startswith("RenderError") and "install" in out)
+
+
+def test_env_eval_json(capsys):
+    assert main(["env-eval", "--env", ID, "--policy", "random", "--policy", "exchange",
+                 "--episodes", "3", "--seed", "40", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["env"] == ID and out["seeds"] == [40, 41, 42]
+    for name in ("random", "exchange"):
+        entry = out["policies"][name]
+        assert set(entry) >= {"index_mean", "index_std", "true_translation_mm_mean",
+                              "true_rotation_deg_mean", "episodes"}
+    assert out["policies"]["exchange"]["index_mean"] > out["policies"]["random"]["index_mean"]
+    assert main(["env-eval", "--policy", "nope", "--episodes", "1"]) == 2
+    assert main(["env-eval", "--policy", "missing.zip", "--episodes", "1"]) == 2
