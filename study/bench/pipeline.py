@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 
@@ -175,29 +176,36 @@ def bench_montecarlo(repeats: int = 1, seed: int = 0, trials: int = 16) -> Bench
 
 
 def bench_env(repeats: int = 7, seed: int = 0, steps: int = 3000) -> BenchResult:
-    """``PoseSelection-v0`` in index mode: steps per second with random valid actions."""
+    """The pose-selection envs: steps per second with random valid actions, resets included."""
     import gymnasium as gym
 
     import study.env  # noqa: F401 (registers the environments)
 
-    env = gym.make("posecal/PoseSelection-v0")
-    rng = np.random.default_rng(seed)
-
-    def run() -> None:
-        _, info = env.reset(seed=seed)
-        for _ in range(steps):
-            action = int(rng.choice(np.flatnonzero(info["action_mask"])))
-            _, _, terminated, truncated, info = env.step(action)
-            if terminated or truncated:
-                _, info = env.reset()
-
-    fast = median_time(run, repeats)
     result = BenchResult("env")
-    result.rows.append({"case": f"PoseSelection-v0 (index mode, 15 of 20), {steps} steps "
-                                f"including resets (steps/s = {steps / fast:,.0f})",
-                        "median_s": fast, "reference_median_s": float("nan"),
-                        "speedup": float("nan"), "target": ">= 5,000 steps/s",
-                        "meets_target": steps / fast >= 5000})
+    cases: tuple[tuple[str, dict[str, Any], str, int, int], ...] = (
+        ("posecal/PoseSelection-v0", {}, "index mode, 15 of 20", 5000, steps),
+        ("posecal/PoseSelection-v1", {}, "index mode, 6 of 20", 10_000, steps),
+        ("posecal/PoseSelection-v1", {"score_episode": True},
+         "index mode + true accuracy at every episode's end, 6 of 20", 1000, steps // 5))
+    for env_id, kwargs, label, target, n in cases:
+        env = gym.make(env_id, **kwargs)
+        rng = np.random.default_rng(seed)
+
+        def run(env: gym.Env = env, rng: np.random.Generator = rng, n: int = n) -> None:
+            _, info = env.reset(seed=seed)
+            for _ in range(n):
+                action = int(rng.choice(np.flatnonzero(info["action_mask"])))
+                _, _, terminated, truncated, info = env.step(action)
+                if terminated or truncated:
+                    _, info = env.reset()
+
+        fast = median_time(run, repeats)
+        result.rows.append({"case": f"{env_id.split('/')[1]} ({label}), {n} steps including "
+                                    f"resets (steps/s = {n / fast:,.0f})",
+                            "median_s": fast, "reference_median_s": float("nan"),
+                            "speedup": float("nan"), "target": f">= {target:,} steps/s",
+                            "meets_target": n / fast >= target})
+        env.close()
     result.notes.append("through gym.make (with its wrappers), random unmasked actions; every "
                         "reset draws a new robot and pool")
     return result
