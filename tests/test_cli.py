@@ -74,6 +74,7 @@ def test_every_command_has_a_working_success_path(tmp_path, capsys):
     k-sweep), env-eval, model, render and a benchmark, each through the CLI entry point;
     import-ndi's success path is in test_ndi.py. A command added without a smoke run here
     fails the last assertion."""
+    import importlib.util
     import json
 
     from study.cli import COMMANDS, build_parser
@@ -124,6 +125,13 @@ def test_every_command_has_a_working_success_path(tmp_path, capsys):
     else:                               # no OpenGL here: one line that says so, no file
         assert status != 0 and capsys.readouterr().err.count("\n") == 1
         assert not png.exists()
+    agent = tmp_path / "agent.zip"
+    status = main(["env-train", "--steps", "64", "--out", str(agent)])
+    err = capsys.readouterr().err
+    if importlib.util.find_spec("sb3_contrib") is None:     # the optional rl extra
+        assert status == 2 and "pip install 'posecal[rl]'" in err and not agent.exists()
+    else:
+        assert status == 0 and agent.exists(), err
     commands = {m.__name__.rsplit(".", 1)[1].replace("_", "-") for m in COMMANDS}
     sub = next(a for a in build_parser()._actions if a.dest == "command")
     assert set(sub.choices) == commands

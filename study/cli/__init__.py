@@ -23,6 +23,7 @@ from study.cli import (
     bench,
     calibrate,
     env_eval,
+    env_train,
     import_ndi,
     model,
     montecarlo,
@@ -34,8 +35,8 @@ from study.cli import (
 from study.cli.common import Parser, check_common, one_line
 
 #: The commands in the order ``--help`` lists them.
-COMMANDS = (model, select, simulate, calibrate, reproduce, montecarlo, env_eval, import_ndi,
-            render, bench)
+COMMANDS = (model, select, simulate, calibrate, reproduce, montecarlo, env_eval, env_train,
+            import_ndi, render, bench)
 
 
 def build_parser() -> argparse.ArgumentParser:

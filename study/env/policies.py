@@ -105,12 +105,12 @@ class SavedPolicy:
         path = Path(path)
         if not path.exists():
             raise FileNotFoundError(f"policy file {str(path)!r} not found")
-        try:
-            import sb3_contrib
-            import stable_baselines3
-        except ImportError:
-            raise ImportError("a saved policy needs the rl extra: pip install "
-                              "'posecal[rl]' (sb3-contrib, CPU torch)") from None
+        from study.env.training import require_rl
+
+        require_rl("a saved policy")
+        import sb3_contrib
+        import stable_baselines3
+
         self.discrete = isinstance(env.action_space, gym.spaces.Discrete)
         loaders = ([sb3_contrib.MaskablePPO] if self.discrete else []) + [
             stable_baselines3.PPO, stable_baselines3.SAC]

@@ -1,0 +1,109 @@
+"""Train a stable-baselines3 agent on a posecal environment (the optional ``rl`` extra).
+
+``maskable-ppo`` (sb3-contrib) for the discrete pose-selection envs, with the env's action
+mask; ``ppo`` and ``sac`` for the continuous ``ActivePose``. Every agent runs on the CPU.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+
+from sim.errors import PosecalError
+
+#: The algorithms ``env-train --algo`` knows.
+ALGORITHMS: tuple[str, ...] = ("maskable-ppo", "ppo", "sac")
+
+
+class MissingExtraError(PosecalError, ImportError):
+    """An optional extra is not installed; the message says how to install it."""
+
+
+def require_rl(what: str) -> None:
+    """Raise :class:`MissingExtraError` unless the ``rl`` extra is installed."""
+    try:
+        import sb3_contrib  # noqa: F401
+        import stable_baselines3  # noqa: F401
+    except ImportError:
+        raise MissingExtraError(f"{what} needs the rl extra: pip install 'posecal[rl]' "
+                                "(sb3-contrib, stable-baselines3, torch)") from None
+
+
+def make_training_env(env_id: str, algo: str, **env_kwargs: Any) -> gym.Env:
+    """The environment as the algorithm needs it (masked for MaskablePPO)."""
+    import study.env  # noqa: F401 (registers the environments)
+
+    env = gym.make(env_id, **env_kwargs)
+    if algo == "maskable-ppo":
+        from sb3_contrib.common.wrappers import ActionMasker
+
+        if not isinstance(env.action_space, gym.spaces.Discrete):
+            raise ValueError(f"maskable-ppo needs a discrete action space; {env_id} is "
+                             "continuous (use --algo ppo or sac)")
+        env = ActionMasker(env, lambda e: e.unwrapped.action_masks())
+    return env
+
+
+def train(env_id: str, algo: str, steps: int, seed: int, out: str | Path,
+          progress: bool = False, **env_kwargs: Any) -> Path:
+    """Train ``algo`` for ``steps`` environment steps; save the model to ``out`` (.zip).
+
+    Parameters
+    ----------
+    env_id : str
+        A registered posecal environment.
+    algo : {"maskable-ppo", "ppo", "sac"}
+        The algorithm, default hyper-parameters of stable-baselines3.
+    steps : int
+        Environment steps.
+    seed : int
+        Seeds the algorithm and the first reset (the envs draw later episodes from it).
+    out : path
+        The model file.
+    progress : bool
+        A progress bar over the steps.
+    **env_kwargs
+        Passed to ``gym.make``.
+
+    Returns
+    -------
+    Path
+        The saved model.
+    """
+    require_rl("training")
+    if Path(out).suffix != ".zip":
+        raise ValueError(f"the model file {str(out)!r} must end in .zip")
+    if algo not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {algo!r}; choose one of {list(ALGORITHMS)}")
+    if steps < 1:
+        raise ValueError(f"steps must be >= 1, got {steps}")
+    from sb3_contrib import MaskablePPO
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.callbacks import BaseCallback
+    from tqdm.auto import tqdm
+
+    env = make_training_env(env_id, algo, **env_kwargs)
+    cls: Any = {"maskable-ppo": MaskablePPO, "ppo": PPO, "sac": SAC}[algo]
+    model = cls("MultiInputPolicy", env, seed=seed, verbose=0, device="cpu")
+
+    class Bar(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.bar = tqdm(total=steps, desc=f"{algo} on {env_id}", unit="step",
+                            disable=not progress)
+
+        def _on_step(self) -> bool:
+            self.bar.update(self.training_env.num_envs)
+            return True
+
+        def _on_training_end(self) -> None:
+            self.bar.close()
+
+    model.learn(total_timesteps=steps, callback=Bar())
+    out = Path(out)
+    if out.suffix != ".zip":
+        raise ValueError(f"the model file {str(out)!r} must end in .zip")
+    model.save(str(out))
+    env.close()
+    return out
