@@ -161,3 +161,19 @@ def test_env_eval_json(capsys):
     assert out["policies"]["exchange"]["index_mean"] > out["policies"]["random"]["index_mean"]
     assert main(["env-eval", "--policy", "nope", "--episodes", "1"]) == 2
     assert main(["env-eval", "--policy", "missing.zip", "--episodes", "1"]) == 2
+
+
+def test_readme_sb3_example_runs_when_the_rl_extra_is_installed(tmp_path):
+    pytest.importorskip("sb3_contrib", reason="the optional rl extra is not installed")
+    from pathlib import Path
+
+    text = (Path(__file__).parent.parent / "README.md").read_text()
+    start = text.index("```python\n# sb3_example.py")
+    code = text[start + len("```python\n"):text.index("```", start + 10)]
+    script = tmp_path / "sb3_example.py"
+    script.write_text(code)
+    done = subprocess.run([sys.executable, str(script)], cwd=tmp_path,
+                          env=dict(os.environ, STEPS="256"), capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "final O1:" in done.stdout

@@ -52,6 +52,8 @@ class PoseSelectionV1Env(CalibrationEnv):
     - ``criterion_gain`` ``(pool_size,)`` in [-1, 1]: ``tanh`` of the log-ratio of the
       criterion if the candidate is measured next (the reward it would earn);
     - ``leverage`` ``(pool_size,)`` in [0, 1];
+    - ``relative_gain`` ``(pool_size,)`` in [0, 1]: criterion gain over the best available
+      one's (1 marks the greedy choice);
     - ``action_mask`` ``(pool_size,)`` in {0, 1}: candidates that may be chosen;
     - ``log_singular_values`` ``(p,)`` in [-12, 12]: log10 singular values of the measured
       poses' Jacobian, ascending (zeros at -12);
@@ -136,6 +138,7 @@ class PoseSelectionV1Env(CalibrationEnv):
             "logdet_gain": spaces.Box(0.0, 1.0, (n,), np.float32),
             "criterion_gain": spaces.Box(-1.0, 1.0, (n,), np.float32),
             "leverage": spaces.Box(0.0, 1.0, (n,), np.float32),
+            "relative_gain": spaces.Box(0.0, 1.0, (n,), np.float32),
             "action_mask": spaces.Box(0.0, 1.0, (n,), np.float32),
             "log_singular_values": spaces.Box(*LOG_SV_RANGE, (self.n_params,), np.float32),
             "steps_left": spaces.Box(0.0, 1.0, (1,), np.float32),
@@ -253,10 +256,14 @@ class PoseSelectionV1Env(CalibrationEnv):
         self._logdet = _squash(logdet / self.n_params)
         self._leverage = np.clip(leverage, 0.0, 1.0).astype(np.float32)
         self._crit = _squash(crit)
+        best = float(crit[open_].max()) if open_.size else 0.0
+        self._relative = (np.clip(crit / best, 0.0, 1.0).astype(np.float32) if best > 0
+                          else np.zeros(self.pool_size, dtype=np.float32))
 
     def _observation(self) -> dict[str, np.ndarray]:
         return {"candidates": self._candidates.copy(), "logdet_gain": self._logdet.copy(),
                 "criterion_gain": self._crit.copy(), "leverage": self._leverage.copy(),
+                "relative_gain": self._relative.copy(),
                 "action_mask": self.action_masks().astype(np.float32),
                 "log_singular_values": self.state.log_sv.copy(),
                 "steps_left": np.array([1.0 - len(self.order) / self.k], dtype=np.float32)}
