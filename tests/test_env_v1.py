@@ -177,3 +177,14 @@ def test_readme_sb3_example_runs_when_the_rl_extra_is_installed(tmp_path):
                           timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "final O1:" in done.stdout
+
+
+def test_mean_baseline_rewards_credit_the_choice_not_the_state():
+    env = gym.make(ID, reward_baseline="mean").unwrapped
+    obs, _ = env.reset(seed=6)
+    gains = env._gains[env.action_masks()]
+    best = int(np.flatnonzero(env.action_masks())[np.argmax(gains)])
+    _, reward, _, _, _ = env.step(best)
+    assert reward == pytest.approx(gains.max() - gains.mean(), rel=1e-9)
+    with pytest.raises(ValueError, match="reward_baseline"):
+        gym.make(ID, reward_baseline="median")

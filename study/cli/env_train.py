@@ -30,6 +30,8 @@ def add_parser(sub: Subparsers) -> None:
     p.add_argument("--scenario", default="clean", help="clean|paper")
     p.add_argument("--criterion", default="O1", type=str.upper, choices=CRITERIA,
                    help="the environment's criterion (default: %(default)s)")
+    p.add_argument("--reward-baseline", choices=("none", "mean"), default=None,
+                   help="PoseSelection-v1: subtract the available candidates' mean gain")
     p.add_argument("--out", required=True, help="model file to write (.zip)")
     add_force(p)
     p.set_defaults(func=run)
@@ -44,7 +46,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--out {args.out!r} must end in .zip (the model file format)")
     kwargs = {"scenario": args.scenario, "criterion": args.criterion,
               **({"k": args.k} if args.k is not None else {}),
-              **({"pool_size": args.pool} if "PoseSelection" in args.env else {})}
+              **({"pool_size": args.pool} if "PoseSelection" in args.env else {}),
+              **({"reward_baseline": args.reward_baseline} if args.reward_baseline else {})}
     t0 = time.perf_counter()
     with output_file(args.out, args.force) as staging:
         train(args.env, args.algo, args.steps, args.seed, staging, progress=True, **kwargs)

@@ -67,8 +67,11 @@ class PoseSelectionV1Env(CalibrationEnv):
     the return is the log of the final criterion over the prior's, the same scale for
     O1..O5, either spectrum and any units (a few units per episode); plus ``full_rank_bonus``
     once when the measured set first identifies every parameter, minus ``measurement_cost``
-    per measurement. ``reward_mode="accuracy"``: 0 until the end, then minus the true
-    accuracy (mm) of the calibrated model (``-failure_penalty`` if it cannot be calibrated).
+    per measurement. ``reward_baseline="mean"`` subtracts the mean gain of the available
+    candidates from each step's reward (credit for choosing well, not for the state; the
+    return then no longer telescopes). ``reward_mode="accuracy"``: 0 until the end, then
+    minus the true accuracy (mm) of the calibrated model (``-failure_penalty`` if it cannot
+    be calibrated).
 
     ## Episode End
     Terminated after ``k`` measurements; truncated after ``max_steps`` steps (default
@@ -84,7 +87,7 @@ class PoseSelectionV1Env(CalibrationEnv):
     (0), ``failure_penalty`` (100), ``max_steps`` (None: 3 k), ``verification`` (30),
     ``pool_seed`` (None: the pool comes from the reset seed), ``fixed_pool`` (False),
     ``candidates`` (None), ``blocks`` (None), ``render_mode`` (None, "ansi", "rgb_array"),
-    ``score_episode`` (None: in accuracy mode).
+    ``score_episode`` (None: in accuracy mode), ``reward_baseline`` ("none" or "mean").
 
     ## Version History
     - v1: candidate features, log-scale rewards, pool seeding and bring-your-own pools.
@@ -100,7 +103,7 @@ class PoseSelectionV1Env(CalibrationEnv):
                  fixed_pool: bool = False, candidates: np.ndarray | None = None,
                  blocks: np.ndarray | None = None, render_mode: str | None = None,
                  conventions: str | Conventions = DEFAULT_PRESET,
-                 score_episode: bool | None = None) -> None:
+                 score_episode: bool | None = None, reward_baseline: str = "none") -> None:
         if candidates is not None and blocks is not None:
             raise ValueError("give candidates= (joint angles) or blocks=, not both")
         self._given_blocks = None if blocks is None else self._check_blocks(blocks)
@@ -121,6 +124,10 @@ class PoseSelectionV1Env(CalibrationEnv):
         self.n_params = int(n_params)
         self.score_episode = (reward_mode == "accuracy" if score_episode is None
                               else bool(score_episode)) and self._given_blocks is None
+        if reward_baseline not in ("none", "mean"):
+            raise ValueError(f"unknown reward_baseline {reward_baseline!r}; use 'none' or "
+                             "'mean'")
+        self.reward_baseline = reward_baseline
         self.full_rank_bonus = float(full_rank_bonus)
         self.measurement_cost = float(measurement_cost)
         self.verification = int(verification)
@@ -228,12 +235,14 @@ class PoseSelectionV1Env(CalibrationEnv):
         if not 0 <= action < self.pool_size or not self.action_masks()[action]:
             reward = self.invalid_action_penalty
         else:
+            open_gains = self._gains[self.action_masks()]
+            baseline = float(open_gains.mean()) if self.reward_baseline == "mean" else 0.0
             self.chosen_mask[action] = True
             self.order.append(action)
             self.state.add(features.info[action])
             lam, vectors = features.spectrum_of(self.state.matrix)
             log_value = features.log_criterion(lam)
-            reward = log_value - self._log_value - self.measurement_cost
+            reward = log_value - self._log_value - baseline - self.measurement_cost
             self._log_value = log_value
             rank = int(ranks(np.linalg.eigvalsh(self.state.matrix)[None])[0])
             if rank >= self.n_params > self.rank:
@@ -255,6 +264,7 @@ class PoseSelectionV1Env(CalibrationEnv):
         logdet, leverage, crit = self._features.compute(self.state.matrix, lam, vectors, open_)
         self._logdet = _squash(logdet / self.n_params)
         self._leverage = np.clip(leverage, 0.0, 1.0).astype(np.float32)
+        self._gains = crit
         self._crit = _squash(crit)
         best = float(crit[open_].max()) if open_.size else 0.0
         self._relative = (np.clip(crit / best, 0.0, 1.0).astype(np.float32) if best > 0
