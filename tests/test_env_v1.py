@@ -181,7 +181,7 @@ def test_readme_sb3_example_runs_when_the_rl_extra_is_installed(tmp_path):
 
 def test_mean_baseline_rewards_credit_the_choice_not_the_state():
     env = gym.make(ID, reward_baseline="mean").unwrapped
-    obs, _ = env.reset(seed=6)
+    env.reset(seed=6)
     gains = env._gains[env.action_masks()]
     best = int(np.flatnonzero(env.action_masks())[np.argmax(gains)])
     _, reward, _, _, _ = env.step(best)
