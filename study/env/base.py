@@ -11,6 +11,7 @@ from sim.errors import RankDeficientError
 from sim.kinematics import JOINT_RANGES
 from sim.parameters import DEFAULT_MODEL, Parameters, get_model
 from sim.scenarios import Scenario, get_scenario
+from sim.simulate import measure_rigid, spread_joint_angles
 from sim.threads import limit_blas_threads
 from sim.truth import TrueRobot
 from study.identification.conventions import DEFAULT_PRESET, Conventions, get_conventions
@@ -20,6 +21,7 @@ from study.identification.indices import (
     check_spectrum,
     criterion_of_spectrum,
 )
+from study.selection.core import Problem
 
 #: Range of the observed log10 singular values; zero singular values sit at the bottom.
 LOG_SV_RANGE = (-12.0, 12.0)
@@ -124,6 +126,54 @@ class CalibrationEnv(gym.Env):
             return render_image(np.degrees(self._last_theta()), self.truth, width=320,
                                 height=240)
         return None
+
+
+class PoolEnv(CalibrationEnv):
+    """Base of the discrete envs: a pool of candidates, a mask, calibration at the end."""
+
+    pool_size: int
+    verification: int
+    visible: np.ndarray
+    chosen_mask: np.ndarray
+    order: list[int]
+    theta: np.ndarray
+    readings: np.ndarray
+    tracked_poses: np.ndarray
+    _problem: Problem | None
+
+    def pool_problem(self) -> Problem:
+        """The episode's pool as a selection :class:`~study.selection.core.Problem`."""
+        if self._problem is None:
+            raise RuntimeError("call reset() first")
+        return self._problem
+
+    def action_masks(self) -> np.ndarray:
+        """Candidates that may be chosen (bool, shape ``(pool_size,)``)."""
+        return self.visible & ~self.chosen_mask
+
+    def _count_step(self, action: int) -> bool:
+        """Count one step; whether ``action`` is a candidate that may be chosen."""
+        self.steps += 1
+        return 0 <= action < self.pool_size and bool(self.action_masks()[action])
+
+    def _calibrate(self) -> dict[str, Any]:
+        """Calibrate on the measured poses; true accuracy and verification RMS."""
+        from study.calibration import model_errors, rms_of
+
+        ids = np.array(sorted(self.order))
+        out, params = episode_outcome(self.readings[ids], self.tracked_poses[ids],
+                                      self.truth, self.failure_penalty)
+        out["verification_translation_mm"] = 0.0
+        if params is not None and self.verification:
+            theta = spread_joint_angles(self.verification, self.np_random)
+            readings, tracked, keep = measure_rigid(theta, self.truth, self.scenario,
+                                                    self.np_random)
+            ver = rms_of(model_errors(readings[keep], tracked.poses[keep], params))
+            out["verification_translation_mm"] = ver.translation_mm
+        return out
+
+    def _last_theta(self) -> np.ndarray:
+        return self.theta[self.order[-1]] if self.order else np.zeros(4)
 
 
 class InformationState:

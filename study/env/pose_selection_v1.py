@@ -11,8 +11,7 @@ from sim.simulate import measure_rigid, spread_joint_angles
 from study.env.base import (
     LOG_SV_RANGE,
     N_PARAMETERS,
-    CalibrationEnv,
-    episode_outcome,
+    PoolEnv,
     normalise_angles,
 )
 from study.env.features import CandidateFeatures
@@ -28,7 +27,7 @@ def _squash(x: np.ndarray) -> np.ndarray:
     return np.tanh(x).astype(np.float32)
 
 
-class PoseSelectionV1Env(CalibrationEnv):
+class PoseSelectionV1Env(PoolEnv):
     """Choose, one at a time, which of a pool of candidate poses to measure (learnable).
 
     ## Description
@@ -213,16 +212,6 @@ class PoseSelectionV1Env(CalibrationEnv):
         self._refresh(lam, vectors)
         return self._observation(), self._info()
 
-    def pool_problem(self) -> Problem:
-        """The episode's pool as a selection :class:`~study.selection.core.Problem`."""
-        if self._problem is None:
-            raise RuntimeError("call reset() first")
-        return self._problem
-
-    def action_masks(self) -> np.ndarray:
-        """Candidates that may be chosen (bool, shape ``(pool_size,)``)."""
-        return self.visible & ~self.chosen_mask
-
     def step(self, action: int) -> tuple[dict[str, np.ndarray], float, bool, bool,
                                          dict[str, Any]]:
         """Measure candidate ``action`` (a masked one is a penalised no-op)."""
@@ -230,9 +219,8 @@ class PoseSelectionV1Env(CalibrationEnv):
         self._check_can_step(features is not None)
         assert features is not None
         action = int(action)
-        self.steps += 1
         reward = 0.0
-        if not 0 <= action < self.pool_size or not self.action_masks()[action]:
+        if not self._count_step(action):
             reward = self.invalid_action_penalty
         else:
             open_gains = self._gains[self.action_masks()]
@@ -294,25 +282,7 @@ class PoseSelectionV1Env(CalibrationEnv):
             success = success and bool(info["calibrated"])
         info["is_success"] = bool(success)
 
-    def _calibrate(self) -> dict[str, Any]:
-        from study.calibration import model_errors, rms_of
-
-        ids = np.array(sorted(self.order))
-        out, params = episode_outcome(self.readings[ids], self.tracked_poses[ids], self.truth,
-                                      self.failure_penalty)
-        out["verification_translation_mm"] = 0.0
-        if params is not None and self.verification:
-            theta = spread_joint_angles(self.verification, self.np_random)
-            readings, tracked, keep = measure_rigid(theta, self.truth, self.scenario,
-                                                    self.np_random)
-            ver = rms_of(model_errors(readings[keep], tracked.poses[keep], params))
-            out["verification_translation_mm"] = ver.translation_mm
-        return out
-
     def _status(self) -> str:
         chosen = " ".join(f"{i + 1}" for i in self.order)
         return (f"PoseSelection-v1 | measured {len(self.order)}/{self.k} | {self.criterion} "
                 f"{self.state.value:.5g} | rank {self.rank} | poses (1-based): {chosen}\n")
-
-    def _last_theta(self) -> np.ndarray:
-        return self.theta[self.order[-1]] if self.order else np.zeros(4)
