@@ -30,6 +30,9 @@ def add_parser(sub: Subparsers) -> None:
     p.add_argument("--scenario", default="clean", help="clean|paper")
     p.add_argument("--criterion", default="O1", type=str.upper, choices=CRITERIA,
                    help="the environment's criterion (default: %(default)s)")
+    p.add_argument("--net", default="mlp", choices=("mlp", "candidate"),
+                   help="policy network: SB3's MLP, or one scorer shared by every candidate "
+                        "(PoseSelection-v1, maskable-ppo); default: %(default)s")
     p.add_argument("--reward-baseline", choices=("none", "mean"), default=None,
                    help="PoseSelection-v1: subtract the available candidates' mean gain")
     p.add_argument("--out", required=True, help="model file to write (.zip)")
@@ -50,7 +53,8 @@ def run(args: argparse.Namespace) -> int:
               **({"reward_baseline": args.reward_baseline} if args.reward_baseline else {})}
     t0 = time.perf_counter()
     with output_file(args.out, args.force) as staging:
-        train(args.env, args.algo, args.steps, args.seed, staging, progress=True, **kwargs)
+        train(args.env, args.algo, args.steps, args.seed, staging, progress=True,
+              network=args.net, **kwargs)
     print(f"{args.algo} trained {args.steps:,} steps on {args.env} in "
           f"{time.perf_counter() - t0:.0f} s; wrote {args.out}")
     print(f"evaluate: python -m study env-eval --env {args.env} --policy random "

@@ -46,8 +46,13 @@ def make_training_env(env_id: str, algo: str, **env_kwargs: Any) -> gym.Env:
     return env
 
 
+#: Policy networks: stable-baselines3's MLP over the whole observation, or the per-candidate
+#: scorer of :mod:`study.env.agents` (PoseSelection-v1 with maskable-ppo).
+NETWORKS: tuple[str, ...] = ("mlp", "candidate")
+
+
 def train(env_id: str, algo: str, steps: int, seed: int, out: str | Path,
-          progress: bool = False, **env_kwargs: Any) -> Path:
+          progress: bool = False, network: str = "mlp", **env_kwargs: Any) -> Path:
     """Train ``algo`` for ``steps`` environment steps; save the model to ``out`` (.zip).
 
     Parameters
@@ -64,6 +69,8 @@ def train(env_id: str, algo: str, steps: int, seed: int, out: str | Path,
         The model file.
     progress : bool
         A progress bar over the steps.
+    network : {"mlp", "candidate"}
+        The policy network (see :data:`NETWORKS`).
     **env_kwargs
         Passed to ``gym.make``.
 
@@ -79,6 +86,11 @@ def train(env_id: str, algo: str, steps: int, seed: int, out: str | Path,
         raise ValueError(f"unknown algorithm {algo!r}; choose one of {list(ALGORITHMS)}")
     if steps < 1:
         raise ValueError(f"steps must be >= 1, got {steps}")
+    if network not in NETWORKS:
+        raise ValueError(f"unknown network {network!r}; choose one of {list(NETWORKS)}")
+    if network == "candidate" and (algo != "maskable-ppo" or not env_id.endswith(
+            "PoseSelection-v1")):
+        raise ValueError("the candidate network is for maskable-ppo on PoseSelection-v1")
     from sb3_contrib import MaskablePPO
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.callbacks import BaseCallback
@@ -86,7 +98,12 @@ def train(env_id: str, algo: str, steps: int, seed: int, out: str | Path,
 
     env = make_training_env(env_id, algo, **env_kwargs)
     cls: Any = {"maskable-ppo": MaskablePPO, "ppo": PPO, "sac": SAC}[algo]
-    model = cls("MultiInputPolicy", env, seed=seed, verbose=0, device="cpu")
+    policy: Any = "MultiInputPolicy"
+    if network == "candidate":
+        from study.env.agents import CandidatePolicy
+
+        policy = CandidatePolicy
+    model = cls(policy, env, seed=seed, verbose=0, device="cpu")
 
     class Bar(BaseCallback):
         def _on_training_start(self) -> None:
