@@ -188,3 +188,18 @@ def test_mean_baseline_rewards_credit_the_choice_not_the_state():
     assert reward == pytest.approx(gains.max() - gains.mean(), rel=1e-9)
     with pytest.raises(ValueError, match="reward_baseline"):
         gym.make(ID, reward_baseline="median")
+
+
+def test_candidate_network_trains_and_plays_masked_actions(tmp_path):
+    pytest.importorskip("sb3_contrib", reason="the optional rl extra is not installed")
+    from study.env.policies import SavedPolicy
+    from study.env.training import train
+
+    path = train(ID, "maskable-ppo", 256, 0, tmp_path / "agent.zip", network="candidate")
+    env = gym.make(ID)
+    policy = SavedPolicy(path, env)
+    obs, info = env.reset(seed=3)
+    action = policy(env, obs, info)
+    assert info["action_mask"][action] == 1
+    with pytest.raises(ValueError, match="candidate network"):
+        train(ID, "ppo", 64, 0, tmp_path / "x.zip", network="candidate")
