@@ -126,8 +126,12 @@ def test_every_command_has_a_working_success_path(tmp_path, capsys):
         assert status != 0 and capsys.readouterr().err.count("\n") == 1
         assert not png.exists()
     agent = tmp_path / "agent.zip"
-    status = main(["env-train", "--steps", "64", "--out", str(agent)])
-    err = capsys.readouterr().err
+    # its own process: with the rl extra, importing torch late in this long test process
+    # crashed once inside triton's import (a torch packaging matter, not reproduced alone)
+    ran.add("env-train")
+    done = subprocess.run([sys.executable, "-m", "study", "env-train", "--steps", "64",
+                           "--out", str(agent)], capture_output=True, text=True)
+    status, err = done.returncode, done.stderr
     if importlib.util.find_spec("sb3_contrib") is None:     # the optional rl extra
         assert status == 2 and "pip install 'posecal[rl]'" in err and not agent.exists()
     else:
