@@ -12,11 +12,10 @@ them are still to choose. Its bound, cheapest first:
    certificate closes to 1e-12); O3 and O5 by projected gradient ascent. The solver stops
    as soon as the certificate falls below the incumbent.
 
-The same linearisation fixes poses (reduced-cost fixing): a free pose whose forced
-inclusion (exclusion) cannot beat the incumbent is fixed out (in) without branching. The
-incumbent starts from exchange from the greedy subset and from rounding the root
-relaxation, and improves by rounding every node's relaxed weights. Nodes are explored depth
-first, the child that adds the pose of largest relaxed weight first.
+The linearisation also fixes poses whose forced inclusion (exclusion) cannot beat the
+incumbent (reduced costs); nodes with at most :data:`LEAF_SUBSETS` subsets are enumerated.
+The incumbent starts from exchange and improves by rounding each node's relaxed weights;
+nodes go depth first, the child with the pose of largest relaxed weight first.
 
 A node is closed when its bound is at most ``incumbent * (1 + rtol)``: at the end no subset
 beats the result by more than ``rtol`` (relative), and ``exact`` is true. At a time or node
@@ -49,6 +48,10 @@ from study.selection.core import Problem, SelectionResult
 EXACT_RTOL = 1e-9
 #: Nodes with at most this many subsets left are enumerated exactly instead of bounded.
 LEAF_SUBSETS = 2048
+_BOUND = "on the node's relaxation, certified by its linearisation (the r largest gradients)"
+#: How each criterion's node bounds are proved (reported in ``info["certificate"]``).
+CERTIFICATES = {"O1": f"log-barrier Newton {_BOUND}", "O5": f"projected gradient {_BOUND}",
+                "O3": f"projected gradient {_BOUND}; O3 through softmin, slack inside rtol"}
 
 
 @dataclass
@@ -303,12 +306,7 @@ def exact(problem: Problem, k: int, time_limit: float | None = 60.0,
                                  f"{problem.n_params}; choose a larger k or other poses")
     gap = _gap(bb, stack) if stopped else 0.0
     selected = bb.subset
-    method = ("log-barrier Newton on the node's relaxation, certified by its linearisation "
-              "(the r largest gradients)" if problem.criterion == "O1" else
-              "projected gradient ascent on the node's relaxation, certified by its "
-              "linearisation (the r largest gradients)")
-    if problem.criterion == "O3":
-        method += "; O3 through softmin, whose slack is inside rtol"
+    method = CERTIFICATES[problem.criterion]
     value, rank = problem.value_of(selected)
     bound = value * (1.0 + gap)
     return SelectionResult(
