@@ -60,3 +60,10 @@ def test_sim_never_imports_study():
                      (getattr(n, "module", None) or a.name).split(".")[0] == "study"
                      for a in n.names) for n in ast.walk(ast.parse(p.read_text())))]
     assert offenders == []
+
+
+def test_no_module_over_400_lines():
+    long = {str(p.relative_to(ROOT)): n for p in [*(ROOT / "sim").rglob("*.py"),
+                                                   *(ROOT / "study").rglob("*.py")]
+            if (n := len(p.read_text().splitlines())) > 400}
+    assert long == {}

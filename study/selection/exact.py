@@ -322,9 +322,7 @@ def exact(problem: Problem, k: int, time_limit: float | None = 60.0,
 
 def _gap(bb: BranchAndBound, stack: list[_Node]) -> float:
     """Certified relative gap: the best open bound over the incumbent, minus one."""
-    if not stack:
-        return 0.0
-    top = max(node.bound for node in stack)
+    top = max((node.bound for node in stack), default=bb.value)
     return float(max(top / bb.value - 1.0, 0.0)) if np.isfinite(top) else float("inf")
 
 
