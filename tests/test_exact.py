@@ -119,3 +119,19 @@ def test_cli_exact_and_criterion_all(tmp_path, capsys):
     assert "--starts applies to greedy and exchange" in capsys.readouterr().err
     assert main(["select", "--blocks", str(blocks), "-k", "6", "--search", "greedy",
                  "--criterion", "all"]) == 2
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--search", "exact", "--time-limit", "0"], "--time-limit must be > 0"),
+    (["--search", "exact", "--node-limit", "0"], "--node-limit must be >= 1"),
+    (["--search", "exchange", "--starts", "0"], "--starts must be >= 1"),
+    (["--search", "exact", "--criterion", "O2"], "concave criterion"),
+    (["--search", "exact", "-k", "40"], "larger than the pool"),
+])
+def test_cli_exact_options_refuse_bad_values_in_one_line(tmp_path, capsys, extra, message):
+    blocks = tmp_path / "b.npy"
+    np.save(blocks, _blocks(0))
+    argv = ["select", "--blocks", str(blocks), "-k", "6", *extra]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err
