@@ -198,6 +198,7 @@ class InformationState:
     def reset(self) -> None:
         """Nothing measured."""
         self.matrix = np.zeros((self.n_params, self.n_params))
+        self.eigenvalues: np.ndarray = np.zeros(self.n_params)
         self.value = 0.0
         self.log_sv = np.full(self.n_params, LOG_SV_RANGE[0], dtype=np.float32)
 
@@ -207,16 +208,8 @@ class InformationState:
         While the set is rank deficient its criterion counts as 0.
         """
         self.matrix = self.matrix + info
-        return self._update(np.linalg.eigvalsh(self.matrix))
-
-    def add_with_vectors(self, info: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        """As :meth:`add`, also returning the eigenvalues and eigenvectors of the sum."""
-        self.matrix = self.matrix + info
-        lam, vectors = np.linalg.eigh(self.matrix)
-        return self._update(lam), lam, vectors
-
-    def _update(self, lam: np.ndarray) -> float:
-        lam = np.maximum(lam, 1e-300)
+        self.eigenvalues = np.linalg.eigvalsh(self.matrix)     # ascending, kept for callers
+        lam = np.maximum(self.eigenvalues, 1e-300)
         value = criterion_of_spectrum(lam, self.column, self.spectrum)
         self.log_sv = np.clip(0.5 * np.log10(lam), *LOG_SV_RANGE).astype(np.float32)
         new_value = value if value == value else 0.0        # NaN (rank deficient) -> 0

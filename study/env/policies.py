@@ -196,11 +196,3 @@ def evaluate(env_id: str, policies: list[str], episodes: int, seed: int = 0,
             "success_rate": float(success.mean()) if success is not None else float("nan"),
             "episodes": episodes}
     return out
-
-
-def evaluate_policies(episodes: int, seed: int = 0, **env_kwargs: Any) -> pd.DataFrame:
-    """Random vs greedy on ``PoseSelection-v0`` (accuracy mode), one row per policy."""
-    result = evaluate("posecal/PoseSelection-v0", ["random", "greedy"], episodes, seed,
-                      **env_kwargs)
-    return pd.DataFrame([{"policy": name, **values}
-                         for name, values in result["policies"].items()])

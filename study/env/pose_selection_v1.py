@@ -232,7 +232,7 @@ class PoseSelectionV1Env(PoolEnv):
             log_value = features.log_criterion(lam)
             reward = log_value - self._log_value - baseline - self.measurement_cost
             self._log_value = log_value
-            rank = int(ranks(np.linalg.eigvalsh(self.state.matrix)[None])[0])
+            rank = int(ranks(self.state.eigenvalues[None])[0])
             if rank >= self.n_params > self.rank:
                 reward += self.full_rank_bonus
             self.rank = rank
