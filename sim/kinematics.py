@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.chain import compiled
 from sim.parameters import CHAIN_INDEX, DEG, N_CHAIN, Parameters
 
 #: Joint order of the encoder vector.
@@ -226,24 +227,17 @@ def final_frame(q: np.ndarray, p: np.ndarray, ops: tuple[_Op, ...] = CHAIN_OPS,
                 first_op: int = 0) -> np.ndarray:
     """The chain's end frame ``(n, 4, 4)``; runs of joint-free ops are multiplied once.
 
-    ``q`` is ``(n, 4)`` or ``(n, 5)`` as in :func:`_frames`; same result as
-    ``_frames(...)[-1]`` with far fewer batched products.
+    ``q`` is ``(n, 4)`` or ``(n, 5)`` as in :func:`_frames`; the result equals
+    ``_frames(...)[-1]`` up to rounding (:mod:`sim.chain`: far fewer batched products).
     """
-    n = q.shape[0]
-    if q.shape[1] == 4:
-        q = np.concatenate([q, np.zeros((n, 1))], axis=1)
-    frame: np.ndarray | None = None
-    pending = np.eye(4)
-    for op in ops[first_op:]:
-        if op.kind == _FIXED or not op.joints:
-            pending = pending @ _single_matrix(op, p)
-            continue
-        joint = _op_matrices(op, _op_values(op, q, p))
-        frame = (pending @ joint) if frame is None else (frame @ pending) @ joint
-        pending = np.eye(4)
-    if frame is None:
-        return np.broadcast_to(pending, (n, 4, 4)).copy()
-    return frame @ pending
+    return compiled(ops, N_CHAIN, first_op).evaluate(_with_j3(q), p)[0]
+
+
+def _with_j3(q: np.ndarray) -> np.ndarray:
+    """Encoder angles ``(n, 4)`` padded with a zero J3 correction; ``(n, 5)`` unchanged."""
+    if q.shape[1] == 5:
+        return q
+    return np.concatenate([q, np.zeros((q.shape[0], 1))], axis=1)
 
 
 def forward_kinematics(q: np.ndarray, params: Parameters | np.ndarray | None = None,
@@ -297,22 +291,9 @@ def pose_and_jacobian(q: np.ndarray, params: Parameters | np.ndarray | None = No
     """
     q = check_joint_angles(q)
     p = _as_params(params)
-    frames = _frames(q, p)
-    end = frames[-1][:, :3, 3]
-    jac = np.zeros((q.shape[0], 6, N_CHAIN))
-    for op, before in zip(CHAIN_OPS, frames[:-1], strict=False):
-        if op.kind == _FIXED or not op.params:
-            continue
-        axis = before[:, :3, op.axis]
-        if op.kind == _TRANS:
-            lin, ang = axis, None
-        else:
-            lin, ang = _cross(axis, end - before[:, :3, 3]), axis
-        for i, c in op.params:
-            jac[:, :3, i] += c * lin
-            if ang is not None:
-                jac[:, 3:, i] += c * ang
-    return frames[-1], jac
+    poses, jac = compiled(CHAIN_OPS, N_CHAIN).evaluate(_with_j3(q), p, jacobian=True)
+    assert jac is not None
+    return poses, jac
 
 
 def joint_jacobian(q: np.ndarray, params: Parameters | np.ndarray | None = None) -> np.ndarray:

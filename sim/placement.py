@@ -115,6 +115,7 @@ class Mechanism:
         self.qorder = np.array(qorder)
         self._jac1 = np.zeros((3, m.nv))
         self._jac2 = np.zeros((3, m.nv))
+        self._rollout_datas: list[mujoco.MjData] = []   # grown on demand, ~1 ms each
 
     # --- geometry helpers ---------------------------------------------------------------
     def to_tracker(self, points_world_m: np.ndarray) -> np.ndarray:
@@ -235,8 +236,10 @@ class Mechanism:
             for bad in np.flatnonzero(~feasible):
                 exact.reasons[bad] = exact.reasons[i] or "no feasible wire tension"
         nstep = max(1, round(settle_time / m.opt.timestep))
-        nthread = threads or os.cpu_count() or 1
-        datas = [mujoco.MjData(m) for _ in range(nthread)]
+        nthread = max(1, min(threads or os.cpu_count() or 1, n))
+        while len(self._rollout_datas) < nthread:
+            self._rollout_datas.append(mujoco.MjData(m))
+        datas = self._rollout_datas[:nthread]
         markers = np.full((n, 3, 3), np.nan)
         qpos = exact.qpos.copy()
         residuals = exact.loop_residual.copy()
