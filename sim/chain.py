@@ -16,6 +16,8 @@ differently; ``tests/test_kinematics.py`` compares the two).
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 #: Op kinds, as in :mod:`sim.kinematics`.
@@ -54,8 +56,7 @@ class CompiledChain:
         self._joint_coef_t = self.joint_coef[self.joint_ops].T.copy()     # (n_joints, J)
         bounds = [-1, *self.joint_ops, n]
         #: runs[r]: the constant ops after joint r - 1 (r = 0: before the first joint)
-        self.runs = [list(range(a + 1, b)) for a, b in zip(bounds[:-1], bounds[1:],
-                                                              strict=True)]
+        self.runs = [list(range(a + 1, b)) for a, b in itertools.pairwise(bounds)]
         run_of = {k: r for r, run in enumerate(self.runs) for k in run}
         run_of.update({k: r for r, k in enumerate(self.joint_ops)})   # a joint ends a run
         self.param_ops = np.array([k for k, op in enumerate(ops) if op.params], dtype=int)
