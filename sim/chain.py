@@ -158,7 +158,7 @@ class CompiledChain:
         got = anchors[:, self._param_run, :3, :] @ cols             # (n, K, 3, 2)
         axes, origins = got[..., 0], got[..., 1]
         lever = end[:, None, :3, 3] - origins
-        lin = np.where(self.rotary[None, :, None], _cross(axes, lever), axes)
+        lin = np.where(self.rotary[None, :, None], cross_rows(axes, lever), axes)
         ang = axes * self.rotary[None, :, None]
         jac = np.empty((n, 6, self.coef.shape[1]))
         jac[:, :3] = lin.transpose(0, 2, 1) @ self.coef
@@ -166,9 +166,9 @@ class CompiledChain:
         return end, jac
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product over the last axis (np.cross is slow for small arrays)."""
-    out = np.empty_like(a)
+def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` over the last axis of ``(..., 3)`` arrays: same operations, less overhead."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
     out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
     out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
     out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]

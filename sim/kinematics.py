@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.chain import compiled
+from sim.chain import compiled, cross_rows
 from sim.parameters import CHAIN_INDEX, DEG, N_CHAIN, Parameters
 
 #: Joint order of the encoder vector.
@@ -157,15 +157,6 @@ def check_joint_angles(q: np.ndarray) -> np.ndarray:
         rows = np.flatnonzero(~np.all(np.isfinite(arr), axis=1))
         raise ValueError(f"joint angles contain NaN or inf in row(s) {rows[:10].tolist()}")
     return arr
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of ``(n, 3)`` arrays (np.cross is slow for small n)."""
-    out = np.empty_like(a)
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
 
 
 def _op_values(op: _Op, q: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -314,7 +305,7 @@ def joint_jacobian(q: np.ndarray, params: Parameters | np.ndarray | None = None)
         if op.kind != _ROT or not op.joints:
             continue
         axis = before[:, :3, op.axis]
-        lin = _cross(axis, end - before[:, :3, 3])
+        lin = cross_rows(axis, end - before[:, :3, 3])
         for j, c in op.joints:
             if j >= 4:
                 continue

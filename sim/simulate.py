@@ -167,6 +167,7 @@ def joint_play(markers: np.ndarray, anchors: np.ndarray, axes: np.ndarray, play:
     -------
     ndarray, shape (n, 3, 3)
     """
+    from sim.chain import cross_rows
     from sim.transforms import rotation_exp
 
     out = markers.copy()
@@ -175,9 +176,9 @@ def joint_play(markers: np.ndarray, anchors: np.ndarray, axes: np.ndarray, play:
     for j in reversed(range(joints)):
         axis = axes[:, j]
         helper = np.where(np.abs(axis[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-        u = np.cross(axis, helper)
+        u = cross_rows(axis, helper)
         u /= np.linalg.norm(u, axis=1, keepdims=True)
-        v = np.cross(axis, u)
+        v = cross_rows(axis, u)
         R = rotation_exp(tilt[:, j, :1] * u + tilt[:, j, 1:] * v)
         rel = out - anchors[:, j, None, :]
         out = np.einsum("nij,nkj->nki", R, rel) + anchors[:, j, None, :]

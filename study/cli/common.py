@@ -62,6 +62,10 @@ def add_objective_argument(parser: argparse.ArgumentParser, default: str) -> Non
 
 
 #: Largest pose count a command simulates or stacks (about 1 GB of blocks at 1e6 poses).
+#: The gym environments ``env-eval`` and ``env-train`` offer.
+ENV_IDS: tuple[str, ...] = ("posecal/PoseSelection-v0", "posecal/PoseSelection-v1",
+                            "posecal/ActivePose-v0", "posecal/ActivePose-v1")
+
 MAX_POSES = 1_000_000
 #: Largest worker count (processes beyond this only add start-up time on one machine).
 MAX_WORKERS = 256

@@ -6,7 +6,9 @@ import argparse
 import json
 
 from study.cli.common import (
+    ENV_IDS,
     Subparsers,
+    UsageError,
     one_convention,
 )
 
@@ -20,16 +22,19 @@ def add_parser(sub: Subparsers) -> None:
                        description="Play an environment with baseline policies (random, "
                                    "greedy, exchange) or a saved stable-baselines3 model; "
                                    "episode i is reset(seed=S+i) for every policy; true "
-                                   "accuracy scored at the end of each episode.")
-    p.add_argument("--env", default="posecal/PoseSelection-v1",
-                   choices=("posecal/PoseSelection-v0", "posecal/PoseSelection-v1"),
+                                   "accuracy scored at the end of each episode. Saved "
+                                   "continuous-action models (PPO, SAC on ActivePose) are "
+                                   "evaluated stochastically (actions sampled), discrete "
+                                   "ones deterministically; the policy's name says which.")
+    p.add_argument("--env", default="posecal/PoseSelection-v1", choices=ENV_IDS,
                    help="environment id (default: %(default)s)")
     p.add_argument("--policy", action="append", default=None, metavar="NAME|FILE.zip",
                    help="random, greedy, exchange or a model file; repeat for several "
                         "(default: random and greedy)")
     p.add_argument("--episodes", type=int, default=10, help="episodes per policy")
     p.add_argument("--seed", type=int, default=0, help="first episode seed")
-    p.add_argument("--pool", type=int, default=20, help="candidates per episode")
+    p.add_argument("--pool", type=int, default=20,
+                   help="candidates per episode (PoseSelection)")
     p.add_argument("-k", type=int, default=None,
                    help="poses to measure (default: the environment's, 15 for v0, 6 for v1)")
     p.add_argument("--scenario", default="clean", help="clean|paper")
@@ -47,13 +52,22 @@ def run(args: argparse.Namespace) -> int:
 
     conv = one_convention(from_arguments(args))
     policies = args.policy or ["random", "greedy"]
-    kwargs = {"pool_size": args.pool, "scenario": args.scenario, "criterion": args.criterion,
-              "conventions": conv, **({"k": args.k} if args.k is not None else {})}
+    active = "ActivePose" in args.env
+    if active and "exchange" in policies:
+        raise UsageError("--policy exchange needs a candidate pool; the ActivePose envs "
+                         "choose continuous joint angles (use random, greedy or FILE.zip)")
+    if args.env == "posecal/ActivePose-v0" and "greedy" in policies:
+        raise UsageError("--policy greedy needs ActivePose-v1's probe poses; use "
+                         "--env posecal/ActivePose-v1")
+    kwargs = {"scenario": args.scenario, "criterion": args.criterion, "conventions": conv,
+              **({} if active else {"pool_size": args.pool}),
+              **({"k": args.k} if args.k is not None else {})}
     result = evaluate(args.env, policies, args.episodes, args.seed, **kwargs)
     if args.json:
         print(json.dumps(result, indent=2))
         return 0
-    print(f"{args.env}, {args.pool} candidates, {args.scenario} scenario, criterion "
+    pool = "continuous poses" if active else f"{args.pool} candidates"
+    print(f"{args.env}, {pool}, {args.scenario} scenario, criterion "
           f"{args.criterion}, {args.episodes} episodes (seeds {args.seed}.."
           f"{args.seed + args.episodes - 1}, the same for every policy); {conv.describe()}")
     print("| policy | final index (mean +- SD) | true accuracy (mm) | true accuracy (deg) | "

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from study.cli.common import Subparsers, UsageError, add_force
+from study.cli.common import ENV_IDS, Subparsers, UsageError, add_force
 
 
 def add_parser(sub: Subparsers) -> None:
@@ -17,9 +17,7 @@ def add_parser(sub: Subparsers) -> None:
                        description="Train MaskablePPO (discrete envs), PPO or SAC with "
                                    "stable-baselines3 defaults on the CPU and save the model; "
                                    "evaluate it with env-eval --policy FILE.zip.")
-    p.add_argument("--env", default="posecal/PoseSelection-v1",
-                   choices=("posecal/PoseSelection-v0", "posecal/PoseSelection-v1",
-                            "posecal/ActivePose-v0"),
+    p.add_argument("--env", default="posecal/PoseSelection-v1", choices=ENV_IDS,
                    help="environment id (default: %(default)s)")
     p.add_argument("--algo", default="maskable-ppo", choices=ALGORITHMS,
                    help="algorithm (default: %(default)s)")

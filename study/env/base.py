@@ -15,6 +15,7 @@ from sim.simulate import measure_rigid, spread_joint_angles
 from sim.threads import limit_blas_threads
 from sim.truth import TrueRobot
 from study.identification.conventions import DEFAULT_PRESET, Conventions, get_conventions
+from study.identification.identifiability import SVD_RANK_RTOL
 from study.identification.indices import (
     CRITERIA,
     check_criterion,
@@ -251,6 +252,32 @@ def episode_outcome(readings: np.ndarray, poses: np.ndarray, truth: TrueRobot,
     acc = out.accuracy()
     return {"calibrated": True, "true_translation_mm": acc.translation_mm,
             "true_rotation_deg": acc.rotation_deg}, out.result.parameters
+
+
+def check_k_reaches_full_rank(k: int, blocks: np.ndarray) -> None:
+    """Refuse ``k`` poses when ``k`` generic poses cannot identify every parameter.
+
+    Parameters
+    ----------
+    k : int
+        Poses per episode.
+    blocks : ndarray, shape (n, rows, p)
+        Identification blocks of generic (spread) poses, in any order.
+    """
+    n, rows, p = blocks.shape
+    stacked = blocks.reshape(-1, p)
+    least = None
+    for m in range(-(-p // rows), n + 1):
+        sv = np.linalg.svd(stacked[: m * rows], compute_uv=False)
+        if int(np.sum(sv > SVD_RANK_RTOL * sv[0])) >= p:
+            least = m
+            break
+    if least is None:
+        raise ValueError(f"{n} generic poses do not identify all {p} parameters; the model "
+                         "is not identifiable from these poses")
+    if k < least:
+        raise ValueError(f"k={k} must be at least {least}: fewer generic poses do not "
+                         f"identify all {p} parameters")
 
 
 def normalise_angles(theta: np.ndarray) -> np.ndarray:

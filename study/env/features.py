@@ -24,6 +24,11 @@ from study.identification.indices import CRITERIA, criterion_of_spectrum
 RIDGE = 1e-3
 
 
+def squash(x: np.ndarray) -> np.ndarray:
+    """``tanh`` as float32: unbounded gains mapped into their observation box."""
+    return np.tanh(x).astype(np.float32)
+
+
 class CandidateFeatures:
     """Per-candidate gains for one pool.
 

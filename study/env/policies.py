@@ -1,9 +1,10 @@
 """Baseline policies for the pose-selection environments and an evaluation loop.
 
-- :class:`RandomPolicy`: a uniformly random unmasked candidate (``np.random.Generator``).
+- :class:`RandomPolicy`: a uniformly random unmasked candidate, or uniform joint angles in
+  the continuous envs (``np.random.Generator``).
 - :class:`GreedyIndexPolicy`: the candidate that the selection engine's forward greedy
   search would add next (:func:`study.selection.greedy.next_pose`), so a greedy episode
-  ends with exactly the engine's greedy selection.
+  ends with exactly the engine's greedy selection; in ``ActivePose-v1`` the best probe.
 - :class:`ExchangePolicy`: the engine's exchange subset of the measurable pool (from the
   greedy subset), measured in ascending order.
 - :class:`SavedPolicy`: a stable-baselines3 model file (``.zip``; the optional ``rl`` extra).
@@ -42,33 +43,44 @@ def _pool(env: gym.Env) -> tuple[Any, Problem, np.ndarray]:
     base: Any = env.unwrapped
     getter = getattr(base, "pool_problem", None)
     if getter is None:
-        raise TypeError(f"this policy plays the PoseSelection environments, got "
-                        f"{type(base).__name__}")
+        raise TypeError(f"this policy needs a candidate pool (PoseSelection-v0/v1, or "
+                        f"ActivePose-v1's probes for greedy); {type(base).__name__} has none")
     problem = getter()
     index = np.flatnonzero(base.visible)
     return base, Problem(problem.blocks[index], base.criterion, base.spectrum), index
 
 
 class RandomPolicy:
-    """Uniform choice among the unmasked candidates."""
+    """Uniform choice among the unmasked candidates, or uniform joint angles (ActivePose)."""
 
     name = "random"
 
     def __init__(self, rng: np.random.Generator) -> None:
         self.rng = rng
 
-    def __call__(self, env: gym.Env, observation: Any, info: dict) -> int:
+    def __call__(self, env: gym.Env, observation: Any, info: dict) -> Any:
         """Pick an action for the current state."""
+        if "action_mask" not in info:                  # continuous: the whole action box
+            space = env.action_space
+            assert isinstance(space, gym.spaces.Box)
+            return self.rng.uniform(space.low, space.high).astype(space.dtype)
         return int(self.rng.choice(np.flatnonzero(info["action_mask"])))
 
 
 class GreedyIndexPolicy:
-    """Forward greedy by the environment's criterion, among the unmasked candidates."""
+    """Forward greedy by the environment's criterion.
+
+    Among the unmasked candidates, or among ``ActivePose-v1``'s probe poses (its
+    :meth:`greedy_action`).
+    """
 
     name = "greedy"
 
-    def __call__(self, env: gym.Env, observation: Any, info: dict) -> int:
+    def __call__(self, env: gym.Env, observation: Any, info: dict) -> Any:
         """Pick an action for the current state."""
+        greedy_action = getattr(env.unwrapped, "greedy_action", None)
+        if greedy_action is not None:
+            return greedy_action()
         base, problem, index = _pool(env)
         chosen = [int(np.searchsorted(index, c)) for c in base.order]
         rank = problem.value_of(np.array(chosen))[1] if chosen else 0

@@ -12,19 +12,16 @@ from study.env.base import (
     LOG_SV_RANGE,
     N_PARAMETERS,
     PoolEnv,
+    check_k_reaches_full_rank,
     normalise_angles,
 )
-from study.env.features import CandidateFeatures
+from study.env.features import CandidateFeatures, squash
 from study.identification.conventions import DEFAULT_PRESET, Conventions
 from study.identification.indices import ranks
 from study.selection.core import Problem
 
 #: Pools drawn at most per reset before giving up (too few measurable candidates).
 MAX_POOL_DRAWS = 20
-
-
-def _squash(x: np.ndarray) -> np.ndarray:
-    return np.tanh(x).astype(np.float32)
 
 
 class PoseSelectionV1Env(PoolEnv):
@@ -119,6 +116,9 @@ class PoseSelectionV1Env(PoolEnv):
                              "none (give candidates= joint angles instead)")
         if k > pool_size:
             raise ValueError(f"k={k} is larger than pool_size={pool_size}")
+        check_k_reaches_full_rank(self.k, self._given_blocks if self._given_blocks is not None
+                                  else self.conventions.blocks(spread_joint_angles(
+                                      max(4 * self.k, 24), np.random.default_rng(0))).blocks)
         self.pool_size = int(pool_size)
         self.n_params = int(n_params)
         self.score_episode = (reward_mode == "accuracy" if score_episode is None
@@ -250,10 +250,10 @@ class PoseSelectionV1Env(PoolEnv):
         assert self._features is not None
         open_ = np.flatnonzero(self.action_masks())
         logdet, leverage, crit = self._features.compute(self.state.matrix, lam, vectors, open_)
-        self._logdet = _squash(logdet / self.n_params)
+        self._logdet = squash(logdet / self.n_params)
         self._leverage = np.clip(leverage, 0.0, 1.0).astype(np.float32)
         self._gains = crit
-        self._crit = _squash(crit)
+        self._crit = squash(crit)
         best = float(crit[open_].max()) if open_.size else 0.0
         self._relative = (np.clip(crit / best, 0.0, 1.0).astype(np.float32) if best > 0
                           else np.zeros(self.pool_size, dtype=np.float32))

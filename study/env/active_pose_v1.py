@@ -1,0 +1,266 @@
+"""``posecal/ActivePose-v1``: command joint angles, guided by what probe poses would add."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from sim.kinematics import JOINT_RANGES
+from sim.placement import Mechanism
+from sim.simulate import measure_poses, spread_joint_angles
+from study.env.base import (
+    LOG_SV_RANGE,
+    N_PARAMETERS,
+    CalibrationEnv,
+    check_k_reaches_full_rank,
+    episode_outcome,
+    normalise_angles,
+)
+from study.env.features import CandidateFeatures, squash
+from study.identification.conventions import DEFAULT_PRESET, Conventions
+from study.identification.indices import ranks
+
+
+class ActivePoseV1Env(CalibrationEnv):
+    """Active calibration with a continuous pose choice that an agent can learn.
+
+    ## Description
+    As ``ActivePose-v0``: each episode draws a true robot (``self.np_random``); the agent
+    commands joint angles; the mechanism is placed in MuJoCo (exactly, or servo-held, wired
+    and settled in compliant scenarios such as ``paper``), checked (loop closure, wire
+    tensions, visibility, fit error) and measured by the tracker and encoders, until ``k``
+    poses are measured. What v1 adds is an observation that says where information is: a
+    fixed set of probe poses (``probes`` of them, Latin-hypercube over the joint ranges,
+    seeded by ``probe_seed``, or given as ``candidates=``), each with what it would add if
+    measured next under the current information matrix (:mod:`study.env.features`), and
+    the probe a greedy design would pick.
+
+    ## Action Space
+    ``Box(-1, 1, (4,), float32)``: J1, J2, J4, J5 normalised to the joint ranges (as v0).
+
+    ## Observation Space
+    ``Dict`` of float32 boxes, all bounded:
+
+    - ``measured`` ``(k, 4)`` in [-1, 1]: normalised angles of the poses measured so far
+      (zero rows for the rest);
+    - ``probe_logdet_gain`` ``(probes,)`` in [0, 1]: ``tanh(gain / p)`` of each probe's
+      log-det gain;
+    - ``probe_criterion_gain`` ``(probes,)`` in [-1, 1]: ``tanh`` of the log-ratio of the
+      criterion if the probe were measured next (the index-mode reward it would earn);
+    - ``probe_leverage`` ``(probes,)`` in [0, 1];
+    - ``best_probe`` ``(4,)`` in [-1, 1]: the probe with the largest criterion gain, as an
+      action (the greedy choice among the probes);
+    - ``log_singular_values`` ``(p,)`` in [-12, 12]: of the measured poses' Jacobian,
+      ascending (zeros at -12);
+    - ``steps_left`` ``(1,)`` in [0, 1]: measurements left / k;
+    - ``attempts_left`` ``(1,)`` in [0, 1]: steps left / max_steps;
+    - ``last_rejected`` ``(1,)`` in {0, 1}: whether the last commanded pose was rejected.
+
+    ## Rewards
+    ``reward_mode="index"``: per measured pose ``log c(M_t + R) - log c(M_{t-1} + R)`` as in
+    ``PoseSelection-v1`` (``R`` a thousandth of the probes' mean information, so the return
+    is a log-ratio of criteria, a few units per episode for any criterion, spectrum or
+    unit), plus ``full_rank_bonus`` once at full rank; a rejected pose gives
+    ``invalid_action_penalty``; every step costs ``measurement_cost``.
+    ``reward_mode="accuracy"``: 0 until the end (terminated or truncated), then minus the
+    true translation accuracy (mm) of the calibrated model, ``-failure_penalty`` if the
+    measured poses cannot be calibrated.
+
+    ## Episode End
+    Terminated after ``k`` measured poses; truncated after ``max_steps`` steps (default
+    ``3 k``). At the end (either) ``info`` has ``is_success`` (full rank reached, and the
+    calibration succeeded when scored) and, when ``score_episode`` (default: in accuracy
+    mode), ``verification_translation_mm`` (``verification`` fresh poses measured through
+    the same path), ``true_translation_mm`` and ``true_rotation_deg``.
+
+    ## Arguments
+    ``k`` (15), ``scenario`` ("clean"), ``criterion`` ("O1"), ``conventions`` ("paper"),
+    ``spectrum`` (None), ``reward_mode`` ("index"), ``invalid_action_penalty`` (-0.1),
+    ``full_rank_bonus`` (1), ``measurement_cost`` (0), ``failure_penalty`` (100),
+    ``max_steps`` (None: 3 k), ``verification`` (30), ``probes`` (64), ``probe_seed`` (0),
+    ``candidates`` (None: probe joint angles, rad, ``(n, 4)``), ``score_episode`` (None),
+    ``render_mode`` (None, "ansi", "rgb_array").
+
+    ## Version History
+    - v1: probe features, log-scale rewards, end-of-episode facts also on truncation.
+    - v0: ``posecal/ActivePose-v0`` (unchanged).
+    """
+
+    def __init__(self, k: int = 15, scenario: str = "clean", criterion: str = "O1",
+                 spectrum: str | None = None, reward_mode: str = "index",
+                 invalid_action_penalty: float = -0.1, full_rank_bonus: float = 1.0,
+                 measurement_cost: float = 0.0, failure_penalty: float = 100.0,
+                 max_steps: int | None = None, verification: int = 30, probes: int = 64,
+                 probe_seed: int = 0, candidates: np.ndarray | None = None,
+                 score_episode: bool | None = None, render_mode: str | None = None,
+                 conventions: str | Conventions = DEFAULT_PRESET) -> None:
+        self._configure(k, scenario, criterion, spectrum, reward_mode, invalid_action_penalty,
+                        failure_penalty, max_steps, render_mode, conventions)
+        if candidates is not None:
+            from sim.kinematics import check_joint_angles
+
+            self.probe_theta = check_joint_angles(candidates)
+        else:
+            if probes < 1:
+                raise ValueError(f"probes={probes} must be at least 1")
+            self.probe_theta = spread_joint_angles(int(probes), np.random.default_rng(
+                probe_seed))
+        self.n_probes = self.probe_theta.shape[0]
+        self.full_rank_bonus = float(full_rank_bonus)
+        self.measurement_cost = float(measurement_cost)
+        self.verification = int(verification)
+        self.score_episode = (reward_mode == "accuracy" if score_episode is None
+                              else bool(score_episode))
+        # probes are read as commanded (no offsets, no noise): what the design can know
+        probe_blocks = self.conventions.blocks(self.probe_theta).blocks
+        generic = spread_joint_angles(max(4 * self.k, 24), np.random.default_rng(0))
+        check_k_reaches_full_rank(self.k, self.conventions.blocks(generic).blocks)
+        self._features = CandidateFeatures(probe_blocks, self.criterion, self.spectrum)
+        self._probe_actions = np.clip(normalise_angles(self.probe_theta), -1.0, 1.0)
+        self._all_probes = np.arange(self.n_probes)
+        n, p = self.n_probes, N_PARAMETERS
+        self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
+        self.observation_space = spaces.Dict({
+            "measured": spaces.Box(-1.0, 1.0, (self.k, 4), np.float32),
+            "probe_logdet_gain": spaces.Box(0.0, 1.0, (n,), np.float32),
+            "probe_criterion_gain": spaces.Box(-1.0, 1.0, (n,), np.float32),
+            "probe_leverage": spaces.Box(0.0, 1.0, (n,), np.float32),
+            "best_probe": spaces.Box(-1.0, 1.0, (4,), np.float32),
+            "log_singular_values": spaces.Box(*LOG_SV_RANGE, (p,), np.float32),
+            "steps_left": spaces.Box(0.0, 1.0, (1,), np.float32),
+            "attempts_left": spaces.Box(0.0, 1.0, (1,), np.float32),
+            "last_rejected": spaces.Box(0.0, 1.0, (1,), np.float32),
+        })
+        self._mechanism: Mechanism | None = None
+
+    # --- episode ------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None,
+              ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Draw a robot; nothing measured."""
+        super().reset(seed=seed)
+        self.truth = self.scenario.sample_truth(self.np_random)
+        self._mechanism = Mechanism(self.truth, self.scenario.model_options)
+        self.theta: list[np.ndarray] = []
+        self.readings: list[np.ndarray] = []
+        self.poses: list[np.ndarray] = []
+        self.rejected: dict[str, int] = {}
+        self._last_rejected = 0.0
+        self._start_episode()
+        self.rank = 0
+        lam, vectors = self._features.spectrum_of(self.state.matrix)
+        self._log_value = self._features.log_criterion(lam)
+        self._refresh(lam, vectors)
+        return self._observation(), self._info()
+
+    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool,
+                                                dict[str, Any]]:
+        """Command the pose ``action`` and measure it."""
+        self._check_can_step(self._mechanism is not None)
+        assert self._mechanism is not None
+        a = np.clip(np.asarray(action, dtype=float).reshape(4), -1.0, 1.0)
+        lo, hi = JOINT_RANGES[:, 0], JOINT_RANGES[:, 1]
+        theta = lo + (a + 1.0) * 0.5 * (hi - lo)
+        self.steps += 1
+        got = measure_poses(self._mechanism, self.scenario, theta[None], self.np_random)
+        reason = next(iter(got.rejected), "")
+        reward = -self.measurement_cost
+        if reason:
+            self.rejected[reason] = self.rejected.get(reason, 0) + 1
+            self._last_rejected = 1.0
+            reward += self.invalid_action_penalty
+        else:
+            self._last_rejected = 0.0
+            self.theta.append(theta)
+            self.readings.append(got.readings[0])
+            self.poses.append(got.poses[0])
+            block = self.conventions.blocks(got.readings).blocks[0]
+            self.state.add(block.T @ block)
+            lam, vectors = self._features.spectrum_of(self.state.matrix)
+            log_value = self._features.log_criterion(lam)
+            reward += log_value - self._log_value
+            self._log_value = log_value
+            rank = int(ranks(self.state.eigenvalues[None])[0])
+            if rank >= N_PARAMETERS > self.rank:
+                reward += self.full_rank_bonus
+            self.rank = rank
+            self._refresh(lam, vectors)
+        if self.reward_mode != "index":
+            reward = 0.0
+        info = self._info()
+        info["rejected_reason"] = reason
+        terminated = len(self.theta) >= self.k
+        truncated = not terminated and self.steps >= self.max_steps
+        self._done = terminated or truncated
+        if self._done:
+            self._finish_info(info)
+            if self.reward_mode == "accuracy":
+                reward = -float(info["true_translation_mm"])
+        return self._observation(), float(reward), terminated, truncated, info
+
+    def greedy_action(self) -> np.ndarray:
+        """The best probe as an action (float32, shape ``(4,)``): the greedy baseline."""
+        return self._best.copy()
+
+    # --- helpers ------------------------------------------------------------------------
+    def _refresh(self, lam: np.ndarray, vectors: np.ndarray) -> None:
+        logdet, leverage, crit = self._features.compute(self.state.matrix, lam, vectors,
+                                                        self._all_probes)
+        self._logdet = squash(logdet / N_PARAMETERS)
+        self._leverage = np.clip(leverage, 0.0, 1.0).astype(np.float32)
+        self._crit = squash(crit)
+        self._best = self._probe_actions[int(np.argmax(crit))].copy()
+
+    def _finish_info(self, info: dict[str, Any]) -> None:
+        """End-of-episode facts, on termination and on truncation alike."""
+        success = self.rank >= N_PARAMETERS
+        if self.score_episode:
+            if success:
+                info.update(self._calibrate())
+                success = bool(info["calibrated"])
+            else:
+                info.update({"calibrated": False, "verification_translation_mm": 0.0,
+                             "true_translation_mm": float(self.failure_penalty),
+                             "true_rotation_deg": 0.0})
+        info["is_success"] = bool(success)
+
+    def _calibrate(self) -> dict[str, Any]:
+        """Calibrate on the measured poses; true accuracy and verification RMS."""
+        from study.calibration import model_errors, rms_of
+
+        assert self._mechanism is not None
+        out, params = episode_outcome(np.array(self.readings), np.array(self.poses),
+                                      self.truth, self.failure_penalty)
+        out["verification_translation_mm"] = 0.0
+        if params is not None and self.verification:
+            theta = spread_joint_angles(self.verification, self.np_random)
+            got = measure_poses(self._mechanism, self.scenario, theta, self.np_random)
+            if got.readings.shape[0]:
+                ver = rms_of(model_errors(got.readings, got.poses, params))
+                out["verification_translation_mm"] = ver.translation_mm
+        return out
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        measured = np.zeros((self.k, 4), dtype=np.float32)
+        if self.theta:
+            measured[: len(self.theta)] = np.clip(normalise_angles(np.array(self.theta)), -1, 1)
+        return {"measured": measured, "probe_logdet_gain": self._logdet.copy(),
+                "probe_criterion_gain": self._crit.copy(),
+                "probe_leverage": self._leverage.copy(), "best_probe": self._best.copy(),
+                "log_singular_values": self.state.log_sv.copy(),
+                "steps_left": np.array([1.0 - len(self.theta) / self.k], dtype=np.float32),
+                "attempts_left": np.array([1.0 - self.steps / self.max_steps],
+                                          dtype=np.float32),
+                "last_rejected": np.array([self._last_rejected], dtype=np.float32)}
+
+    def _info(self) -> dict[str, Any]:
+        return {"index": float(self.state.value), "rank": int(self.rank),
+                "measured": len(self.theta), "steps": int(self.steps)}
+
+    def _status(self) -> str:
+        return (f"ActivePose-v1 | measured {len(self.theta)}/{self.k} | {self.criterion} "
+                f"{self.state.value:.5g} | rank {self.rank} | rejected {self.rejected}\n")
+
+    def _last_theta(self) -> np.ndarray:
+        return self.theta[-1] if self.theta else np.zeros(4)
