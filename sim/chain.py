@@ -74,6 +74,7 @@ class CompiledChain:
                             and ops[k].axis == a] for a in range(3)]
         self._joint_trans = [[s for s, k in enumerate(joints) if ops[k].kind == TRANS
                               and ops[k].axis == a] for a in range(3)]
+        self._cached: tuple[bytes, tuple[np.ndarray, np.ndarray, list[np.ndarray]]] | None = None
 
     def _constant_matrices(self, values: np.ndarray) -> np.ndarray:
         """4x4 matrices of every op from its value; joint ops' entries are unused."""
@@ -90,6 +91,36 @@ class CompiledChain:
         for k, matrix in self._fixed:
             mats[k] = matrix
         return mats
+
+    def _constant_part(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+        """Op values, partial-product columns ``(K, 4, 2)`` and run products, for ``p``.
+
+        Kept for the last ``p`` (the nominal parameters of identification blocks repeat).
+        """
+        key = p.tobytes()
+        if self._cached is not None and self._cached[0] == key:
+            return self._cached[1]
+        scalar = self.const + self.param_coef @ p
+        mats = self._constant_matrices(scalar)
+        # before[k]: product of op k's run up to (not including) op k; a joint op's is the
+        # whole run before it
+        before = np.empty_like(mats)
+        run_products = []
+        for r, run in enumerate(self.runs):
+            acc = _EYE
+            for k in run:
+                before[k] = acc
+                acc = acc @ mats[k]
+            if r < len(self.joint_ops):
+                before[self.joint_ops[r]] = acc
+            run_products.append(acc)
+        # axis and origin columns of every parametered op's partial product
+        local = before[self.param_ops]                              # (K, 4, 4)
+        cols = np.stack([local[np.arange(local.shape[0]), :, self._param_axis],
+                         local[:, :, 3]], axis=-1)                  # (K, 4, 2)
+        part = (scalar, cols, run_products)
+        self._cached = (key, part)
+        return part
 
     def _joint_matrices(self, values: np.ndarray) -> np.ndarray:
         """Batched matrices ``(n, J, 4, 4)`` of the joint ops from their values ``(n, J)``."""
@@ -126,20 +157,7 @@ class CompiledChain:
             Rows ``[dx, dy, dz, wx, wy, wz]`` in the chain's first frame.
         """
         n = q.shape[0]
-        scalar = self.const + self.param_coef @ p
-        mats = self._constant_matrices(scalar)
-        # before[k]: product of op k's run up to (not including) op k; a joint op's is the
-        # whole run before it
-        before = np.empty_like(mats)
-        run_products = []
-        for r, run in enumerate(self.runs):
-            acc = _EYE
-            for k in run:
-                before[k] = acc
-                acc = acc @ mats[k]
-            if r < len(self.joint_ops):
-                before[self.joint_ops[r]] = acc
-            run_products.append(acc)
+        scalar, cols, run_products = self._constant_part(p)
         joint_mats = self._joint_matrices(scalar[self.joint_ops] + q @ self._joint_coef_t)
         anchors = np.empty((n, len(self.runs), 4, 4))    # batched frame starting each run
         anchors[:, 0] = _EYE
@@ -152,9 +170,6 @@ class CompiledChain:
         if not jacobian:
             return end, None
         # axis and origin of every parametered op: anchor of its run @ its partial product
-        local = before[self.param_ops]                              # (K, 4, 4)
-        cols = np.stack([local[np.arange(local.shape[0]), :, self._param_axis],
-                         local[:, :, 3]], axis=-1)                  # (K, 4, 2)
         got = anchors[:, self._param_run, :3, :] @ cols             # (n, K, 3, 2)
         axes, origins = got[..., 0], got[..., 1]
         lever = end[:, None, :3, 3] - origins

@@ -186,7 +186,11 @@ def bench_env(repeats: int = 7, seed: int = 0, steps: int = 3000) -> BenchResult
         ("posecal/PoseSelection-v0", {}, "index mode, 15 of 20", 5000, steps),
         ("posecal/PoseSelection-v1", {}, "index mode, 6 of 20", 10_000, steps),
         ("posecal/PoseSelection-v1", {"score_episode": True},
-         "index mode + true accuracy at every episode's end, 6 of 20", 1000, steps // 5))
+         "index mode + true accuracy at every episode's end, 6 of 20", 1000, steps // 5),
+        ("posecal/ActivePose-v0", {"scenario": "paper", "reward_mode": "accuracy"},
+         "paper scenario, accuracy mode, k 15", 300, steps // 10),
+        ("posecal/ActivePose-v1", {"scenario": "paper", "reward_mode": "accuracy"},
+         "paper scenario, accuracy mode, k 15, 30 verification poses", 300, steps // 10))
     for env_id, kwargs, label, target, n in cases:
         env = gym.make(env_id, **kwargs)
         rng = np.random.default_rng(seed)
@@ -194,20 +198,24 @@ def bench_env(repeats: int = 7, seed: int = 0, steps: int = 3000) -> BenchResult
         def run(env: gym.Env = env, rng: np.random.Generator = rng, n: int = n) -> None:
             _, info = env.reset(seed=seed)
             for _ in range(n):
-                action = int(rng.choice(np.flatnonzero(info["action_mask"])))
+                if "action_mask" in info:
+                    action: Any = int(rng.choice(np.flatnonzero(info["action_mask"])))
+                else:
+                    action = rng.uniform(-1.0, 1.0, 4).astype(np.float32)
                 _, _, terminated, truncated, info = env.step(action)
                 if terminated or truncated:
                     _, info = env.reset()
 
-        fast = median_time(run, repeats)
+        fast = median_time(run, repeats if "PoseSelection" in env_id else max(3, repeats // 2))
         result.rows.append({"case": f"{env_id.split('/')[1]} ({label}), {n} steps including "
                                     f"resets (steps/s = {n / fast:,.0f})",
                             "median_s": fast, "reference_median_s": float("nan"),
                             "speedup": float("nan"), "target": f">= {target:,} steps/s",
                             "meets_target": n / fast >= target})
         env.close()
-    result.notes.append("through gym.make (with its wrappers), random unmasked actions; every "
-                        "reset draws a new robot and pool")
+    result.notes.append("through gym.make (with its wrappers), random unmasked actions (uniform "
+                        "joint angles for ActivePose); every reset draws a new robot (and "
+                        "pool)")
     return result
 
 
