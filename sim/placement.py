@@ -41,6 +41,8 @@ log = logging.getLogger(__name__)
 #: Gauss-Newton stops when the loop residual is below this (mm) or after MAX_ITERATIONS.
 LOOP_TOLERANCE_MM = 1e-9
 MAX_ITERATIONS = 20
+#: Poses per rollout thread in compliant placement (small batches run on one thread).
+ROLLOUT_POSES_PER_THREAD = 128
 
 
 @dataclass
@@ -195,7 +197,7 @@ class Mechanism:
         velocity_tolerance : float
             A pose has settled when every joint speed is below this (rad/s).
         threads : int, optional
-            Rollout threads (default: all cores).
+            Rollout threads (default: one per 128 poses, at most the cores).
         wires : bool
             Also pull the wires with the tensions that hold the mechanism against gravity
             (:meth:`wire_tensions`, applied as constant actuator forces); the servos then
@@ -234,9 +236,12 @@ class Mechanism:
         if tensions is not None:
             control[:, 0, 4:] = -tensions              # wire actuators pull: force <= 0
             for bad in np.flatnonzero(~feasible):
-                exact.reasons[bad] = exact.reasons[i] or "no feasible wire tension"
+                exact.reasons[bad] = exact.reasons[bad] or "no feasible wire tension"
         nstep = max(1, round(settle_time / m.opt.timestep))
-        nthread = max(1, min(threads or os.cpu_count() or 1, n))
+        # a thread per ROLLOUT_POSES_PER_THREAD poses: for small batches a second thread
+        # costs more than it saves (and much more on a loaded machine)
+        wanted = threads or -(-n // ROLLOUT_POSES_PER_THREAD)
+        nthread = max(1, min(wanted, os.cpu_count() or 1, n))
         while len(self._rollout_datas) < nthread:
             self._rollout_datas.append(mujoco.MjData(m))
         datas = self._rollout_datas[:nthread]
