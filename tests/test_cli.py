@@ -107,7 +107,7 @@ def test_every_command_has_a_working_success_path(tmp_path, capsys):
     assert main(mc) == 0
     assert "0 trials computed, 2 already done" in capsys.readouterr().out
     assert (tmp_path / "mc" / "robustness.csv").exists()
-    assert main(["env-eval", "--episodes", "2", "--pool", "8", "-k", "4"]) == 0
+    assert main(["env-eval", "--episodes", "2", "--pool", "8", "-k", "5"]) == 0
     assert "greedy" in capsys.readouterr().out
     assert main(["bench", "calibrate", "--repeats", "1", "--json"]) == 0
     bench = json.loads(capsys.readouterr().out)
