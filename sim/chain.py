@@ -17,11 +17,30 @@ differently; ``tests/test_kinematics.py`` compares the two).
 from __future__ import annotations
 
 import itertools
+from dataclasses import dataclass
 
 import numpy as np
 
-#: Op kinds, as in :mod:`sim.kinematics`.
+#: Op kinds: a rotation or translation along a local axis, or a fixed transform.
 ROT, TRANS, FIXED = 0, 1, 2
+
+
+@dataclass(frozen=True, eq=False)
+class Op:
+    """One elementary transform of a chain.
+
+    Its value is ``const + sum(c * p[i]) + sum(c * q[j])`` over ``params`` (parameter index,
+    coefficient) and ``joints`` (joint index, coefficient): an angle (rad) about local
+    ``axis`` (0 x, 1 y, 2 z) for ``ROT``, a length along it for ``TRANS``; ``FIXED`` ops are
+    the constant ``matrix`` (4 x 4).
+    """
+
+    kind: int
+    axis: int
+    const: float = 0.0
+    params: tuple[tuple[int, float], ...] = ()
+    joints: tuple[tuple[int, float], ...] = ()
+    matrix: np.ndarray | None = None
 _ROT_PLANE = ((1, 2), (2, 0), (0, 1))
 _DIAG = [0, 1, 2, 3]
 _EYE = np.eye(4)

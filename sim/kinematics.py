@@ -19,11 +19,10 @@ the screw motions of the elementary transforms it enters.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
 
 import numpy as np
 
-from sim.chain import compiled, cross_rows
+from sim.chain import FIXED, ROT, TRANS, Op, compiled, cross_rows
 from sim.parameters import CHAIN_INDEX, DEG, N_CHAIN, Parameters
 
 #: Joint order of the encoder vector.
@@ -52,17 +51,8 @@ R_FRAME5_TOOL = _rot(0, 90.0 * DEG)
 #: Constant DH/Hayati joint angles added to the encoder joints (rad).
 THETA_CONST = {"J1": -90.0 * DEG, "J2": 0.0, "J4": 90.0 * DEG, "J5": 0.0}
 
-_ROT, _TRANS, _FIXED = 0, 1, 2
-
-
-@dataclass(frozen=True)
-class _Op:
-    kind: int                                # _ROT, _TRANS or _FIXED
-    axis: int                                # 0 x, 1 y, 2 z (local axes)
-    const: float = 0.0
-    params: tuple[tuple[int, float], ...] = ()   # (chain index, coefficient)
-    joints: tuple[tuple[int, float], ...] = ()   # (encoder index, coefficient)
-    matrix: np.ndarray | None = None             # for _FIXED
+_ROT, _TRANS, _FIXED = ROT, TRANS, FIXED
+_Op = Op
 
 
 def _p(name: str, coef: float = 1.0) -> tuple[int, float]:

@@ -30,13 +30,14 @@ from study.cli import (
     render,
     reproduce,
     select,
+    serial_model,
     simulate,
 )
 from study.cli.common import Parser, check_common, one_line
 
 #: The commands in the order ``--help`` lists them.
-COMMANDS = (model, select, simulate, calibrate, reproduce, montecarlo, env_eval, env_train,
-            import_ndi, render, bench)
+COMMANDS = (model, serial_model, select, simulate, calibrate, reproduce, montecarlo, env_eval,
+            env_train, import_ndi, render, bench)
 
 
 def build_parser() -> argparse.ArgumentParser:

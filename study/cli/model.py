@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 
 from sim.parameters import DEFAULT_MODEL, MODELS, Parameters, get_model
 from study.cli.common import Subparsers
+from study.cli.robot_args import add_robot_arguments
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -20,13 +21,16 @@ def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
     p = sub.add_parser("model", help="parameter table and identifiability of a model",
                        description="Print the calibration model's parameters (name, unit, "
-                                   "nominal) and its identifiability over random poses.")
+                                   "nominal) and its identifiability over random poses; "
+                                   "with --robot, the identifiable (base) error parameters "
+                                   "of a serial robot from URDF or MJCF.")
     p.add_argument("--model", choices=sorted(MODELS), default=DEFAULT_MODEL,
                    help="calibration model (default: %(default)s)")
     p.add_argument("--poses", type=int, default=200,
                    help="random poses stacked for the rank test (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random poses")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_robot_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -47,6 +51,11 @@ def _model_table(model_name: str) -> pd.DataFrame:
 def run(args: argparse.Namespace) -> int:
     """Print the parameter table and the identifiability result of a calibration model."""
     from study.identification.identifiability import analyse
+
+    if args.robot:
+        from study.cli.serial_model import run_serial_model
+
+        return run_serial_model(args)
 
     report = analyse(args.model, n_poses=args.poses, seed=args.seed)
     table = _model_table(args.model)

@@ -1,0 +1,78 @@
+"""Serial chains from MJCF (or anything MuJoCo compiles), read from the compiled model."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from sim.serial.spec import PRISMATIC, REVOLUTE, SerialChain, Step, aligned_chain, transform
+
+
+def _quat_matrix(quat: np.ndarray) -> np.ndarray:
+    out = np.zeros(9)
+    mujoco.mju_quat2Mat(out, np.asarray(quat, dtype=float))
+    return out.reshape(3, 3)
+
+
+def chain_from_model(model: mujoco.MjModel, base: str, tool: str, source: str = "",
+                     ) -> SerialChain:
+    """The chain from body ``base`` to body or site ``tool`` of a compiled MuJoCo model.
+
+    Raises
+    ------
+    ValueError
+        Unknown names, ``tool`` not below ``base``, or a ball or free joint on the way.
+    """
+    obj = mujoco.mjtObj
+    base_id = mujoco.mj_name2id(model, obj.mjOBJ_BODY, base)
+    if base_id < 0:
+        raise ValueError(f"{source}: no body named {base!r} (--base)")
+    site_id = mujoco.mj_name2id(model, obj.mjOBJ_SITE, tool)
+    body_id = (int(model.site_bodyid[site_id]) if site_id >= 0
+               else mujoco.mj_name2id(model, obj.mjOBJ_BODY, tool))
+    if body_id < 0:
+        raise ValueError(f"{source}: no body or site named {tool!r} (--tool)")
+    bodies = []
+    b = body_id
+    while b != base_id:
+        if b == 0:
+            raise ValueError(f"{source}: {tool!r} is not below body {base!r}; check --base "
+                             "and --tool")
+        bodies.append(b)
+        b = int(model.body_parentid[b])
+    steps: list[Step] = []
+    for b in reversed(bodies):
+        steps.append(("", None, transform(model.body_pos[b], _quat_matrix(model.body_quat[b])),
+                      np.zeros(3), 0.0, 0.0))
+        for j in range(model.body_jntadr[b], model.body_jntadr[b] + model.body_jntnum[b]):
+            name = mujoco.mj_id2name(model, obj.mjOBJ_JOINT, j) or f"joint{j}"
+            jtype = int(model.jnt_type[j])
+            if jtype == mujoco.mjtJoint.mjJNT_HINGE:
+                kind = REVOLUTE
+            elif jtype == mujoco.mjtJoint.mjJNT_SLIDE:
+                kind = PRISMATIC
+            else:
+                raise ValueError(f"{source}: joint {name!r} is a ball or free joint; serial "
+                                 "chains take hinge and slide joints")
+            lower, upper = ((float(model.jnt_range[j, 0]), float(model.jnt_range[j, 1]))
+                            if model.jnt_limited[j] else (-np.pi, np.pi))
+            anchor = transform(model.jnt_pos[j], np.eye(3))
+            steps.append((name, kind, anchor, model.jnt_axis[j].copy(), lower, upper))
+            steps.append(("", None, transform(-model.jnt_pos[j], np.eye(3)), np.zeros(3),
+                          0.0, 0.0))
+    tool_transform = (transform(model.site_pos[site_id], _quat_matrix(model.site_quat[site_id]))
+                      if site_id >= 0 else np.eye(4))
+    name = mujoco.mj_id2name(model, obj.mjOBJ_BODY, base_id) or "robot"
+    return aligned_chain(Path(source).stem or name, base, tool, steps, tool_transform, source)
+
+
+def load_mjcf(path: str | Path, base: str, tool: str) -> SerialChain:
+    """The chain from body ``base`` to body or site ``tool`` of an MJCF file."""
+    try:
+        model = mujoco.MjModel.from_xml_path(str(path))
+    except ValueError as exc:
+        raise ValueError(f"{path}: MuJoCo could not compile it ({str(exc).splitlines()[0]})"
+                         ) from None
+    return chain_from_model(model, base, tool, str(path))

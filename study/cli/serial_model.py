@@ -1,0 +1,103 @@
+"""``model --robot`` and ``blocks``: the identifiable error parameters of a serial robot."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from study.cli.common import Subparsers, UsageError, add_force
+from study.cli.robot_args import add_robot_arguments, robot_from_args
+
+
+def run_serial_model(args: argparse.Namespace) -> int:
+    """Print the joints, the error parameters and the identifiable base set."""
+    from study.identification.serial_model import base_parameters, expected_count
+
+    robot = robot_from_args(args)
+    model = base_parameters(robot, args.measure, n_poses=args.poses, seed=args.seed)
+    chain = robot.chain
+    expected = expected_count(robot, args.measure)
+    r, p = chain.counts
+    if args.json:
+        print(json.dumps({
+            "robot": chain.name, "source": chain.source, "base": chain.base,
+            "tool": chain.tool, "measure": args.measure, "revolute": r, "prismatic": p,
+            "n_parameters": robot.n_errors, "rank": model.rank, "expected": expected,
+            "n_poses": model.n_poses, "identifiable_set": model.names,
+            "condition_number": float(model.singular_values[0] / model.singular_values[-1]),
+            "dropped": [{"name": d.name, "equivalent_to": d.combination}
+                        for d in model.dependencies],
+            "joints": [{"name": j.name, "kind": j.kind, "lower": j.lower, "upper": j.upper}
+                       for j in chain.joints]}, indent=2))
+        return 0
+    print(f"Robot {chain.name!r} from {chain.source}: {chain.base} -> {chain.tool}, "
+          f"{r} revolute + {p} prismatic joints")
+    for j in chain.joints:
+        unit = "rad" if j.kind == "revolute" else "m"
+        print(f"  {j.name:24s} {j.kind:9s} [{j.lower:+.4g}, {j.upper:+.4g}] {unit}")
+    print(f"\nError model: 6 frame errors (tx ty tz in m, rx ry rz in rad) per joint and "
+          f"the tool = {robot.n_errors} parameters; {args.measure} measurements")
+    sv = model.singular_values
+    print(f"Identifiable over {model.n_poses} random poses (stacked Jacobian at nominal, "
+          f"unit-norm columns): rank {model.rank} (4R + 2P + "
+          f"{6 if args.measure == 'pose' else 3} = {expected}); condition number "
+          f"{sv[0] / sv[-1]:.3g}")
+    if model.rank < expected:
+        print(f"  {expected - model.rank} fewer than a generic tool point gives: the measured "
+              "point lies on a joint axis (give --tool-offset X Y Z) or axes are special")
+    print("  base parameters: " + ", ".join(model.names))
+    print("  dropped by the preference-order QR (and what reproduces their column):")
+    for d in model.dependencies:
+        combo = ", ".join(f"{v:+.4g}*{k}" for k, v in list(d.combination.items())[:4])
+        print(f"    {d.name:28s} = {combo or '0 (does not move the tool)'}")
+    return 0
+
+
+def add_parser(sub: Subparsers) -> None:
+    """Register ``blocks`` on the subparsers ``sub``."""
+    p = sub.add_parser("blocks", help="identification blocks of a serial robot (.npy)",
+                       description="Per-pose identification Jacobian blocks of a URDF or "
+                                   "MJCF serial robot's base parameters at random poses "
+                                   "inside the joint limits (m, rad), for `select --blocks`. "
+                                   "Writes FILE.npy (n, rows, rank) and FILE.json (column "
+                                   "names, joint values, settings).")
+    add_robot_arguments(p, required=True)
+    p.add_argument("--poses", type=int, default=100, help="candidate poses (default: 100)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the poses")
+    p.add_argument("--out", required=True, metavar="FILE.npy", help="blocks file to write")
+    add_force(p)
+    p.set_defaults(func=run_blocks)
+
+
+def run_blocks(args: argparse.Namespace) -> int:
+    """Write the blocks and their description."""
+    from sim.outputs import check_output_file, output_file
+    from study.identification.serial_model import base_parameters
+
+    if not args.out.endswith(".npy"):
+        raise UsageError(f"--out {args.out!r} must end in .npy")
+    if args.poses < 1:
+        raise UsageError(f"--poses must be a positive integer, got {args.poses}")
+    robot = robot_from_args(args)
+    model = base_parameters(robot, args.measure)
+    q = robot.sample_joints(args.poses, np.random.default_rng(args.seed))
+    blocks = model.blocks(q)
+    side = Path(args.out).with_suffix(".json")
+    for path in (args.out, side):             # both refused before either is written
+        check_output_file(path, args.force)
+    with output_file(args.out, args.force) as staging:
+        np.save(staging, blocks)
+    with output_file(str(side), args.force) as staging:
+        Path(staging).write_text(json.dumps({
+            "robot": robot.chain.name, "source": robot.chain.source, "base": args.base,
+            "tool": args.tool, "tool_offset_m": args.tool_offset, "measure": args.measure,
+            "seed": args.seed, "units": "m, rad", "shape": list(blocks.shape),
+            "columns": model.names, "joint_names": [j.name for j in robot.chain.joints],
+            "joints": q.tolist()}, indent=2) + "\n")
+    print(f"wrote {args.out} ({blocks.shape[0]} poses x {blocks.shape[1]} rows x "
+          f"{blocks.shape[2]} base parameters) and {side}")
+    print(f"select from them: python -m study select --blocks {args.out} -k K")
+    return 0

@@ -1,0 +1,162 @@
+"""The identifiable (base) error parameters of a serial robot, found numerically.
+
+The ``6 (J + 1)`` frame errors of :class:`sim.serial.SerialRobot` are complete but
+redundant. Stacking their Jacobian over random poses inside the joint limits (columns
+scaled to unit norm, so metres and radians weigh alike), a preference-order QR keeps a
+column when it is not (to ``RANK_RTOL``) a combination of the columns already kept, in the
+model's order (joint 1 first, ``tx .. rz`` per frame, the tool last). The kept columns are
+the base parameters; each dropped one is reported with the kept columns that reproduce it.
+Expected counts for ``R`` revolute and ``P`` prismatic joints: ``4 R + 2 P + 6`` (pose) and
+``4 R + 2 P + 3`` (position only).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.serial import SerialRobot
+from study.identification.identifiability import SVD_RANK_RTOL
+
+#: Measurement kinds: full pose (6 rows per pose) or tool position (3 rows).
+MEASURES: tuple[str, ...] = ("pose", "position")
+#: A column is dependent when its residual after projection is below this share of its norm.
+RANK_RTOL = 1e-8
+
+
+def measured_rows(measure: str) -> slice:
+    """Rows of the 6-row Jacobian a measurement kind observes."""
+    if measure not in MEASURES:
+        raise ValueError(f"unknown measure {measure!r}; use 'pose' or 'position'")
+    return slice(0, 6) if measure == "pose" else slice(0, 3)
+
+
+def expected_count(robot: SerialRobot, measure: str) -> int:
+    """``4 R + 2 P + 6`` (pose) or ``4 R + 2 P + 3`` (position)."""
+    r, p = robot.chain.counts
+    return 4 * r + 2 * p + (6 if measure == "pose" else 3)
+
+
+@dataclass(frozen=True)
+class Dependency:
+    """A dropped error parameter and the kept ones that reproduce its column."""
+
+    name: str
+    combination: dict[str, float]
+
+
+@dataclass(frozen=True)
+class SerialModel:
+    """The base parameter set of a robot for one measurement kind.
+
+    Attributes
+    ----------
+    robot : SerialRobot
+    measure : {"pose", "position"}
+    kept : ndarray of int
+        Indices of the base parameters among the robot's error parameters.
+    dependencies : tuple of Dependency
+        Every dropped parameter.
+    singular_values : ndarray
+        Of the stacked, column-normalised Jacobian of the kept columns (descending).
+    full_rank : int
+        Rank of all ``6 (J + 1)`` columns (SVD): equals ``len(kept)``.
+    n_poses : int
+        Random poses stacked.
+    """
+
+    robot: SerialRobot
+    measure: str
+    kept: np.ndarray
+    dependencies: tuple[Dependency, ...]
+    singular_values: np.ndarray
+    full_rank: int
+    n_poses: int
+
+    @property
+    def rank(self) -> int:
+        """Number of identifiable (base) parameters."""
+        return int(self.kept.size)
+
+    @property
+    def names(self) -> list[str]:
+        """Names of the base parameters."""
+        all_names = self.robot.error_names
+        return [all_names[i] for i in self.kept]
+
+    @property
+    def rows(self) -> slice:
+        """Rows of the Jacobian the measurement observes."""
+        return measured_rows(self.measure)
+
+    def blocks(self, q: np.ndarray, errors: np.ndarray | None = None) -> np.ndarray:
+        """Identification blocks ``(n, rows, rank)`` at joint values ``(n, J)`` (m, rad)."""
+        _, jac = self.robot.pose_and_jacobian(q, errors)
+        return jac[:, self.rows][:, :, self.kept]
+
+
+def _preference_qr(columns: np.ndarray, rtol: float) -> list[int]:
+    """Indices of the columns kept in order (each independent of those kept before it)."""
+    basis: list[np.ndarray] = []
+    kept = []
+    for i in range(columns.shape[1]):
+        v = columns[:, i].copy()
+        for _ in range(2):                            # twice: Gram-Schmidt loses orthogonality
+            for b in basis:
+                v -= (b @ v) * b
+        norm = np.linalg.norm(v)
+        if norm > rtol * np.linalg.norm(columns[:, i]):
+            basis.append(v / norm)
+            kept.append(i)
+    return kept
+
+
+def base_parameters(robot: SerialRobot, measure: str = "pose", n_poses: int = 200,
+                    seed: int = 0) -> SerialModel:
+    """The identifiable error parameters of ``robot`` from ``n_poses`` random poses.
+
+    Parameters
+    ----------
+    robot : SerialRobot
+        The chain and its error parameters.
+    measure : {"pose", "position"}
+        What the tracker measures of the tool.
+    n_poses : int
+        Random poses (uniform inside the joint limits) stacked for the rank test.
+    seed : int
+        Seed of those poses.
+
+    Returns
+    -------
+    SerialModel
+    """
+    rows = measured_rows(measure)
+    if n_poses < 1:
+        raise ValueError(f"n_poses={n_poses} must be at least 1")
+    q = robot.sample_joints(n_poses, np.random.default_rng(seed))
+    _, jac = robot.pose_and_jacobian(q)
+    stacked = jac[:, rows].reshape(-1, robot.n_errors)
+    norms = np.linalg.norm(stacked, axis=0)
+    live = norms > RANK_RTOL * norms.max()          # others do not move what is measured
+    unit = np.where(live, stacked / np.where(live, norms, 1.0), 0.0)
+    kept = [i for i in _preference_qr(unit, RANK_RTOL) if live[i]]
+    sv_all = np.linalg.svd(unit[:, live], compute_uv=False)
+    full_rank = int(np.sum(sv_all > SVD_RANK_RTOL * sv_all[0]))
+    names = robot.error_names
+    basis = unit[:, kept]
+    dependencies = []
+    for i in range(robot.n_errors):
+        if i in kept:
+            continue
+        if not live[i]:
+            dependencies.append(Dependency(names[i], {}))
+            continue
+        coef, *_ = np.linalg.lstsq(basis, unit[:, i], rcond=None)
+        raw = coef * norms[i] / norms[kept]               # in the parameters' own units
+        order = np.argsort(-np.abs(raw))
+        dependencies.append(Dependency(names[i], {
+            names[kept[k]]: float(raw[k]) for k in order if abs(raw[k]) > 1e-9}))
+    sv = np.linalg.svd(basis, compute_uv=False)
+    return SerialModel(robot, measure, np.array(kept, dtype=int), tuple(dependencies), sv,
+                       full_rank, n_poses)
