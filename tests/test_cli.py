@@ -2,6 +2,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from study.cli import main
@@ -118,6 +119,14 @@ def test_every_command_has_a_working_success_path(tmp_path, capsys):
     assert (tmp_path / "sw" / "sweep.csv").exists() and (tmp_path / "sw" / "summary.md").exists()
     assert main(["model", "--poses", "30"]) == 0
     assert "rank of 'paper18': 18 of 18" in capsys.readouterr().out
+    arm = tmp_path / "arm.xml"
+    arm.write_text('<mujoco><worldbody><body name="b"><body name="l1"><joint name="j1" '
+                   'axis="0 0 1" range="-2 2"/><geom size="0.1"/><body name="l2" pos="0.4 0 '
+                   '0"><joint name="j2" axis="0 1 0" range="-1 1"/><geom size="0.1"/><site '
+                   'name="t" pos="0.3 0 0.1"/></body></body></body></worldbody></mujoco>')
+    assert main(["blocks", "--robot", str(arm), "--base", "b", "--tool", "t", "--poses",
+                 "12", "--out", str(tmp_path / "arm.npy")]) == 0
+    assert np.load(tmp_path / "arm.npy").shape == (12, 6, 14)
     png = tmp_path / "robot.png"
     status = main(["render", "--out", str(png), "--width", "64", "--height", "48"])
     if _can_render():

@@ -21,6 +21,7 @@ import numpy as np
 from sim.errors import PosecalError
 from study.cli import (
     bench,
+    blocks,
     calibrate,
     env_eval,
     env_train,
@@ -30,13 +31,12 @@ from study.cli import (
     render,
     reproduce,
     select,
-    serial_model,
     simulate,
 )
 from study.cli.common import Parser, check_common, one_line
 
 #: The commands in the order ``--help`` lists them.
-COMMANDS = (model, serial_model, select, simulate, calibrate, reproduce, montecarlo, env_eval,
+COMMANDS = (model, blocks, select, simulate, calibrate, reproduce, montecarlo, env_eval,
             env_train, import_ndi, render, bench)
 
 

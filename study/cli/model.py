@@ -53,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     from study.identification.identifiability import analyse
 
     if args.robot:
-        from study.cli.serial_model import run_serial_model
+        from study.cli.robot_model import run_serial_model
 
         return run_serial_model(args)
 

@@ -13,8 +13,9 @@ if TYPE_CHECKING:
 
 def add_robot_arguments(parser: argparse.ArgumentParser, required: bool = False) -> None:
     """Add the robot options (without ``--robot``: the 4-DOF platform, unless required)."""
-    parser.add_argument("--robot", metavar="FILE.urdf|FILE.xml", required=required,
-                        help="a serial robot from URDF or MJCF instead of the platform")
+    parser.add_argument("--robot", metavar="FILE.urdf|FILE.xml|NAME", required=required,
+                        help="a serial robot from URDF or MJCF instead of the platform, or "
+                             "an example-robot-data name (ur3, ur5, ur10, panda)")
     parser.add_argument("--base", metavar="FRAME", help="base link (URDF) or body (MJCF)")
     parser.add_argument("--tool", metavar="FRAME",
                         help="tool link (URDF), or body or site (MJCF)")
@@ -26,8 +27,17 @@ def add_robot_arguments(parser: argparse.ArgumentParser, required: bool = False)
 
 def robot_from_args(args: argparse.Namespace) -> SerialRobot:
     """Load ``--robot`` between ``--base`` and ``--tool``; one-line errors."""
-    from sim.serial import load_robot
+    from pathlib import Path
 
+    from sim.serial import load_robot
+    from sim.serial.examples import EXAMPLES, example_robot
+
+    if args.robot in EXAMPLES and not Path(args.robot).exists():
+        try:
+            path, base, tool = example_robot(args.robot)
+        except FileNotFoundError as exc:
+            raise UsageError(str(exc)) from None
+        args.robot, args.base, args.tool = str(path), args.base or base, args.tool or tool
     if not args.base or not args.tool:
         raise UsageError("--robot needs --base FRAME and --tool FRAME (link names in URDF, "
                          "body or site names in MJCF)")

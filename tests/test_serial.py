@@ -1,0 +1,214 @@
+"""Serial robots from URDF and MJCF: loaders, error model, base set, calibration, CLI."""
+
+import json
+
+import mujoco
+import numpy as np
+import pytest
+
+from sim.serial import load_robot
+from sim.serial.examples import EXAMPLES, example_robot
+from sim.transforms import pose_error
+from study.calibration.serial_fit import calibrate_serial
+from study.cli import main
+from study.identification.serial_model import base_parameters, expected_count
+
+# a small arm: tilted axes, an anchor off the body origin, a slide joint, a site as tool
+ARM_XML = """<mujoco><worldbody><body name="base" pos="0.1 0 0.2" quat="0.9 0.1 0 0.2">
+<body name="l1" pos="0 0 0.3"><joint name="j1" axis="0 0 1" range="-2 2" pos="0.01 0 0"/>
+<geom size="0.02"/>
+<body name="l2" pos="0.4 0 0" euler="0.3 0 0.1"><joint name="j2" axis="0 1 1" range="-1 1"/>
+<geom size="0.02"/>
+<body name="l3" pos="0.3 0.1 0"><joint name="j3" type="slide" axis="1 0 0" range="-0.1 0.1"/>
+<geom size="0.02"/>
+<body name="l4" pos="0.1 0 0.05"><joint name="j4" axis="1 0.2 0" range="-3 3"/>
+<geom size="0.02"/><site name="tcp" pos="0.05 0.01 0.02" euler="0.1 0.2 0.3"/>
+</body></body></body></body></body></worldbody></mujoco>"""
+
+# a URDF with fixed joints, rpy origins, a continuous and a prismatic joint
+ARM_URDF = """<robot name="arm">
+<link name="base"/><link name="a"/><link name="b"/><link name="c"/><link name="d"/>
+<link name="flange"/><link name="tcp"/>
+<joint name="j1" type="revolute"><parent link="base"/><child link="a"/>
+ <origin xyz="0 0 0.2" rpy="0 0 0.3"/><axis xyz="0 0 1"/><limit lower="-3" upper="3"/></joint>
+<joint name="j2" type="continuous"><parent link="a"/><child link="b"/>
+ <origin xyz="0.05 0.1 0" rpy="1.5707963 0 0"/><axis xyz="0 1 0"/></joint>
+<joint name="fix" type="fixed"><parent link="b"/><child link="c"/>
+ <origin xyz="0.4 0 0" rpy="0 0.2 0"/></joint>
+<joint name="j3" type="prismatic"><parent link="c"/><child link="d"/>
+ <origin xyz="0 0 0.1"/><axis xyz="1 0 0"/><limit lower="-0.2" upper="0.2"/></joint>
+<joint name="j4" type="revolute"><parent link="d"/><child link="flange"/>
+ <origin xyz="0.1 0 0" rpy="0.1 0.2 0.3"/><axis xyz="0.6 0 0.8"/>
+ <limit lower="-2" upper="2"/></joint>
+<joint name="tool" type="fixed"><parent link="flange"/><child link="tcp"/>
+ <origin xyz="0.03 0.02 0.08" rpy="0 0 1.0"/></joint>
+</robot>"""
+
+
+@pytest.fixture()
+def arm_files(tmp_path):
+    (tmp_path / "arm.xml").write_text(ARM_XML)
+    (tmp_path / "arm.urdf").write_text(ARM_URDF)
+    return tmp_path
+
+
+def _mujoco_pose(model, data, q, base, site):
+    data.qpos[:] = q
+    mujoco.mj_kinematics(model, data)
+    def frame(pos, mat):
+        out = np.eye(4)
+        out[:3, :3], out[:3, 3] = mat.reshape(3, 3), pos
+        return out
+    b, s = model.body(base).id, model.site(site).id
+    return np.linalg.inv(frame(data.xpos[b], data.xmat[b])) @ frame(data.site_xpos[s],
+                                                                    data.site_xmat[s])
+
+
+def test_mjcf_chain_matches_mujoco_kinematics(arm_files):
+    robot = load_robot(arm_files / "arm.xml", "base", "tcp")
+    assert robot.chain.counts == (3, 1)
+    model = mujoco.MjModel.from_xml_path(str(arm_files / "arm.xml"))
+    data = mujoco.MjData(model)
+    q = robot.sample_joints(20, np.random.default_rng(0))
+    ours = robot.forward(q)
+    for qi, pose in zip(q, ours, strict=True):
+        np.testing.assert_allclose(pose, _mujoco_pose(model, data, qi, "base", "tcp"),
+                                   atol=1e-12)
+
+
+def test_urdf_chain_matches_mujoco_compiling_the_same_file(arm_files):
+    """MuJoCo's own URDF parser (fixed joints kept as bodies) as the independent check."""
+    robot = load_robot(arm_files / "arm.urdf", "base", "tcp")
+    assert [j.kind for j in robot.chain.joints] == ["revolute", "revolute", "prismatic",
+                                                    "revolute"]
+    assert robot.chain.limits[1].tolist() == pytest.approx([-np.pi, np.pi])
+    text = ARM_URDF.replace('<robot name="arm">', '<robot name="arm"><mujoco><compiler '
+                            'fusestatic="false" discardvisual="true"/></mujoco>')
+    for link in ("a", "b", "c", "d", "flange", "tcp"):      # MuJoCo wants mass on bodies
+        text = text.replace(f'<link name="{link}"/>', f'<link name="{link}"><inertial><mass '
+                            'value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" '
+                            'ixz="0" iyz="0"/></inertial></link>')
+    model = mujoco.MjModel.from_xml_string(text)
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(1)
+    for qi in robot.sample_joints(10, rng):
+        data.qpos[:] = qi
+        mujoco.mj_kinematics(model, data)
+        b, t = model.body("base").id, model.body("tcp").id
+        world = np.eye(4)
+        world[:3, :3], world[:3, 3] = data.xmat[t].reshape(3, 3), data.xpos[t]
+        base = np.eye(4)
+        base[:3, :3], base[:3, 3] = data.xmat[b].reshape(3, 3), data.xpos[b]
+        np.testing.assert_allclose(robot.forward(qi[None])[0], np.linalg.inv(base) @ world,
+                                   atol=1e-6)              # MuJoCo stores quaternions in float
+
+
+@pytest.mark.parametrize("name", ["arm.xml", "arm.urdf"])
+def test_error_jacobian_matches_central_differences(arm_files, name):
+    robot = load_robot(arm_files / name, "base", "tcp")
+    rng = np.random.default_rng(2)
+    q = robot.sample_joints(6, rng)
+    errors = rng.normal(0, 1e-3, robot.n_errors)
+    _, jac = robot.pose_and_jacobian(q, errors)
+    h = 1e-7
+    for i in range(robot.n_errors):
+        step = np.zeros(robot.n_errors)
+        step[i] = h
+        numeric = pose_error(robot.forward(q, errors + step),
+                             robot.forward(q, errors - step)) / (2 * h)
+        np.testing.assert_allclose(jac[:, :, i], numeric, atol=1e-7)
+
+
+@pytest.mark.parametrize("name", ["arm.xml", "arm.urdf"])
+@pytest.mark.parametrize("measure", ["pose", "position"])
+def test_base_set_has_the_expected_size_and_reproduces_any_perturbation(arm_files, name,
+                                                                         measure):
+    robot = load_robot(arm_files / name, "base", "tcp")
+    model = base_parameters(robot, measure)
+    assert model.rank == model.full_rank == expected_count(robot, measure)   # 3R 1P: 20 / 17
+    rng = np.random.default_rng(3)
+    truth = rng.normal(0, 1, robot.n_errors) * np.where(robot.is_length, 1e-3, 2e-3)
+    q = robot.sample_joints(12, rng)
+    fit = calibrate_serial(model, q, robot.forward(q, truth))
+    fresh = robot.sample_joints(50, rng)
+    gap = pose_error(robot.forward(fresh, fit.errors), robot.forward(fresh, truth))
+    rows = 6 if measure == "pose" else 3
+    assert np.abs(gap[:, :rows]).max() < 1e-9 and fit.converged
+
+
+def test_noise_free_calibration_recovers_the_true_base_parameters(arm_files):
+    robot = load_robot(arm_files / "arm.urdf", "base", "tcp")
+    model = base_parameters(robot, "pose")
+    rng = np.random.default_rng(4)
+    truth = np.zeros(robot.n_errors)
+    truth[model.kept] = rng.normal(0, 1e-3, model.rank)
+    q = robot.sample_joints(15, rng)
+    fit = calibrate_serial(model, q, robot.forward(q, truth))
+    np.testing.assert_allclose(fit.x, truth[model.kept], atol=1e-9, rtol=0)
+    with pytest.raises(ValueError, match="rank-deficient design"):
+        calibrate_serial(model, q[:2], robot.forward(q[:2], truth))
+
+
+def test_loaders_refuse_bad_input_in_one_line(arm_files, tmp_path):
+    with pytest.raises(ValueError, match="no link named 'nope'"):
+        load_robot(arm_files / "arm.urdf", "base", "nope")
+    with pytest.raises(ValueError, match="does not descend from"):
+        load_robot(arm_files / "arm.urdf", "tcp", "base")
+    with pytest.raises(ValueError, match="no body or site named"):
+        load_robot(arm_files / "arm.xml", "base", "nope")
+    with pytest.raises(FileNotFoundError, match="not found"):
+        load_robot(tmp_path / "missing.urdf", "a", "b")
+    (tmp_path / "bad.urdf").write_text("<robot><link")
+    with pytest.raises(ValueError, match="not readable XML"):
+        load_robot(tmp_path / "bad.urdf", "a", "b")
+    (tmp_path / "arm.step").write_text("x")
+    with pytest.raises(ValueError, match=r"use a \.urdf"):
+        load_robot(tmp_path / "arm.step", "a", "b")
+    robot = load_robot(arm_files / "arm.urdf", "base", "tcp")
+    with pytest.raises(ValueError, match=r"shape \(n, 4\)"):
+        robot.forward(np.zeros((2, 3)))
+
+
+def test_model_and_blocks_commands(arm_files, tmp_path, capsys):
+    robot = str(arm_files / "arm.urdf")
+    assert main(["model", "--robot", robot, "--base", "base", "--tool", "tcp", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["rank"] == out["expected"] == 20 and len(out["identifiable_set"]) == 20
+    assert main(["model", "--robot", robot, "--base", "base", "--tool", "tcp", "--measure",
+                 "position"]) == 0
+    assert "rank 17" in capsys.readouterr().out
+    npy = tmp_path / "b.npy"
+    assert main(["blocks", "--robot", robot, "--base", "base", "--tool", "tcp", "--poses",
+                 "30", "--seed", "1", "--out", str(npy)]) == 0
+    blocks = np.load(npy)
+    meta = json.loads(npy.with_suffix(".json").read_text())
+    assert blocks.shape == (30, 6, 20) and len(meta["columns"]) == 20
+    assert np.asarray(meta["joints"]).shape == (30, 4)
+    assert main(["select", "--blocks", str(npy), "-k", "8", "--search", "greedy"]) == 0
+    assert main(["blocks", "--robot", robot, "--base", "base", "--tool", "tcp", "--out",
+                 str(npy)]) == 2                                 # exists: --force needed
+    assert main(["model", "--robot", robot]) == 2
+    assert "--robot needs --base" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("name", "pose", "position"), [("ur10", 30, 27), ("ur5", 30, 27),
+                                                        ("panda", 34, 31)])
+def test_example_robots_have_the_textbook_base_counts(name, pose, position):
+    """Robots nobody here wrote (example-robot-data URDFs): 4R + 6 and 4R + 3."""
+    pytest.importorskip("cmeel", reason="example-robot-data (the robots extra) is missing")
+    assert name in EXAMPLES
+    path, base, tool = example_robot(name)
+    robot = load_robot(path, base, tool)
+    assert base_parameters(robot, "pose").rank == pose
+    # a measured point off the last axis (on it, that joint's offset is invisible)
+    offset = load_robot(path, base, tool, tool_offset=np.array([0.05, 0.03, 0.02]))
+    assert base_parameters(offset, "position").rank == position
+    assert base_parameters(robot, "position").rank < position
+    model = base_parameters(robot, "pose")
+    rng = np.random.default_rng(5)
+    truth = rng.normal(0, 1, robot.n_errors) * np.where(robot.is_length, 1e-3, 1.7e-3)
+    q = robot.sample_joints(25, rng)
+    fit = calibrate_serial(model, q, robot.forward(q, truth))
+    fresh = robot.sample_joints(100, rng)
+    assert np.abs(pose_error(robot.forward(fresh, fit.errors),
+                             robot.forward(fresh, truth))).max() < 1e-9
