@@ -212,3 +212,40 @@ def test_example_robots_have_the_textbook_base_counts(name, pose, position):
     fresh = robot.sample_joints(100, rng)
     assert np.abs(pose_error(robot.forward(fresh, fit.errors),
                              robot.forward(fresh, truth))).max() < 1e-9
+
+
+def test_montecarlo_on_a_urdf_robot_gives_the_platform_tables_and_resumes(arm_files, tmp_path,
+                                                                          capsys):
+    robot = str(arm_files / "arm.urdf")
+    out = tmp_path / "mc"
+    cmd = ["montecarlo", "--robot", robot, "--base", "base", "--tool", "tcp", "-k", "8",
+           "--pool", "16", "--trials", "2", "--workers", "1", "--out", str(out)]
+    assert main(cmd) == 0
+    assert "2 trials computed, 0 already done" in capsys.readouterr().out
+    for name in ("trials.csv", "answer.csv", "robustness.csv", "summary.md"):
+        assert (out / name).exists(), name
+    import pandas as pd
+
+    table = pd.read_csv(out / "trials.csv")
+    assert set(table["method"]) == {"random selection", "elimination", "random"}
+    assert (table["true_translation_mm"] > 0).all() and table["converged"].all()
+    assert "arm (pose measurements), clean scenario" in (out / "summary.md").read_text()
+    assert main(cmd) == 0
+    assert "0 trials computed, 2 already done" in capsys.readouterr().out
+    assert main([*cmd[:-2], "-k", "2", "--out", str(tmp_path / "small")]) == 2
+    assert "cannot identify the 20 base parameters" in capsys.readouterr().err
+    assert main([*cmd, "--k-sweep"]) == 2
+
+
+@pytest.mark.parametrize(("measure", "offset"), [("pose", None),
+                                                 ("position", (0.05, 0.03, 0.02))])
+def test_ur10_base_parameter_zscores_are_standard_normal(measure, offset):
+    """100 true UR10s, 20 tracked poses each: mean z^2 in [0.9, 1.1], 95 % intervals cover."""
+    pytest.importorskip("cmeel", reason="example-robot-data (the robots extra) is missing")
+    from study.experiments.serial_zscores import serial_zscore_check
+
+    path, base, tool = example_robot("ur10")
+    check = serial_zscore_check(str(path), base, tool, 20, range(1000, 1100), measure,
+                                tool_offset=offset)
+    assert 0.9 <= check.mean_z2 <= 1.1, check.mean_z2
+    assert 0.93 <= check.coverage_95 <= 0.97, check.coverage_95

@@ -5,7 +5,11 @@ Levenberg-Marquardt (scipy) on the base parameters of a
 at the start's values, zero by default), with the analytic Jacobian of the compiled chain
 and the SO(3) factor of the rotation residual. Residual rows per pose: ``dx, dy, dz`` (m)
 and, for pose measurements, the rotation vector of ``R R_measured^T`` (rad), each divided
-by its noise ``sigma`` (m, rad).
+by its noise. As the platform's calibration (:mod:`study.calibration.uncertainty`): a first
+solve with the prior ``sigma``, the noise of each group of rows (lateral and depth axes of
+the measuring frame) estimated at its solution, a second solve with those weights, and a
+group-wise sandwich covariance with Satterthwaite degrees of freedom. The chain's first
+frame is the measuring frame (the tracker's), so its z axis is the depth axis.
 """
 
 from __future__ import annotations
@@ -13,11 +17,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import OptimizeResult, least_squares
 
 from sim.errors import RankDeficientError
 from sim.transforms import rotation_log
 from study.calibration.residuals import _inverse_left_jacobian
+from study.calibration.uncertainty import (
+    NOISE_GROUPS,
+    POSITION_NOISE_GROUPS,
+    component_noise,
+    sandwich_covariance,
+)
 from study.identification.identifiability import SVD_RANK_RTOL
 from study.identification.serial_model import SerialModel
 
@@ -33,11 +43,17 @@ class SerialCalibration:
     x : ndarray, shape (rank,)
         The base parameters (m, rad).
     std : ndarray, shape (rank,)
-        Their standard deviations from the residual variance (m, rad).
+        Their standard deviations (m, rad): group-wise sandwich covariance with the
+        Student-t variance factor, as the platform's calibration (``E[z^2] = 1``).
     residual_rms : float
-        RMS of the weighted residual (1 when ``sigma`` matches the noise).
+        RMS of the weighted residual at the end (about 1: the weights are estimated).
     converged : bool
     nfev : int
+        Residual evaluations of both solves.
+    sigma : ndarray, shape (rows,)
+        The estimated noise of each residual row (m, rad).
+    dof : ndarray, shape (rank,)
+        Satterthwaite degrees of freedom of each parameter's variance estimate.
     """
 
     errors: np.ndarray
@@ -46,6 +62,19 @@ class SerialCalibration:
     residual_rms: float
     converged: bool
     nfev: int
+    sigma: np.ndarray
+    dof: np.ndarray
+
+    def interval(self, level: float = 0.95) -> np.ndarray:
+        """Two-sided t-based confidence intervals of the base parameters, ``(rank, 2)``."""
+        from scipy import stats
+
+        if not 0 < level < 1:
+            raise ValueError(f"confidence level must be in (0, 1), got {level}")
+        with np.errstate(invalid="ignore", divide="ignore"):
+            scale = self.std / np.sqrt(self.dof / (self.dof - 2))
+            half = stats.t.ppf(0.5 + level / 2, self.dof) * scale
+        return np.stack([self.x - half, self.x + half], axis=1)
 
 
 def _residuals(model: SerialModel, q: np.ndarray, measured: np.ndarray, errors: np.ndarray,
@@ -109,25 +138,45 @@ def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
                                  "that move every joint")
     cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
-    def evaluate(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def evaluate(x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         key = x.tobytes()
         if key not in cache:
             cache.clear()
             errors = base.copy()
             errors[model.kept] = x
-            cache[key] = _residuals(model, q, measured, errors, weights)
+            cache[key] = _residuals(model, q, measured, errors, w)
         return cache[key]
 
-    # typical errors: a millimetre, a milliradian
-    result = least_squares(lambda x: evaluate(x)[0], base[model.kept],
-                           jac=lambda x: evaluate(x)[1], method="lm", x_scale=1e-3,
-                           ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=max_nfev)
+    def solve(start_x: np.ndarray, w: np.ndarray) -> OptimizeResult:
+        cache.clear()
+
+        def fun(x: np.ndarray) -> np.ndarray:
+            return evaluate(x, w)[0]
+
+        def jac(x: np.ndarray) -> np.ndarray:
+            return evaluate(x, w)[1]
+        # typical errors: a millimetre, a milliradian
+        return least_squares(fun, start_x, jac=jac, method="lm", x_scale=1e-3, ftol=1e-15,
+                             xtol=1e-15, gtol=1e-15, max_nfev=max_nfev)
+
+    groups = NOISE_GROUPS if rows == 6 else POSITION_NOISE_GROUPS
+    result = solve(base[model.kept], weights)
+    nfev = int(result.nfev)
+    variance, _ = component_noise(result.jac, result.fun, groups)
+    estimated = np.sqrt(variance)[list(groups)] / weights
+    if np.all(estimated > 1e-12 / weights):       # noise-free data: keep the prior weights
+        weights = 1.0 / estimated
+        result = solve(result.x, weights)
+        nfev += int(result.nfev)
     errors = base.copy()
     errors[model.kept] = result.x
-    dof = result.fun.size - model.rank
-    s2 = float(result.fun @ result.fun / dof) if dof > 0 else float("nan")
-    with np.errstate(invalid="ignore"):
-        cov = np.linalg.pinv(result.jac.T @ result.jac) * s2
-    return SerialCalibration(errors, result.x.copy(), np.sqrt(np.clip(np.diag(cov), 0, None)),
+    try:
+        cov, dof = sandwich_covariance(result.jac, result.fun, groups)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            factor = np.where(dof > 2, dof / (dof - 2), np.nan)
+        std = np.sqrt(np.clip(np.diag(cov), 0.0, None) * factor)
+    except np.linalg.LinAlgError:
+        std = dof = np.full(model.rank, np.nan)
+    return SerialCalibration(errors, result.x.copy(), std,
                              float(np.sqrt(np.mean(result.fun**2))), bool(result.status > 0),
-                             int(result.nfev))
+                             nfev, 1.0 / weights, dof)

@@ -24,17 +24,23 @@ import numpy as np
 #: across its two lateral axes and larger along its depth axis (z of the camera frame), for
 #: positions and for rotations alike, so x and y share a group and z is its own.
 NOISE_GROUPS: tuple[int, ...] = (0, 0, 1, 2, 2, 3)
+#: The same for position-only measurements (three rows per pose).
+POSITION_NOISE_GROUPS: tuple[int, ...] = (0, 0, 1)
 
 
-def component_noise(J: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def component_noise(J: np.ndarray, r: np.ndarray,
+                    groups_of_rows: tuple[int, ...] = NOISE_GROUPS,
+                    ) -> tuple[np.ndarray, np.ndarray]:
     """Noise variance of each group of residual components, with leverage-based dof.
 
     Parameters
     ----------
-    J : ndarray, shape (6n, p)
-        Weighted Jacobian, pose-major rows.
-    r : ndarray, shape (6n,)
+    J : ndarray, shape (m n, p)
+        Weighted Jacobian, pose-major rows (``m`` rows per pose).
+    r : ndarray, shape (m n,)
         Weighted residuals at the solution.
+    groups_of_rows : tuple of int, length m
+        The noise group of each of a pose's rows (default :data:`NOISE_GROUPS`).
 
     Returns
     -------
@@ -44,29 +50,33 @@ def component_noise(J: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarra
     dof : ndarray, shape (n_groups,)
         Rows of the group minus the sum of their leverages; sums to ``6n - p``.
     """
+    m = len(groups_of_rows)
     q, _ = np.linalg.qr(J)
-    leverage = np.sum(q**2, axis=1).reshape(-1, 6)
-    groups = np.asarray(NOISE_GROUPS)
+    leverage = np.sum(q**2, axis=1).reshape(-1, m)
+    groups = np.asarray(groups_of_rows)
     dof = np.bincount(groups, leverage.shape[0] - leverage.sum(axis=0))
     with np.errstate(divide="ignore", invalid="ignore"):
-        variance = np.bincount(groups, np.sum(r.reshape(-1, 6) ** 2, axis=0)) / dof
+        variance = np.bincount(groups, np.sum(r.reshape(-1, m) ** 2, axis=0)) / dof
     return variance, dof
 
 
-def sandwich_covariance(J: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def sandwich_covariance(J: np.ndarray, r: np.ndarray,
+                        groups_of_rows: tuple[int, ...] = NOISE_GROUPS,
+                        ) -> tuple[np.ndarray, np.ndarray]:
     """Group-wise sandwich covariance ``(p, p)`` and Satterthwaite dof ``(p,)``.
 
-    See the module docstring. Units are those of the columns of ``J``.
+    See the module docstring. Units are those of the columns of ``J``; ``groups_of_rows``
+    as in :func:`component_noise`.
 
     Raises
     ------
     numpy.linalg.LinAlgError
         If ``J^T J`` is singular.
     """
-    variance, dof_g = component_noise(J, r)
-    groups = np.asarray(NOISE_GROUPS)
+    variance, dof_g = component_noise(J, r, groups_of_rows)
+    groups = np.asarray(groups_of_rows)
     A_inv = np.linalg.inv(J.T @ J)
-    rows = J.reshape(-1, 6, J.shape[1])
+    rows = J.reshape(-1, len(groups_of_rows), J.shape[1])
     meat = np.zeros_like(A_inv)
     terms = np.zeros((variance.size, J.shape[1]))    # each group's share of each variance
     for g in range(variance.size):

@@ -11,6 +11,7 @@ from study.cli.common import (
     UsageError,
     add_objective_argument,
 )
+from study.cli.robot_args import add_robot_arguments, robot_from_args
 
 
 def add_parser(sub: Subparsers) -> None:
@@ -27,7 +28,8 @@ def add_parser(sub: Subparsers) -> None:
                                    "summary.md.")
     p.add_argument("--case", default="15of20", choices=sorted(CASES),
                    help="k of pool (default: %(default)s)")
-    p.add_argument("--scenario", default="paper", help="clean|paper")
+    p.add_argument("--scenario", default=None,
+                   help="clean|paper (default: paper; clean with --robot)")
     p.add_argument("--trials", type=int, required=True, help="number of trials")
     p.add_argument("--seed", type=int, default=0, help="root seed")
     p.add_argument("--workers", type=int, default=None,
@@ -44,7 +46,12 @@ def add_parser(sub: Subparsers) -> None:
     p.add_argument("--sweep-pool", type=int, default=200, help="pool of the k-sweep")
     p.add_argument("--sweep-ks", type=int, nargs="+",
                    default=[4, 5, 6, 8, 10, 15, 20, 30, 50, 75, 100], help="k values")
+    p.add_argument("--pool", type=int, default=None,
+                   help="pool size (overrides --case; default for --robot: 100)")
+    p.add_argument("-k", "--k", type=int, default=None, dest="k",
+                   help="poses chosen (overrides --case; default for --robot: 20)")
     p.add_argument("--out", required=True, help="study folder (resumed if it exists)")
+    add_robot_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -52,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
     """Run (or resume) a Monte-Carlo study and summarise it."""
     from sim.outputs import replaced_atomically
     from study.experiments.montecarlo import run_study
+    from study.experiments.serial_trials import SerialTrialSpec
     from study.experiments.statistics import sweep_summary
     from study.experiments.trials import CASES, SweepSpec, TrialSpec
     from study.identification.conventions import from_arguments
@@ -63,22 +71,37 @@ def run(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     conventions = tuple(from_arguments(args))
-    spec: SweepSpec | TrialSpec
-    if args.k_sweep:
+    spec: SweepSpec | TrialSpec | SerialTrialSpec
+    label = args.scenario = args.scenario or ("clean" if args.robot else "paper")
+    if args.robot:
+        if args.k_sweep:
+            raise UsageError("--k-sweep is not available with --robot yet; run one --k at a "
+                             "time")
+        robot = robot_from_args(args)
+        text = args.searches or "elimination,random"
+        searches = tuple(s.strip() for s in text.split(","))
+        spec = SerialTrialSpec(
+            robot=str(Path(args.robot).resolve()), base=args.base, tool=args.tool,
+            tool_offset=tuple(args.tool_offset) if args.tool_offset else None,
+            measure=args.measure, scenario=args.scenario, pool=args.pool or 100,
+            k=args.k or 20, searches=searches, conventions=conventions)
+        label = f"{robot.chain.name} ({args.measure} measurements), {args.scenario}"
+    elif args.k_sweep:
         spec = SweepSpec(scenario=args.scenario, pool=args.sweep_pool,
                          ks=tuple(args.sweep_ks), conventions=conventions,
                          objective=args.objective)
     else:
         pool, k = CASES[args.case]
+        pool, k = args.pool or pool, args.k or k
         text = args.searches if args.searches is not None else (
             "elimination,random,exhaustive" if pool <= 20 else "elimination,random")
         searches = tuple(s.strip() for s in text.split(","))
         if not all(searches):
             raise UsageError(f"--searches {text!r} has an empty name; give a comma-separated "
                              "list such as elimination,random")
-        if pool > 20 and "exhaustive" in searches:
-            raise UsageError(f"exhaustive search is not feasible for --case {args.case} "
-                             "(about 1e29 subsets); drop it from --searches")
+        if pool > 30 and "exhaustive" in searches:
+            raise UsageError(f"exhaustive search is not feasible for a pool of {pool}; drop "
+                             "it from --searches")
         spec = TrialSpec(scenario=args.scenario, pool=pool, k=k, searches=searches,
                          conventions=conventions, objective=args.objective)
     report = run_study(spec, args.trials, args.seed, out, args.workers, args.dask,
@@ -99,8 +122,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         from study.experiments.statistics import robustness_table
 
-        answer = write_summary(out, report.table, args.scenario, command, args.seed,
-                               conventions, args.objective)
+        answer = write_summary(out, report.table, label, command, args.seed,
+                               conventions, "weighted" if args.robot else args.objective)
         print(answer.to_markdown(index=False, floatfmt=".4g"))
         print()
         print(robustness_table(answer).to_markdown(index=False))

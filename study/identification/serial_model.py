@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.serial import SerialRobot
+from study.identification.conventions import Conventions
 from study.identification.identifiability import SVD_RANK_RTOL
 
 #: Measurement kinds: full pose (6 rows per pose) or tool position (3 rows).
@@ -94,6 +95,39 @@ class SerialModel:
         """Identification blocks ``(n, rows, rank)`` at joint values ``(n, J)`` (m, rad)."""
         _, jac = self.robot.pose_and_jacobian(q, errors)
         return jac[:, self.rows][:, :, self.kept]
+
+    def convention_blocks(self, q: np.ndarray, conventions: Conventions,
+                          expected: np.ndarray | None = None) -> np.ndarray:
+        """Blocks under index conventions, as the platform's (:mod:`~.conventions`).
+
+        ``length_unit`` "m" keeps SI, "mm" turns translation rows into mm and length
+        columns into per-mm; ``row_weighting`` "noise" divides rows by the default noise
+        (0.2 mm, 0.3 deg); ``column_scaling`` "unit" scales columns to unit norm,
+        "expected" by ``expected`` (the error budget's std per base parameter, m or rad).
+        """
+        from study.identification.jacobian import DEFAULT_NOISE_STD, MM_PER_UNIT
+
+        blocks = self.blocks(q)
+        rows = blocks.shape[1]
+        length = self.robot.is_length[self.kept]
+        row_scale = np.ones(rows)
+        if conventions.row_weighting == "noise":
+            sigma_mm, sigma_deg = DEFAULT_NOISE_STD
+            row_scale = np.array([1e3 / sigma_mm] * 3 + [1.0 / np.radians(sigma_deg)] * 3)
+        elif conventions.length_unit == "mm":
+            row_scale[:3] = 1e3
+        col_scale = np.ones(self.rank)
+        if conventions.column_scaling == "unit":
+            norms = np.linalg.norm((blocks * row_scale[:rows, None]).reshape(-1, self.rank),
+                                   axis=0)
+            col_scale = 1.0 / np.where(norms > 0, norms, 1.0)
+        elif conventions.column_scaling == "expected":
+            if expected is None:
+                raise ValueError("column_scaling 'expected' needs the error budget's std")
+            col_scale = np.asarray(expected, dtype=float)
+        elif MM_PER_UNIT[conventions.length_unit] == 1.0:       # per mm, not per m
+            col_scale = np.where(length, 1e-3, 1.0)
+        return blocks * row_scale[None, :rows, None] * col_scale[None, None, :]
 
 
 def _preference_qr(columns: np.ndarray, rtol: float) -> list[int]:

@@ -1,0 +1,191 @@
+"""A true serial robot measured by the tracker and read by the encoders.
+
+The measured chain runs from the tracker (camera) frame to what the tracker sees: the
+tracker stands ``standoff`` beyond the robot's reach along the base's x axis, at the
+height of the workspace centre, looking back at the base; for pose measurements the tool
+carries the platform's three-marker body (:data:`sim.truth.TOOL_DEFINITION`), whose
+markers face its ``-y`` axis (here the tool's ``+z``: outwards from the flange), and the
+rigid fit gives its pose; for position measurements a single reflector sits at the tool
+point and the tracker reports its position. The true robot is the nominal measured chain
+with every frame error drawn from :class:`ErrorBudget` (the tracker placement and the
+marker body included: calibration absorbs them). Encoders on the revolute joints use the
+scenario's encoder model (resolution, backlash, eccentricity); prismatic joints read
+exactly. Lengths: the chain in m, the tracker in mm (as the platform's).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.scenarios import Scenario
+from sim.serial.robot import SerialRobot
+from sim.serial.spec import REVOLUTE, transform
+from sim.tracker import in_volume, measure
+from sim.truth import TOOL_DEFINITION
+
+MM = 1000.0
+
+
+@dataclass(frozen=True)
+class ErrorBudget:
+    """Standard deviations of the true robot's frame errors (every component, every frame).
+
+    Defaults are those of a new industrial arm before calibration: joint frames off their
+    drawings by tenths of a millimetre and a few hundredths of a degree, the tracker
+    placement and the marker body known to a millimetre and a tenth of a degree.
+    """
+
+    length_mm: float = 0.5
+    angle_deg: float = 0.05
+    placement_length_mm: float = 1.0
+    placement_angle_deg: float = 0.1
+
+    def sample(self, robot: SerialRobot, rng: np.random.Generator) -> np.ndarray:
+        """True frame errors ``(6 (J + 1),)`` (m, rad) for the measured chain ``robot``."""
+        n = robot.n_errors
+        length = np.full(n, self.length_mm / MM)
+        angle = np.full(n, np.radians(self.angle_deg))
+        for first in (0, n - 6):                   # tracker placement, marker body
+            length[first:first + 6] = self.placement_length_mm / MM
+            angle[first:first + 6] = np.radians(self.placement_angle_deg)
+        return rng.standard_normal(n) * np.where(robot.is_length, length, angle)
+
+
+def _look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Camera frame at ``eye`` whose -z points at ``target`` (z of the base is up in view)."""
+    back = eye - target
+    z = back / np.linalg.norm(back)
+    up = np.array([0.0, 0.0, 1.0])
+    x = np.cross(up, z)
+    x /= np.linalg.norm(x)
+    return transform(eye, np.column_stack([x, np.cross(z, x), z]))
+
+
+def measured_chain(robot: SerialRobot, measure_kind: str = "pose", standoff_m: float = 1.0,
+                   seed: int = 0) -> SerialRobot:
+    """The robot seen from the tracker: tracker frame -> chain -> marker body (or point).
+
+    Parameters
+    ----------
+    robot : SerialRobot
+        The robot in its base frame.
+    measure_kind : {"pose", "position"}
+        A marker body's pose, or one reflector's position.
+    standoff_m : float
+        Distance from the far edge of the reach to the tracker (m); with the tracker's
+        0.95-2.4 m depth range the near half of the workspace is in view.
+    seed : int
+        Seed of the poses that estimate the reach.
+    """
+    tips = robot.forward(robot.sample_joints(512, np.random.default_rng(seed)))[:, :3, 3]
+    centre = tips.mean(axis=0)
+    reach = float(np.max(np.linalg.norm(tips - centre, axis=1)))
+    eye = centre + np.array([reach + standoff_m, 0.0, 0.0])
+    camera_in_base = _look_at(eye, centre)
+    chain = robot.chain
+    first = chain.joints[0]
+    joints = (dataclasses.replace(first, origin=np.linalg.inv(camera_in_base) @ first.origin),
+              *chain.joints[1:])
+    tool = chain.tool_transform
+    if measure_kind == "pose":       # marker body: its -y (the markers' normal) = tool +z
+        body = transform(np.zeros(3), np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]]))
+        tool = tool @ body
+    return SerialRobot(dataclasses.replace(chain, joints=joints, tool_transform=tool,
+                                           base="tracker"))
+
+
+@dataclass
+class SerialMeasurements:
+    """Poses of one batch that the tracker saw (and their readings).
+
+    Attributes
+    ----------
+    q : ndarray, shape (n, J)
+        True joint values (rad, m).
+    readings : ndarray, shape (n, J)
+        Encoder readings.
+    measured : ndarray, shape (n, 4, 4)
+        Tracker poses in the tracker frame (m); position measurements fill the translation
+        and leave an identity rotation.
+    """
+
+    q: np.ndarray
+    readings: np.ndarray
+    measured: np.ndarray
+
+
+def measure_serial(seen: SerialRobot, truth: np.ndarray, q: np.ndarray, scenario: Scenario,
+                   measure_kind: str, rng: np.random.Generator) -> SerialMeasurements:
+    """Measure the true robot at joint values ``q``; keep what the tracker saw.
+
+    Parameters
+    ----------
+    seen : SerialRobot
+        The measured chain (:func:`measured_chain`).
+    truth : ndarray, shape (6 (J + 1),)
+        The true frame errors (m, rad).
+    q : ndarray, shape (n, J)
+        Commanded joint values.
+    scenario : Scenario
+        Tracker and encoder models.
+    measure_kind : {"pose", "position"}
+        A marker body's pose, or one reflector's position.
+    rng : numpy.random.Generator
+        Tracker noise, then encoder noise.
+    """
+    poses = seen.forward(q, truth)
+    poses_mm = poses.copy()
+    poses_mm[:, :3, 3] *= MM
+    if measure_kind == "pose":
+        markers = (np.einsum("nij,mj->nmi", poses_mm[:, :3, :3], TOOL_DEFINITION)
+                   + poses_mm[:, None, :3, 3])
+        tracked = measure(markers, poses_mm, rng, scenario.tracker)
+        keep = tracked.passes_filter(scenario.tracker.cutoff_mm)
+        measured = tracked.poses
+    else:
+        point = poses_mm[:, :3, 3]
+        model = scenario.tracker
+        distance = np.linalg.norm(point, axis=1)
+        sigma = np.array([model.sigma_lateral_mm, model.sigma_lateral_mm,
+                          model.sigma_depth_mm])
+        noise = rng.standard_normal((q.shape[0], 3)) * sigma * (distance / model.reference_mm
+                                                               )[:, None]
+        keep = in_volume(point, model)
+        measured = np.broadcast_to(np.eye(4), poses.shape).copy()
+        measured[:, :3, 3] = point + noise
+    measured = measured.copy()
+    measured[:, :3, 3] /= MM
+    revolute = np.array([j.kind == REVOLUTE for j in seen.chain.joints])
+    readings = q.copy()
+    readings[:, revolute] = scenario.encoder.read(q[:, revolute], np.zeros(revolute.sum()),
+                                                  rng)
+    return SerialMeasurements(q[keep], readings[keep], measured[keep])
+
+
+def collect_serial(seen: SerialRobot, truth: np.ndarray, count: int, scenario: Scenario,
+                   measure_kind: str, rng: np.random.Generator, max_rounds: int = 50,
+                   ) -> SerialMeasurements:
+    """Draw joint values inside the limits in rounds until ``count`` poses are measured.
+
+    Raises
+    ------
+    RuntimeError
+        Too few poses are visible (the message gives the rate).
+    """
+    parts: list[SerialMeasurements] = []
+    got = drawn = 0
+    for _ in range(max_rounds):
+        batch = max(2 * (count - got), 32)
+        part = measure_serial(seen, truth, seen.sample_joints(batch, rng), scenario,
+                              measure_kind, rng)
+        parts.append(part)
+        got += part.q.shape[0]
+        drawn += batch
+        if got >= count:
+            return SerialMeasurements(*(np.concatenate([getattr(p, f) for p in parts])[:count]
+                                        for f in ("q", "readings", "measured")))
+    raise RuntimeError(f"only {got} of {drawn} random poses were visible to the tracker; the "
+                       f"workspace may not face it (needed {count})")
