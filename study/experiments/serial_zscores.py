@@ -32,6 +32,7 @@ def serial_zscore_check(robot: str, base: str, tool: str, n_poses: int, seeds: r
     seeds : range
         Robot seeds.
     measure : {"pose", "position"}
+        What the tracker measures.
     scenario : str
         Tracker and encoder models.
     tool_offset : tuple of float, optional
