@@ -249,3 +249,34 @@ def test_ur10_base_parameter_zscores_are_standard_normal(measure, offset):
                                 tool_offset=offset)
     assert 0.9 <= check.mean_z2 <= 1.1, check.mean_z2
     assert 0.93 <= check.coverage_95 <= 0.97, check.coverage_95
+
+
+def test_self_collision_by_mujoco_contacts(tmp_path):
+    from sim.serial.collision import self_collision
+
+    xml = """<mujoco><worldbody><body name="base"><geom type="box" size="0.2 0.2 0.2"/>
+    <body name="l1"><joint name="j1" axis="0 0 1" range="-3 3"/>
+    <geom type="capsule" fromto="0 0 0.25 0.5 0 0.25" size="0.05"/>
+    <body name="l2" pos="0.5 0 0.25"><joint name="j2" axis="0 0 1" range="-3.1 3.1"/>
+    <geom type="capsule" fromto="0 0 0 0.6 0 0" size="0.05"/><site name="tip" pos="0.6 0 0"/>
+    </body></body></body></worldbody></mujoco>"""
+    path = tmp_path / "fold.xml"
+    path.write_text(xml)
+    robot = load_robot(path, "base", "tip")
+    checker = self_collision(path, robot.chain)
+    assert checker is not None
+    hits = checker.colliding(np.array([[0.0, 0.0], [1.0, -0.5], [0.0, 3.1], [2.0, -3.1]]))
+    assert hits.tolist() == [False, False, True, True]     # folded back onto the base
+
+
+def test_example_robots_collision_geometry_is_used():
+    pytest.importorskip("cmeel", reason="example-robot-data (the robots extra) is missing")
+    from sim.serial.collision import self_collision
+
+    for name in ("ur10", "panda"):
+        path, base, tool = example_robot(name)
+        robot = load_robot(path, base, tool)
+        checker = self_collision(path, robot.chain)
+        assert checker is not None and not checker.colliding(np.zeros(robot.chain.n_joints))[0]
+        share = checker.colliding(robot.sample_joints(200, np.random.default_rng(0))).mean()
+        assert 0.01 < share < 0.8, (name, share)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.scenarios import Scenario
+from sim.serial.collision import SelfCollision
 from sim.serial.robot import SerialRobot
 from sim.serial.spec import REVOLUTE, transform
 from sim.tracker import in_volume, measure
@@ -167,8 +168,11 @@ def measure_serial(seen: SerialRobot, truth: np.ndarray, q: np.ndarray, scenario
 
 def collect_serial(seen: SerialRobot, truth: np.ndarray, count: int, scenario: Scenario,
                    measure_kind: str, rng: np.random.Generator, max_rounds: int = 50,
-                   ) -> SerialMeasurements:
+                   collision: SelfCollision | None = None) -> SerialMeasurements:
     """Draw joint values inside the limits in rounds until ``count`` poses are measured.
+
+    Poses that self-collide (``collision``, at the commanded joint values) are not
+    commanded.
 
     Raises
     ------
@@ -179,13 +183,16 @@ def collect_serial(seen: SerialRobot, truth: np.ndarray, count: int, scenario: S
     got = drawn = 0
     for _ in range(max_rounds):
         batch = max(2 * (count - got), 32)
-        part = measure_serial(seen, truth, seen.sample_joints(batch, rng), scenario,
-                              measure_kind, rng)
+        q = seen.sample_joints(batch, rng)
+        if collision is not None:
+            q = q[~collision.colliding(q)]
+        part = measure_serial(seen, truth, q, scenario, measure_kind, rng)
         parts.append(part)
         got += part.q.shape[0]
         drawn += batch
         if got >= count:
             return SerialMeasurements(*(np.concatenate([getattr(p, f) for p in parts])[:count]
                                         for f in ("q", "readings", "measured")))
-    raise RuntimeError(f"only {got} of {drawn} random poses were visible to the tracker; the "
-                       f"workspace may not face it (needed {count})")
+    raise RuntimeError(f"only {got} of {drawn} random poses were free of self-collision and "
+                       f"visible to the tracker (needed {count}); the workspace may not face "
+                       "it")

@@ -30,15 +30,16 @@ MM = 1000.0
 @functools.lru_cache(maxsize=8)
 def _setup(robot: str, base: str, tool: str, tool_offset: tuple[float, float, float] | None,
            measure: str) -> Any:
-    """The measured chain and its base set (loaded once per process)."""
+    """The measured chain, its base set and its self-collision checker (once per process)."""
     from sim.serial import load_robot
+    from sim.serial.collision import self_collision
     from sim.serial.measure import measured_chain
     from study.identification.serial_model import base_parameters
 
     loaded = load_robot(robot, base, tool,
                         None if tool_offset is None else np.array(tool_offset))
     seen = measured_chain(loaded, measure)
-    return seen, base_parameters(seen, measure)
+    return seen, base_parameters(seen, measure), self_collision(robot, loaded.chain)
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,9 @@ class SerialTrialSpec:
         Random poses of the true-accuracy score.
     budget : ErrorBudget
         The true robots' frame errors.
+    self_collision : bool
+        Leave out poses whose collision geometry touches (MuJoCo contacts; robot files
+        without collision geometry are not checked).
     """
 
     robot: str
@@ -79,6 +83,7 @@ class SerialTrialSpec:
     conventions: tuple[Conventions, ...] = field(default_factory=lambda: (get_conventions(),))
     accuracy_poses: int = 256
     budget: ErrorBudget = field(default_factory=ErrorBudget)
+    self_collision: bool = True
 
     def check(self) -> None:
         """Raise a one-line error for impossible settings (and load the robot once)."""
@@ -95,7 +100,7 @@ class SerialTrialSpec:
                              "drop it from the searches")
         if not 1 <= self.k <= self.pool:
             raise ValueError(f"k={self.k} must be between 1 and the pool size {self.pool}")
-        _, model = _setup(self.robot, self.base, self.tool, self.tool_offset, self.measure)
+        _, model, _ = _setup(self.robot, self.base, self.tool, self.tool_offset, self.measure)
         rows = 6 if self.measure == "pose" else 3
         if self.k * rows < model.rank:
             raise ValueError(f"k={self.k} poses x {rows} rows cannot identify the "
@@ -123,15 +128,19 @@ def run_serial_trial(trial: int, entropy: int, spec: SerialTrialSpec) -> list[di
     from study.calibration.serial_fit import calibrate_serial
     from study.selection import Problem, SelectionResult, run_search
 
-    seen, model = _setup(spec.robot, spec.base, spec.tool, spec.tool_offset, spec.measure)
+    seen, model, checker = _setup(spec.robot, spec.base, spec.tool, spec.tool_offset,
+                                  spec.measure)
+    collision = checker if spec.self_collision else None
     scenario = get_scenario(spec.scenario)
     sequence = np.random.SeedSequence(entropy, spawn_key=(trial,))
     data_seq, baseline_seq, search_seq = sequence.spawn(3)
     data_seed = int(data_seq.generate_state(1)[0])
     rng = np.random.default_rng(data_seq)
     truth = spec.budget.sample(seen, rng)
-    pool = collect_serial(seen, truth, spec.pool, scenario, spec.measure, rng)
-    verification = collect_serial(seen, truth, spec.verification, scenario, spec.measure, rng)
+    pool = collect_serial(seen, truth, spec.pool, scenario, spec.measure, rng,
+                          collision=collision)
+    verification = collect_serial(seen, truth, spec.verification, scenario, spec.measure, rng,
+                                  collision=collision)
     grid = seen.sample_joints(spec.accuracy_poses, rng)
     true_grid = seen.forward(grid, truth)
     true_base = calibrate_serial(model, grid, true_grid).x       # noise-free: exact

@@ -45,7 +45,7 @@ def serial_zscore_check(robot: str, base: str, tool: str, n_poses: int, seeds: r
     from study.calibration.serial_fit import calibrate_serial
     from study.experiments.serial_trials import _setup
 
-    seen, model = _setup(robot, base, tool, tool_offset, measure)
+    seen, model, _ = _setup(robot, base, tool, tool_offset, measure)
     sc = get_scenario(scenario)
     z, inside = [], []
     for seed in tqdm(seeds, desc=f"z-scores {seen.chain.name}, {n_poses} poses",

@@ -1,0 +1,98 @@
+"""Self-collision of a serial robot from its collision geometry, by MuJoCo's contacts.
+
+MuJoCo compiles the robot file (URDF: ``package://`` mesh paths resolved by searching the
+file's parent folders for the package; fixed links kept as bodies; visuals dropped) and
+reports the contacts at each pose (``mj_kinematics`` + ``mj_collision``). Parent-child
+pairs never collide (MuJoCo's default), and neither do pairs already touching at the zero
+configuration (coarse convex hulls of neighbouring links, e.g. the Panda's wrist). A
+robot file without collision geometry gives no checker.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from sim.serial.spec import SerialChain
+
+log = logging.getLogger(__name__)
+
+
+def _urdf_for_mujoco(path: Path) -> str:
+    """The URDF text with ``package://`` meshes made absolute and MuJoCo compiler options."""
+    text = path.read_text()
+
+    def resolve(match: re.Match[str]) -> str:
+        package, rest = match.group(1), match.group(2)
+        for parent in path.resolve().parents:
+            if parent.name == package:
+                return str(parent / rest)
+            if (parent / package).is_dir():
+                return str(parent / package / rest)
+        return match.group(0)
+
+    text = re.sub(r"package://([^/\"']+)/([^\"']+)", resolve, text)
+    options = ('<mujoco><compiler fusestatic="false" discardvisual="true" strippath="false"/>'
+               "</mujoco>")
+    return re.sub(r"(<robot[^>]*>)", r"\1" + options, text, count=1)
+
+
+class SelfCollision:
+    """Which poses of a chain make two non-adjacent links touch.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The robot with its collision geometry.
+    chain : SerialChain
+        The chain whose joint values are checked (its joints by name).
+    """
+
+    def __init__(self, model: mujoco.MjModel, chain: SerialChain) -> None:
+        self.model = model
+        self.data = mujoco.MjData(model)
+        try:
+            self.qadr = np.array([model.jnt_qposadr[model.joint(j.name).id]
+                                  for j in chain.joints])
+        except KeyError as exc:
+            raise ValueError(f"joint {exc} of the chain is not in the compiled model") from None
+        self.ignored = self._touching(np.zeros(chain.n_joints))
+
+    def _touching(self, q: np.ndarray) -> set[tuple[int, int]]:
+        m, d = self.model, self.data
+        d.qpos[:] = m.qpos0
+        d.qpos[self.qadr] = q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_collision(m, d)
+        pairs = set()
+        for c in d.contact[: d.ncon]:
+            a, b = int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])
+            pairs.add((min(a, b), max(a, b)))
+        return pairs
+
+    def colliding(self, q: np.ndarray) -> np.ndarray:
+        """Whether each pose ``(n, J)`` self-collides (bool, ``(n,)``)."""
+        q = np.atleast_2d(q)
+        return np.array([bool(self._touching(qi) - self.ignored) for qi in q], dtype=bool)
+
+
+def self_collision(path: str | Path, chain: SerialChain) -> SelfCollision | None:
+    """A checker for the robot file, or None when it has no usable collision geometry."""
+    path = Path(path)
+    try:
+        if path.suffix.lower() == ".urdf":
+            model = mujoco.MjModel.from_xml_string(_urdf_for_mujoco(path))
+        else:
+            model = mujoco.MjModel.from_xml_path(str(path))
+    except ValueError as exc:
+        log.warning("self-collision not checked for %s: MuJoCo could not compile it (%s)",
+                    path.name, str(exc).splitlines()[0])
+        return None
+    if model.ngeom == 0:
+        log.info("self-collision not checked for %s: no collision geometry", path.name)
+        return None
+    return SelfCollision(model, chain)
