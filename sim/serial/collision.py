@@ -68,11 +68,10 @@ class SelfCollision:
         d.qpos[self.qadr] = q
         mujoco.mj_kinematics(m, d)
         mujoco.mj_collision(m, d)
-        pairs = set()
-        for c in d.contact[: d.ncon]:
-            a, b = int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])
-            pairs.add((min(a, b), max(a, b)))
-        return pairs
+        if d.ncon == 0:
+            return set()
+        bodies = np.sort(m.geom_bodyid[d.contact.geom[: d.ncon]], axis=1)
+        return {(int(a), int(b)) for a, b in bodies}
 
     def colliding(self, q: np.ndarray) -> np.ndarray:
         """Whether each pose ``(n, J)`` self-collides (bool, ``(n,)``)."""

@@ -171,8 +171,8 @@ def collect_serial(seen: SerialRobot, truth: np.ndarray, count: int, scenario: S
                    collision: SelfCollision | None = None) -> SerialMeasurements:
     """Draw joint values inside the limits in rounds until ``count`` poses are measured.
 
-    Poses that self-collide (``collision``, at the commanded joint values) are not
-    commanded.
+    Poses that self-collide (``collision``, at the commanded joint values) are dropped
+    (checked after the tracker, so only for the poses it saw).
 
     Raises
     ------
@@ -183,10 +183,11 @@ def collect_serial(seen: SerialRobot, truth: np.ndarray, count: int, scenario: S
     got = drawn = 0
     for _ in range(max_rounds):
         batch = max(2 * (count - got), 32)
-        q = seen.sample_joints(batch, rng)
-        if collision is not None:
-            q = q[~collision.colliding(q)]
-        part = measure_serial(seen, truth, q, scenario, measure_kind, rng)
+        part = measure_serial(seen, truth, seen.sample_joints(batch, rng), scenario,
+                              measure_kind, rng)
+        if collision is not None and part.q.shape[0]:
+            free = ~collision.colliding(part.q)
+            part = SerialMeasurements(part.q[free], part.readings[free], part.measured[free])
         parts.append(part)
         got += part.q.shape[0]
         drawn += batch

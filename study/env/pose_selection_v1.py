@@ -83,7 +83,10 @@ class PoseSelectionV1Env(PoolEnv):
     (0), ``failure_penalty`` (100), ``max_steps`` (None: 3 k), ``verification`` (30),
     ``pool_seed`` (None: the pool comes from the reset seed), ``fixed_pool`` (False),
     ``candidates`` (None), ``blocks`` (None), ``render_mode`` (None, "ansi", "rgb_array"),
-    ``score_episode`` (None: in accuracy mode), ``reward_baseline`` ("none" or "mean").
+    ``score_episode`` (None: in accuracy mode), ``reward_baseline`` ("none" or "mean"),
+    ``robot``, ``base``, ``tool`` (None: the platform; a URDF or MJCF serial robot and its
+    frames, :mod:`study.env.serial_pools`), ``measure`` ("pose" or "position"),
+    ``tool_offset`` (None).
 
     ## Version History
     - v1: candidate features, log-scale rewards, pool seeding and bring-your-own pools.
@@ -99,13 +102,20 @@ class PoseSelectionV1Env(PoolEnv):
                  fixed_pool: bool = False, candidates: np.ndarray | None = None,
                  blocks: np.ndarray | None = None, render_mode: str | None = None,
                  conventions: str | Conventions = DEFAULT_PRESET,
-                 score_episode: bool | None = None, reward_baseline: str = "none") -> None:
+                 score_episode: bool | None = None, reward_baseline: str = "none",
+                 robot: str | None = None, base: str | None = None, tool: str | None = None,
+                 measure: str = "pose", tool_offset: Any = None) -> None:
         if candidates is not None and blocks is not None:
             raise ValueError("give candidates= (joint angles) or blocks=, not both")
+        self._serial = self._serial_pools(robot, base, tool, measure, tool_offset,
+                                          candidates, blocks, pool_seed, fixed_pool,
+                                          render_mode)
         self._given_blocks = None if blocks is None else self._check_blocks(blocks)
         self._given_theta = None if candidates is None else self._check_candidates(candidates)
         rows, n_params = (self._given_blocks.shape[1:] if self._given_blocks is not None
                           else (6, N_PARAMETERS))
+        if self._serial is not None:
+            rows, n_params = self._serial.rows, self._serial.model.rank
         self._configure(k, scenario, criterion, spectrum, reward_mode, invalid_action_penalty,
                         failure_penalty, max_steps, render_mode, conventions, n_params, rows)
         given = self._given_blocks if self._given_blocks is not None else self._given_theta
@@ -116,9 +126,14 @@ class PoseSelectionV1Env(PoolEnv):
                              "none (give candidates= joint angles instead)")
         if k > pool_size:
             raise ValueError(f"k={k} is larger than pool_size={pool_size}")
-        check_k_reaches_full_rank(self.k, self._given_blocks if self._given_blocks is not None
-                                  else self.conventions.blocks(spread_joint_angles(
-                                      max(4 * self.k, 24), np.random.default_rng(0))).blocks)
+        if self._serial is not None:
+            generic = self._serial.seen.sample_joints(max(4 * self.k, 24),
+                                                      np.random.default_rng(0))
+            check_k_reaches_full_rank(self.k, self._serial.model.blocks(generic))
+        else:
+            check_k_reaches_full_rank(self.k, self._given_blocks if self._given_blocks is not
+                                      None else self.conventions.blocks(spread_joint_angles(
+                                          max(4 * self.k, 24), np.random.default_rng(0))).blocks)
         self.pool_size = int(pool_size)
         self.n_params = int(n_params)
         self.score_episode = (reward_mode == "accuracy" if score_episode is None
@@ -138,9 +153,10 @@ class PoseSelectionV1Env(PoolEnv):
             self._fixed_theta = spread_joint_angles(self.pool_size,
                                                     np.random.default_rng(pool_seed or 0))
         n = self.pool_size
+        self.n_joints = 4 if self._serial is None else self._serial.n_joints
         self.action_space = spaces.Discrete(n)
         self.observation_space = spaces.Dict({
-            "candidates": spaces.Box(-1.0, 1.0, (n, 4), np.float32),
+            "candidates": spaces.Box(-1.0, 1.0, (n, self.n_joints), np.float32),
             "logdet_gain": spaces.Box(0.0, 1.0, (n,), np.float32),
             "criterion_gain": spaces.Box(-1.0, 1.0, (n,), np.float32),
             "leverage": spaces.Box(0.0, 1.0, (n,), np.float32),
@@ -153,6 +169,26 @@ class PoseSelectionV1Env(PoolEnv):
         self._problem: Problem | None = None
 
     # --- settings -----------------------------------------------------------------------
+    @staticmethod
+    def _serial_pools(robot: str | None, base: str | None, tool: str | None, measure: str,
+                      tool_offset: Any, *others: Any) -> Any:
+        """The serial robot's pool source (``robot=``), refusing settings it cannot take."""
+        if robot is None:
+            return None
+        candidates, blocks, pool_seed, fixed_pool, render_mode = others
+        if candidates is not None or blocks is not None or pool_seed is not None or \
+                fixed_pool:
+            raise ValueError("robot= draws its own pools: drop candidates=, blocks=, "
+                             "pool_seed= and fixed_pool=")
+        if render_mode == "rgb_array":
+            raise ValueError("render_mode='rgb_array' draws the 4-DOF platform; use 'ansi' "
+                             "with robot=")
+        if base is None or tool is None:
+            raise ValueError("robot= needs base= and tool= (frame names in the file)")
+        from study.env.serial_pools import SerialPools
+
+        return SerialPools(robot, base, tool, measure, tool_offset)
+
     @staticmethod
     def _check_blocks(blocks: Any) -> np.ndarray:
         from study.selection.core import check_blocks
@@ -180,7 +216,11 @@ class PoseSelectionV1Env(PoolEnv):
         super().reset(seed=seed)
         rng = self.np_random
         self.visible = np.ones(self.pool_size, dtype=bool)
-        if self._given_blocks is not None:
+        if self._serial is not None:
+            self.theta, blocks = self._serial.draw(self.pool_size, self.scenario,
+                                                   self.conventions, rng)
+            self._candidates = self._serial.normalise(self.theta)
+        elif self._given_blocks is not None:
             blocks = self._given_blocks
             self.theta = np.zeros((self.pool_size, 4))
             self._candidates = np.zeros((self.pool_size, 4), dtype=np.float32)
@@ -270,6 +310,13 @@ class PoseSelectionV1Env(PoolEnv):
         return {"action_mask": self.action_masks().astype(np.int8),
                 "index": float(self.state.value), "rank": int(self.rank),
                 "measured": len(self.order), "steps": int(self.steps)}
+
+    def _calibrate(self) -> dict[str, Any]:
+        """Calibrate on the measured poses and score them (the serial robot's own way)."""
+        if self._serial is not None:
+            return self._serial.score(self.order, self.verification, self.failure_penalty,
+                                      self.np_random)
+        return super()._calibrate()
 
     def _finish_info(self, info: dict[str, Any], terminated: bool) -> None:
         """End-of-episode facts, on termination and on truncation alike."""
