@@ -280,3 +280,53 @@ def test_example_robots_collision_geometry_is_used():
         assert checker is not None and not checker.colliding(np.zeros(robot.chain.n_joints))[0]
         share = checker.colliding(robot.sample_joints(200, np.random.default_rng(0))).mean()
         assert 0.01 < share < 0.8, (name, share)
+
+
+def test_pose_selection_env_on_a_serial_robot(arm_files, capsys):
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    import study.env  # noqa: F401 (registers the environments)
+    from study.env.policies import GreedyIndexPolicy, RandomPolicy, run_episode
+
+    robot = str(arm_files / "arm.urdf")
+    env = gym.make("posecal/PoseSelection-v1", robot=robot, base="base", tool="tcp",
+                   pool_size=16, k=6, score_episode=True)
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, _ = env.reset(seed=0)
+    assert obs["candidates"].shape == (16, 4) and obs["log_singular_values"].shape == (20,)
+    greedy = [run_episode(env, GreedyIndexPolicy(), s) for s in range(4)]
+    random = [run_episode(env, RandomPolicy(np.random.default_rng(s)), s) for s in range(4)]
+    assert np.mean([g["index"] for g in greedy]) > np.mean([r["index"] for r in random])
+    end = greedy[0]
+    assert end["is_success"] and 0 < end["true_translation_mm"] < 5
+    assert end["verification_translation_mm"] > 0
+    with pytest.raises(ValueError, match="robot= draws its own pools"):
+        gym.make("posecal/PoseSelection-v1", robot=robot, base="base", tool="tcp",
+                 fixed_pool=True)
+    with pytest.raises(ValueError, match="needs base= and tool="):
+        gym.make("posecal/PoseSelection-v1", robot=robot)
+    assert main(["env-eval", "--robot", robot, "--base", "base", "--tool", "tcp", "--pool",
+                 "16", "-k", "6", "--episodes", "2", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out["policies"]) == {"random", "greedy"}
+
+
+def test_simulate_and_calibrate_a_serial_data_set(arm_files, tmp_path, capsys):
+    robot = str(arm_files / "arm.xml")
+    out = tmp_path / "ds"
+    assert main(["simulate", "--robot", robot, "--base", "base", "--tool", "tcp", "--poses",
+                 "25", "--verification", "10", "--seed", "2", "--out", str(out)]) == 0
+    for name in ("poses.csv", "verification.csv", "robot.json", "truth.json"):
+        assert (out / name).exists(), name
+    capsys.readouterr()
+    assert main(["calibrate", str(out), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["converged"] and report["rank"] == 20 and report["n_poses"] == 25
+    assert 0 < report["true_translation_mm"] < 1 and report["verification_translation_mm"] > 0
+    assert main(["calibrate", str(out), "--poses", "0-2"]) == 2      # 3 poses: rank-deficient
+    text = (out / "poses.csv").read_text().splitlines()
+    (out / "poses.csv").write_text("\n".join([text[0], text[1].replace(text[1].split(",")[2],
+                                                                      "abc"), *text[2:]]))
+    assert main(["calibrate", str(out)]) == 2
+    assert "row 1, column 'j2_deg' is not a finite number" in capsys.readouterr().err

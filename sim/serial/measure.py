@@ -4,7 +4,8 @@ The measured chain runs from the tracker (camera) frame to what the tracker sees
 tracker stands ``standoff`` beyond the robot's reach along the base's x axis, at the
 height of the workspace centre, looking back at the base; for pose measurements the tool
 carries the platform's three-marker body (:data:`sim.truth.TOOL_DEFINITION`), whose
-markers face its ``-y`` axis (here the tool's ``+z``: outwards from the flange), and the
+markers face its ``-y`` axis (mounted on the tool face, ``+-x``, ``+-y`` or ``+-z``,
+that faces the tracker most often over random poses), and the
 rigid fit gives its pose; for position measurements a single reflector sits at the tool
 point and the tracker reports its position. The true robot is the nominal measured chain
 with every frame error drawn from :class:`ErrorBudget` (the tracker placement and the
@@ -91,9 +92,19 @@ def measured_chain(robot: SerialRobot, measure_kind: str = "pose", standoff_m: f
     joints = (dataclasses.replace(first, origin=np.linalg.inv(camera_in_base) @ first.origin),
               *chain.joints[1:])
     tool = chain.tool_transform
-    if measure_kind == "pose":       # marker body: its -y (the markers' normal) = tool +z
-        body = transform(np.zeros(3), np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]]))
-        tool = tool @ body
+    if measure_kind == "pose":
+        # mount the markers on the tool face that most often faces the tracker
+        poses = robot.forward(robot.sample_joints(512, np.random.default_rng(seed)))
+        to_camera = eye - poses[:, :3, 3]
+        to_camera /= np.linalg.norm(to_camera, axis=1, keepdims=True)
+        faces = np.vstack([np.eye(3), -np.eye(3)])
+        seen = np.einsum("nij,fj,ni->fn", poses[:, :3, :3], faces, to_camera) >= np.cos(
+            np.radians(70.0))
+        normal = faces[int(np.argmax(seen.mean(axis=1)))]
+        y = -normal                               # the markers face the body's -y axis
+        x = np.cross(y, faces[(int(np.argmax(np.abs(normal))) + 1) % 3])
+        x /= np.linalg.norm(x)
+        tool = tool @ transform(np.zeros(3), np.column_stack([x, y, np.cross(x, y)]))
     return SerialRobot(dataclasses.replace(chain, joints=joints, tool_transform=tool,
                                            base="tracker"))
 

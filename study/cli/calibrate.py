@@ -38,6 +38,10 @@ def run(args: argparse.Namespace) -> int:
     from study.identification.dataset_blocks import parse_ids
     from study.reporting.calibration_report import calibration_report, format_report
 
+    from study.cli.robot_data import calibrate_serial_dataset, is_serial_dataset
+
+    if is_serial_dataset(args.dataset):          # a serial robot's data set (robot.json)
+        return calibrate_serial_dataset(args)
     ids = parse_ids(args.poses) if args.poses else None
     report = calibration_report(args.dataset, ids, args.model, args.objective)
     if args.json:

@@ -11,6 +11,7 @@ from study.cli.common import (
     UsageError,
     one_convention,
 )
+from study.cli.robot_args import add_robot_arguments, robot_from_args
 
 
 def add_parser(sub: Subparsers) -> None:
@@ -42,6 +43,7 @@ def add_parser(sub: Subparsers) -> None:
                    help="the environment's criterion (default: %(default)s)")
     add_convention_arguments(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_robot_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -62,6 +64,12 @@ def run(args: argparse.Namespace) -> int:
     kwargs = {"scenario": args.scenario, "criterion": args.criterion, "conventions": conv,
               **({} if active else {"pool_size": args.pool}),
               **({"k": args.k} if args.k is not None else {})}
+    if args.robot:
+        if args.env != "posecal/PoseSelection-v1":
+            raise UsageError("--robot plays posecal/PoseSelection-v1 (its robot= kwarg)")
+        robot = robot_from_args(args)
+        kwargs.update(robot=robot.chain.source, base=args.base, tool=args.tool,
+                      measure=args.measure, tool_offset=args.tool_offset)
     result = evaluate(args.env, policies, args.episodes, args.seed, **kwargs)
     if args.json:
         print(json.dumps(result, indent=2))

@@ -11,6 +11,7 @@ from study.cli.common import (
     UsageError,
     add_force,
 )
+from study.cli.robot_args import add_robot_arguments
 
 
 def add_parser(sub: Subparsers) -> None:
@@ -18,13 +19,15 @@ def add_parser(sub: Subparsers) -> None:
     p = sub.add_parser("simulate", help="simulate a data set of the true robot",
                        description="Write poses.csv, verification.csv and truth.json of a "
                                    "simulated robot (see the README for the columns).")
-    p.add_argument("--scenario", default="paper", help="clean|paper (default: %(default)s)")
+    p.add_argument("--scenario", default=None,
+                   help="clean|paper (default: paper; clean with --robot)")
     p.add_argument("--poses", type=int, default=20, help="calibration pool size")
     p.add_argument("--verification", type=int, default=110, help="verification poses")
     p.add_argument("--seed", type=int, default=0, help="root seed")
     p.add_argument("--noise-scale", type=float, default=1.0,
                    help="scales every random measurement error; 0 = noise-free")
     p.add_argument("--out", required=True, help="output folder")
+    add_robot_arguments(p)
     add_force(p)
     p.set_defaults(func=run)
 
@@ -36,7 +39,11 @@ def run(args: argparse.Namespace) -> int:
     from sim.scenarios import get_scenario
     from sim.simulate import simulate
 
-    scenario = get_scenario(args.scenario)
+    if args.robot:
+        from study.cli.robot_data import simulate_serial
+
+        return simulate_serial(args)
+    scenario = get_scenario(args.scenario or "paper")
     if args.verification < 0:                    # --poses: checked by _check_common
         raise UsageError(f"--verification must be >= 0, got {args.verification}")
     if not np.isfinite(args.noise_scale) or args.noise_scale < 0:

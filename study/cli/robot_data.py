@@ -1,0 +1,140 @@
+"""``simulate --robot`` and ``calibrate`` of a serial robot's data set (``robot.json``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from study.cli.common import UsageError
+from study.cli.robot_args import robot_from_args
+
+MM = 1000.0
+
+
+def simulate_serial(args: argparse.Namespace) -> int:
+    """Simulate a true serial robot measured by the tracker; write its data set."""
+    from sim.outputs import output_folder
+    from sim.scenarios import get_scenario
+    from sim.serial.dataset import write_serial_dataset
+    from sim.serial.measure import ErrorBudget, collect_serial
+    from study.calibration.serial_fit import calibrate_serial
+    from study.experiments.serial_trials import _setup
+
+    if args.noise_scale != 1.0:
+        raise UsageError("--noise-scale is not available with --robot yet")
+    if args.verification < 0:
+        raise UsageError(f"--verification must be >= 0, got {args.verification}")
+    robot = robot_from_args(args)
+    scenario = get_scenario(args.scenario or "clean")
+    offset = tuple(args.tool_offset) if args.tool_offset else None
+    source = str(Path(robot.chain.source).resolve())
+    seen, model, collision = _setup(source, args.base, args.tool, offset, args.measure)
+    rng = np.random.default_rng(args.seed)
+    truth = ErrorBudget().sample(seen, rng)
+    pool = collect_serial(seen, truth, args.poses, scenario, args.measure, rng,
+                          collision=collision)
+    ver = (collect_serial(seen, truth, args.verification, scenario, args.measure, rng,
+                          collision=collision) if args.verification else None)
+    grid = seen.sample_joints(4 * model.rank, rng)
+    true_base = calibrate_serial(model, grid, seen.forward(grid, truth)).x
+    settings = {"robot": source, "base": args.base, "tool": args.tool,
+                "tool_offset_m": list(offset) if offset else None, "measure": args.measure,
+                "scenario": scenario.name, "seed": args.seed,
+                "units": "readings in deg (revolute) or mm (prismatic); tracker in mm"}
+    truth_doc = {"error_names": seen.error_names, "errors": truth.tolist(),
+                 "errors_units": "m, rad", "base_parameters": model.names,
+                 "base_values": true_base.tolist(), "budget": vars(ErrorBudget())}
+    inputs = {k: v for k, v in settings.items() if k != "units"}
+    empty = (np.zeros((0, seen.chain.n_joints)), np.zeros((0, 4, 4)))
+    with output_folder(args.out, "simulate", inputs, args.force) as staging:
+        written = write_serial_dataset(staging, seen, settings,
+                                       (pool.readings, pool.measured),
+                                       (ver.readings, ver.measured) if ver else empty,
+                                       truth_doc)
+    print(f"{seen.chain.name} ({args.measure} measurements, {scenario.name} scenario, seed "
+          f"{args.seed}): {pool.q.shape[0]} calibration + {args.verification} verification "
+          f"poses; {model.rank} base parameters")
+    for path in written:
+        print(f"  wrote {args.out}/{path.name}")
+    return 0
+
+
+def is_serial_dataset(folder: str) -> bool:
+    """Whether a data set folder holds a serial robot's data (``robot.json``)."""
+    return (Path(folder) / "robot.json").is_file()
+
+
+def calibrate_serial_dataset(args: argparse.Namespace) -> int:
+    """Calibrate the base parameters on a serial data set; verify; compare with the truth."""
+    from sim.serial.dataset import read_poses
+    from sim.transforms import pose_error
+    from study.calibration.serial_fit import calibrate_serial
+    from study.experiments.serial_trials import _setup
+
+    folder = Path(args.dataset)
+    try:
+        settings = json.loads((folder / "robot.json").read_text())
+        offset = tuple(settings["tool_offset_m"]) if settings.get("tool_offset_m") else None
+        seen, model, _ = _setup(settings["robot"], settings["base"], settings["tool"],
+                                offset, settings["measure"])
+    except (OSError, ValueError, KeyError) as exc:
+        raise UsageError(f"{folder / 'robot.json'}: cannot load the robot ({exc})") from None
+    try:
+        q, measured = read_poses(seen, folder / "poses.csv")
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    if args.poses:
+        from study.identification.dataset_blocks import parse_ids
+
+        ids = parse_ids(args.poses)
+        q, measured = q[ids], measured[ids]
+    fit = calibrate_serial(model, q, measured)
+    rows = 6 if settings["measure"] == "pose" else 3
+    report: dict[str, Any] = {
+        "robot": seen.chain.name, "measure": settings["measure"], "n_poses": int(q.shape[0]),
+        "rank": model.rank, "converged": fit.converged,
+        "parameters": [{"name": n, "value": float(v), "std": float(s),
+                        "unit": "m" if length else "rad"}
+                       for n, v, s, length in zip(model.names, fit.x, fit.std,
+                                                  seen.is_length[model.kept], strict=True)],
+        "final_translation_mm": _rms_mm(pose_error(seen.forward(q, fit.errors),
+                                                   measured)[:, :3])}
+    ver_path = folder / "verification.csv"
+    if ver_path.exists():
+        q_ver, m_ver = read_poses(seen, ver_path)
+        if q_ver.shape[0]:
+            report["verification_translation_mm"] = _rms_mm(pose_error(
+                seen.forward(q_ver, fit.errors), m_ver)[:, :3])
+    truth_path = folder / "truth.json"
+    if truth_path.exists():
+        truth = json.loads(truth_path.read_text())
+        errors, true_base = np.array(truth["errors"]), np.array(truth["base_values"])
+        grid = seen.sample_joints(256, np.random.default_rng(0))
+        gap = pose_error(seen.forward(grid, fit.errors), seen.forward(grid, errors))
+        report["true_translation_mm"] = _rms_mm(gap[:, :3])
+        if rows == 6:
+            report["true_rotation_deg"] = float(np.degrees(np.sqrt(np.mean(np.sum(
+                gap[:, 3:] ** 2, axis=1)))))
+        z = (fit.x - true_base) / fit.std
+        report["recovery_mean_z2"] = float(np.mean(z**2))
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    print(f"{report['robot']}: {report['n_poses']} poses, {model.rank} base parameters, "
+          f"{'converged' if fit.converged else 'NOT converged'}")
+    for p in report["parameters"]:
+        scale, unit = (MM, "mm") if p["unit"] == "m" else (np.degrees(1.0), "deg")
+        print(f"  {p['name']:28s} {p['value'] * scale:+10.4f} +- {p['std'] * scale:.4f} {unit}")
+    for key in ("final_translation_mm", "verification_translation_mm", "true_translation_mm",
+                "true_rotation_deg", "recovery_mean_z2"):
+        if key in report:
+            print(f"  {key}: {report[key]:.4g}")
+    return 0
+
+
+def _rms_mm(errors_m: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.sum(errors_m**2, axis=1)))) * MM
