@@ -35,10 +35,9 @@ def add_parser(sub: Subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Calibrate on a data set; verify and compare with the truth when available."""
+    from study.cli.robot_data import calibrate_serial_dataset, is_serial_dataset
     from study.identification.dataset_blocks import parse_ids
     from study.reporting.calibration_report import calibration_report, format_report
-
-    from study.cli.robot_data import calibrate_serial_dataset, is_serial_dataset
 
     if is_serial_dataset(args.dataset):          # a serial robot's data set (robot.json)
         return calibrate_serial_dataset(args)
