@@ -212,6 +212,21 @@ def test_example_robots_have_the_textbook_base_counts(name, pose, position):
     fresh = robot.sample_joints(100, rng)
     assert np.abs(pose_error(robot.forward(fresh, fit.errors),
                              robot.forward(fresh, truth))).max() < 1e-9
+    # the true base parameters: the same from any other pose set, to 1e-9
+    other = calibrate_serial(model, fresh, robot.forward(fresh, truth))
+    np.testing.assert_allclose(fit.x, other.x, atol=1e-9, rtol=0)
+
+
+def test_ur10_montecarlo_smoke(tmp_path, capsys):
+    pytest.importorskip("cmeel", reason="example-robot-data (the robots extra) is missing")
+    out = tmp_path / "ur10"
+    assert main(["montecarlo", "--robot", "ur10", "-k", "8", "--pool", "20", "--trials", "2",
+                 "--workers", "1", "--out", str(out)]) == 0
+    import pandas as pd
+
+    table = pd.read_csv(out / "trials.csv")
+    assert table["trial"].nunique() == 2 and table["converged"].all()
+    assert (out / "summary.md").read_text().startswith("# Monte-Carlo study: ur10 (pose")
 
 
 def test_montecarlo_on_a_urdf_robot_gives_the_platform_tables_and_resumes(arm_files, tmp_path,

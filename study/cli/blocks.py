@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -37,9 +38,12 @@ def run_blocks(args: argparse.Namespace) -> int:
         raise UsageError(f"--out {args.out!r} must end in .npy")
     if args.poses < 1:
         raise UsageError(f"--poses must be a positive integer, got {args.poses}")
+    from sim.serial.collision import self_collision
+
     robot = robot_from_args(args)
     model = base_parameters(robot, args.measure)
-    q = robot.sample_joints(args.poses, np.random.default_rng(args.seed))
+    checker = self_collision(robot.chain.source, robot.chain)
+    q = _free_poses(robot, checker, args.poses, np.random.default_rng(args.seed))
     blocks = model.blocks(q)
     side = Path(args.out).with_suffix(".json")
     for path in (args.out, side):             # both refused before either is written
@@ -52,8 +56,25 @@ def run_blocks(args: argparse.Namespace) -> int:
             "tool": args.tool, "tool_offset_m": args.tool_offset, "measure": args.measure,
             "seed": args.seed, "units": "m, rad", "shape": list(blocks.shape),
             "columns": model.names, "joint_names": [j.name for j in robot.chain.joints],
-            "joints": q.tolist()}, indent=2) + "\n")
+            "self_collision_checked": checker is not None, "joints": q.tolist()},
+            indent=2) + "\n")
     print(f"wrote {args.out} ({blocks.shape[0]} poses x {blocks.shape[1]} rows x "
           f"{blocks.shape[2]} base parameters) and {side}")
     print(f"select from them: python -m study select --blocks {args.out} -k K")
     return 0
+
+
+def _free_poses(robot: Any, checker: Any, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` random joint values inside the limits that do not self-collide."""
+    if checker is None:
+        return robot.sample_joints(n, rng)
+    parts, got = [], 0
+    for _ in range(100):
+        q = robot.sample_joints(max(2 * (n - got), 16), rng)
+        q = q[~checker.colliding(q)]
+        parts.append(q)
+        got += q.shape[0]
+        if got >= n:
+            return np.concatenate(parts)[:n]
+    raise UsageError(f"only {got} self-collision-free poses found for {n} requested; check the "
+                     "joint limits and the collision geometry")
