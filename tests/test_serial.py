@@ -345,3 +345,21 @@ def test_simulate_and_calibrate_a_serial_data_set(arm_files, tmp_path, capsys):
                                                                       "abc"), *text[2:]]))
     assert main(["calibrate", str(out)]) == 2
     assert "row 1, column 'j2_deg' is not a finite number" in capsys.readouterr().err
+
+
+def test_active_pose_env_on_a_serial_robot(arm_files):
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    import study.env  # noqa: F401 (registers the environments)
+    from study.env.policies import GreedyIndexPolicy, run_episode
+
+    robot = str(arm_files / "arm.urdf")
+    env = gym.make("posecal/ActivePose-v1", robot=robot, base="base", tool="tcp", k=6,
+                   probes=32, score_episode=True)
+    check_env(env.unwrapped, skip_render_check=True)
+    assert env.action_space.shape == (4,) and env.unwrapped.n_params == 20
+    end = run_episode(env, GreedyIndexPolicy(), 0)
+    assert end["is_success"] and end["measured"] == 6 and 0 < end["true_translation_mm"] < 5
+    with pytest.raises(ValueError, match="needs base= and tool="):
+        gym.make("posecal/ActivePose-v1", robot=robot)

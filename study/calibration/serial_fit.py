@@ -162,17 +162,19 @@ def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
     groups = NOISE_GROUPS if rows == 6 else POSITION_NOISE_GROUPS
     result = solve(base[model.kept], weights)
     nfev = int(result.nfev)
-    variance, _ = component_noise(result.jac, result.fun, groups)
-    estimated = np.sqrt(variance)[list(groups)] / weights
-    if np.all(estimated > 1e-12 / weights):       # noise-free data: keep the prior weights
+    with np.errstate(invalid="ignore", divide="ignore"):
+        variance, _ = component_noise(result.jac, result.fun, groups)
+        estimated = np.sqrt(variance)[list(groups)] / weights
+    # noise-free data (or a group without degrees of freedom): keep the prior weights
+    if np.all(np.isfinite(estimated)) and np.all(estimated > 1e-12 / weights):
         weights = 1.0 / estimated
         result = solve(result.x, weights)
         nfev += int(result.nfev)
     errors = base.copy()
     errors[model.kept] = result.x
     try:
-        cov, dof = sandwich_covariance(result.jac, result.fun, groups)
         with np.errstate(invalid="ignore", divide="ignore"):
+            cov, dof = sandwich_covariance(result.jac, result.fun, groups)
             factor = np.where(dof > 2, dof / (dof - 2), np.nan)
         std = np.sqrt(np.clip(np.diag(cov), 0.0, None) * factor)
     except np.linalg.LinAlgError:

@@ -81,7 +81,10 @@ class ActivePoseV1Env(CalibrationEnv):
     ``full_rank_bonus`` (1), ``measurement_cost`` (0), ``failure_penalty`` (100),
     ``max_steps`` (None: 3 k), ``verification`` (30), ``probes`` (64), ``probe_seed`` (0),
     ``candidates`` (None: probe joint angles, rad, ``(n, 4)``), ``score_episode`` (None),
-    ``render_mode`` (None, "ansi", "rgb_array").
+    ``render_mode`` (None, "ansi", "rgb_array"), ``robot``, ``base``, ``tool`` (None: the
+    platform; a URDF or MJCF serial robot: actions and probes are its ``J`` joints over
+    their limits, poses are measured by :func:`sim.serial.measure.measure_serial`, rejected
+    when they self-collide or the tracker does not see them), ``measure``, ``tool_offset``.
 
     ## Version History
     - v1: probe features, log-scale rewards, end-of-episode facts also on truncation.
@@ -95,18 +98,30 @@ class ActivePoseV1Env(CalibrationEnv):
                  max_steps: int | None = None, verification: int = 30, probes: int = 64,
                  probe_seed: int = 0, candidates: np.ndarray | None = None,
                  score_episode: bool | None = None, render_mode: str | None = None,
-                 conventions: str | Conventions = DEFAULT_PRESET) -> None:
-        self._configure(k, scenario, criterion, spectrum, reward_mode, invalid_action_penalty,
-                        failure_penalty, max_steps, render_mode, conventions)
-        if candidates is not None:
-            from sim.kinematics import check_joint_angles
+                 conventions: str | Conventions = DEFAULT_PRESET, robot: str | None = None,
+                 base: str | None = None, tool: str | None = None, measure: str = "pose",
+                 tool_offset: Any = None) -> None:
+        self._serial = None
+        rows, n_params = 6, N_PARAMETERS
+        if robot is not None:
+            if base is None or tool is None:
+                raise ValueError("robot= needs base= and tool= (frame names in the file)")
+            if render_mode == "rgb_array":
+                raise ValueError("render_mode='rgb_array' draws the 4-DOF platform; use "
+                                 "'ansi' with robot=")
+            from study.env.serial_pools import SerialPools
 
-            self.probe_theta = check_joint_angles(candidates)
+            self._serial = SerialPools(robot, base, tool, measure, tool_offset)
+            rows, n_params = self._serial.rows, self._serial.model.rank
+        self._configure(k, scenario, criterion, spectrum, reward_mode, invalid_action_penalty,
+                        failure_penalty, max_steps, render_mode, conventions, n_params, rows)
+        self.n_params = n_params
+        if candidates is not None:
+            self.probe_theta = self._check_probes(candidates)
         else:
             if probes < 1:
                 raise ValueError(f"probes={probes} must be at least 1")
-            self.probe_theta = spread_joint_angles(int(probes), np.random.default_rng(
-                probe_seed))
+            self.probe_theta = self._spread(int(probes), probe_seed)
         self.n_probes = self.probe_theta.shape[0]
         self.full_rank_bonus = float(full_rank_bonus)
         self.measurement_cost = float(measurement_cost)
@@ -114,20 +129,24 @@ class ActivePoseV1Env(CalibrationEnv):
         self.score_episode = (reward_mode == "accuracy" if score_episode is None
                               else bool(score_episode))
         # probes are read as commanded (no offsets, no noise): what the design can know
-        probe_blocks = self.conventions.blocks(self.probe_theta).blocks
-        generic = spread_joint_angles(max(4 * self.k, 24), np.random.default_rng(0))
-        check_k_reaches_full_rank(self.k, self.conventions.blocks(generic).blocks)
+        probe_blocks = self._blocks(self.probe_theta)
+        check_k_reaches_full_rank(self.k, self._blocks(self._spread(max(4 * self.k, 24), 0)))
         self._features = CandidateFeatures(probe_blocks, self.criterion, self.spectrum)
-        self._probe_actions = np.clip(normalise_angles(self.probe_theta), -1.0, 1.0)
+        self._probe_actions = self._normalise(self.probe_theta)
         self._all_probes = np.arange(self.n_probes)
-        n, p = self.n_probes, N_PARAMETERS
-        self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
+        n, p = self.n_probes, n_params
+        self.n_joints = 4 if self._serial is None else self._serial.n_joints
+        lo, hi = ((JOINT_RANGES[:, 0], JOINT_RANGES[:, 1]) if self._serial is None else
+                  tuple(self._serial.seen.chain.limits.T))
+        self._lo, self._hi = np.asarray(lo), np.asarray(hi)
+        j = self.n_joints
+        self.action_space = spaces.Box(-1.0, 1.0, (j,), np.float32)
         self.observation_space = spaces.Dict({
-            "measured": spaces.Box(-1.0, 1.0, (self.k, 4), np.float32),
+            "measured": spaces.Box(-1.0, 1.0, (self.k, j), np.float32),
             "probe_logdet_gain": spaces.Box(0.0, 1.0, (n,), np.float32),
             "probe_criterion_gain": spaces.Box(-1.0, 1.0, (n,), np.float32),
             "probe_leverage": spaces.Box(0.0, 1.0, (n,), np.float32),
-            "best_probe": spaces.Box(-1.0, 1.0, (4,), np.float32),
+            "best_probe": spaces.Box(-1.0, 1.0, (j,), np.float32),
             "log_singular_values": spaces.Box(*LOG_SV_RANGE, (p,), np.float32),
             "steps_left": spaces.Box(0.0, 1.0, (1,), np.float32),
             "attempts_left": spaces.Box(0.0, 1.0, (1,), np.float32),
@@ -135,19 +154,48 @@ class ActivePoseV1Env(CalibrationEnv):
         })
         self._mechanism: Mechanism | None = None
 
+    # --- the robot: the platform or a serial robot -----------------------------------------
+    def _check_probes(self, candidates: Any) -> np.ndarray:
+        if self._serial is not None:
+            return self._serial.seen.check_joints(candidates)
+        from sim.kinematics import check_joint_angles
+
+        return check_joint_angles(candidates)
+
+    def _spread(self, n: int, seed: int) -> np.ndarray:
+        if self._serial is not None:
+            return self._serial.feasible_poses(n, seed, self.scenario)
+        return spread_joint_angles(n, np.random.default_rng(seed))
+
+    def _blocks(self, q: np.ndarray) -> np.ndarray:
+        if self._serial is not None:
+            return self._serial.model.convention_blocks(q, self.conventions,
+                                                        self._serial.expected())
+        return self.conventions.blocks(q).blocks
+
+    def _normalise(self, q: np.ndarray) -> np.ndarray:
+        if self._serial is not None:
+            return self._serial.normalise(q)
+        return np.clip(normalise_angles(q), -1.0, 1.0)
+
     # --- episode ------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None,
               ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """Draw a robot; nothing measured."""
         super().reset(seed=seed)
-        self.truth = self.scenario.sample_truth(self.np_random)
-        self._mechanism = Mechanism(self.truth, self.scenario.model_options)
+        if self._serial is not None:
+            self._serial.new_robot(self.scenario, self.np_random)
+        else:
+            self.truth = self.scenario.sample_truth(self.np_random)
+            self._mechanism = Mechanism(self.truth, self.scenario.model_options)
         self.theta: list[np.ndarray] = []
         self.readings: list[np.ndarray] = []
         self.poses: list[np.ndarray] = []
         self.rejected: dict[str, int] = {}
         self._last_rejected = 0.0
         self._start_episode()
+        self.state.n_params = self.n_params
+        self.state.reset()
         self.rank = 0
         lam, vectors = self._features.spectrum_of(self.state.matrix)
         self._log_value = self._features.log_criterion(lam)
@@ -157,14 +205,12 @@ class ActivePoseV1Env(CalibrationEnv):
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool,
                                                 dict[str, Any]]:
         """Command the pose ``action`` and measure it."""
-        self._check_can_step(self._mechanism is not None)
-        assert self._mechanism is not None
-        a = np.clip(np.asarray(action, dtype=float).reshape(4), -1.0, 1.0)
-        lo, hi = JOINT_RANGES[:, 0], JOINT_RANGES[:, 1]
-        theta = lo + (a + 1.0) * 0.5 * (hi - lo)
+        self._check_can_step(self._mechanism is not None or (
+            self._serial is not None and hasattr(self, "theta")))
+        a = np.clip(np.asarray(action, dtype=float).reshape(self.n_joints), -1.0, 1.0)
+        theta = self._lo + (a + 1.0) * 0.5 * (self._hi - self._lo)
         self.steps += 1
-        got = measure_poses(self._mechanism, self.scenario, theta[None], self.np_random)
-        reason = next(iter(got.rejected), "")
+        reason, reading, pose, block = self._measure(theta)
         reward = -self.measurement_cost
         if reason:
             self.rejected[reason] = self.rejected.get(reason, 0) + 1
@@ -173,16 +219,15 @@ class ActivePoseV1Env(CalibrationEnv):
         else:
             self._last_rejected = 0.0
             self.theta.append(theta)
-            self.readings.append(got.readings[0])
-            self.poses.append(got.poses[0])
-            block = self.conventions.blocks(got.readings).blocks[0]
+            self.readings.append(reading)
+            self.poses.append(pose)
             self.state.add(block.T @ block)
             lam, vectors = self._features.spectrum_of(self.state.matrix)
             log_value = self._features.log_criterion(lam)
             reward += log_value - self._log_value
             self._log_value = log_value
             rank = int(ranks(self.state.eigenvalues[None])[0])
-            if rank >= N_PARAMETERS > self.rank:
+            if rank >= self.n_params > self.rank:
                 reward += self.full_rank_bonus
             self.rank = rank
             self._refresh(lam, vectors)
@@ -199,6 +244,20 @@ class ActivePoseV1Env(CalibrationEnv):
                 reward = -float(info["true_translation_mm"])
         return self._observation(), float(reward), terminated, truncated, info
 
+    def _measure(self, theta: np.ndarray) -> tuple[str, Any, Any, Any]:
+        """``(rejection reason or "", reading, tracker pose, block)`` of one commanded pose."""
+        if self._serial is not None:
+            reason, block = self._serial.measure_one(theta, self.conventions, self.np_random)
+            if reason:
+                return reason, None, None, None
+            return "", self._serial.pool.readings[-1], self._serial.pool.measured[-1], block
+        assert self._mechanism is not None
+        got = measure_poses(self._mechanism, self.scenario, theta[None], self.np_random)
+        reason = next(iter(got.rejected), "")
+        if reason:
+            return reason, None, None, None
+        return "", got.readings[0], got.poses[0], self._blocks(got.readings)[0]
+
     def greedy_action(self) -> np.ndarray:
         """The best probe as an action (float32, shape ``(4,)``): the greedy baseline."""
         return self._best.copy()
@@ -207,14 +266,14 @@ class ActivePoseV1Env(CalibrationEnv):
     def _refresh(self, lam: np.ndarray, vectors: np.ndarray) -> None:
         logdet, leverage, crit = self._features.compute(self.state.matrix, lam, vectors,
                                                         self._all_probes)
-        self._logdet = squash(logdet / N_PARAMETERS)
+        self._logdet = squash(logdet / self.n_params)
         self._leverage = np.clip(leverage, 0.0, 1.0).astype(np.float32)
         self._crit = squash(crit)
         self._best = self._probe_actions[int(np.argmax(crit))].copy()
 
     def _finish_info(self, info: dict[str, Any]) -> None:
         """End-of-episode facts, on termination and on truncation alike."""
-        success = self.rank >= N_PARAMETERS
+        success = self.rank >= self.n_params
         if self.score_episode:
             if success:
                 info.update(self._calibrate())
@@ -229,6 +288,9 @@ class ActivePoseV1Env(CalibrationEnv):
         """Calibrate on the measured poses; true accuracy and verification RMS."""
         from study.calibration import model_errors, rms_of
 
+        if self._serial is not None:
+            return self._serial.score(list(range(len(self.theta))), self.verification,
+                                      self.failure_penalty, self.np_random)
         assert self._mechanism is not None
         out, params = episode_outcome(np.array(self.readings), np.array(self.poses),
                                       self.truth, self.failure_penalty)
@@ -242,9 +304,9 @@ class ActivePoseV1Env(CalibrationEnv):
         return out
 
     def _observation(self) -> dict[str, np.ndarray]:
-        measured = np.zeros((self.k, 4), dtype=np.float32)
+        measured = np.zeros((self.k, self.n_joints), dtype=np.float32)
         if self.theta:
-            measured[: len(self.theta)] = np.clip(normalise_angles(np.array(self.theta)), -1, 1)
+            measured[: len(self.theta)] = self._normalise(np.array(self.theta))
         return {"measured": measured, "probe_logdet_gain": self._logdet.copy(),
                 "probe_criterion_gain": self._crit.copy(),
                 "probe_leverage": self._leverage.copy(), "best_probe": self._best.copy(),
@@ -263,4 +325,4 @@ class ActivePoseV1Env(CalibrationEnv):
                 f"{self.state.value:.5g} | rank {self.rank} | rejected {self.rejected}\n")
 
     def _last_theta(self) -> np.ndarray:
-        return self.theta[-1] if self.theta else np.zeros(4)
+        return self.theta[-1] if self.theta else np.zeros(self.n_joints)

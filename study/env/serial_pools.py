@@ -46,20 +46,61 @@ class SerialPools:
         """Joint values mapped to [-1, 1] over the limits (float32)."""
         return np.clip(2.0 * (q - self._lo) / self._span - 1.0, -1.0, 1.0).astype(np.float32)
 
-    def draw(self, pool_size: int, scenario: Scenario, conventions: Conventions,
-             rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        """A new true robot and pool: ``(joint values (n, J), blocks (n, rows, rank))``."""
-        from sim.serial.measure import ErrorBudget, collect_serial
+    def feasible_poses(self, n: int, seed: int, scenario: Scenario) -> np.ndarray:
+        """``n`` random joint values ``(n, J)`` free of self-collision that the tracker sees
+        on the nominal robot (probes and generic poses worth commanding).
+        """
+        from sim.serial.measure import collect_serial
+
+        rng = np.random.default_rng(seed)
+        return collect_serial(self.seen, np.zeros(self.seen.n_errors), n, scenario,
+                              self.measure, rng, collision=self.collision).q
+
+    def expected(self) -> np.ndarray:
+        """The error budget's std per base parameter (m, rad): the ``expected`` scaling."""
+        from sim.serial.measure import ErrorBudget
+
+        length = self.seen.is_length[self.model.kept]
+        return np.where(length, ErrorBudget().length_mm / MM,
+                        np.radians(ErrorBudget().angle_deg))
+
+    def new_robot(self, scenario: Scenario, rng: np.random.Generator) -> None:
+        """Draw the episode's true robot."""
+        from sim.serial.measure import ErrorBudget, SerialMeasurements
 
         self.scenario = scenario
         self.truth = ErrorBudget().sample(self.seen, rng)
+        empty = np.zeros((0, self.n_joints))
+        self.pool = SerialMeasurements(empty, empty.copy(), np.zeros((0, 4, 4)))
+
+    def draw(self, pool_size: int, scenario: Scenario, conventions: Conventions,
+             rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """A new true robot and pool: ``(joint values (n, J), blocks (n, rows, rank))``."""
+        from sim.serial.measure import collect_serial
+
+        self.new_robot(scenario, rng)
         self.pool = collect_serial(self.seen, self.truth, pool_size, scenario, self.measure,
                                    rng, collision=self.collision)
-        length = self.seen.is_length[self.model.kept]
-        expected = np.where(length, ErrorBudget().length_mm / MM,
-                            np.radians(ErrorBudget().angle_deg))
         return self.pool.q, self.model.convention_blocks(self.pool.readings, conventions,
-                                                         expected)
+                                                         self.expected())
+
+    def measure_one(self, q: np.ndarray, conventions: Conventions, rng: np.random.Generator,
+                    ) -> tuple[str, np.ndarray | None]:
+        """Command one pose ``(J,)``: ``(rejection reason or "", its block or None)``.
+
+        A measured pose joins :attr:`pool` (what :meth:`score` calibrates on).
+        """
+        from sim.serial.measure import SerialMeasurements, measure_serial
+
+        if self.collision is not None and self.collision.colliding(q[None])[0]:
+            return "self-collision", None
+        got = measure_serial(self.seen, self.truth, q[None], self.scenario, self.measure, rng)
+        if got.q.shape[0] == 0:
+            return "not visible to the tracker", None
+        self.pool = SerialMeasurements(*(np.concatenate([getattr(self.pool, f),
+                                                         getattr(got, f)])
+                                         for f in ("q", "readings", "measured")))
+        return "", self.model.convention_blocks(got.readings, conventions, self.expected())[0]
 
     def score(self, chosen: list[int], verification: int, failure_penalty: float,
               rng: np.random.Generator) -> dict[str, Any]:
