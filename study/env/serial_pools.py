@@ -47,8 +47,9 @@ class SerialPools:
         return np.clip(2.0 * (q - self._lo) / self._span - 1.0, -1.0, 1.0).astype(np.float32)
 
     def feasible_poses(self, n: int, seed: int, scenario: Scenario) -> np.ndarray:
-        """``n`` random joint values ``(n, J)`` free of self-collision that the tracker sees
-        on the nominal robot (probes and generic poses worth commanding).
+        """``n`` random joint values ``(n, J)`` worth commanding (probes, generic poses).
+
+        Free of self-collision, and seen by the tracker on the nominal robot.
         """
         from sim.serial.measure import collect_serial
 
