@@ -72,7 +72,9 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     conventions = tuple(from_arguments(args))
     spec: SweepSpec | TrialSpec | SerialTrialSpec
-    label = args.scenario = args.scenario or ("clean" if args.robot else "paper")
+    if args.scenario is None:
+        args.scenario = "clean" if args.robot else "paper"
+    label = args.scenario
     if args.robot:
         if args.k_sweep:
             raise UsageError("--k-sweep is not available with --robot yet; run one --k at a "

@@ -29,7 +29,7 @@ def simulate_serial(args: argparse.Namespace) -> int:
     if args.verification < 0:
         raise UsageError(f"--verification must be >= 0, got {args.verification}")
     robot = robot_from_args(args)
-    scenario = get_scenario(args.scenario or "clean")
+    scenario = get_scenario("clean" if args.scenario is None else args.scenario)
     offset = tuple(args.tool_offset) if args.tool_offset else None
     source = str(Path(robot.chain.source).resolve())
     seen, model, collision = _setup(source, args.base, args.tool, offset, args.measure)

@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
         from study.cli.robot_data import simulate_serial
 
         return simulate_serial(args)
-    scenario = get_scenario(args.scenario or "paper")
+    scenario = get_scenario("paper" if args.scenario is None else args.scenario)
     if args.verification < 0:                    # --poses: checked by _check_common
         raise UsageError(f"--verification must be >= 0, got {args.verification}")
     if not np.isfinite(args.noise_scale) or args.noise_scale < 0:
