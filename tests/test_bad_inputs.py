@@ -119,6 +119,27 @@ def _cases() -> list[tuple[str, list[str]]]:
     cases += [("render pose count", [*ren, "--pose", "1", "2"]),
               ("render pose nan", [*ren, "--pose", "nan", "0", "0", "0"]),
               ("render pose huge", [*ren, "--pose", "1e9", "0", "0", "0"])]
+    # serial robots: model --robot, blocks, simulate/montecarlo --robot
+    rob = ["--robot", "ur10"]
+    cases += [("model robot missing", ["model", "--robot", "{missing}.urdf", "--base", "a",
+                                       "--tool", "b"]),
+              ("model robot no frames", ["model", "--robot", "{txt}"]),
+              ("model robot not urdf", ["model", "--robot", "{txt}", "--base", "a", "--tool",
+                                        "b"]),
+              ("model robot unknown link", ["model", *rob, "--tool", "nope"]),
+              ("model robot base below tool", ["model", *rob, "--base", "tool0", "--tool",
+                                               "base_link"])]
+    add("model", ["model", *rob], "--measure", ["orientation"])
+    add("model", ["model", *rob], "--tool-offset", ["nan"])
+    blk = ["blocks", *rob, "--out", "{new}.npy"]
+    add("blocks", blk, "--poses", [*NOT_POSITIVE, "abc"])
+    add("blocks", ["blocks", *rob], "--out", ["{new}.txt", "{folder}"])
+    cases += [("blocks no robot", ["blocks", "--out", "{new}.npy"])]
+    add("simulate", [*sim, *rob], "--poses", ["0", "abc"])
+    mcr = [*mc, *rob]
+    add("montecarlo", mcr, "-k", ["2", "0", "500"])
+    add("montecarlo", mcr, "--pool", ["0", "abc"])
+    cases += [("montecarlo robot sweep", [*mcr, "--k-sweep"])]
     # bench
     cases += [("bench unknown", ["bench", "everything"])]
     add("bench", ["bench", "kinematics"], "--repeats", [*NOT_POSITIVE, "abc"])

@@ -70,6 +70,10 @@ def run(args: argparse.Namespace) -> int:
     )
 
     out = Path(args.out)
+    for name in ("k", "pool"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            raise UsageError(f"--{name} must be a positive integer, got {value}")
     conventions = tuple(from_arguments(args))
     spec: SweepSpec | TrialSpec | SerialTrialSpec
     if args.scenario is None:
@@ -85,8 +89,9 @@ def run(args: argparse.Namespace) -> int:
         spec = SerialTrialSpec(
             robot=str(Path(args.robot).resolve()), base=args.base, tool=args.tool,
             tool_offset=tuple(args.tool_offset) if args.tool_offset else None,
-            measure=args.measure, scenario=args.scenario, pool=args.pool or 100,
-            k=args.k or 20, searches=searches, conventions=conventions)
+            measure=args.measure, scenario=args.scenario,
+            pool=100 if args.pool is None else args.pool, k=20 if args.k is None else args.k,
+            searches=searches, conventions=conventions)
         label = f"{robot.chain.name} ({args.measure} measurements), {args.scenario}"
     elif args.k_sweep:
         spec = SweepSpec(scenario=args.scenario, pool=args.sweep_pool,
@@ -94,7 +99,8 @@ def run(args: argparse.Namespace) -> int:
                          objective=args.objective)
     else:
         pool, k = CASES[args.case]
-        pool, k = args.pool or pool, args.k or k
+        pool = pool if args.pool is None else args.pool
+        k = k if args.k is None else args.k
         text = args.searches if args.searches is not None else (
             "elimination,random,exhaustive" if pool <= 20 else "elimination,random")
         searches = tuple(s.strip() for s in text.split(","))
