@@ -22,7 +22,7 @@ def simulate_serial(args: argparse.Namespace) -> int:
     from sim.serial.dataset import write_serial_dataset
     from sim.serial.measure import ErrorBudget, collect_serial
     from study.calibration.serial_fit import calibrate_serial
-    from study.experiments.serial_trials import _setup
+    from study.experiments.serial_trials import measured_setup
 
     if args.noise_scale != 1.0:
         raise UsageError("--noise-scale is not available with --robot yet")
@@ -32,7 +32,7 @@ def simulate_serial(args: argparse.Namespace) -> int:
     scenario = get_scenario("clean" if args.scenario is None else args.scenario)
     offset = tuple(args.tool_offset) if args.tool_offset else None
     source = str(Path(robot.chain.source).resolve())
-    seen, model, collision = _setup(source, args.base, args.tool, offset, args.measure)
+    seen, model, collision = measured_setup(source, args.base, args.tool, offset, args.measure)
     rng = np.random.default_rng(args.seed)
     truth = ErrorBudget().sample(seen, rng)
     pool = collect_serial(seen, truth, args.poses, scenario, args.measure, rng,
@@ -73,13 +73,13 @@ def calibrate_serial_dataset(args: argparse.Namespace) -> int:
     from sim.serial.dataset import read_poses
     from sim.transforms import pose_error
     from study.calibration.serial_fit import calibrate_serial
-    from study.experiments.serial_trials import _setup
+    from study.experiments.serial_trials import measured_setup
 
     folder = Path(args.dataset)
     try:
         settings = json.loads((folder / "robot.json").read_text())
         offset = tuple(settings["tool_offset_m"]) if settings.get("tool_offset_m") else None
-        seen, model, _ = _setup(settings["robot"], settings["base"], settings["tool"],
+        seen, model, _ = measured_setup(settings["robot"], settings["base"], settings["tool"],
                                 offset, settings["measure"])
     except (OSError, ValueError, KeyError) as exc:
         raise UsageError(f"{folder / 'robot.json'}: cannot load the robot ({exc})") from None

@@ -32,10 +32,10 @@ class SerialPools:
 
     def __init__(self, robot: str, base: str, tool: str, measure: str = "pose",
                  tool_offset: Any = None) -> None:
-        from study.experiments.serial_trials import _setup
+        from study.experiments.serial_trials import measured_setup
 
         offset = None if tool_offset is None else tuple(float(v) for v in tool_offset)
-        self.seen, self.model, self.collision = _setup(robot, base, tool, offset, measure)
+        self.seen, self.model, self.collision = measured_setup(robot, base, tool, offset, measure)
         self.measure = measure
         self.rows = 6 if measure == "pose" else 3
         self.n_joints = self.seen.chain.n_joints

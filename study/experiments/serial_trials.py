@@ -28,9 +28,29 @@ MM = 1000.0
 
 
 @functools.lru_cache(maxsize=8)
-def _setup(robot: str, base: str, tool: str, tool_offset: tuple[float, float, float] | None,
+def measured_setup(robot: str, base: str, tool: str, tool_offset: tuple[float, float, float] | None,
            measure: str) -> Any:
-    """The measured chain, its base set and its self-collision checker (once per process)."""
+    """The measured chain, its base set and its self-collision checker (once per process).
+
+    Parameters
+    ----------
+    robot, base, tool : str
+        Robot file (an absolute path makes the cache key unique) and frames.
+    tool_offset : tuple of float, optional
+        The measured point in the tool frame (m).
+    measure : {"pose", "position"}
+        What the tracker measures.
+
+    Returns
+    -------
+    seen : SerialRobot
+        The chain from the tracker frame to the marker body or point
+        (:func:`sim.serial.measure.measured_chain`).
+    model : SerialModel
+        Its base parameters for ``measure``.
+    collision : SelfCollision or None
+        Self-collision checker (None without collision geometry).
+    """
     from sim.serial import load_robot
     from sim.serial.collision import self_collision
     from sim.serial.measure import measured_chain
@@ -100,7 +120,7 @@ class SerialTrialSpec:
                              "drop it from the searches")
         if not 1 <= self.k <= self.pool:
             raise ValueError(f"k={self.k} must be between 1 and the pool size {self.pool}")
-        _, model, _ = _setup(self.robot, self.base, self.tool, self.tool_offset, self.measure)
+        _, model, _ = measured_setup(self.robot, self.base, self.tool, self.tool_offset, self.measure)
         rows = 6 if self.measure == "pose" else 3
         if self.k * rows < model.rank:
             raise ValueError(f"k={self.k} poses x {rows} rows cannot identify the "
@@ -128,7 +148,7 @@ def run_serial_trial(trial: int, entropy: int, spec: SerialTrialSpec) -> list[di
     from study.calibration.serial_fit import calibrate_serial
     from study.selection import Problem, SelectionResult, run_search
 
-    seen, model, checker = _setup(spec.robot, spec.base, spec.tool, spec.tool_offset,
+    seen, model, checker = measured_setup(spec.robot, spec.base, spec.tool, spec.tool_offset,
                                   spec.measure)
     collision = checker if spec.self_collision else None
     scenario = get_scenario(spec.scenario)

@@ -43,9 +43,9 @@ def serial_zscore_check(robot: str, base: str, tool: str, n_poses: int, seeds: r
     from sim.scenarios import get_scenario
     from sim.serial.measure import ErrorBudget, collect_serial
     from study.calibration.serial_fit import calibrate_serial
-    from study.experiments.serial_trials import _setup
+    from study.experiments.serial_trials import measured_setup
 
-    seen, model, _ = _setup(robot, base, tool, tool_offset, measure)
+    seen, model, _ = measured_setup(robot, base, tool, tool_offset, measure)
     sc = get_scenario(scenario)
     z, inside = [], []
     for seed in tqdm(seeds, desc=f"z-scores {seen.chain.name}, {n_poses} poses",
