@@ -120,7 +120,8 @@ class SerialTrialSpec:
                              "drop it from the searches")
         if not 1 <= self.k <= self.pool:
             raise ValueError(f"k={self.k} must be between 1 and the pool size {self.pool}")
-        _, model, _ = measured_setup(self.robot, self.base, self.tool, self.tool_offset, self.measure)
+        _, model, _ = measured_setup(self.robot, self.base, self.tool, self.tool_offset,
+                                     self.measure)
         rows = 6 if self.measure == "pose" else 3
         if self.k * rows < model.rank:
             raise ValueError(f"k={self.k} poses x {rows} rows cannot identify the "
