@@ -363,3 +363,38 @@ def test_active_pose_env_on_a_serial_robot(arm_files):
     assert end["is_success"] and end["measured"] == 6 and 0 < end["true_translation_mm"] < 5
     with pytest.raises(ValueError, match="needs base= and tool="):
         gym.make("posecal/ActivePose-v1", robot=robot)
+
+
+@pytest.mark.parametrize("name", ["arm.xml", "arm.urdf"])
+def test_mujoco_model_of_the_true_robot_equals_the_error_model(arm_files, name):
+    """MjSpec edits of the robot file give the same true robot as the compiled chain."""
+    from sim.serial.mujoco_truth import mujoco_tool_poses, true_mujoco_model
+
+    if name == "arm.urdf":              # MuJoCo wants inertia on moving URDF links
+        text = ARM_URDF
+        for link in ("a", "b", "c", "d", "flange", "tcp"):
+            text = text.replace(f'<link name="{link}"/>', f'<link name="{link}"><inertial>'
+                                '<mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" '
+                                'ixy="0" ixz="0" iyz="0"/></inertial></link>')
+        (arm_files / name).write_text(text)
+    robot = load_robot(arm_files / name, "base", "tcp")
+    rng = np.random.default_rng(8)
+    errors = rng.normal(0, 1, robot.n_errors) * np.where(robot.is_length, 2e-3, 3e-3)
+    model = true_mujoco_model(robot, errors)
+    q = robot.sample_joints(20, rng)
+    np.testing.assert_allclose(mujoco_tool_poses(model, robot, q), robot.forward(q, errors),
+                               atol=1e-9)
+    assert np.abs(mujoco_tool_poses(model, robot, q) - robot.forward(q)).max() > 1e-4
+
+
+def test_mujoco_model_of_a_true_ur10_equals_the_error_model():
+    pytest.importorskip("cmeel", reason="example-robot-data (the robots extra) is missing")
+    from sim.serial.mujoco_truth import mujoco_tool_poses, true_mujoco_model
+
+    path, base, tool = example_robot("ur10")
+    robot = load_robot(path, base, tool, tool_offset=np.array([0.05, 0.0, 0.02]))
+    rng = np.random.default_rng(9)
+    errors = rng.normal(0, 1, robot.n_errors) * np.where(robot.is_length, 1e-3, 1e-3)
+    q = robot.sample_joints(20, rng)
+    np.testing.assert_allclose(mujoco_tool_poses(true_mujoco_model(robot, errors), robot, q),
+                               robot.forward(q, errors), atol=1e-9)

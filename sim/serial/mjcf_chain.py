@@ -10,7 +10,8 @@ import numpy as np
 from sim.serial.spec import PRISMATIC, REVOLUTE, SerialChain, Step, aligned_chain, transform
 
 
-def _quat_matrix(quat: np.ndarray) -> np.ndarray:
+def quat_matrix(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrix (3, 3) of a MuJoCo quaternion (w, x, y, z)."""
     out = np.zeros(9)
     mujoco.mju_quat2Mat(out, np.asarray(quat, dtype=float))
     return out.reshape(3, 3)
@@ -44,7 +45,7 @@ def chain_from_model(model: mujoco.MjModel, base: str, tool: str, source: str = 
         b = int(model.body_parentid[b])
     steps: list[Step] = []
     for b in reversed(bodies):
-        steps.append(("", None, transform(model.body_pos[b], _quat_matrix(model.body_quat[b])),
+        steps.append(("", None, transform(model.body_pos[b], quat_matrix(model.body_quat[b])),
                       np.zeros(3), 0.0, 0.0))
         for j in range(model.body_jntadr[b], model.body_jntadr[b] + model.body_jntnum[b]):
             name = mujoco.mj_id2name(model, obj.mjOBJ_JOINT, j) or f"joint{j}"
@@ -62,7 +63,7 @@ def chain_from_model(model: mujoco.MjModel, base: str, tool: str, source: str = 
             steps.append((name, kind, anchor, model.jnt_axis[j].copy(), lower, upper))
             steps.append(("", None, transform(-model.jnt_pos[j], np.eye(3)), np.zeros(3),
                           0.0, 0.0))
-    tool_transform = (transform(model.site_pos[site_id], _quat_matrix(model.site_quat[site_id]))
+    tool_transform = (transform(model.site_pos[site_id], quat_matrix(model.site_quat[site_id]))
                       if site_id >= 0 else np.eye(4))
     name = mujoco.mj_id2name(model, obj.mjOBJ_BODY, base_id) or "robot"
     return aligned_chain(Path(source).stem or name, base, tool, steps, tool_transform, source)
