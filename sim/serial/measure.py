@@ -82,7 +82,8 @@ def measured_chain(robot: SerialRobot, measure_kind: str = "pose", standoff_m: f
     seed : int
         Seed of the poses that estimate the reach.
     """
-    tips = robot.forward(robot.sample_joints(512, np.random.default_rng(seed)))[:, :3, 3]
+    poses = robot.forward(robot.sample_joints(512, np.random.default_rng(seed)))
+    tips = poses[:, :3, 3]
     centre = tips.mean(axis=0)
     reach = float(np.max(np.linalg.norm(tips - centre, axis=1)))
     eye = centre + np.array([reach + standoff_m, 0.0, 0.0])
@@ -94,13 +95,12 @@ def measured_chain(robot: SerialRobot, measure_kind: str = "pose", standoff_m: f
     tool = chain.tool_transform
     if measure_kind == "pose":
         # mount the markers on the tool face that most often faces the tracker
-        poses = robot.forward(robot.sample_joints(512, np.random.default_rng(seed)))
-        to_camera = eye - poses[:, :3, 3]
+        to_camera = eye - tips
         to_camera /= np.linalg.norm(to_camera, axis=1, keepdims=True)
         faces = np.vstack([np.eye(3), -np.eye(3)])
-        seen = np.einsum("nij,fj,ni->fn", poses[:, :3, :3], faces, to_camera) >= np.cos(
+        facing = np.einsum("nij,fj,ni->fn", poses[:, :3, :3], faces, to_camera) >= np.cos(
             np.radians(70.0))
-        normal = faces[int(np.argmax(seen.mean(axis=1)))]
+        normal = faces[int(np.argmax(facing.mean(axis=1)))]
         y = -normal                               # the markers face the body's -y axis
         x = np.cross(y, faces[(int(np.argmax(np.abs(normal))) + 1) % 3])
         x /= np.linalg.norm(x)
