@@ -340,6 +340,13 @@ def test_simulate_and_calibrate_a_serial_data_set(arm_files, tmp_path, capsys):
     assert report["converged"] and report["rank"] == 20 and report["n_poses"] == 25
     assert 0 < report["true_translation_mm"] < 1 and report["verification_translation_mm"] > 0
     assert main(["calibrate", str(out), "--poses", "0-2"]) == 2      # 3 poses: rank-deficient
+    exact = tmp_path / "exact"
+    assert main(["simulate", "--robot", robot, "--base", "base", "--tool", "tcp", "--poses",
+                 "25", "--verification", "0", "--noise-scale", "0", "--out", str(exact)]) == 0
+    capsys.readouterr()
+    assert main(["calibrate", str(exact), "--json"]) == 0
+    exact_report = json.loads(capsys.readouterr().out)
+    assert exact_report["true_translation_mm"] < 1e-6       # noise-free: the truth, exactly
     text = (out / "poses.csv").read_text().splitlines()
     (out / "poses.csv").write_text("\n".join([text[0], text[1].replace(text[1].split(",")[2],
                                                                       "abc"), *text[2:]]))

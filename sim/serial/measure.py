@@ -130,7 +130,8 @@ class SerialMeasurements:
 
 
 def measure_serial(seen: SerialRobot, truth: np.ndarray, q: np.ndarray, scenario: Scenario,
-                   measure_kind: str, rng: np.random.Generator) -> SerialMeasurements:
+                   measure_kind: str, rng: np.random.Generator,
+                   noise_scale: float = 1.0) -> SerialMeasurements:
     """Measure the true robot at joint values ``q``; keep what the tracker saw.
 
     Parameters
@@ -147,6 +148,8 @@ def measure_serial(seen: SerialRobot, truth: np.ndarray, q: np.ndarray, scenario
         A marker body's pose, or one reflector's position.
     rng : numpy.random.Generator
         Tracker noise, then encoder noise.
+    noise_scale : float
+        Scales every random error (0: exact measurements; the same draws either way).
     """
     poses = seen.forward(q, truth)
     poses_mm = poses.copy()
@@ -154,7 +157,7 @@ def measure_serial(seen: SerialRobot, truth: np.ndarray, q: np.ndarray, scenario
     if measure_kind == "pose":
         markers = (np.einsum("nij,mj->nmi", poses_mm[:, :3, :3], TOOL_DEFINITION)
                    + poses_mm[:, None, :3, 3])
-        tracked = measure(markers, poses_mm, rng, scenario.tracker)
+        tracked = measure(markers, poses_mm, rng, scenario.tracker, noise_scale)
         keep = tracked.passes_filter(scenario.tracker.cutoff_mm)
         measured = tracked.poses
     else:
@@ -167,19 +170,20 @@ def measure_serial(seen: SerialRobot, truth: np.ndarray, q: np.ndarray, scenario
                                                                )[:, None]
         keep = in_volume(point, model)
         measured = np.broadcast_to(np.eye(4), poses.shape).copy()
-        measured[:, :3, 3] = point + noise
+        measured[:, :3, 3] = point + noise_scale * noise
     measured = measured.copy()
     measured[:, :3, 3] /= MM
     revolute = np.array([j.kind == REVOLUTE for j in seen.chain.joints])
     readings = q.copy()
     readings[:, revolute] = scenario.encoder.read(q[:, revolute], np.zeros(revolute.sum()),
-                                                  rng)
+                                                  rng, noise_scale)
     return SerialMeasurements(q[keep], readings[keep], measured[keep])
 
 
 def collect_serial(seen: SerialRobot, truth: np.ndarray, count: int, scenario: Scenario,
                    measure_kind: str, rng: np.random.Generator, max_rounds: int = 50,
-                   collision: SelfCollision | None = None) -> SerialMeasurements:
+                   collision: SelfCollision | None = None,
+                   noise_scale: float = 1.0) -> SerialMeasurements:
     """Draw joint values inside the limits in rounds until ``count`` poses are measured.
 
     Poses that self-collide (``collision``, at the commanded joint values) are dropped
@@ -195,7 +199,7 @@ def collect_serial(seen: SerialRobot, truth: np.ndarray, count: int, scenario: S
     for _ in range(max_rounds):
         batch = max(2 * (count - got), 32)
         part = measure_serial(seen, truth, seen.sample_joints(batch, rng), scenario,
-                              measure_kind, rng)
+                              measure_kind, rng, noise_scale)
         if collision is not None and part.q.shape[0]:
             free = ~collision.colliding(part.q)
             part = SerialMeasurements(part.q[free], part.readings[free], part.measured[free])

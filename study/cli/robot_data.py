@@ -24,8 +24,8 @@ def simulate_serial(args: argparse.Namespace) -> int:
     from study.calibration.serial_fit import calibrate_serial
     from study.experiments.serial_trials import measured_setup
 
-    if args.noise_scale != 1.0:
-        raise UsageError("--noise-scale is not available with --robot yet")
+    if not np.isfinite(args.noise_scale) or args.noise_scale < 0:
+        raise UsageError(f"--noise-scale must be >= 0, got {args.noise_scale}")
     if args.verification < 0:
         raise UsageError(f"--verification must be >= 0, got {args.verification}")
     robot = robot_from_args(args)
@@ -36,14 +36,15 @@ def simulate_serial(args: argparse.Namespace) -> int:
     rng = np.random.default_rng(args.seed)
     truth = ErrorBudget().sample(seen, rng)
     pool = collect_serial(seen, truth, args.poses, scenario, args.measure, rng,
-                          collision=collision)
+                          collision=collision, noise_scale=args.noise_scale)
     ver = (collect_serial(seen, truth, args.verification, scenario, args.measure, rng,
-                          collision=collision) if args.verification else None)
+                          collision=collision, noise_scale=args.noise_scale)
+           if args.verification else None)
     grid = seen.sample_joints(4 * model.rank, rng)
     true_base = calibrate_serial(model, grid, seen.forward(grid, truth)).x
     settings = {"robot": source, "base": args.base, "tool": args.tool,
                 "tool_offset_m": list(offset) if offset else None, "measure": args.measure,
-                "scenario": scenario.name, "seed": args.seed,
+                "scenario": scenario.name, "seed": args.seed, "noise_scale": args.noise_scale,
                 "units": "readings in deg (revolute) or mm (prismatic); tracker in mm"}
     truth_doc = {"error_names": seen.error_names, "errors": truth.tolist(),
                  "errors_units": "m, rad", "base_parameters": model.names,
