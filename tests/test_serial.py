@@ -249,7 +249,16 @@ def test_montecarlo_on_a_urdf_robot_gives_the_platform_tables_and_resumes(arm_fi
     assert "0 trials computed, 2 already done" in capsys.readouterr().out
     assert main([*cmd[:-2], "-k", "2", "--out", str(tmp_path / "small")]) == 2
     assert "cannot identify the 20 base parameters" in capsys.readouterr().err
-    assert main([*cmd, "--k-sweep"]) == 2
+    sweep = ["montecarlo", "--robot", robot, "--base", "base", "--tool", "tcp", "--k-sweep",
+             "--sweep-pool", "16", "--sweep-ks", "4", "8", "16", "--trials", "2", "--workers",
+             "1", "--out", str(tmp_path / "sweep")]
+    assert main(sweep) == 0
+    rows = pd.read_csv(tmp_path / "sweep" / "trials.csv")
+    assert sorted(rows["k"].unique()) == [4, 8, 16] and rows["identifiable"].all()
+    full = rows[rows["k"] == 16]                   # the whole pool: every order gives one fit
+    assert full.groupby("trial")["true_translation_mm"].nunique().eq(1).all()
+    assert (tmp_path / "sweep" / "sweep.csv").exists()
+    assert main([*sweep[:-1], str(tmp_path / "bad"), "--sweep-ks", "4", "40"]) == 2
 
 
 @pytest.mark.parametrize(("measure", "offset"), [("pose", None),

@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     """Run (or resume) a Monte-Carlo study and summarise it."""
     from sim.outputs import replaced_atomically
     from study.experiments.montecarlo import run_study
-    from study.experiments.serial_trials import SerialTrialSpec
+    from study.experiments.serial_trials import SerialSweepSpec, SerialTrialSpec
     from study.experiments.statistics import sweep_summary
     from study.experiments.trials import CASES, SweepSpec, TrialSpec
     from study.identification.conventions import from_arguments
@@ -75,14 +75,19 @@ def run(args: argparse.Namespace) -> int:
         if value is not None and value < 1:
             raise UsageError(f"--{name} must be a positive integer, got {value}")
     conventions = tuple(from_arguments(args))
-    spec: SweepSpec | TrialSpec | SerialTrialSpec
+    spec: SweepSpec | TrialSpec | SerialTrialSpec | SerialSweepSpec
     if args.scenario is None:
         args.scenario = "clean" if args.robot else "paper"
     label = args.scenario
-    if args.robot:
-        if args.k_sweep:
-            raise UsageError("--k-sweep is not available with --robot yet; run one --k at a "
-                             "time")
+    if args.robot and args.k_sweep:
+        robot = robot_from_args(args)
+        spec = SerialSweepSpec(
+            robot=str(Path(args.robot).resolve()), base=args.base, tool=args.tool,
+            tool_offset=tuple(args.tool_offset) if args.tool_offset else None,
+            measure=args.measure, scenario=args.scenario, pool=args.sweep_pool,
+            ks=tuple(args.sweep_ks), conventions=conventions)
+        label = f"{robot.chain.name} ({args.measure} measurements), {args.scenario}"
+    elif args.robot:
         robot = robot_from_args(args)
         text = args.searches or "elimination,random"
         searches = tuple(s.strip() for s in text.split(","))
@@ -123,8 +128,8 @@ def run(args: argparse.Namespace) -> int:
         with replaced_atomically(out / "sweep.csv") as path:
             summary.to_csv(path, index=False, float_format="%.6g")
         sweep_plot(summary, out / "sweep.png")
-        write_sweep_summary(out, summary, args.scenario, args.trials, command, conventions,
-                            args.objective)
+        write_sweep_summary(out, summary, label, args.trials, command, conventions,
+                            "weighted" if args.robot else args.objective)
         print(summary.pivot_table(index="k", columns=["conventions", "method", "criterion"],
                                   values="mean").to_markdown(floatfmt=".3f"))
     else:

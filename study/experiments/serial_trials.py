@@ -141,65 +141,96 @@ def _rms(errors: np.ndarray) -> tuple[float, float]:
     return t, r
 
 
+class SerialWorld:
+    """One trial's true robot, pool, verification poses and accuracy grid; scores subsets.
+
+    Parameters
+    ----------
+    spec : SerialTrialSpec or SerialSweepSpec
+        Robot, measurement, scenario, pool and verification sizes, budget.
+    rng : numpy.random.Generator
+        Draws the robot, the poses and the noise (in that order).
+    """
+
+    def __init__(self, spec: Any, rng: np.random.Generator) -> None:
+        from sim.scenarios import get_scenario
+        from sim.serial.measure import collect_serial
+        from study.calibration.serial_fit import calibrate_serial
+
+        self.seen, self.model, checker = measured_setup(spec.robot, spec.base, spec.tool,
+                                                        spec.tool_offset, spec.measure)
+        collision = checker if spec.self_collision else None
+        scenario = get_scenario(spec.scenario)
+        self.truth = spec.budget.sample(self.seen, rng)
+        self.pool = collect_serial(self.seen, self.truth, spec.pool, scenario, spec.measure,
+                                   rng, collision=collision)
+        self.verification = collect_serial(self.seen, self.truth, spec.verification, scenario,
+                                           spec.measure, rng, collision=collision)
+        self.grid = self.seen.sample_joints(spec.accuracy_poses, rng)
+        self.true_grid = self.seen.forward(self.grid, self.truth)
+        self.true_base = calibrate_serial(self.model, self.grid, self.true_grid).x  # exact
+        self.length = self.seen.is_length[self.model.kept]
+        self.rows = 6 if spec.measure == "pose" else 3
+        self.expected = np.where(self.length, spec.budget.length_mm / MM,
+                                 np.radians(spec.budget.angle_deg))
+        self._cache: dict[tuple[int, ...], dict[str, Any]] = {}
+
+    def blocks(self, conventions: Conventions) -> np.ndarray:
+        """The pool's blocks ``(pool, rows, rank)`` under index conventions."""
+        return self.model.convention_blocks(self.pool.readings, conventions, self.expected)
+
+    def evaluate(self, ids: Iterable[int]) -> dict[str, Any]:
+        """Calibrate on pool positions ``ids`` and score it (cached per subset)."""
+        from sim.transforms import pose_error
+        from study.calibration.serial_fit import calibrate_serial
+
+        key = tuple(sorted(int(i) for i in ids))
+        if key in self._cache:
+            return self._cache[key]
+        idx, seen = list(key), self.seen
+        try:
+            fit = calibrate_serial(self.model, self.pool.readings[idx], self.pool.measured[idx])
+        except RankDeficientError:
+            self._cache[key] = {"identifiable": False, "converged": False,
+                                **dict.fromkeys(SCORES, float("nan"))}
+            return self._cache[key]
+        final = pose_error(seen.forward(self.pool.readings[idx], fit.errors),
+                           self.pool.measured[idx])
+        ver = pose_error(seen.forward(self.verification.readings, fit.errors),
+                         self.verification.measured)
+        true = pose_error(seen.forward(self.grid, fit.errors), self.true_grid)
+        recovery = fit.x - self.true_base
+        f_t, f_r = _rms(final[:, :self.rows])
+        v_t, v_r = _rms(ver[:, :self.rows])
+        t_t, t_r = _rms(true)
+        angles = ~self.length
+        self._cache[key] = {
+            "identifiable": True, "converged": fit.converged, "final_translation_mm": f_t,
+            "final_rotation_deg": f_r, "verification_translation_mm": v_t,
+            "verification_rotation_deg": v_r, "true_translation_mm": t_t,
+            "true_rotation_deg": t_r,
+            "recovery_lengths_mm": float(np.sqrt(np.mean(recovery[self.length] ** 2))) * MM,
+            "recovery_angles_deg": float(np.degrees(np.sqrt(np.mean(recovery[angles] ** 2))))
+            if angles.any() else float("nan")}
+        return self._cache[key]
+
+
+#: The scores of one calibrated subset (besides ``identifiable`` and ``converged``).
+SCORES: tuple[str, ...] = (
+    "final_translation_mm", "final_rotation_deg", "verification_translation_mm",
+    "verification_rotation_deg", "true_translation_mm", "true_rotation_deg",
+    "recovery_lengths_mm", "recovery_angles_deg")
+
+
 def run_serial_trial(trial: int, entropy: int, spec: SerialTrialSpec) -> list[dict[str, Any]]:
     """One trial: the random baseline and every convention x criterion x search."""
-    from sim.scenarios import get_scenario
-    from sim.serial.measure import collect_serial
-    from sim.transforms import pose_error
-    from study.calibration.serial_fit import calibrate_serial
     from study.selection import Problem, SelectionResult, run_search
 
-    seen, model, checker = measured_setup(spec.robot, spec.base, spec.tool, spec.tool_offset,
-                                  spec.measure)
-    collision = checker if spec.self_collision else None
-    scenario = get_scenario(spec.scenario)
     sequence = np.random.SeedSequence(entropy, spawn_key=(trial,))
     data_seq, baseline_seq, search_seq = sequence.spawn(3)
     data_seed = int(data_seq.generate_state(1)[0])
-    rng = np.random.default_rng(data_seq)
-    truth = spec.budget.sample(seen, rng)
-    pool = collect_serial(seen, truth, spec.pool, scenario, spec.measure, rng,
-                          collision=collision)
-    verification = collect_serial(seen, truth, spec.verification, scenario, spec.measure, rng,
-                                  collision=collision)
-    grid = seen.sample_joints(spec.accuracy_poses, rng)
-    true_grid = seen.forward(grid, truth)
-    true_base = calibrate_serial(model, grid, true_grid).x       # noise-free: exact
-    length = seen.is_length[model.kept]
-    rows = 6 if spec.measure == "pose" else 3
-    cache: dict[tuple[int, ...], dict[str, Any]] = {}
-
-    def evaluate(ids: Iterable[int]) -> dict[str, Any]:
-        key = tuple(sorted(int(i) for i in ids))
-        if key in cache:
-            return cache[key]
-        idx = list(key)
-        try:
-            fit = calibrate_serial(model, pool.readings[idx], pool.measured[idx])
-        except RankDeficientError:
-            nan = float("nan")
-            cache[key] = {"converged": False, **dict.fromkeys(
-                ("final_translation_mm", "final_rotation_deg", "verification_translation_mm",
-                 "verification_rotation_deg", "true_translation_mm", "true_rotation_deg",
-                 "recovery_lengths_mm", "recovery_angles_deg"), nan)}
-            return cache[key]
-        final = pose_error(seen.forward(pool.readings[idx], fit.errors), pool.measured[idx])
-        ver = pose_error(seen.forward(verification.readings, fit.errors),
-                         verification.measured)
-        true = pose_error(seen.forward(grid, fit.errors), true_grid)
-        recovery = fit.x - true_base
-        f_t, f_r = _rms(final[:, :rows])
-        v_t, v_r = _rms(ver[:, :rows])
-        t_t, t_r = _rms(true)
-        cache[key] = {"converged": fit.converged, "final_translation_mm": f_t,
-                      "final_rotation_deg": f_r, "verification_translation_mm": v_t,
-                      "verification_rotation_deg": v_r, "true_translation_mm": t_t,
-                      "true_rotation_deg": t_r,
-                      "recovery_lengths_mm": float(np.sqrt(np.mean(recovery[length] ** 2)))
-                      * MM,
-                      "recovery_angles_deg": float(np.degrees(np.sqrt(np.mean(
-                          recovery[~length] ** 2)))) if (~length).any() else float("nan")}
-        return cache[key]
+    world = SerialWorld(spec, np.random.default_rng(data_seq))
+    evaluate = world.evaluate
 
     def row(conv: str, method: str, criterion: str, value: float,
             scores: dict[str, Any]) -> dict[str, Any]:
@@ -209,10 +240,8 @@ def run_serial_trial(trial: int, entropy: int, spec: SerialTrialSpec) -> list[di
     baseline = np.sort(np.random.default_rng(baseline_seq).choice(spec.pool, spec.k,
                                                                    replace=False))
     out = [row("-", "random selection", "-", float("nan"), evaluate(baseline))]
-    expected = np.where(length, spec.budget.length_mm / MM, np.radians(spec.budget.angle_deg))
     for conv in spec.conventions:
-        blocks = model.convention_blocks(pool.readings, conv, expected)
-        problem = Problem(blocks, "O1", conv.spectrum)
+        problem = Problem(world.blocks(conv), "O1", conv.spectrum)
         search_rng = np.random.default_rng(search_seq)
         for criterion in spec.criteria:
             pc = problem.with_criterion(criterion)
@@ -228,3 +257,63 @@ def run_serial_trial(trial: int, entropy: int, spec: SerialTrialSpec) -> list[di
                 out.append(row(conv.label, search, criterion.upper(), float(result.value),
                                evaluate(result.selected)))
     return out
+
+
+@dataclass(frozen=True)
+class SerialSweepSpec:
+    """A k-sweep trial on a serial robot: true accuracy against the number of poses.
+
+    As :class:`study.experiments.trials.SweepSpec`: from one pool, nested subsets for every
+    ``k`` in ``ks``, a random order and each criterion's elimination order; each subset
+    calibrated and scored. The other attributes are those of :class:`SerialTrialSpec`.
+    """
+
+    robot: str
+    base: str
+    tool: str
+    tool_offset: tuple[float, float, float] | None = None
+    measure: str = "pose"
+    scenario: str = "clean"
+    pool: int = 200
+    ks: tuple[int, ...] = (6, 8, 10, 15, 20, 30, 50, 75, 100)
+    verification: int = 50
+    criteria: tuple[str, ...] = ("O1", "O2", "O3", "O4", "O5")
+    conventions: tuple[Conventions, ...] = field(default_factory=lambda: (get_conventions(),))
+    accuracy_poses: int = 256
+    budget: ErrorBudget = field(default_factory=ErrorBudget)
+    self_collision: bool = True
+
+    def check(self) -> None:
+        """Raise a one-line error for impossible settings."""
+        if not self.ks or min(self.ks) < 1 or max(self.ks) > self.pool:
+            raise ValueError(f"every k must be between 1 and the pool size {self.pool}, got "
+                             f"{list(self.ks)}")
+        SerialTrialSpec(self.robot, self.base, self.tool, self.tool_offset, self.measure,
+                        self.scenario, self.pool, min(self.ks), self.verification,
+                        self.criteria, ("elimination",), conventions=self.conventions).check()
+
+    def run(self, trial: int, seed: int) -> list[dict[str, Any]]:
+        """Rows (trial, k, method, criterion, errors) of one sweep trial."""
+        from study.selection import Problem, elimination
+
+        sequence = np.random.SeedSequence(seed, spawn_key=(trial,))
+        data_seq, order_seq = sequence.spawn(2)
+        data_seed = int(data_seq.generate_state(1)[0])
+        world = SerialWorld(self, np.random.default_rng(data_seq))
+        orders = {("-", "random selection", "-"): np.random.default_rng(order_seq).permutation(
+            self.pool)}
+        kmin = min(self.ks)
+        for conv in self.conventions:
+            problem = Problem(world.blocks(conv), "O1", conv.spectrum)
+            for criterion in self.criteria:
+                result = elimination(problem.with_criterion(criterion), kmin)
+                orders[(conv.label, "elimination", criterion)] = np.concatenate(
+                    [result.selected, np.array(result.order[::-1], dtype=int)])
+        rows = []
+        for (conv_label, method, criterion), order in orders.items():
+            for k in self.ks:
+                score = world.evaluate(np.sort(order[:k]))
+                rows.append({"trial": trial, "trial_seed": data_seed, "k": int(k),
+                             "conventions": conv_label, "method": method,
+                             "criterion": criterion, **score})
+        return rows
