@@ -153,6 +153,7 @@ class ActivePoseV1Env(CalibrationEnv):
             "last_rejected": spaces.Box(0.0, 1.0, (1,), np.float32),
         })
         self._mechanism: Mechanism | None = None
+        self._ready = False                            # reset() has drawn a robot
 
     # --- the robot: the platform or a serial robot -----------------------------------------
     def _check_probes(self, candidates: Any) -> np.ndarray:
@@ -193,6 +194,7 @@ class ActivePoseV1Env(CalibrationEnv):
         self.poses: list[np.ndarray] = []
         self.rejected: dict[str, int] = {}
         self._last_rejected = 0.0
+        self._ready = True
         self._start_episode()
         self.state.n_params = self.n_params
         self.state.reset()
@@ -205,8 +207,7 @@ class ActivePoseV1Env(CalibrationEnv):
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool,
                                                 dict[str, Any]]:
         """Command the pose ``action`` and measure it."""
-        self._check_can_step(self._mechanism is not None or (
-            self._serial is not None and hasattr(self, "theta")))
+        self._check_can_step(self._ready)
         a = np.clip(np.asarray(action, dtype=float).reshape(self.n_joints), -1.0, 1.0)
         theta = self._lo + (a + 1.0) * 0.5 * (self._hi - self._lo)
         self.steps += 1
