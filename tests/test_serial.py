@@ -414,3 +414,19 @@ def test_mujoco_model_of_a_true_ur10_equals_the_error_model():
     q = robot.sample_joints(20, rng)
     np.testing.assert_allclose(mujoco_tool_poses(true_mujoco_model(robot, errors), robot, q),
                                robot.forward(q, errors), atol=1e-9)
+
+
+@pytest.mark.parametrize(("relative", "base", "tool"), [
+    ("so_arm_description/urdf/so101.urdf", "base_link", "moving_jaw_so101_v1_link"),
+    ("icub_description/robots/icub.urdf", "base_link", "l_gripper"),
+    ("quadruped_description/urdf/quadruped.urdf", "base_link", "FL_shank")])
+def test_other_example_robots_have_textbook_counts(relative, base, tool, caplog):
+    """Files with micro-radian roundings (so101, icub) and missing limits (quadruped)."""
+    pytest.importorskip("cmeel", reason="example-robot-data (the robots extra) is missing")
+    from sim.serial.examples import robots_folder
+
+    robot = load_robot(robots_folder() / relative, base, tool,
+                       tool_offset=np.array([0.031, 0.027, 0.019]))
+    for measure in ("pose", "position"):
+        model = base_parameters(robot, measure)
+        assert model.rank == model.full_rank == expected_count(robot, measure)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -16,6 +17,8 @@ from sim.serial.spec import (
     rpy_matrix,
     transform,
 )
+
+log = logging.getLogger(__name__)
 
 _KINDS = {"revolute": REVOLUTE, "continuous": REVOLUTE, "prismatic": PRISMATIC, "fixed": None}
 
@@ -50,7 +53,8 @@ def load_urdf(path: str | Path, base: str, tool: str) -> SerialChain:
     ------
     ValueError
         Unreadable XML, unknown links, no path from ``base`` to ``tool``, a joint type other
-        than revolute, continuous, prismatic or fixed on that path (the message says which).
+        than revolute, continuous, prismatic or fixed on that path, or empty limits (the
+        message says which). Limits left out are taken as [-pi, pi], with a warning.
     """
     path = Path(path)
     try:
@@ -96,8 +100,13 @@ def load_urdf(path: str | Path, base: str, tool: str) -> SerialChain:
             lower = upper = 0.0
         else:
             if limit is None or limit.get("lower") is None or limit.get("upper") is None:
-                raise ValueError(f"{path}: joint {name!r} has no <limit lower= upper=>")
-            lower, upper = float(limit.get("lower", "0")), float(limit.get("upper", "0"))
+                # URDF's default range is [0, 0], a joint that cannot move; files that leave
+                # it out mean "unlimited"
+                log.warning("%s: joint %r has no <limit lower= upper=>; using [-pi, pi] %s",
+                            path.name, name, "(rad)" if jtype == "revolute" else "(m)")
+                lower, upper = -np.pi, np.pi
+            else:
+                lower, upper = float(limit.get("lower", "0")), float(limit.get("upper", "0"))
             if not lower < upper:
                 raise ValueError(f"{path}: joint {name!r} limits [{lower}, {upper}] are empty")
         steps.append((name, _KINDS[jtype], before, axis, lower, upper))

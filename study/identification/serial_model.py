@@ -2,9 +2,10 @@
 
 The ``6 (J + 1)`` frame errors of :class:`sim.serial.SerialRobot` are complete but
 redundant. Stacking their Jacobian over random poses inside the joint limits (columns
-scaled to unit norm, so metres and radians weigh alike), a preference-order QR keeps a
-column when it is not (to ``RANK_RTOL``) a combination of the columns already kept, in the
-model's order (joint 1 first, ``tx .. rz`` per frame, the tool last). The kept columns are
+scaled to unit norm, so metres and radians weigh alike), a preference-order selection keeps
+a column, in the model's order (joint 1 first, ``tx .. rz`` per frame, the tool last), when
+the kept set with it still has its smallest singular value above ``SVD_RANK_RTOL`` times the
+largest (the rank test's tolerance). The kept columns are
 the base parameters; each dropped one is reported with the kept columns that reproduce it.
 Expected counts for ``R`` revolute and ``P`` prismatic joints: ``4 R + 2 P + 6`` (pose) and
 ``4 R + 2 P + 3`` (position only).
@@ -22,7 +23,7 @@ from study.identification.identifiability import SVD_RANK_RTOL
 
 #: Measurement kinds: full pose (6 rows per pose) or tool position (3 rows).
 MEASURES: tuple[str, ...] = ("pose", "position")
-#: A column is dependent when its residual after projection is below this share of its norm.
+#: Columns whose norm is below this share of the largest do not move what is measured.
 RANK_RTOL = 1e-8
 
 
@@ -130,18 +131,24 @@ class SerialModel:
         return blocks * row_scale[None, :rows, None] * col_scale[None, None, :]
 
 
-def _preference_qr(columns: np.ndarray, rtol: float) -> list[int]:
-    """Indices of the columns kept in order (each independent of those kept before it)."""
-    basis: list[np.ndarray] = []
-    kept = []
+def _preference_order(columns: np.ndarray, rtol: float) -> list[int]:
+    """Indices of the columns kept, in order, while the kept set stays well conditioned.
+
+    A column is kept when the kept set with it has its smallest singular value above
+    ``rtol`` times the largest of all columns.
+
+    An unpivoted QR's residuals are not enough: columns that differ by a few micro-radians
+    of a file's rounding (nearly dependent, each with a 1e-6 residual) pass a residual test
+    one by one while together their smallest singular value is far below the tolerance.
+    The singular values of a column subset are those of the same columns of ``R`` in
+    ``columns = Q R``, so every test is on a small matrix.
+    """
+    _, R = np.linalg.qr(columns)
+    largest = np.linalg.svd(R, compute_uv=False)[0]
+    kept: list[int] = []
     for i in range(columns.shape[1]):
-        v = columns[:, i].copy()
-        for _ in range(2):                            # twice: Gram-Schmidt loses orthogonality
-            for b in basis:
-                v -= (b @ v) * b
-        norm = np.linalg.norm(v)
-        if norm > rtol * np.linalg.norm(columns[:, i]):
-            basis.append(v / norm)
+        smallest = np.linalg.svd(R[:, [*kept, i]], compute_uv=False)[-1]
+        if smallest > rtol * largest:
             kept.append(i)
     return kept
 
@@ -174,7 +181,7 @@ def base_parameters(robot: SerialRobot, measure: str = "pose", n_poses: int = 20
     norms = np.linalg.norm(stacked, axis=0)
     live = norms > RANK_RTOL * norms.max()          # others do not move what is measured
     unit = np.where(live, stacked / np.where(live, norms, 1.0), 0.0)
-    kept = [i for i in _preference_qr(unit, RANK_RTOL) if live[i]]
+    kept = [i for i in _preference_order(unit, SVD_RANK_RTOL) if live[i]]
     sv_all = np.linalg.svd(unit[:, live], compute_uv=False)
     full_rank = int(np.sum(sv_all > SVD_RANK_RTOL * sv_all[0]))
     names = robot.error_names
