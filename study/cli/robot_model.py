@@ -45,7 +45,7 @@ def run_serial_model(args: argparse.Namespace) -> int:
         print(f"  {expected - model.rank} fewer than a generic tool point gives: the measured "
               "point lies on a joint axis (give --tool-offset X Y Z) or axes are special")
     print("  base parameters: " + ", ".join(model.names))
-    print("  dropped by the preference-order QR (and what reproduces their column):")
+    print("  dropped in preference order (and what reproduces their column):")
     for d in model.dependencies:
         combo = ", ".join(f"{v:+.4g}*{k}" for k, v in list(d.combination.items())[:4])
         print(f"    {d.name:28s} = {combo or '0 (does not move the tool)'}")
