@@ -419,9 +419,12 @@ def test_mujoco_model_of_a_true_ur10_equals_the_error_model():
 @pytest.mark.parametrize(("relative", "base", "tool"), [
     ("so_arm_description/urdf/so101.urdf", "base_link", "moving_jaw_so101_v1_link"),
     ("icub_description/robots/icub.urdf", "base_link", "l_gripper"),
-    ("quadruped_description/urdf/quadruped.urdf", "base_link", "FL_shank")])
-def test_other_example_robots_have_textbook_counts(relative, base, tool, caplog):
-    """Files with micro-radian roundings (so101, icub) and missing limits (quadruped)."""
+    ("quadruped_description/urdf/quadruped.urdf", "base_link", "FL_shank"),
+    ("tiago_pro_description/robots/tiago_pro.urdf", "base_footprint",
+     "gripper_left_fingertip_left_link")])
+def test_other_example_robots_have_textbook_counts(relative, base, tool):
+    """Micro-radian roundings (so101, icub), missing limits (quadruped), and a chain where a
+    first greedy pass stops one short of the rank (TIAGo Pro, position)."""
     pytest.importorskip("cmeel", reason="example-robot-data (the robots extra) is missing")
     from sim.serial.examples import robots_folder
 

@@ -5,7 +5,7 @@ redundant. Stacking their Jacobian over random poses inside the joint limits (co
 scaled to unit norm, so metres and radians weigh alike), a preference-order selection keeps
 a column, in the model's order (joint 1 first, ``tx .. rz`` per frame, the tool last), when
 the kept set with it still has its smallest singular value above ``SVD_RANK_RTOL`` times the
-largest (the rank test's tolerance). The kept columns are
+largest (the rank test's tolerance), until the SVD rank is reached. The kept columns are
 the base parameters; each dropped one is reported with the kept columns that reproduce it.
 Expected counts for ``R`` revolute and ``P`` prismatic joints: ``4 R + 2 P + 6`` (pose) and
 ``4 R + 2 P + 3`` (position only).
@@ -131,26 +131,40 @@ class SerialModel:
         return blocks * row_scale[None, :rows, None] * col_scale[None, None, :]
 
 
-def _preference_order(columns: np.ndarray, rtol: float) -> list[int]:
-    """Indices of the columns kept, in order, while the kept set stays well conditioned.
-
-    A column is kept when the kept set with it has its smallest singular value above
-    ``rtol`` times the largest of all columns.
-
-    An unpivoted QR's residuals are not enough: columns that differ by a few micro-radians
-    of a file's rounding (nearly dependent, each with a 1e-6 residual) pass a residual test
-    one by one while together their smallest singular value is far below the tolerance.
-    The singular values of a column subset are those of the same columns of ``R`` in
-    ``columns = Q R``, so every test is on a small matrix.
-    """
-    _, R = np.linalg.qr(columns)
-    largest = np.linalg.svd(R, compute_uv=False)[0]
+def _greedy_order(R: np.ndarray, threshold: float) -> list[int]:
+    """Columns kept in order while the kept set's smallest singular value > threshold."""
     kept: list[int] = []
-    for i in range(columns.shape[1]):
-        smallest = np.linalg.svd(R[:, [*kept, i]], compute_uv=False)[-1]
-        if smallest > rtol * largest:
+    for i in range(R.shape[1]):
+        if np.linalg.svd(R[:, [*kept, i]], compute_uv=False)[-1] > threshold:
             kept.append(i)
     return kept
+
+
+def _preference_order(columns: np.ndarray, rank: int, rtol: float) -> list[int]:
+    """``rank`` column indices, preferring earlier columns, that are well conditioned.
+
+    A column is kept when the kept set with it has its smallest singular value above
+    ``rtol`` times the largest of all columns. An unpivoted QR's residuals are not enough:
+    columns that differ by a few micro-radians of a file's rounding pass a residual test one
+    by one while together their smallest singular value is far below the tolerance. The
+    test is not a matroid, so the greedy pass can also stop short of the rank (a set kept
+    early leaves no room): then it is repeated with a tolerance ten times smaller, and as a
+    last resort QR with column pivoting picks the set. The singular values of a column
+    subset are those of the same columns of ``R`` in ``columns = Q R``, so every test is on
+    a small matrix.
+    """
+    from scipy.linalg import qr
+
+    _, R = np.linalg.qr(columns)
+    largest = np.linalg.svd(R, compute_uv=False)[0]
+    tolerance = rtol
+    while tolerance >= 1e-13:
+        kept = _greedy_order(R, tolerance * largest)
+        if len(kept) == rank:
+            return kept
+        tolerance /= 10.0
+    _, _, pivots = qr(columns, mode="economic", pivoting=True)
+    return sorted(int(i) for i in pivots[:rank])
 
 
 def base_parameters(robot: SerialRobot, measure: str = "pose", n_poses: int = 200,
@@ -181,9 +195,11 @@ def base_parameters(robot: SerialRobot, measure: str = "pose", n_poses: int = 20
     norms = np.linalg.norm(stacked, axis=0)
     live = norms > RANK_RTOL * norms.max()          # others do not move what is measured
     unit = np.where(live, stacked / np.where(live, norms, 1.0), 0.0)
-    kept = [i for i in _preference_order(unit, SVD_RANK_RTOL) if live[i]]
     sv_all = np.linalg.svd(unit[:, live], compute_uv=False)
     full_rank = int(np.sum(sv_all > SVD_RANK_RTOL * sv_all[0]))
+    live_ids = np.flatnonzero(live)
+    kept = [int(live_ids[i]) for i in _preference_order(unit[:, live], full_rank,
+                                                          SVD_RANK_RTOL)]
     names = robot.error_names
     basis = unit[:, kept]
     dependencies = []
