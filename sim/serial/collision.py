@@ -22,8 +22,12 @@ from sim.serial.spec import SerialChain
 log = logging.getLogger(__name__)
 
 
-def _urdf_for_mujoco(path: Path) -> str:
-    """The URDF text with ``package://`` meshes made absolute and MuJoCo compiler options."""
+def _urdf_for_mujoco(path: Path, geometry: bool = True) -> str:
+    """The URDF text for MuJoCo: ``package://`` meshes made absolute, compiler options.
+
+    ``geometry=False`` keeps the kinematics only: visuals and collisions dropped and every
+    link given a unit inertia (files whose meshes or inertias MuJoCo refuses).
+    """
     text = path.read_text()
 
     def resolve(match: re.Match[str]) -> str:
@@ -35,7 +39,13 @@ def _urdf_for_mujoco(path: Path) -> str:
                 return str(parent / package / rest)
         return match.group(0)
 
-    text = re.sub(r"package://([^/\"']+)/([^\"']+)", resolve, text)
+    if geometry:
+        text = re.sub(r"package:/+([^/\"']+)/([^\"']+)", resolve, text)
+    else:
+        text = re.sub(r"<(visual|collision|inertial)\b.*?</\1>", "", text, flags=re.S)
+        text = re.sub(r"<link([^>]*?)/>", r"<link\1></link>", text)
+        text = re.sub(r"(<link[^>]*>)", r'\1<inertial><mass value="1"/><inertia ixx="0.01" '
+                      r'iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>', text)
     options = ('<mujoco><compiler fusestatic="false" discardvisual="true" strippath="false"/>'
                "</mujoco>")
     return re.sub(r"(<robot[^>]*>)", r"\1" + options, text, count=1)

@@ -11,6 +11,7 @@ robot's self-collisions.
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import mujoco
@@ -19,6 +20,8 @@ import numpy as np
 from sim.serial.mjcf_chain import quat_matrix
 from sim.serial.robot import SerialRobot
 from sim.serial.spec import transform, z_to
+
+log = logging.getLogger(__name__)
 
 TOOL_SITE = "posecal_true_tool"
 
@@ -48,12 +51,28 @@ def _quat(rotation: np.ndarray) -> np.ndarray:
     return out
 
 
-def _spec_of(path: Path) -> mujoco.MjSpec:
+def _spec_of(path: Path, geometry: bool = True) -> mujoco.MjSpec:
     if path.suffix.lower() == ".urdf":
         from sim.serial.collision import _urdf_for_mujoco
 
-        return mujoco.MjSpec.from_string(_urdf_for_mujoco(path))
+        return mujoco.MjSpec.from_string(_urdf_for_mujoco(path, geometry))
     return mujoco.MjSpec.from_file(str(path))
+
+
+def _compiled_spec(path: Path) -> tuple[mujoco.MjSpec, mujoco.MjModel]:
+    """The file's spec and its compiled model.
+
+    For a URDF whose meshes or inertias MuJoCo refuses (unsupported mesh formats, inertias
+    that break the triangle rule), the kinematics only.
+    """
+    try:
+        return _spec_of(path), _spec_of(path).compile()
+    except ValueError:
+        if path.suffix.lower() != ".urdf":
+            raise
+        log.info("%s: MuJoCo refuses its geometry; the true model keeps the kinematics only",
+                 path.name)
+        return _spec_of(path, geometry=False), _spec_of(path, geometry=False).compile()
 
 
 def true_mujoco_model(robot: SerialRobot, errors: np.ndarray) -> mujoco.MjModel:
@@ -70,8 +89,7 @@ def true_mujoco_model(robot: SerialRobot, errors: np.ndarray) -> mujoco.MjModel:
     """
     chain = robot.chain
     path = Path(chain.source)
-    nominal = _spec_of(path).compile()
-    spec = _spec_of(path)
+    spec, nominal = _compiled_spec(path)
     data = mujoco.MjData(nominal)
     data.qpos[:] = nominal.qpos0
     mujoco.mj_kinematics(nominal, data)
