@@ -433,3 +433,20 @@ def test_other_example_robots_have_textbook_counts(relative, base, tool):
     for measure in ("pose", "position"):
         model = base_parameters(robot, measure)
         assert model.rank == model.full_rank == expected_count(robot, measure)
+
+
+def test_mujoco_truth_falls_back_to_kinematics_when_mujoco_refuses_the_geometry(arm_files):
+    from sim.serial.collision import self_collision
+    from sim.serial.mujoco_truth import mujoco_tool_poses, true_mujoco_model
+
+    text = ARM_URDF.replace('<link name="b"/>', '<link name="b"><collision><geometry><mesh '
+                            'filename="package://nowhere/b.dae"/></geometry></collision>'
+                            '</link>')
+    path = arm_files / "meshy.urdf"
+    path.write_text(text)
+    robot = load_robot(path, "base", "tcp")
+    assert self_collision(path, robot.chain) is None          # logged, not checked
+    errors = np.random.default_rng(3).normal(0, 1e-3, robot.n_errors)
+    q = robot.sample_joints(5, np.random.default_rng(4))
+    np.testing.assert_allclose(mujoco_tool_poses(true_mujoco_model(robot, errors), robot, q),
+                               robot.forward(q, errors), atol=1e-9)
