@@ -89,6 +89,11 @@ def load_urdf(path: str | Path, base: str, tool: str) -> SerialChain:
         if jtype not in _KINDS:
             raise ValueError(f"{path}: joint {name!r} has type {jtype!r}; serial chains take "
                              "revolute, continuous, prismatic or fixed joints")
+        mimic = joint.find("mimic")
+        if mimic is not None and _KINDS[jtype] is not None:
+            log.warning("%s: joint %r mimics %r; here it is an independent joint with its own "
+                        "reading (choose a tool frame before it for the arm alone)", path.name,
+                        name, mimic.get("joint"))
         origin = joint.find("origin")
         before = transform(_vector(origin, "xyz", "0 0 0"),
                            rpy_matrix(_vector(origin, "rpy", "0 0 0")))
