@@ -67,3 +67,24 @@ def test_no_module_over_400_lines():
                                                    *(ROOT / "study").rglob("*.py")]
             if (n := len(p.read_text().splitlines())) > 400}
     assert long == {}
+
+
+def test_choices_match_the_registries():
+    """study.choices holds the names the parsers offer; the machinery must agree."""
+    from study import choices
+    from study.bench import BENCHMARKS
+    from study.identification.conventions import PRESETS
+
+    assert tuple(BENCHMARKS) == choices.BENCHMARK_NAMES
+    assert tuple(PRESETS) == choices.CONVENTION_PRESETS
+    assert choices.DEFAULT_PRESET in PRESETS and choices.DEFAULT_OBJECTIVE in choices.OBJECTIVES
+
+
+def test_the_command_line_parser_imports_no_machinery():
+    """``python -m study --help`` stays fast: no scipy, pandas, MuJoCo or gymnasium."""
+    code = ("import sys, study.cli\nstudy.cli.build_parser()\n"
+            "heavy = [m for m in ('scipy', 'pandas', 'mujoco', 'gymnasium', 'study.calibration',"
+            " 'study.experiments', 'study.env') if m in sys.modules]\nprint(heavy)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == "[]"

@@ -45,6 +45,9 @@ from sim.parameters import DEG, CalibrationModel, Parameters, expected_deviation
 from sim.threads import limit_blas_threads
 from study.calibration.residuals import Rms, model_errors, residual_functions, rms_of
 from study.calibration.uncertainty import NOISE_GROUPS, component_noise, sandwich_covariance
+from study.choices import DEFAULT_OBJECTIVE as DEFAULT_OBJECTIVE
+from study.choices import OBJECTIVES as OBJECTIVES
+from study.choices import PAPER_OBJECTIVE as PAPER_OBJECTIVE
 from study.identification.identifiability import SVD_RANK_RTOL, normalise_columns
 
 log = logging.getLogger(__name__)
@@ -71,12 +74,8 @@ DEFAULT_SIGMA = (0.2, 0.3)
 #: Row sigmas of the unweighted objective: 1 m for translation, 1 rad for rotation (mm, deg),
 #: i.e. the plain sum of squares in metres and radians.
 UNWEIGHTED_SIGMA = (1000.0, float(np.degrees(1.0)))
-OBJECTIVES: tuple[str, ...] = ("weighted", "unweighted")
-#: The objective of :func:`calibrate` unless told otherwise (statistically efficient; its
-#: standard deviations are the ones ``bench zscores`` checks).
-DEFAULT_OBJECTIVE = "weighted"
-#: The paper's objective (eq. 7), used by ``reproduce`` to reproduce its tables.
-PAPER_OBJECTIVE = "unweighted"
+# OBJECTIVES, DEFAULT_OBJECTIVE (statistically efficient; its standard deviations are the
+# ones ``bench zscores`` checks) and PAPER_OBJECTIVE (the paper's eq. 7): study.choices
 #: Condition number (unit-norm columns) above which the start is reported ill-conditioned.
 ILL_CONDITIONED = 1e8
 

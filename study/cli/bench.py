@@ -12,12 +12,12 @@ from study.cli.common import Subparsers
 
 def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
-    from study.bench import BENCHMARKS
+    from study.choices import BENCHMARK_NAMES
 
     p = sub.add_parser("bench", help="speed benchmarks (medians, ratio to a reference)",
                        description="Time a part of the harness against a plain reference "
                                    "measured in the same run.")
-    p.add_argument("target", choices=sorted(BENCHMARKS), help="what to benchmark")
+    p.add_argument("target", choices=sorted(BENCHMARK_NAMES), help="what to benchmark")
     p.add_argument("--repeats", type=int, default=21, help="timed repeats (median is shown)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)

@@ -17,7 +17,7 @@ from study.cli.common import (
 
 def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
-    from study.calibration import DEFAULT_OBJECTIVE
+    from study.choices import DEFAULT_OBJECTIVE
 
     p = sub.add_parser("calibrate", help="calibrate, verify and (simulated data) compare "
                                          "with the truth",

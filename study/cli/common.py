@@ -53,7 +53,7 @@ def add_force(parser: argparse.ArgumentParser) -> None:
 
 def add_objective_argument(parser: argparse.ArgumentParser, default: str) -> None:
     """``--objective weighted|unweighted`` (see study.calibration.fit)."""
-    from study.calibration import OBJECTIVES
+    from study.choices import OBJECTIVES
 
     parser.add_argument("--objective", choices=OBJECTIVES, default=default,
                         help="calibration objective: weighted (noise-weighted least squares) | "

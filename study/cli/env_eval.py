@@ -16,8 +16,7 @@ from study.cli.robot_args import add_robot_arguments, robot_from_args
 
 def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
-    from study.identification.conventions import add_arguments as add_convention_arguments
-    from study.identification.indices import CRITERIA
+    from study.choices import CRITERIA, add_convention_arguments
 
     p = sub.add_parser("env-eval", help="compare policies in a gym env on the same episodes",
                        description="Play an environment with baseline policies (random, "

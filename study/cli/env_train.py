@@ -10,8 +10,7 @@ from study.cli.common import ENV_IDS, Subparsers, UsageError, add_force
 
 def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
-    from study.env.training import ALGORITHMS
-    from study.identification.indices import CRITERIA
+    from study.choices import ALGORITHMS, CRITERIA
 
     p = sub.add_parser("env-train", help="train an agent on a gym env (optional rl extra)",
                        description="Train MaskablePPO (discrete envs), PPO or SAC with "

@@ -16,9 +16,7 @@ from study.cli.robot_args import add_robot_arguments, robot_from_args
 
 def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
-    from study.calibration import DEFAULT_OBJECTIVE
-    from study.experiments.trials import CASES
-    from study.identification.conventions import add_arguments as add_convention_arguments
+    from study.choices import CASES, DEFAULT_OBJECTIVE, add_convention_arguments
 
     p = sub.add_parser("montecarlo", help="repeat the protocol over many robots, with "
                                           "statistics (parallel, Dask, resumable)",

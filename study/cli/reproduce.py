@@ -21,8 +21,7 @@ from study.cli.common import (
 
 def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
-    from study.calibration import PAPER_OBJECTIVE
-    from study.identification.conventions import add_arguments as add_convention_arguments
+    from study.choices import PAPER_OBJECTIVE, add_convention_arguments
 
     p = sub.add_parser("reproduce", help="the paper's whole study on the simulated robot "
                                          "(the main job)",

@@ -23,9 +23,7 @@ if TYPE_CHECKING:
 
 def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
-    from study.identification.conventions import add_arguments as add_convention_arguments
-    from study.identification.indices import CRITERIA
-    from study.selection import SEARCHES
+    from study.choices import CRITERIA, SEARCHES, add_convention_arguments
 
     p = sub.add_parser(
         "select", help="choose calibration poses by an observability index",

@@ -12,9 +12,9 @@ from typing import Any
 import gymnasium as gym
 
 from sim.errors import PosecalError
+from study.choices import ALGORITHMS as ALGORITHMS
 
 #: The algorithms ``env-train --algo`` knows.
-ALGORITHMS: tuple[str, ...] = ("maskable-ppo", "ppo", "sac")
 
 
 class MissingExtraError(PosecalError, ImportError):

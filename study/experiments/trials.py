@@ -22,13 +22,13 @@ import pandas as pd
 
 from sim.errors import RankDeficientError
 from study.calibration import DEFAULT_OBJECTIVE
+from study.choices import CASES as CASES
 from study.identification.conventions import Conventions, get_conventions
 from study.selection import check_search
 
 #: A selection rule: ``rule(blocks (n, 6, p), k, rng) -> k pose positions``.
 SelectionRule = Callable[[np.ndarray, int, np.random.Generator], Iterable[int]]
 
-CASES = {"15of20": (20, 15), "50of100": (100, 50)}
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,8 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from sim.parameters import CalibrationModel, Parameters
+from study.choices import DEFAULT_PRESET as DEFAULT_PRESET
+from study.choices import add_convention_arguments
 from study.identification.indices import SPECTRA
 from study.identification.jacobian import (
     COLUMN_SCALINGS,
@@ -122,7 +124,6 @@ PRESETS: dict[str, Conventions] = {
     "weighted": Conventions("m", "gram", "noise", "expected"),
 }
 #: The preset every command uses unless told otherwise.
-DEFAULT_PRESET = "paper"
 
 
 def get_conventions(preset: str | Conventions = DEFAULT_PRESET, **overrides: str | None,
@@ -159,22 +160,8 @@ def parse_presets(text: str) -> list[Conventions]:
     return [get_conventions(name) for name in names]
 
 
-def add_arguments(parser: argparse.ArgumentParser, several: bool = False) -> None:
-    """The same four options plus ``--conventions`` on every command that computes indices."""
-    parser.add_argument(
-        "--conventions", default=DEFAULT_PRESET, metavar="PRESET" + (",..." if several else ""),
-        help=("comma-separated presets, each evaluated on the same trials: "
-              if several else "preset: ") + f"{'|'.join(PRESETS)} (default: %(default)s; "
-        "paper = m, gram, none, none; raw = mm, singular, none, none; weighted = m, gram, "
-        "noise, expected)")
-    parser.add_argument("--length-unit", choices=LENGTH_UNITS,
-                        help="override the preset's unit of lengths in the blocks")
-    parser.add_argument("--spectrum", choices=SPECTRA,
-                        help="override the preset's spectrum: singular (of J) | gram (of JᵀJ)")
-    parser.add_argument("--row-weighting", choices=ROW_WEIGHTINGS,
-                        help="override the preset's row weighting")
-    parser.add_argument("--column-scaling", choices=COLUMN_SCALINGS,
-                        help="override the preset's column scaling")
+#: The CLI options (``--conventions`` and the four overrides), defined with the names.
+add_arguments = add_convention_arguments
 
 
 def from_arguments(args: argparse.Namespace) -> list[Conventions]:

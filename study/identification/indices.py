@@ -27,8 +27,9 @@ from __future__ import annotations
 
 import numpy as np
 
-CRITERIA: tuple[str, ...] = ("O1", "O2", "O3", "O4", "O5")
-SPECTRA: tuple[str, ...] = ("singular", "gram")
+from study.choices import CRITERIA as CRITERIA
+from study.choices import SPECTRA as SPECTRA
+
 #: Relative tolerance on singular values for the rank (see the module docstring).
 GRAM_RANK_RTOL = 1e-6
 

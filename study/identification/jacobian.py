@@ -36,12 +36,12 @@ from sim.parameters import (
     get_model,
 )
 from sim.transforms import rotation_log
+from study.choices import COLUMN_SCALINGS as COLUMN_SCALINGS
+from study.choices import LENGTH_UNITS as LENGTH_UNITS
+from study.choices import ROW_WEIGHTINGS as ROW_WEIGHTINGS
 
-LENGTH_UNITS: tuple[str, ...] = ("mm", "m")
 #: Millimetres per length unit.
 MM_PER_UNIT = {"mm": 1.0, "m": 1000.0}
-ROW_WEIGHTINGS: tuple[str, ...] = ("none", "noise")
-COLUMN_SCALINGS: tuple[str, ...] = ("none", "unit", "expected")
 
 #: Default tracker noise for row weighting: std of the fitted marker-body pose of a
 #: Polaris-like camera with three markers (translation mm, rotation deg).

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from study.choices import SEARCHES as SEARCHES
 from study.selection.core import Problem, SelectionResult
 from study.selection.elimination import elimination
 from study.selection.exact import exact
@@ -21,8 +22,6 @@ from study.selection.random_search import random_search
 from study.selection.relaxation import BOUNDED_CRITERIA, relaxation_bound
 
 #: Every search :func:`run_search` knows, in the order reports list them.
-SEARCHES: tuple[str, ...] = ("elimination", "random", "exhaustive", "greedy", "exchange",
-                             "exact")
 
 
 def check_search(search: str) -> str:
