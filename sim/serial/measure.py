@@ -45,6 +45,10 @@ class ErrorBudget:
     placement_length_mm: float = 1.0
     placement_angle_deg: float = 0.1
 
+    def std_of(self, is_length: np.ndarray) -> np.ndarray:
+        """The joint frames' std for parameters marked as lengths (m) or angles (rad)."""
+        return np.where(is_length, self.length_mm / MM, np.radians(self.angle_deg))
+
     def sample(self, robot: SerialRobot, rng: np.random.Generator) -> np.ndarray:
         """True frame errors ``(6 (J + 1),)`` (m, rad) for the measured chain ``robot``."""
         n = robot.n_errors

@@ -32,6 +32,17 @@ from study.identification.identifiability import SVD_RANK_RTOL
 from study.identification.serial_model import SerialModel
 
 
+def pose_rms(errors: np.ndarray) -> tuple[float, float]:
+    """RMS translation (mm) and rotation (deg) of 6-D errors ``(n, 6)`` (m, rad).
+
+    With 3-column errors (positions) the rotation is NaN.
+    """
+    t = float(np.sqrt(np.mean(np.sum(errors[:, :3] ** 2, axis=1)))) * 1000.0
+    r = (float(np.degrees(np.sqrt(np.mean(np.sum(errors[:, 3:] ** 2, axis=1)))))
+         if errors.shape[1] == 6 else float("nan"))
+    return t, r
+
+
 @dataclass(frozen=True)
 class SerialCalibration:
     """What :func:`calibrate_serial` found.

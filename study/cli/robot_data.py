@@ -73,7 +73,7 @@ def calibrate_serial_dataset(args: argparse.Namespace) -> int:
     """Calibrate the base parameters on a serial data set; verify; compare with the truth."""
     from sim.serial.dataset import read_poses
     from sim.transforms import pose_error
-    from study.calibration.serial_fit import calibrate_serial
+    from study.calibration.serial_fit import calibrate_serial, pose_rms
     from study.experiments.serial_trials import measured_setup
 
     folder = Path(args.dataset)
@@ -102,24 +102,23 @@ def calibrate_serial_dataset(args: argparse.Namespace) -> int:
                         "unit": "m" if length else "rad"}
                        for n, v, s, length in zip(model.names, fit.x, fit.std,
                                                   seen.is_length[model.kept], strict=True)],
-        "final_translation_mm": _rms_mm(pose_error(seen.forward(q, fit.errors),
-                                                   measured)[:, :3])}
+        "final_translation_mm": pose_rms(pose_error(seen.forward(q, fit.errors),
+                                                   measured)[:, :3])[0]}
     ver_path = folder / "verification.csv"
     if ver_path.exists():
         q_ver, m_ver = read_poses(seen, ver_path)
         if q_ver.shape[0]:
-            report["verification_translation_mm"] = _rms_mm(pose_error(
-                seen.forward(q_ver, fit.errors), m_ver)[:, :3])
+            report["verification_translation_mm"] = pose_rms(pose_error(
+                seen.forward(q_ver, fit.errors), m_ver)[:, :3])[0]
     truth_path = folder / "truth.json"
     if truth_path.exists():
         truth = json.loads(truth_path.read_text())
         errors, true_base = np.array(truth["errors"]), np.array(truth["base_values"])
         grid = seen.sample_joints(256, np.random.default_rng(0))
         gap = pose_error(seen.forward(grid, fit.errors), seen.forward(grid, errors))
-        report["true_translation_mm"] = _rms_mm(gap[:, :3])
+        report["true_translation_mm"], true_deg = pose_rms(gap)
         if rows == 6:
-            report["true_rotation_deg"] = float(np.degrees(np.sqrt(np.mean(np.sum(
-                gap[:, 3:] ** 2, axis=1)))))
+            report["true_rotation_deg"] = true_deg
         z = (fit.x - true_base) / fit.std
         report["recovery_mean_z2"] = float(np.mean(z**2))
     if args.json:
@@ -135,7 +134,3 @@ def calibrate_serial_dataset(args: argparse.Namespace) -> int:
         if key in report:
             print(f"  {key}: {report[key]:.4g}")
     return 0
-
-
-def _rms_mm(errors_m: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(np.sum(errors_m**2, axis=1)))) * MM

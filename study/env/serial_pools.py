@@ -15,8 +15,6 @@ import numpy as np
 from sim.scenarios import Scenario
 from study.identification.conventions import Conventions
 
-MM = 1000.0
-
 
 class SerialPools:
     """Draws pools of a serial robot and scores calibrations of chosen poses.
@@ -61,9 +59,7 @@ class SerialPools:
         """The error budget's std per base parameter (m, rad): the ``expected`` scaling."""
         from sim.serial.measure import ErrorBudget
 
-        length = self.seen.is_length[self.model.kept]
-        return np.where(length, ErrorBudget().length_mm / MM,
-                        np.radians(ErrorBudget().angle_deg))
+        return ErrorBudget().std_of(self.seen.is_length[self.model.kept])
 
     def new_robot(self, scenario: Scenario, rng: np.random.Generator) -> None:
         """Draw the episode's true robot."""
@@ -109,7 +105,7 @@ class SerialPools:
         from sim.errors import RankDeficientError
         from sim.serial.measure import collect_serial
         from sim.transforms import pose_error
-        from study.calibration.serial_fit import calibrate_serial
+        from study.calibration.serial_fit import calibrate_serial, pose_rms
 
         ids = sorted(chosen)
         try:
@@ -120,15 +116,12 @@ class SerialPools:
         grid = self.seen.sample_joints(128, rng)
         true = pose_error(self.seen.forward(grid, fit.errors), self.seen.forward(grid,
                                                                                self.truth))
-        out = {"calibrated": True,
-               "true_translation_mm": float(np.sqrt(np.mean(np.sum(true[:, :3] ** 2, 1)))) * MM,
-               "true_rotation_deg": float(np.degrees(np.sqrt(np.mean(np.sum(true[:, 3:] ** 2,
-                                                                             1))))),
-               "verification_translation_mm": 0.0}
+        true_mm, true_deg = pose_rms(true)
+        out = {"calibrated": True, "true_translation_mm": true_mm,
+               "true_rotation_deg": true_deg, "verification_translation_mm": 0.0}
         if verification:
             ver = collect_serial(self.seen, self.truth, verification, self.scenario,
                                  self.measure, rng, collision=self.collision)
             gap = pose_error(self.seen.forward(ver.readings, fit.errors), ver.measured)
-            out["verification_translation_mm"] = float(np.sqrt(np.mean(np.sum(
-                gap[:, :3] ** 2, 1)))) * MM
+            out["verification_translation_mm"] = pose_rms(gap[:, :3])[0]
         return out

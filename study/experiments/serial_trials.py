@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -63,8 +63,8 @@ def measured_setup(robot: str, base: str, tool: str, tool_offset: tuple[float, f
 
 
 @dataclass(frozen=True)
-class SerialTrialSpec:
-    """What one serial-robot trial does (everything but its seed).
+class SerialStudy:
+    """What every serial-robot study shares: the robot, how it is measured, the scoring.
 
     Attributes
     ----------
@@ -75,9 +75,9 @@ class SerialTrialSpec:
     measure : {"pose", "position"}
     scenario : str
         Tracker and encoder models (``clean``: Gaussian tracker noise, no outliers).
-    pool, k, verification : int
-        Choose ``k`` of ``pool`` measured poses; independent verification poses.
-    criteria, searches, random_iterations, conventions
+    pool, verification : int
+        Measured poses to choose from; independent verification poses.
+    criteria, conventions
         As :class:`study.experiments.trials.TrialSpec`.
     accuracy_poses : int
         Random poses of the true-accuracy score.
@@ -95,15 +95,26 @@ class SerialTrialSpec:
     measure: str = "pose"
     scenario: str = "clean"
     pool: int = 100
-    k: int = 20
     verification: int = 50
     criteria: tuple[str, ...] = ("O1", "O2", "O3", "O4", "O5")
-    searches: tuple[str, ...] = ("elimination", "random")
-    random_iterations: int = 100
     conventions: tuple[Conventions, ...] = field(default_factory=lambda: (get_conventions(),))
     accuracy_poses: int = 256
     budget: ErrorBudget = field(default_factory=ErrorBudget)
     self_collision: bool = True
+
+
+@dataclass(frozen=True)
+class SerialTrialSpec(SerialStudy):
+    """What one serial-robot trial does (everything but its seed).
+
+    Besides :class:`SerialStudy`'s settings: choose ``k`` of ``pool`` poses with every
+    criterion x search (``searches``, ``random_iterations`` as
+    :class:`study.experiments.trials.TrialSpec`).
+    """
+
+    k: int = 20
+    searches: tuple[str, ...] = ("elimination", "random")
+    random_iterations: int = 100
 
     def check(self) -> None:
         """Raise a one-line error for impossible settings (and load the robot once)."""
@@ -133,26 +144,18 @@ class SerialTrialSpec:
         return run_serial_trial(trial, seed, self)
 
 
-def _rms(errors: np.ndarray) -> tuple[float, float]:
-    """RMS translation (mm) and rotation (deg) of 6-D errors (m, rad)."""
-    t = float(np.sqrt(np.mean(np.sum(errors[:, :3] ** 2, axis=1)))) * MM
-    r = float(np.degrees(np.sqrt(np.mean(np.sum(errors[:, 3:] ** 2, axis=1))))) \
-        if errors.shape[1] == 6 else float("nan")
-    return t, r
-
-
 class SerialWorld:
     """One trial's true robot, pool, verification poses and accuracy grid; scores subsets.
 
     Parameters
     ----------
-    spec : SerialTrialSpec or SerialSweepSpec
+    spec : SerialStudy
         Robot, measurement, scenario, pool and verification sizes, budget.
     rng : numpy.random.Generator
         Draws the robot, the poses and the noise (in that order).
     """
 
-    def __init__(self, spec: Any, rng: np.random.Generator) -> None:
+    def __init__(self, spec: SerialStudy, rng: np.random.Generator) -> None:
         from sim.scenarios import get_scenario
         from sim.serial.measure import collect_serial
         from study.calibration.serial_fit import calibrate_serial
@@ -171,8 +174,7 @@ class SerialWorld:
         self.true_base = calibrate_serial(self.model, self.grid, self.true_grid).x  # exact
         self.length = self.seen.is_length[self.model.kept]
         self.rows = 6 if spec.measure == "pose" else 3
-        self.expected = np.where(self.length, spec.budget.length_mm / MM,
-                                 np.radians(spec.budget.angle_deg))
+        self.expected = spec.budget.std_of(self.length)
         self._cache: dict[tuple[int, ...], dict[str, Any]] = {}
 
     def blocks(self, conventions: Conventions) -> np.ndarray:
@@ -182,7 +184,7 @@ class SerialWorld:
     def evaluate(self, ids: Iterable[int]) -> dict[str, Any]:
         """Calibrate on pool positions ``ids`` and score it (cached per subset)."""
         from sim.transforms import pose_error
-        from study.calibration.serial_fit import calibrate_serial
+        from study.calibration.serial_fit import calibrate_serial, pose_rms
 
         key = tuple(sorted(int(i) for i in ids))
         if key in self._cache:
@@ -200,9 +202,9 @@ class SerialWorld:
                          self.verification.measured)
         true = pose_error(seen.forward(self.grid, fit.errors), self.true_grid)
         recovery = fit.x - self.true_base
-        f_t, f_r = _rms(final[:, :self.rows])
-        v_t, v_r = _rms(ver[:, :self.rows])
-        t_t, t_r = _rms(true)
+        f_t, f_r = pose_rms(final[:, :self.rows])
+        v_t, v_r = pose_rms(ver[:, :self.rows])
+        t_t, t_r = pose_rms(true)
         angles = ~self.length
         self._cache[key] = {
             "identifiable": True, "converged": fit.converged, "final_translation_mm": f_t,
@@ -260,37 +262,24 @@ def run_serial_trial(trial: int, entropy: int, spec: SerialTrialSpec) -> list[di
 
 
 @dataclass(frozen=True)
-class SerialSweepSpec:
+class SerialSweepSpec(SerialStudy):
     """A k-sweep trial on a serial robot: true accuracy against the number of poses.
 
     As :class:`study.experiments.trials.SweepSpec`: from one pool, nested subsets for every
     ``k`` in ``ks``, a random order and each criterion's elimination order; each subset
-    calibrated and scored. The other attributes are those of :class:`SerialTrialSpec`.
+    calibrated and scored. The other settings are :class:`SerialStudy`'s.
     """
 
-    robot: str
-    base: str
-    tool: str
-    tool_offset: tuple[float, float, float] | None = None
-    measure: str = "pose"
-    scenario: str = "clean"
     pool: int = 200
     ks: tuple[int, ...] = (6, 8, 10, 15, 20, 30, 50, 75, 100)
-    verification: int = 50
-    criteria: tuple[str, ...] = ("O1", "O2", "O3", "O4", "O5")
-    conventions: tuple[Conventions, ...] = field(default_factory=lambda: (get_conventions(),))
-    accuracy_poses: int = 256
-    budget: ErrorBudget = field(default_factory=ErrorBudget)
-    self_collision: bool = True
 
     def check(self) -> None:
         """Raise a one-line error for impossible settings."""
         if not self.ks or min(self.ks) < 1 or max(self.ks) > self.pool:
             raise ValueError(f"every k must be between 1 and the pool size {self.pool}, got "
                              f"{list(self.ks)}")
-        SerialTrialSpec(self.robot, self.base, self.tool, self.tool_offset, self.measure,
-                        self.scenario, self.pool, min(self.ks), self.verification,
-                        self.criteria, ("elimination",), conventions=self.conventions).check()
+        shared = {f.name: getattr(self, f.name) for f in fields(SerialStudy)}
+        SerialTrialSpec(**shared, k=min(self.ks), searches=("elimination",)).check()
 
     def run(self, trial: int, seed: int) -> list[dict[str, Any]]:
         """Rows (trial, k, method, criterion, errors) of one sweep trial."""
