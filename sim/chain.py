@@ -46,6 +46,18 @@ _DIAG = [0, 1, 2, 3]
 _EYE = np.eye(4)
 
 
+def _rotation_entries(slots: list[int], axes: list[int]) -> tuple[np.ndarray, ...]:
+    """Flat indices into ``(slots, 4, 4)`` of the rotations about ``axes`` in ``slots``.
+
+    Returns the ``(i, i)`` and ``(j, j)`` entries (cos), ``(j, i)`` (sin) and ``(i, j)``
+    (-sin) of each rotation, ``(i, j)`` its plane.
+    """
+    planes = np.array([_ROT_PLANE[a] for a in axes], dtype=int).reshape(-1, 2)
+    base = 16 * np.asarray(slots, dtype=int)
+    i, j = planes[:, 0], planes[:, 1]
+    return base + 5 * i, base + 5 * j, base + 4 * j + i, base + 4 * i + j
+
+
 class CompiledChain:
     """A chain of elementary ops ready for batched evaluation.
 
@@ -82,6 +94,7 @@ class CompiledChain:
         self._param_run = np.array([run_of[k] for k in self.param_ops], dtype=int)
         self._param_axis = np.array([ops[k].axis for k in self.param_ops], dtype=int)
         self.rotary = np.array([ops[k].kind == ROT for k in self.param_ops])
+        self._rotary_ops = np.flatnonzero(self.rotary)
         self.coef = self.param_coef[self.param_ops]               # (K, n_params)
         self._fixed = [(k, op.matrix) for k, op in enumerate(ops) if op.kind == FIXED]
         self._rot_by_axis = [[k for k in range(n) if ops[k].kind == ROT and ops[k].axis == a
@@ -93,26 +106,73 @@ class CompiledChain:
                             and ops[k].axis == a] for a in range(3)]
         self._joint_trans = [[s for s, k in enumerate(joints) if ops[k].kind == TRANS
                               and ops[k].axis == a] for a in range(3)]
-        self._cached: tuple[bytes, tuple[np.ndarray, np.ndarray, list[np.ndarray]]] | None = None
+        # constant matrices written by flat index into (n + 1, 4, 4): identity and fixed
+        # ops prefilled, the last slot an identity that pads the runs to one length
+        self._template = np.tile(_EYE, (n + 1, 1, 1))
+        for k, matrix in self._fixed:
+            self._template[k] = matrix
+        self.fixed_ops = np.array([k for k, _ in self._fixed], dtype=int)
+        rot = [k for a in range(3) for k in self._rot_by_axis[a]]
+        self._rot_ops = np.array(rot, dtype=int)
+        self._rot_entries = _rotation_entries(rot, [ops[k].axis for k in rot])
+        trans = [k for a in range(3) for k in self._trans_by_axis[a]]
+        self._trans_ops = np.array(trans, dtype=int)
+        self._trans_at = np.array([16 * k + 4 * ops[k].axis + 3 for k in trans], dtype=int)
+        # runs padded with the identity slot, multiplied in one batched product per position
+        self._run_len = max(len(run) for run in self.runs)
+        self._pad = np.full((len(self.runs), self._run_len), n, dtype=int)
+        position = {}
+        for r, run in enumerate(self.runs):
+            self._pad[r, :len(run)] = run
+            position.update({k: (r, m) for m, k in enumerate(run)})
+        position.update({k: (r, self._run_len) for r, k in enumerate(self.joint_ops)})
+        self._param_slot = tuple(np.array([position[k][i] for k in self.param_ops], dtype=int)
+                                 for i in (0, 1))
+        self._joint_template = np.tile(_EYE, (len(joints), 1, 1))
+        jrot = [s for a in range(3) for s in self._joint_rot[a]]
+        self._joint_rot_slots = np.array(jrot, dtype=int)
+        self._joint_rot_entries = _rotation_entries(jrot, [ops[joints[s]].axis for s in jrot])
+        jtrans = [s for a in range(3) for s in self._joint_trans[a]]
+        self._joint_trans_slots = np.array(jtrans, dtype=int)
+        self._joint_trans_at = np.array([16 * s + 4 * ops[joints[s]].axis + 3 for s in jtrans],
+                                        dtype=int)
+        self._cached: tuple[bytes, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
 
     def _constant_matrices(self, values: np.ndarray) -> np.ndarray:
-        """4x4 matrices of every op from its value; joint ops' entries are unused."""
-        mats = np.zeros((len(self.ops), 4, 4))
-        mats[:, _DIAG, _DIAG] = 1.0
-        for a, (i, j) in enumerate(_ROT_PLANE):
-            ks = self._rot_by_axis[a]
-            if ks:
-                c, s = np.cos(values[ks]), np.sin(values[ks])
-                mats[ks, i, i], mats[ks, i, j] = c, -s
-                mats[ks, j, i], mats[ks, j, j] = s, c
-            if self._trans_by_axis[a]:
-                mats[self._trans_by_axis[a], a, 3] = values[self._trans_by_axis[a]]
-        for k, matrix in self._fixed:
-            mats[k] = matrix
+        """4x4 matrices ``(..., n_ops + 1, 4, 4)`` of every op from values ``(..., n_ops)``.
+
+        Joint ops' entries are unused (identity); the last slot is an identity.
+        """
+        lead = values.shape[:-1]
+        mats = np.broadcast_to(self._template, (*lead, *self._template.shape)).copy()
+        flat = mats.reshape(*lead, -1)
+        if self._rot_ops.size:
+            angle = values[..., self._rot_ops]
+            c, s = np.cos(angle), np.sin(angle)
+            cos_a, cos_b, sin_up, sin_down = self._rot_entries
+            flat[..., cos_a] = c
+            flat[..., cos_b] = c
+            flat[..., sin_up] = s
+            flat[..., sin_down] = -s
+        if self._trans_ops.size:
+            flat[..., self._trans_at] = values[..., self._trans_ops]
         return mats
 
-    def _constant_part(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
-        """Op values, partial-product columns ``(K, 4, 2)`` and run products, for ``p``.
+    def _run_prefixes(self, mats: np.ndarray) -> np.ndarray:
+        """Prefix products ``(..., runs, run_len + 1, 4, 4)`` of each run's ops.
+
+        ``[..., r, m]`` is the product of run ``r``'s first ``m`` ops; ``[..., r, -1]`` the
+        whole run (the padding is the identity).
+        """
+        padded = mats[..., self._pad, :, :]                       # (..., R, L, 4, 4)
+        prefix = np.empty((*padded.shape[:-3], self._run_len + 1, 4, 4))
+        prefix[..., 0, :, :] = _EYE
+        for m in range(self._run_len):
+            prefix[..., m + 1, :, :] = prefix[..., m, :, :] @ padded[..., m, :, :]
+        return prefix
+
+    def _constant_part(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Op values, partial-product columns ``(K, 4, 2)`` and run products ``(R, 4, 4)``.
 
         Kept for the last ``p`` (the nominal parameters of identification blocks repeat).
         """
@@ -120,39 +180,31 @@ class CompiledChain:
         if self._cached is not None and self._cached[0] == key:
             return self._cached[1]
         scalar = self.const + self.param_coef @ p
-        mats = self._constant_matrices(scalar)
-        # before[k]: product of op k's run up to (not including) op k; a joint op's is the
-        # whole run before it
-        before = np.empty_like(mats)
-        run_products = []
-        for r, run in enumerate(self.runs):
-            acc = _EYE
-            for k in run:
-                before[k] = acc
-                acc = acc @ mats[k]
-            if r < len(self.joint_ops):
-                before[self.joint_ops[r]] = acc
-            run_products.append(acc)
-        # axis and origin columns of every parametered op's partial product
-        local = before[self.param_ops]                              # (K, 4, 4)
+        prefix = self._run_prefixes(self._constant_matrices(scalar))
+        # axis and origin columns of every parametered op's partial product (a joint op's
+        # partial product is the whole run before it)
+        local = prefix[self._param_slot]                           # (K, 4, 4)
         cols = np.stack([local[np.arange(local.shape[0]), :, self._param_axis],
                          local[:, :, 3]], axis=-1)                  # (K, 4, 2)
-        part = (scalar, cols, run_products)
+        part = (scalar, cols, prefix[:, -1])
         self._cached = (key, part)
         return part
 
     def _joint_matrices(self, values: np.ndarray) -> np.ndarray:
         """Batched matrices ``(n, J, 4, 4)`` of the joint ops from their values ``(n, J)``."""
-        m = np.zeros((*values.shape, 4, 4))
-        m[..., _DIAG, _DIAG] = 1.0
-        for a, (i, j) in enumerate(_ROT_PLANE):
-            slots = self._joint_rot[a]
-            if slots:
-                c, s = np.cos(values[:, slots]), np.sin(values[:, slots])
-                m[:, slots, i, i], m[:, slots, i, j] = c, -s
-                m[:, slots, j, i], m[:, slots, j, j] = s, c
-            if self._joint_trans[a]:
-                m[:, self._joint_trans[a], a, 3] = values[:, self._joint_trans[a]]
+        n = values.shape[0]
+        m = np.broadcast_to(self._joint_template, (n, *self._joint_template.shape)).copy()
+        flat = m.reshape(n, -1)
+        if self._joint_rot_slots.size:
+            angle = values[:, self._joint_rot_slots]
+            c, s = np.cos(angle), np.sin(angle)
+            cos_a, cos_b, sin_up, sin_down = self._joint_rot_entries
+            flat[:, cos_a] = c
+            flat[:, cos_b] = c
+            flat[:, sin_up] = s
+            flat[:, sin_down] = -s
+        if self._joint_trans_slots.size:
+            flat[:, self._joint_trans_at] = values[:, self._joint_trans_slots]
         return m
 
     def evaluate(self, q: np.ndarray, p: np.ndarray, jacobian: bool = False,
@@ -191,13 +243,47 @@ class CompiledChain:
         # axis and origin of every parametered op: anchor of its run @ its partial product
         got = anchors[:, self._param_run, :3, :] @ cols             # (n, K, 3, 2)
         axes, origins = got[..., 0], got[..., 1]
-        lever = end[:, None, :3, 3] - origins
-        lin = np.where(self.rotary[None, :, None], cross_rows(axes, lever), axes)
+        rot = self._rotary_ops
+        lin = axes.copy()
+        lin[:, rot] = cross_rows(axes[:, rot], end[:, None, :3, 3] - origins[:, rot])
         ang = axes * self.rotary[None, :, None]
         jac = np.empty((n, 6, self.coef.shape[1]))
         jac[:, :3] = lin.transpose(0, 2, 1) @ self.coef
         jac[:, 3:] = ang.transpose(0, 2, 1) @ self.coef
         return end, jac
+
+
+    def end_frames_many(self, q: np.ndarray, p: np.ndarray,
+                        fixed: np.ndarray | None = None) -> np.ndarray:
+        """End frames of ``B`` chains of this structure, each with its own values.
+
+        Parameters
+        ----------
+        q : ndarray, shape (B, n, n_joints)
+            Joint values per chain (rad).
+        p : ndarray, shape (B, n_params)
+            Parameters per chain (mm, rad).
+        fixed : ndarray, shape (B, F, 4, 4), optional
+            The fixed ops' matrices per chain, in op order (default: this chain's).
+
+        Returns
+        -------
+        ndarray, shape (B, n, 4, 4)
+            Same products as :meth:`evaluate` chain by chain, batched over the chains.
+        """
+        count, n = q.shape[:2]
+        scalar = self.const + p @ self.param_coef.T                 # (B, n_ops)
+        mats = self._constant_matrices(scalar)
+        if fixed is not None:
+            mats[:, self.fixed_ops] = fixed
+        runs = self._run_prefixes(mats)[:, :, -1]                    # (B, R, 4, 4)
+        values = scalar[:, None, self.joint_ops] + q @ self._joint_coef_t
+        joint_mats = self._joint_matrices(values.reshape(count * n, -1)).reshape(
+            count, n, len(self.joint_ops), 4, 4)
+        frame = np.broadcast_to(runs[:, None, 0], (count, n, 4, 4))
+        for r in range(len(self.joint_ops)):
+            frame = frame @ joint_mats[:, :, r] @ runs[:, None, r + 1]
+        return np.ascontiguousarray(frame)
 
 
 def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -51,12 +51,50 @@ R_FRAME5_TOOL = _rot(0, 90.0 * DEG)
 #: Constant DH/Hayati joint angles added to the encoder joints (rad).
 THETA_CONST = {"J1": -90.0 * DEG, "J2": 0.0, "J4": 90.0 * DEG, "J5": 0.0}
 
+#: The fixed op between the base translation and the base rotations.
+_BASE_FIXED = R_TRACKER_BASE @ R_BASE_FRAME0
+_EYE4 = np.eye(4)
+
 _ROT, _TRANS, _FIXED = ROT, TRANS, FIXED
 _Op = Op
 
 
 def _p(name: str, coef: float = 1.0) -> tuple[int, float]:
     return (CHAIN_INDEX[name], coef)
+
+
+def tilt_matrix(axis_tilt: tuple[float, float]) -> np.ndarray:
+    """``Rx(tx) Ry(ty)`` (4 x 4): the frame a tilted joint axis turns in (rad)."""
+    return _rot(0, axis_tilt[0]) @ _rot(1, axis_tilt[1])
+
+
+def tilted_fixed_matrices(j1_tilts: np.ndarray, j4_tilts: np.ndarray) -> np.ndarray:
+    """The fixed ops' matrices of ``build_chain(j1_tilt, j4_tilt)``, for many tilt pairs.
+
+    The tilted chains share one structure and differ only in these, so many true robots
+    can be evaluated as one batch (:meth:`sim.chain.CompiledChain.end_frames_many`).
+
+    Parameters
+    ----------
+    j1_tilts, j4_tilts : ndarray, shape (B, 2)
+        Tilts about local x and y (rad).
+
+    Returns
+    -------
+    ndarray, shape (B, 6, 4, 4)
+        In op order: base, J1 tilt and its transpose, J4 tilt and its transpose, tool.
+    """
+    out = np.tile(np.stack([_BASE_FIXED, _EYE4, _EYE4, _EYE4, _EYE4, R_FRAME5_TOOL]),
+                  (len(j1_tilts), 1, 1, 1))
+    for slot, tilts in ((1, np.asarray(j1_tilts, float)), (3, np.asarray(j4_tilts, float))):
+        c, s = np.cos(tilts[:, 0]), np.sin(tilts[:, 0])
+        cy, sy = np.cos(tilts[:, 1]), np.sin(tilts[:, 1])
+        # Rx(tx) Ry(ty), entry by entry
+        tilt = np.stack([np.stack([cy, 0 * c, sy], -1), np.stack([s * sy, c, -s * cy], -1),
+                         np.stack([-c * sy, s, c * cy], -1)], 1)
+        out[:, slot, :3, :3] = tilt
+        out[:, slot + 1, :3, :3] = tilt.transpose(0, 2, 1)
+    return out
 
 
 def _revolute(axis_tilt: tuple[float, float] | None, const: float,
@@ -69,7 +107,7 @@ def _revolute(axis_tilt: tuple[float, float] | None, const: float,
     """
     if axis_tilt is None:
         return [_Op(_ROT, 2, const, params, joints)]
-    tilt = _rot(0, axis_tilt[0]) @ _rot(1, axis_tilt[1])
+    tilt = tilt_matrix(axis_tilt)
     return [_Op(_FIXED, 0, matrix=tilt), _Op(_ROT, 2, 0.0, params, joints),
             _Op(_FIXED, 0, matrix=tilt.T), _Op(_ROT, 2, const)]
 
@@ -88,7 +126,7 @@ def build_chain(j1_tilt: tuple[float, float] | None = None,
         # tracker -> robot base -> frame 0 (base_r* are small rotations about frame-0 axes)
         _Op(t, x, params=(_p("base_x"),)), _Op(t, y, params=(_p("base_y"),)),
         _Op(t, z, params=(_p("base_z"),)),
-        _Op(_FIXED, 0, matrix=R_TRACKER_BASE @ R_BASE_FRAME0),
+        _Op(_FIXED, 0, matrix=_BASE_FIXED),
         _Op(r, x, params=(_p("base_rx"),)), _Op(r, y, params=(_p("base_ry"),)),
         _Op(r, z, params=(_p("base_rz"),)),
         # J1 + DH link 1: Rz(theta1) Tz(d1) Tx(a1) Rx(alpha1)

@@ -105,30 +105,15 @@ class Scenario:
         -------
         TrueRobot
         """
-        nominal = Parameters.nominal()
-        values = nominal.vector.copy()
-        misaligned = set(MODELS["full"].parameter_names) - set(MODELS["paper18"].parameter_names)
+        values, groups, std = _draw_plan(self)
+        values = values.copy()
         draws = rng.standard_normal(len(values))
-        specs = Parameters.nominal_specs()
-        groups = {"offset": [i for i, sp in enumerate(specs) if sp.name.startswith("offset")],
-                  "misaligned": [i for i, sp in enumerate(specs) if sp.name in misaligned]}
         if self.fixed_magnitude:
-            for idx in groups.values():
-                chosen = [i for i in idx if specs[i].name in self.perturbed]
-                if chosen:
+            for chosen in groups:
+                if chosen.size:
                     draws[chosen] /= np.sqrt(np.mean(draws[chosen] ** 2))
-        for i, spec in enumerate(specs):
-            if spec.name not in self.perturbed:
-                continue
-            if i in groups["offset"]:
-                std = self.offset_std_deg * DEG
-            elif i in groups["misaligned"]:
-                std = self.misalignment_std_deg * DEG
-            elif spec.kind == "length":
-                std = self.length_std_mm
-            else:
-                std = self.angle_std_deg * DEG
-            values[i] += std * draws[i]
+        perturbed = std > 0
+        values[perturbed] += std[perturbed] * draws[perturbed]
         tilt = rng.standard_normal(4)
         if self.fixed_magnitude:
             tilt /= np.sqrt(np.mean(tilt**2))
@@ -157,6 +142,49 @@ class Scenario:
             "encoder_eccentricity_deg": self.encoder.eccentricity_deg,
             "tracker": {k: getattr(self.tracker, k) for k in self.tracker.__dataclass_fields__},
         }
+
+
+def _draw_plan(scenario: Scenario) -> tuple[np.ndarray, tuple[np.ndarray, ...], np.ndarray]:
+    """Nominal vector, the fixed-magnitude groups and each parameter's std, per scenario.
+
+    ``std`` is 0 for parameters the scenario leaves at nominal (a perturbed parameter with
+    a zero std stays nominal either way). Kept per scenario object (hashing the nested
+    dataclass costs more than the draw).
+    """
+    hit = _PLANS.get(id(scenario))
+    if hit is not None and hit[0] is scenario:
+        return hit[1]
+    plan = _new_draw_plan(scenario)
+    if len(_PLANS) > 64:
+        _PLANS.clear()
+    _PLANS[id(scenario)] = (scenario, plan)
+    return plan
+
+
+_PLANS: dict[int, tuple[Scenario, tuple[np.ndarray, tuple[np.ndarray, ...], np.ndarray]]] = {}
+
+
+def _new_draw_plan(scenario: Scenario) -> tuple[np.ndarray, tuple[np.ndarray, ...], np.ndarray]:
+    values = Parameters.nominal().vector.copy()
+    misaligned = set(MODELS["full"].parameter_names) - set(MODELS["paper18"].parameter_names)
+    specs = Parameters.nominal_specs()
+    offset = [i for i, sp in enumerate(specs) if sp.name.startswith("offset")]
+    tilted = [i for i, sp in enumerate(specs) if sp.name in misaligned]
+    groups = tuple(np.array([i for i in idx if specs[i].name in scenario.perturbed], dtype=int)
+                   for idx in (offset, tilted))
+    std = np.zeros(len(values))
+    for i, spec in enumerate(specs):
+        if spec.name not in scenario.perturbed:
+            continue
+        if i in offset:
+            std[i] = scenario.offset_std_deg * DEG
+        elif i in tilted:
+            std[i] = scenario.misalignment_std_deg * DEG
+        elif spec.kind == "length":
+            std[i] = scenario.length_std_mm
+        else:
+            std[i] = scenario.angle_std_deg * DEG
+    return values, groups, std
 
 
 def _marker_errors(direction: np.ndarray, fit_floor_mm: float) -> np.ndarray:

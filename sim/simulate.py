@@ -21,6 +21,7 @@ same seed gives the same bytes.
 
 from __future__ import annotations
 
+import functools
 import logging
 from dataclasses import dataclass, field
 
@@ -32,7 +33,7 @@ from sim.kinematics import JOINT_RANGES
 from sim.placement import Mechanism
 from sim.scenarios import Scenario, get_scenario
 from sim.tracker import TrackerMeasurement, measure, rigid_fit
-from sim.truth import TrueRobot, true_marker_positions
+from sim.truth import TrueRobot, true_marker_positions, true_marker_positions_many
 from sim.truth_record import TruthRecord
 
 log = logging.getLogger(__name__)
@@ -52,6 +53,14 @@ class Measurements:
     rejected: dict[str, int] = field(default_factory=dict)
 
 
+@functools.lru_cache(maxsize=16)
+def _strata(n: int) -> np.ndarray:
+    """``(4, n)``: each row ``0 .. n-1`` (read-only; ``permuted`` copies)."""
+    rows = np.tile(np.arange(n), (4, 1))
+    rows.setflags(write=False)
+    return rows
+
+
 def spread_joint_angles(n: int, rng: np.random.Generator) -> np.ndarray:
     """Latin-hypercube joint angles ``(n, 4)`` (rad) over the joint ranges, seeded.
 
@@ -59,7 +68,7 @@ def spread_joint_angles(n: int, rng: np.random.Generator) -> np.ndarray:
     pose, at a uniform position inside it, and the strata are matched across joints by
     independent random permutations.
     """
-    strata = rng.permuted(np.tile(np.arange(n), (4, 1)), axis=1).T
+    strata = rng.permuted(_strata(n), axis=1).T
     unit = (strata + rng.random((n, 4))) / n
     return JOINT_RANGES[:, 0] + unit * (JOINT_RANGES[:, 1] - JOINT_RANGES[:, 0])
 
@@ -140,6 +149,43 @@ def measure_rigid(theta: np.ndarray, truth: TrueRobot, scenario: Scenario,
     keep = tracked.passes_filter(scenario.tracker.cutoff_mm)
     readings = scenario.encoder.read(theta, truth.offsets, rng)
     return readings, tracked, keep
+
+
+def measure_rigid_many(theta: np.ndarray, truths: list[TrueRobot], scenario: Scenario,
+                       rng: np.random.Generator,
+                       ) -> tuple[np.ndarray, TrackerMeasurement, np.ndarray]:
+    """:func:`measure_rigid` of many robots, each at its own poses, as one batch.
+
+    With one robot the draws, and so the result, are those of :func:`measure_rigid`.
+
+    Parameters
+    ----------
+    theta : ndarray, shape (B, n, 4)
+        Physical joint angles (rad), one row of poses per robot.
+    truths : list of TrueRobot
+        ``B`` robots.
+    scenario : Scenario
+        Tracker and encoder models.
+    rng : numpy.random.Generator
+        Tracker noise of all ``B n`` poses first, then their encoder noise.
+
+    Returns
+    -------
+    readings : ndarray, shape (B, n, 4)
+        Encoder readings (rad).
+    tracked : TrackerMeasurement
+        Every pose, visible or not, flattened robot-major (``B n`` rows).
+    keep : ndarray of bool, shape (B, n)
+        Visible and within the tracker's fit-error cut-off.
+    """
+    count, n = theta.shape[:2]
+    markers, bodies = true_marker_positions_many(theta, truths)
+    tracked = measure(markers.reshape(count * n, 3, 3), bodies.reshape(count * n, 4, 4), rng,
+                      scenario.tracker)
+    keep = tracked.passes_filter(scenario.tracker.cutoff_mm).reshape(count, n)
+    offsets = np.repeat(np.stack([t.offsets for t in truths]), n, axis=0)
+    readings = scenario.encoder.read(theta.reshape(count * n, 4), offsets, rng)
+    return readings.reshape(count, n, 4), tracked, keep
 
 
 def joint_play(markers: np.ndarray, anchors: np.ndarray, axes: np.ndarray, play: float,

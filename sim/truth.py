@@ -22,8 +22,9 @@ from typing import Any
 
 import numpy as np
 
-from sim.kinematics import build_chain, check_joint_angles, final_frame
-from sim.parameters import CHAIN_INDEX, Parameters
+from sim.chain import compiled
+from sim.kinematics import build_chain, check_joint_angles, final_frame, tilted_fixed_matrices
+from sim.parameters import CHAIN_INDEX, N_CHAIN, Parameters
 
 #: Marker positions of the tool definition in the marker-body frame (mm): three markers in
 #: the body's x-z plane (they face the camera), 65-70 mm apart, not collinear.
@@ -103,8 +104,8 @@ class TrueRobot:
                    float(data.get("pivot_spacing_mm", PIVOT_SPACING)))
 
 
-def coupler_correction(theta2: np.ndarray, bar1: float, bar2: float, spacing: float,
-                       ) -> np.ndarray:
+def coupler_correction(theta2: np.ndarray, bar1: float | np.ndarray,
+                       bar2: float | np.ndarray, spacing: float | np.ndarray) -> np.ndarray:
     """Extra rotation of the coupler (rad) when the loop closes with unequal bars.
 
     In the parallelogram's plane (frame 1: J2 at the origin, bar 1 at angle ``theta2`` from
@@ -114,14 +115,14 @@ def coupler_correction(theta2: np.ndarray, bar1: float, bar2: float, spacing: fl
 
     Parameters
     ----------
-    theta2 : ndarray, shape (n,)
+    theta2 : ndarray, shape (n,) or (B, n)
         Physical angle of bar 1 (rad).
-    bar1, bar2, spacing : float
+    bar1, bar2, spacing : float or ndarray broadcasting with ``theta2`` (e.g. ``(B, 1)``)
         Bar lengths and pivot spacing (mm).
 
     Returns
     -------
-    ndarray, shape (n,)
+    ndarray, shape of ``theta2``
         ``psi`` (rad); NaN where the loop cannot close.
     """
     e_x = bar1 * np.cos(theta2)
@@ -173,3 +174,47 @@ def true_marker_positions(theta: np.ndarray, truth: TrueRobot) -> tuple[np.ndarr
     poses = true_tool_poses(theta, truth)
     markers = np.einsum("nij,mj->nmi", poses[:, :3, :3], truth.markers) + poses[:, None, :3, 3]
     return markers, poses
+
+
+def true_marker_positions_many(theta: np.ndarray, truths: list[TrueRobot],
+                               ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`true_marker_positions` of many robots at once, each at its own poses.
+
+    The true chains share one structure (the tilts are fixed ops), so one batched
+    evaluation serves them all; the result equals robot-by-robot evaluation exactly.
+
+    Parameters
+    ----------
+    theta : ndarray, shape (B, n, 4)
+        Physical angles of J1, J2, J4, J5 (rad), one row of poses per robot.
+    truths : list of TrueRobot
+        ``B`` robots.
+
+    Returns
+    -------
+    markers : ndarray, shape (B, n, 3, 3)
+        True marker positions (mm, tracker frame).
+    poses : ndarray, shape (B, n, 4, 4)
+        True marker-body poses.
+    """
+    theta = np.asarray(theta, dtype=float)
+    if theta.ndim != 3 or theta.shape[2] != 4 or theta.shape[0] != len(truths):
+        raise ValueError(f"theta must have shape ({len(truths)}, n, 4), got {theta.shape}")
+    params = np.stack([t.params.vector for t in truths])
+    offsets = params[:, _OFFSETS]
+    bar1 = params[:, CHAIN_INDEX["a2"], None]
+    bar2 = bar1 + np.array([[t.bar2_delta] for t in truths])
+    spacing = np.array([[t.pivot_spacing] for t in truths])
+    extra = coupler_correction(theta[..., 1], bar1, bar2, spacing)
+    q = np.concatenate([theta - offsets[:, None], extra[..., None]], axis=2)
+    fixed = tilted_fixed_matrices(np.array([t.j1_tilt for t in truths]),
+                                  np.array([t.j4_tilt for t in truths]))
+    chain = compiled(_TILTED_CHAIN, N_CHAIN)
+    poses = chain.end_frames_many(q, params, fixed)
+    body = np.stack([t.markers for t in truths])                      # (B, 3, 3)
+    markers = np.einsum("bnij,bmj->bnmi", poses[..., :3, :3], body) + poses[..., None, :3, 3]
+    return markers, poses
+
+
+#: The structure every true chain shares (its fixed matrices are replaced per robot).
+_TILTED_CHAIN = build_chain((0.0, 0.0), (0.0, 0.0))

@@ -18,6 +18,7 @@ from study.identification.conventions import DEFAULT_PRESET, Conventions, get_co
 from study.identification.identifiability import SVD_RANK_RTOL
 from study.identification.indices import (
     CRITERIA,
+    GRAM_RANK_RTOL,
     check_criterion,
     check_spectrum,
     criterion_of_spectrum,
@@ -29,6 +30,70 @@ LOG_SV_RANGE = (-12.0, 12.0)
 REWARD_MODES: tuple[str, ...] = ("index", "accuracy")
 #: Parameters the environments identify (the default calibration model's).
 N_PARAMETERS = get_model(DEFAULT_MODEL).n_parameters
+
+
+class InformationState:
+    """The measured poses' information matrix, its log singular values and criterion value.
+
+    Parameters
+    ----------
+    criterion : str
+        ``"O1"`` .. ``"O5"``.
+    spectrum : str
+        ``"singular"`` or ``"gram"``.
+    n_params : int
+        Columns of the identification Jacobian.
+    """
+
+    def __init__(self, criterion: str, spectrum: str, n_params: int = N_PARAMETERS) -> None:
+        self.column = CRITERIA.index(criterion)
+        self.spectrum = spectrum
+        self.n_params = n_params
+        self.reset()
+
+    def reset(self) -> None:
+        """Nothing measured."""
+        self.matrix = np.zeros((self.n_params, self.n_params))
+        self.eigenvalues: np.ndarray = np.zeros(self.n_params)
+        self.value = 0.0
+        self.log_sv = np.full(self.n_params, LOG_SV_RANGE[0], dtype=np.float32)
+        self.rank = 0
+
+    def add(self, info: np.ndarray) -> float:
+        """Add one pose's information matrix ``(p, p)``; return the gain in the criterion.
+
+        While the set is rank deficient its criterion counts as 0.
+        """
+        self.matrix = self.matrix + info
+        self.eigenvalues, self.rank, self.log_sv = self._spectrum(self.matrix)
+        value = criterion_of_spectrum(np.maximum(self.eigenvalues, 1e-300), self.column,
+                                      self.spectrum)
+        new_value = value if value == value else 0.0        # NaN (rank deficient) -> 0
+        gain, self.value = new_value - self.value, new_value
+        return gain
+
+
+    @staticmethod
+    def _spectrum(matrix: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
+        """Eigenvalues (ascending), rank and observed log10 singular values (float32)."""
+        eigenvalues = np.linalg.eigvalsh(matrix)
+        s = np.sqrt(np.maximum(eigenvalues, 1e-300))
+        kept = (s > GRAM_RANK_RTOL * s[-1]) & (eigenvalues[-1] > 0)   # as indices.ranks
+        # singular values below the rank tolerance are zeros (their digits are rounding)
+        log_sv = np.where(kept, np.log10(s).clip(*LOG_SV_RANGE), LOG_SV_RANGE[0])
+        return eigenvalues, int(np.count_nonzero(kept)), log_sv.astype(np.float32)
+
+
+class CompiledInformationState(InformationState):
+    """:class:`InformationState` with its spectrum from one compiled call (the v1 step)."""
+
+    @staticmethod
+    def _spectrum(matrix: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
+        from study.env.kernels import spectrum_summary
+
+        log_sv = np.empty(matrix.shape[0], dtype=np.float32)
+        eigenvalues, rank = spectrum_summary(matrix, GRAM_RANK_RTOL, *LOG_SV_RANGE, log_sv)
+        return eigenvalues, rank, log_sv
 
 
 class CalibrationEnv(gym.Env):
@@ -50,6 +115,8 @@ class CalibrationEnv(gym.Env):
     max_steps: int
     truth: TrueRobot
     state: InformationState
+    #: The information state's class (the v1 pool env's spectrum is compiled).
+    state_class: type[InformationState] = InformationState
     steps: int
     _done: bool
 
@@ -83,9 +150,9 @@ class CalibrationEnv(gym.Env):
         self.max_steps = int(max_steps or 3 * k)
         self.render_mode = render_mode
 
-    def _start_episode(self) -> None:
-        """Nothing measured, no steps taken."""
-        self.state = InformationState(self.criterion, self.spectrum)
+    def _start_episode(self, n_params: int = N_PARAMETERS) -> None:
+        """Nothing measured, no steps taken (``n_params`` columns of information)."""
+        self.state = self.state_class(self.criterion, self.spectrum, n_params)
         self.steps = 0
         self._done = False
 
@@ -175,47 +242,6 @@ class PoolEnv(CalibrationEnv):
 
     def _last_theta(self) -> np.ndarray:
         return self.theta[self.order[-1]] if self.order else np.zeros(4)
-
-
-class InformationState:
-    """The measured poses' information matrix, its log singular values and criterion value.
-
-    Parameters
-    ----------
-    criterion : str
-        ``"O1"`` .. ``"O5"``.
-    spectrum : str
-        ``"singular"`` or ``"gram"``.
-    n_params : int
-        Columns of the identification Jacobian.
-    """
-
-    def __init__(self, criterion: str, spectrum: str, n_params: int = N_PARAMETERS) -> None:
-        self.column = CRITERIA.index(criterion)
-        self.spectrum = spectrum
-        self.n_params = n_params
-        self.reset()
-
-    def reset(self) -> None:
-        """Nothing measured."""
-        self.matrix = np.zeros((self.n_params, self.n_params))
-        self.eigenvalues: np.ndarray = np.zeros(self.n_params)
-        self.value = 0.0
-        self.log_sv = np.full(self.n_params, LOG_SV_RANGE[0], dtype=np.float32)
-
-    def add(self, info: np.ndarray) -> float:
-        """Add one pose's information matrix ``(p, p)``; return the gain in the criterion.
-
-        While the set is rank deficient its criterion counts as 0.
-        """
-        self.matrix = self.matrix + info
-        self.eigenvalues = np.linalg.eigvalsh(self.matrix)     # ascending, kept for callers
-        lam = np.maximum(self.eigenvalues, 1e-300)
-        value = criterion_of_spectrum(lam, self.column, self.spectrum)
-        self.log_sv = np.clip(0.5 * np.log10(lam), *LOG_SV_RANGE).astype(np.float32)
-        new_value = value if value == value else 0.0        # NaN (rank deficient) -> 0
-        gain, self.value = new_value - self.value, new_value
-        return gain
 
 
 def episode_outcome(readings: np.ndarray, poses: np.ndarray, truth: TrueRobot,

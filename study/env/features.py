@@ -40,15 +40,21 @@ class CandidateFeatures:
         ``"O1"`` .. ``"O5"``.
     spectrum : {"singular", "gram"}
         Spectrum convention of the indices.
+    info : ndarray, shape (n, p, p), optional
+        ``blocksᵀ blocks`` per candidate, if already computed.
+    ridge : ndarray, shape (p, p), optional
+        The prior ``R``, if already computed (:data:`RIDGE` times the mean of ``info``).
     """
 
-    def __init__(self, blocks: np.ndarray, criterion: str, spectrum: str) -> None:
-        self.blocks = blocks
+    def __init__(self, blocks: np.ndarray, criterion: str, spectrum: str,
+                 info: np.ndarray | None = None, ridge: np.ndarray | None = None) -> None:
+        self.blocks = np.ascontiguousarray(blocks, dtype=float)
         self.n, self.rows, self.p = blocks.shape
-        self.info = np.einsum("nrp,nrq->npq", blocks, blocks)
+        self.info = (np.einsum("nrp,nrq->npq", blocks, blocks) if info is None
+                     else np.asarray(info, dtype=float))
         self.column = CRITERIA.index(criterion)
         self.spectrum = spectrum
-        self.ridge = RIDGE * self.info.mean(axis=0)
+        self.ridge = RIDGE * self.info.mean(axis=0) if ridge is None else ridge
 
     def spectrum_of(self, matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Eigenvalues (ascending) and eigenvectors of ``matrix + R``."""
@@ -95,3 +101,36 @@ class CandidateFeatures:
                                for row in both])
             crit[idx] = np.log(values) - base
         return logdet, leverage, crit
+
+    def gains(self, matrix: np.ndarray, open_: np.ndarray,
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """:meth:`compute` for the open candidates, and ``log c(M + R)``: the step's path.
+
+        O1 needs no eigendecomposition (:func:`study.env.kernels.candidate_gains`, equal
+        to :meth:`compute` to rounding); the other criteria take the eigenvalues.
+
+        Parameters
+        ----------
+        matrix : ndarray, shape (p, p)
+            Information of the poses measured so far.
+        open_ : ndarray of bool, shape (n,)
+            Candidates to evaluate (the others read 0).
+
+        Returns
+        -------
+        logdet_gain, leverage, criterion_gain : ndarray, shape (n,)
+        log_value : float
+            ``log c(M + R)``.
+        """
+        if self.column == 0:
+            from study.env.kernels import candidate_gains
+
+            logdet, leverage = np.empty(self.n), np.empty(self.n)
+            total = candidate_gains(matrix + self.ridge, self.blocks, open_, logdet, leverage)
+            if total == total:                          # NaN: not positive definite
+                scale = 2 * self.p if self.spectrum == "singular" else self.p
+                return (logdet, leverage, logdet / scale,
+                        float(total / scale - 0.5 * np.log(self.p)))
+        lam, vectors = self.spectrum_of(matrix)
+        logdet, leverage, crit = self.compute(matrix, lam, vectors, np.flatnonzero(open_))
+        return logdet, leverage, crit, self.log_criterion(lam)

@@ -49,7 +49,7 @@ class PoseSelectionEnv(PoolEnv):
     - ``chosen`` ``(pool_size,)`` in {0, 1}: measured so far;
     - ``log_singular_values`` ``(n_params,)`` in [-12, 12]: log10 of the singular values of
       the measured poses' stacked identification Jacobian (nominal parameters), ascending;
-      zero singular values are -12;
+      zero singular values (below the rank tolerance, 1e-6 of the largest) are -12;
     - ``progress`` ``(1,)`` in [0, 1]: poses measured / k.
 
     ## Rewards

@@ -7,21 +7,20 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from sim.simulate import measure_rigid, spread_joint_angles
+from sim.simulate import spread_joint_angles
 from study.env.base import (
     LOG_SV_RANGE,
     N_PARAMETERS,
+    CompiledInformationState,
     PoolEnv,
     check_k_reaches_full_rank,
-    normalise_angles,
 )
-from study.env.features import CandidateFeatures, squash
+from study.env.features import CandidateFeatures
+from study.env.platform_pools import MAX_POOL_DRAWS, PoolStream
 from study.identification.conventions import DEFAULT_PRESET, Conventions
-from study.identification.indices import ranks
 from study.selection.core import Problem
 
-#: Pools drawn at most per reset before giving up (too few measurable candidates).
-MAX_POOL_DRAWS = 20
+__all__ = ["MAX_POOL_DRAWS", "PoseSelectionV1Env"]
 
 
 class PoseSelectionV1Env(PoolEnv):
@@ -52,7 +51,8 @@ class PoseSelectionV1Env(PoolEnv):
       one's (1 marks the greedy choice);
     - ``action_mask`` ``(pool_size,)`` in {0, 1}: candidates that may be chosen;
     - ``log_singular_values`` ``(p,)`` in [-12, 12]: log10 singular values of the measured
-      poses' Jacobian, ascending (zeros at -12);
+      poses' Jacobian, ascending (zeros, below the rank tolerance,
+      at -12);
     - ``steps_left`` ``(1,)`` in [0, 1]: measurements left / k.
 
     Gains are of the unmasked candidates; masked ones read 0.
@@ -92,6 +92,8 @@ class PoseSelectionV1Env(PoolEnv):
     - v1: candidate features, log-scale rewards, pool seeding and bring-your-own pools.
     - v0: ``posecal/PoseSelection-v0`` (unchanged).
     """
+
+    state_class = CompiledInformationState
 
     def __init__(self, pool_size: int = 20, k: int = 6, scenario: str = "clean",
                  criterion: str = "O1", spectrum: str | None = None,
@@ -167,6 +169,9 @@ class PoseSelectionV1Env(PoolEnv):
         })
         self._features: CandidateFeatures | None = None
         self._problem: Problem | None = None
+        self._open = np.zeros(n, dtype=bool)
+        self._stream = (PoolStream(self.scenario, self.conventions, self._pool_theta, self.k)
+                        if self._serial is None and self._given_blocks is None else None)
 
     # --- settings -----------------------------------------------------------------------
     @staticmethod
@@ -212,44 +217,41 @@ class PoseSelectionV1Env(PoolEnv):
     # --- episode ------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None,
               ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-        """Draw a robot (and a pool, unless fixed or given); nothing measured."""
+        """Draw a robot (and a pool, unless fixed or given); nothing measured.
+
+        The platform's pools come in blocks (:class:`~study.env.platform_pools.PoolStream`):
+        a seeded reset draws exactly one, as an unbatched reset would.
+        """
         super().reset(seed=seed)
         rng = self.np_random
-        self.visible = np.ones(self.pool_size, dtype=bool)
+        info = ridge = None
         if self._serial is not None:
+            self.visible = np.ones(self.pool_size, dtype=bool)
             self.theta, blocks = self._serial.draw(self.pool_size, self.scenario,
                                                    self.conventions, rng)
             self._candidates = self._serial.normalise(self.theta)
         elif self._given_blocks is not None:
+            self.visible = np.ones(self.pool_size, dtype=bool)
             blocks = self._given_blocks
             self.theta = np.zeros((self.pool_size, 4))
             self._candidates = np.zeros((self.pool_size, 4), dtype=np.float32)
         else:
-            for _ in range(MAX_POOL_DRAWS):
-                self.truth = self.scenario.sample_truth(rng)
-                self.theta = self._pool_theta()
-                self.readings, tracked, self.visible = measure_rigid(self.theta, self.truth,
-                                                                     self.scenario, rng)
-                if self.visible.sum() >= self.k:
-                    break
-            else:
-                raise RuntimeError(f"{MAX_POOL_DRAWS} pools of {self.pool_size} candidates had "
-                                   f"fewer than k={self.k} measurable poses under scenario "
-                                   f"{self.scenario.name!r}; use a larger pool or smaller k")
-            self.tracked_poses = tracked.poses
-            self._candidates = np.clip(normalise_angles(self.theta), -1.0, 1.0)
-            blocks = self.conventions.blocks(self.readings).blocks
-        self._features = CandidateFeatures(blocks, self.criterion, self.spectrum)
-        self._problem = Problem(blocks, self.criterion, self.spectrum)
-        self._start_episode()
-        self.state.n_params = self.n_params
-        self.state.reset()
+            assert self._stream is not None
+            if seed is not None:
+                self._stream.restart()
+            pool = self._stream.next(rng)
+            self.truth, self.theta, self.readings = pool.truth, pool.theta, pool.readings
+            self.tracked_poses, self.visible = pool.tracked_poses, pool.visible
+            self._candidates = pool.candidates
+            blocks, info, ridge = pool.blocks, pool.info, pool.ridge
+        self._features = CandidateFeatures(blocks, self.criterion, self.spectrum, info, ridge)
+        self._problem = None
+        self._start_episode(self.n_params)
         self.chosen_mask = np.zeros(self.pool_size, dtype=bool)
+        self._open = self.visible.copy()
         self.order: list[int] = []
         self.rank = 0
-        lam, vectors = self._features.spectrum_of(self.state.matrix)
-        self._log_value = self._features.log_criterion(lam)
-        self._refresh(lam, vectors)
+        self._log_value = self._refresh()
         return self._observation(), self._info()
 
     def step(self, action: int) -> tuple[dict[str, np.ndarray], float, bool, bool,
@@ -263,22 +265,21 @@ class PoseSelectionV1Env(PoolEnv):
         if not self._count_step(action):
             reward = self.invalid_action_penalty
         else:
-            open_gains = self._gains[self.action_masks()]
-            baseline = float(open_gains.mean()) if self.reward_baseline == "mean" else 0.0
+            baseline = (float(self._gains[self._open].mean())
+                        if self.reward_baseline == "mean" else 0.0)
             self.chosen_mask[action] = True
+            self._open[action] = False
             self.order.append(action)
             self.state.add(features.info[action])
-            lam, vectors = features.spectrum_of(self.state.matrix)
-            log_value = features.log_criterion(lam)
+            log_value = self._refresh()
             reward = log_value - self._log_value - baseline - self.measurement_cost
             self._log_value = log_value
-            rank = int(ranks(self.state.eigenvalues[None])[0])
+            rank = self.state.rank
             if rank >= self.n_params > self.rank:
                 reward += self.full_rank_bonus
             self.rank = rank
             if self.reward_mode != "index":
                 reward = 0.0
-            self._refresh(lam, vectors)
         info = self._info()
         reward, terminated, truncated = self._end_of_step(len(self.order), reward, info)
         if terminated or truncated:
@@ -286,28 +287,40 @@ class PoseSelectionV1Env(PoolEnv):
         return self._observation(), reward, terminated, truncated, info
 
     # --- helpers ------------------------------------------------------------------------
-    def _refresh(self, lam: np.ndarray, vectors: np.ndarray) -> None:
+    def pool_problem(self) -> Problem:
+        """The episode's pool as a selection :class:`~study.selection.core.Problem`."""
+        if self._problem is None:
+            if self._features is None:
+                raise RuntimeError("call reset() first")
+            self._problem = Problem(self._features.blocks, self.criterion, self.spectrum)
+        return self._problem
+
+    def action_masks(self) -> np.ndarray:
+        """Candidates that may be chosen (bool, shape ``(pool_size,)``)."""
+        return self._open.copy()
+
+    def _refresh(self) -> float:
+        """The open candidates' features; returns ``log c(M + R)``."""
+        from study.env.kernels import squashed_features
+
         assert self._features is not None
-        open_ = np.flatnonzero(self.action_masks())
-        logdet, leverage, crit = self._features.compute(self.state.matrix, lam, vectors, open_)
-        self._logdet = squash(logdet / self.n_params)
-        self._leverage = np.clip(leverage, 0.0, 1.0).astype(np.float32)
+        logdet, leverage, crit, log_value = self._features.gains(self.state.matrix, self._open)
+        rows = np.empty((4, self.pool_size), dtype=np.float32)
+        squashed_features(logdet, leverage, crit, self._open, self.n_params, rows)
+        self._logdet, self._leverage, self._crit, self._relative = rows
         self._gains = crit
-        self._crit = squash(crit)
-        best = float(crit[open_].max()) if open_.size else 0.0
-        self._relative = (np.clip(crit / best, 0.0, 1.0).astype(np.float32) if best > 0
-                          else np.zeros(self.pool_size, dtype=np.float32))
+        return log_value
 
     def _observation(self) -> dict[str, np.ndarray]:
         return {"candidates": self._candidates.copy(), "logdet_gain": self._logdet.copy(),
                 "criterion_gain": self._crit.copy(), "leverage": self._leverage.copy(),
                 "relative_gain": self._relative.copy(),
-                "action_mask": self.action_masks().astype(np.float32),
+                "action_mask": self._open.astype(np.float32),
                 "log_singular_values": self.state.log_sv.copy(),
                 "steps_left": np.array([1.0 - len(self.order) / self.k], dtype=np.float32)}
 
     def _info(self) -> dict[str, Any]:
-        return {"action_mask": self.action_masks().astype(np.int8),
+        return {"action_mask": self._open.astype(np.int8),
                 "index": float(self.state.value), "rank": int(self.rank),
                 "measured": len(self.order), "steps": int(self.steps)}
 
