@@ -42,6 +42,9 @@ class Op:
     joints: tuple[tuple[int, float], ...] = ()
     matrix: np.ndarray | None = None
 _ROT_PLANE = ((1, 2), (2, 0), (0, 1))
+#: From this many poses the Jacobian's op columns are one matrix product per run (faster
+#: than the broadcast product for many poses, slower for few; same values).
+_GEMM_POSES = 32
 _DIAG = [0, 1, 2, 3]
 _EYE = np.eye(4)
 
@@ -95,6 +98,7 @@ class CompiledChain:
         self._param_axis = np.array([ops[k].axis for k in self.param_ops], dtype=int)
         self.rotary = np.array([ops[k].kind == ROT for k in self.param_ops])
         self._rotary_ops = np.flatnonzero(self.rotary)
+        self._run_params = [np.flatnonzero(self._param_run == r) for r in range(len(self.runs))]
         self.coef = self.param_coef[self.param_ops]               # (K, n_params)
         self._fixed = [(k, op.matrix) for k, op in enumerate(ops) if op.kind == FIXED]
         self._rot_by_axis = [[k for k in range(n) if ops[k].kind == ROT and ops[k].axis == a
@@ -240,18 +244,43 @@ class CompiledChain:
         end = np.ascontiguousarray(frame)
         if not jacobian:
             return end, None
-        # axis and origin of every parametered op: anchor of its run @ its partial product
-        got = anchors[:, self._param_run, :3, :] @ cols             # (n, K, 3, 2)
-        axes, origins = got[..., 0], got[..., 1]
+        if n < _GEMM_POSES:
+            axes, origins = self._op_columns_batched(anchors, cols)
+        else:
+            axes, origins = self._op_columns_gemm(anchors, cols)
+        # (n, 3, K): axis and origin of every parametered op in the first frame
         rot = self._rotary_ops
         lin = axes.copy()
-        lin[:, rot] = cross_rows(axes[:, rot], end[:, None, :3, 3] - origins[:, rot])
-        ang = axes * self.rotary[None, :, None]
+        a, lever = axes[:, :, rot], end[:, :3, 3, None] - origins[:, :, rot]
+        lin[:, 0, rot] = a[:, 1] * lever[:, 2] - a[:, 2] * lever[:, 1]
+        lin[:, 1, rot] = a[:, 2] * lever[:, 0] - a[:, 0] * lever[:, 2]
+        lin[:, 2, rot] = a[:, 0] * lever[:, 1] - a[:, 1] * lever[:, 0]
+        ang = axes * self.rotary
+        k = axes.shape[2]
         jac = np.empty((n, 6, self.coef.shape[1]))
-        jac[:, :3] = lin.transpose(0, 2, 1) @ self.coef
-        jac[:, 3:] = ang.transpose(0, 2, 1) @ self.coef
+        jac[:, :3] = (lin.reshape(n * 3, k) @ self.coef).reshape(n, 3, -1)
+        jac[:, 3:] = (ang.reshape(n * 3, k) @ self.coef).reshape(n, 3, -1)
         return end, jac
 
+
+    def _op_columns_batched(self, anchors: np.ndarray, cols: np.ndarray,
+                            ) -> tuple[np.ndarray, np.ndarray]:
+        """Axes and origins ``(n, 3, K)``: each op's run anchor @ its partial product."""
+        got = anchors[:, self._param_run, :3, :] @ cols             # (n, K, 3, 2)
+        return got[..., 0].transpose(0, 2, 1), got[..., 1].transpose(0, 2, 1)
+
+    def _op_columns_gemm(self, anchors: np.ndarray, cols: np.ndarray,
+                         ) -> tuple[np.ndarray, np.ndarray]:
+        """As :meth:`_op_columns_batched`, one matrix product per run (many poses)."""
+        n, k = anchors.shape[0], cols.shape[0]
+        axes, origins = np.empty((n, 3, k)), np.empty((n, 3, k))
+        for r, idx in enumerate(self._run_params):
+            if idx.size:
+                right = np.concatenate([cols[idx, :, 0].T, cols[idx, :, 1].T], axis=1)
+                out = (anchors[:, r, :3, :].reshape(n * 3, 4) @ right).reshape(
+                    n, 3, 2, idx.size)
+                axes[:, :, idx], origins[:, :, idx] = out[:, :, 0], out[:, :, 1]
+        return axes, origins
 
     def end_frames_many(self, q: np.ndarray, p: np.ndarray,
                         fixed: np.ndarray | None = None) -> np.ndarray:

@@ -183,7 +183,8 @@ def bench_env(repeats: int = 7, seed: int = 0, steps: int = 3000) -> BenchResult
 
     result = BenchResult("env")
     cases: tuple[tuple[str, dict[str, Any], str, int, int], ...] = (
-        ("posecal/PoseSelection-v0", {}, "index mode, 15 of 20", 5000, steps),
+        ("posecal/PoseSelection-v0", {}, "index mode, 15 of 20", 10_000, steps),
+        ("posecal/PoseSelection-v1", {"k": 15}, "index mode, 15 of 20", 10_000, steps),
         ("posecal/PoseSelection-v1", {}, "index mode, 6 of 20", 10_000, steps),
         ("posecal/PoseSelection-v1", {"score_episode": True},
          "index mode + true accuracy at every episode's end, 6 of 20", 1000, steps // 5),
@@ -199,7 +200,8 @@ def bench_env(repeats: int = 7, seed: int = 0, steps: int = 3000) -> BenchResult
             _, info = env.reset(seed=seed)
             for _ in range(n):
                 if "action_mask" in info:
-                    action: Any = int(rng.choice(np.flatnonzero(info["action_mask"])))
+                    allowed = np.flatnonzero(info["action_mask"])
+                    action: Any = int(allowed[rng.integers(allowed.size)])
                 else:
                     action = rng.uniform(-1.0, 1.0, 4).astype(np.float32)
                 _, _, terminated, truncated, info = env.step(action)

@@ -207,12 +207,16 @@ class PoolEnv(CalibrationEnv):
     theta: np.ndarray
     readings: np.ndarray
     tracked_poses: np.ndarray
+    #: Built on first use from ``_pool_blocks`` (the episode's candidate blocks).
     _problem: Problem | None
+    _pool_blocks: np.ndarray | None
 
     def pool_problem(self) -> Problem:
         """The episode's pool as a selection :class:`~study.selection.core.Problem`."""
         if self._problem is None:
-            raise RuntimeError("call reset() first")
+            if self._pool_blocks is None:
+                raise RuntimeError("call reset() first")
+            self._problem = Problem(self._pool_blocks, self.criterion, self.spectrum)
         return self._problem
 
     def action_masks(self) -> np.ndarray:

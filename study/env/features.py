@@ -102,12 +102,13 @@ class CandidateFeatures:
             crit[idx] = np.log(values) - base
         return logdet, leverage, crit
 
-    def gains(self, matrix: np.ndarray, open_: np.ndarray,
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-        """:meth:`compute` for the open candidates, and ``log c(M + R)``: the step's path.
+    def observe(self, matrix: np.ndarray, open_: np.ndarray,
+                ) -> tuple[np.ndarray, np.ndarray, float]:
+        """The open candidates' observed gains and ``log c(M + R)``: the step's path.
 
-        O1 needs no eigendecomposition (:func:`study.env.kernels.candidate_gains`, equal
-        to :meth:`compute` to rounding); the other criteria take the eigenvalues.
+        O1 takes one compiled call without eigendecompositions
+        (:func:`study.env.kernels.o1_observation`, equal to :meth:`compute` to rounding);
+        the other criteria take :meth:`compute`.
 
         Parameters
         ----------
@@ -118,19 +119,23 @@ class CandidateFeatures:
 
         Returns
         -------
-        logdet_gain, leverage, criterion_gain : ndarray, shape (n,)
+        rows : ndarray of float32, shape (4, n)
+            ``tanh(logdet_gain / p)``, ``clip(leverage, 0, 1)``, ``tanh(criterion_gain)``
+            and the criterion gain over the best open one's, clipped to [0, 1].
+        criterion_gain : ndarray, shape (n,)
         log_value : float
             ``log c(M + R)``.
         """
-        if self.column == 0:
-            from study.env.kernels import candidate_gains
+        from study.env.kernels import o1_observation, squashed_features
 
-            logdet, leverage = np.empty(self.n), np.empty(self.n)
-            total = candidate_gains(matrix + self.ridge, self.blocks, open_, logdet, leverage)
+        rows = np.empty((4, self.n), dtype=np.float32)
+        crit = np.empty(self.n)
+        if self.column == 0:
+            scale = 2 * self.p if self.spectrum == "singular" else self.p
+            total = o1_observation(matrix, self.ridge, self.blocks, open_, scale, crit, rows)
             if total == total:                          # NaN: not positive definite
-                scale = 2 * self.p if self.spectrum == "singular" else self.p
-                return (logdet, leverage, logdet / scale,
-                        float(total / scale - 0.5 * np.log(self.p)))
+                return rows, crit, float(total / scale - 0.5 * np.log(self.p))
         lam, vectors = self.spectrum_of(matrix)
         logdet, leverage, crit = self.compute(matrix, lam, vectors, np.flatnonzero(open_))
-        return logdet, leverage, crit, self.log_criterion(lam)
+        squashed_features(logdet, leverage, crit, open_, self.p, rows)
+        return rows, crit, self.log_criterion(lam)

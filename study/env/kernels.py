@@ -183,3 +183,40 @@ def spectrum_summary(matrix: np.ndarray, rtol: float, low: float, high: float,
         else:
             log_sv[j] = low
     return lam, rank
+
+
+@numba.njit(cache=True)
+def o1_observation(measured: np.ndarray, ridge: np.ndarray, blocks: np.ndarray,
+                   open_: np.ndarray, scale: float, crit: np.ndarray,
+                   rows: np.ndarray) -> float:  # pragma: no cover
+    """One step's candidate features under O1, in one call.
+
+    Parameters
+    ----------
+    measured, ridge : ndarray, shape (p, p)
+        ``M`` and the prior ``R``.
+    blocks, open_
+        As in :func:`candidate_gains`.
+    scale : float
+        O1's log-criterion per log-det: ``2 p`` (singular values) or ``p`` (eigenvalues).
+    crit : ndarray, shape (n,)
+        Filled with the criterion gains (the log-det gains over ``scale``).
+    rows : ndarray of float32, shape (4, n)
+        Filled as :func:`squashed_features` (log-det gains over ``p``).
+
+    Returns
+    -------
+    float
+        ``log det(M + R)``; NaN if not positive definite (outputs incomplete).
+    """
+    n, _, p = blocks.shape
+    matrix = measured + ridge
+    logdet = np.empty(n)
+    leverage = np.empty(n)
+    total = candidate_gains(matrix, blocks, open_, logdet, leverage)
+    if total != total:
+        return total
+    for i in range(n):
+        crit[i] = logdet[i] / scale
+    squashed_features(logdet, leverage, crit, open_, p, rows)
+    return total

@@ -7,7 +7,7 @@ tracker, the encoders and the blocks are one batched call each
 (:func:`sim.simulate.measure_rigid_many`).
 
 :class:`PoolStream` hands out the pools of successive episodes. After every seeded reset its
-blocks start at one pool and double up to ``max_block``, so the first episode after
+blocks start at one pool and grow eightfold up to ``max_block``, so the first episode after
 ``reset(seed=s)`` is the one an unbatched draw gives (``env-eval`` seeds every episode and
 pays for no unused pools), while a training run's unseeded resets are served from blocks.
 """
@@ -157,7 +157,7 @@ class PoolStream:
         while not self._pending:
             pools = draw_platform_pools(self._block, self.scenario, self.conventions, rng,
                                         self.pool_theta)
-            self._block = min(2 * self._block, self.max_block)
+            self._block = min(8 * self._block, self.max_block)
             good = [p for p in pools if int(p.visible.sum()) >= self.least_visible]
             failed += len(pools) - len(good)
             self._pending.extend(good)

@@ -7,19 +7,15 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from sim.simulate import measure_rigid, spread_joint_angles
+from sim.simulate import spread_joint_angles
 from study.env.base import (
     LOG_SV_RANGE,
     N_PARAMETERS,
+    CompiledInformationState,
     PoolEnv,
-    normalise_angles,
 )
+from study.env.platform_pools import PoolStream
 from study.identification.conventions import DEFAULT_PRESET, Conventions
-from study.selection.core import Problem
-
-#: Pools drawn at most per reset before giving up (a pool with fewer than k measurable
-#: candidates is drawn again).
-MAX_POOL_DRAWS = 20
 
 
 class PoseSelectionEnv(PoolEnv):
@@ -80,6 +76,8 @@ class PoseSelectionEnv(PoolEnv):
     - v0: initial version.
     """
 
+    state_class = CompiledInformationState
+
     def __init__(self, pool_size: int = 20, k: int = 15, scenario: str = "clean",
                  criterion: str = "O1", spectrum: str | None = None,
                  reward_mode: str = "index", invalid_action_penalty: float = -1.0,
@@ -100,29 +98,30 @@ class PoseSelectionEnv(PoolEnv):
             "log_singular_values": spaces.Box(*LOG_SV_RANGE, (self.n_params,), np.float32),
             "progress": spaces.Box(0.0, 1.0, (1,), np.float32),
         })
-        self._problem: Problem | None = None
+        self._problem = None
+        self._pool_blocks = None
+        self._stream = PoolStream(self.scenario, self.conventions,
+                                  lambda: spread_joint_angles(self.pool_size, self.np_random),
+                                  self.k)
 
     # --- episode --------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None,
               ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-        """Draw a robot and a pool; nothing measured."""
+        """Draw a robot and a pool; nothing measured.
+
+        Pools come in blocks (:class:`~study.env.platform_pools.PoolStream`): a seeded reset
+        draws exactly one, as an unbatched reset would.
+        """
         super().reset(seed=seed)
-        rng = self.np_random
-        for _ in range(MAX_POOL_DRAWS):
-            self.truth = self.scenario.sample_truth(rng)
-            self.theta = spread_joint_angles(self.pool_size, rng)
-            self.readings, tracked, self.visible = measure_rigid(self.theta, self.truth,
-                                                                 self.scenario, rng)
-            if self.visible.sum() >= self.k:     # rarely fewer: draw again from the stream
-                break
-        else:
-            raise RuntimeError(f"{MAX_POOL_DRAWS} pools of {self.pool_size} candidates in a row "
-                               f"had fewer than k={self.k} measurable poses under scenario "
-                               f"{self.scenario.name!r}; use a larger pool_size or smaller k")
-        self._candidates = np.clip(normalise_angles(self.theta), -1.0, 1.0)
-        self.tracked_poses = tracked.poses
-        blocks = self.conventions.blocks(self.readings).blocks
-        self._problem = Problem(blocks, self.criterion, self.spectrum)
+        if seed is not None:
+            self._stream.restart()
+        pool = self._stream.next(self.np_random)
+        self.truth, self.theta, self.readings = pool.truth, pool.theta, pool.readings
+        self.tracked_poses, self.visible = pool.tracked_poses, pool.visible
+        self._candidates = pool.candidates
+        self._info_matrices = pool.info
+        self._pool_blocks = pool.blocks
+        self._problem = None
         self.chosen_mask = np.zeros(self.pool_size, dtype=bool)
         self.order: list[int] = []
         self._start_episode()
@@ -131,9 +130,7 @@ class PoseSelectionEnv(PoolEnv):
     def step(self, action: int) -> tuple[dict[str, np.ndarray], float, bool, bool,
                                          dict[str, Any]]:
         """Measure candidate ``action`` (a masked one is a penalised no-op)."""
-        problem = self._problem
-        self._check_can_step(problem is not None)
-        assert problem is not None
+        self._check_can_step(self._pool_blocks is not None)
         action = int(action)
         reward = 0.0
         if not self._count_step(action):
@@ -141,7 +138,7 @@ class PoseSelectionEnv(PoolEnv):
         else:
             self.chosen_mask[action] = True
             self.order.append(action)
-            gain = self.state.add(problem.info[action])
+            gain = self.state.add(self._info_matrices[action])
             if self.reward_mode == "index":
                 reward = gain
         info = self._info()

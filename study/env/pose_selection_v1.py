@@ -16,11 +16,8 @@ from study.env.base import (
     check_k_reaches_full_rank,
 )
 from study.env.features import CandidateFeatures
-from study.env.platform_pools import MAX_POOL_DRAWS, PoolStream
+from study.env.platform_pools import PoolStream
 from study.identification.conventions import DEFAULT_PRESET, Conventions
-from study.selection.core import Problem
-
-__all__ = ["MAX_POOL_DRAWS", "PoseSelectionV1Env"]
 
 
 class PoseSelectionV1Env(PoolEnv):
@@ -168,7 +165,8 @@ class PoseSelectionV1Env(PoolEnv):
             "steps_left": spaces.Box(0.0, 1.0, (1,), np.float32),
         })
         self._features: CandidateFeatures | None = None
-        self._problem: Problem | None = None
+        self._problem = None
+        self._pool_blocks = None
         self._open = np.zeros(n, dtype=bool)
         self._stream = (PoolStream(self.scenario, self.conventions, self._pool_theta, self.k)
                         if self._serial is None and self._given_blocks is None else None)
@@ -245,6 +243,7 @@ class PoseSelectionV1Env(PoolEnv):
             self._candidates = pool.candidates
             blocks, info, ridge = pool.blocks, pool.info, pool.ridge
         self._features = CandidateFeatures(blocks, self.criterion, self.spectrum, info, ridge)
+        self._pool_blocks = self._features.blocks
         self._problem = None
         self._start_episode(self.n_params)
         self.chosen_mask = np.zeros(self.pool_size, dtype=bool)
@@ -287,28 +286,15 @@ class PoseSelectionV1Env(PoolEnv):
         return self._observation(), reward, terminated, truncated, info
 
     # --- helpers ------------------------------------------------------------------------
-    def pool_problem(self) -> Problem:
-        """The episode's pool as a selection :class:`~study.selection.core.Problem`."""
-        if self._problem is None:
-            if self._features is None:
-                raise RuntimeError("call reset() first")
-            self._problem = Problem(self._features.blocks, self.criterion, self.spectrum)
-        return self._problem
-
     def action_masks(self) -> np.ndarray:
         """Candidates that may be chosen (bool, shape ``(pool_size,)``)."""
         return self._open.copy()
 
     def _refresh(self) -> float:
         """The open candidates' features; returns ``log c(M + R)``."""
-        from study.env.kernels import squashed_features
-
         assert self._features is not None
-        logdet, leverage, crit, log_value = self._features.gains(self.state.matrix, self._open)
-        rows = np.empty((4, self.pool_size), dtype=np.float32)
-        squashed_features(logdet, leverage, crit, self._open, self.n_params, rows)
+        rows, self._gains, log_value = self._features.observe(self.state.matrix, self._open)
         self._logdet, self._leverage, self._crit, self._relative = rows
-        self._gains = crit
         return log_value
 
     def _observation(self) -> dict[str, np.ndarray]:
