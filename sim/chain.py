@@ -148,7 +148,8 @@ class CompiledChain:
         Joint ops' entries are unused (identity); the last slot is an identity.
         """
         lead = values.shape[:-1]
-        mats = np.broadcast_to(self._template, (*lead, *self._template.shape)).copy()
+        mats = np.empty((*lead, *self._template.shape))
+        mats[...] = self._template
         flat = mats.reshape(*lead, -1)
         if self._rot_ops.size:
             angle = values[..., self._rot_ops]
@@ -197,7 +198,8 @@ class CompiledChain:
     def _joint_matrices(self, values: np.ndarray) -> np.ndarray:
         """Batched matrices ``(n, J, 4, 4)`` of the joint ops from their values ``(n, J)``."""
         n = values.shape[0]
-        m = np.broadcast_to(self._joint_template, (n, *self._joint_template.shape)).copy()
+        m = np.empty((n, *self._joint_template.shape))
+        m[...] = self._joint_template
         flat = m.reshape(n, -1)
         if self._joint_rot_slots.size:
             angle = values[:, self._joint_rot_slots]
@@ -236,7 +238,7 @@ class CompiledChain:
         joint_mats = self._joint_matrices(scalar[self.joint_ops] + q @ self._joint_coef_t)
         anchors = np.empty((n, len(self.runs), 4, 4))    # batched frame starting each run
         anchors[:, 0] = _EYE
-        frame = np.broadcast_to(run_products[0], (n, 4, 4))
+        frame = run_products[0]                          # broadcast by the first product
         for r in range(len(self.joint_ops)):
             frame = frame @ joint_mats[:, r]
             anchors[:, r + 1] = frame

@@ -28,15 +28,17 @@ def rotation_log(R: np.ndarray) -> np.ndarray:
 
     """
     R = np.asarray(R, dtype=float)
-    vee = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0],
-                    R[..., 1, 0] - R[..., 0, 1]], axis=-1)
-    cos = np.clip((np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
-    sin = 0.5 * np.linalg.norm(vee, axis=-1)
+    vee = np.empty((*R.shape[:-2], 3))
+    vee[..., 0] = R[..., 2, 1] - R[..., 1, 2]
+    vee[..., 1] = R[..., 0, 2] - R[..., 2, 0]
+    vee[..., 2] = R[..., 1, 0] - R[..., 0, 1]
+    trace = R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2]
+    cos = ((trace - 1.0) / 2.0).clip(-1.0, 1.0)
+    sin = 0.5 * np.sqrt(vee[..., 0] ** 2 + vee[..., 1] ** 2 + vee[..., 2] ** 2)
     angle = np.arctan2(sin, cos)
-    # angle / (2 sin angle), with its series near zero
-    with np.errstate(divide="ignore", invalid="ignore"):
-        factor = np.where(sin > 1e-8, angle / (2.0 * np.where(sin > 1e-8, sin, 1.0)),
-                          0.5 + angle**2 / 12.0)
+    # angle / (2 sin angle), with its series near zero (the inner where keeps it finite)
+    away = sin > 1e-8
+    factor = np.where(away, angle / (2.0 * np.where(away, sin, 1.0)), 0.5 + angle**2 / 12.0)
     out = factor[..., None] * vee
     near_pi = cos < -0.99
     if np.any(near_pi):

@@ -6,7 +6,8 @@ translation (mm) and ``log(R_model R_meas^T)`` in rotation (rad), multiplied by 
 Jacobian times the inverse left Jacobian of SO(3) for the rotation rows, so it is exact
 even where the rotation residual is not small.
 
-Solver: scipy's ``least_squares`` with ``method="lm"`` (MINPACK Levenberg-Marquardt). The
+Solver: MINPACK Levenberg-Marquardt, as scipy's ``least_squares(method="lm")`` runs it
+(:func:`study.calibration.lm.lm_solve`: the same routine and arguments, less wrapping). The
 problem is small, dense, unconstrained and smooth, which is what LM is for; it converges in a
 handful of iterations from nominal and needs no bounds (a bound would bias the estimate and
 its covariance). ``x_scale`` is the parameters' expected deviations, so millimetres and
@@ -37,12 +38,13 @@ from typing import Any
 
 import numpy as np
 from scipy import stats
-from scipy.optimize import OptimizeResult, least_squares
+from scipy.optimize import OptimizeResult
 
 from sim.errors import RankDeficientError
 from sim.kinematics import JOINT_RANGES, check_joint_angles, pose_and_jacobian
 from sim.parameters import DEG, CalibrationModel, Parameters, expected_deviations, get_model
 from sim.threads import limit_blas_threads
+from study.calibration.lm import lm_solve
 from study.calibration.residuals import Rms, model_errors, residual_functions, rms_of
 from study.calibration.uncertainty import NOISE_GROUPS, component_noise, sandwich_covariance
 from study.choices import DEFAULT_OBJECTIVE as DEFAULT_OBJECTIVE
@@ -69,6 +71,8 @@ def accuracy_only() -> Iterator[None]:
     finally:
         _WARN_STD.reset(token)
 
+#: The solver's default ftol = xtol = gtol: converged to machine precision.
+TOLERANCE = 1e-15
 #: Default tracker noise for the first weighting pass: translation mm, rotation deg.
 DEFAULT_SIGMA = (0.2, 0.3)
 #: Row sigmas of the unweighted objective: 1 m for translation, 1 rad for rotation (mm, deg),
@@ -224,17 +228,17 @@ def _sigma_rows(weights: Any) -> np.ndarray:
 
 
 def _solve(q: np.ndarray, measured: np.ndarray, model: CalibrationModel, start: Parameters,
-           sigma: np.ndarray, max_nfev: int) -> OptimizeResult:
+           sigma: np.ndarray, max_nfev: int, tol: float) -> OptimizeResult:
     fun, jac, x0 = residual_functions(q, measured, model, start, sigma)
-    return least_squares(fun, x0, jac=jac, method="lm", x_scale=expected_deviations(
-        model), ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=max_nfev)
+    return lm_solve(fun, jac, x0, expected_deviations(model), tol, max_nfev)
 
 
 
 
 def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel = "paper18",
               start: Parameters | None = None, weights: Any = "estimated",
-              max_nfev: int = 200, objective: str = DEFAULT_OBJECTIVE) -> CalibrationResult:
+              max_nfev: int = 200, objective: str = DEFAULT_OBJECTIVE,
+              tol: float = TOLERANCE) -> CalibrationResult:
     """Identify the model's parameters from encoder angles and tracker poses.
 
     Parameters
@@ -254,6 +258,10 @@ def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel
     objective : {"weighted", "unweighted"}
         Noise-weighted least squares, or the paper's plain sum of squared pose errors in
         metres and radians (then ``weights`` must stay ``"estimated"``).
+    tol : float
+        The solver's ``ftol``, ``xtol`` and ``gtol`` (default :data:`TOLERANCE`: run to
+        machine precision; 1e-12 stops about six evaluations earlier, within 1e-6 of an
+        expected deviation).
 
     Returns
     -------
@@ -298,14 +306,16 @@ def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel
         log.warning("identification Jacobian is ill-conditioned at the start (condition "
                     "number %.3g > %.0e): some parameters are barely identifiable from these "
                     "poses", condition, ILL_CONDITIONED)
-    result = _solve(q, measured, m, start, sigma, max_nfev)
+    if not 2.2e-16 < tol < 1.0:
+        raise ValueError(f"tol must lie between the machine epsilon and 1, got {tol!r}")
+    result = _solve(q, measured, m, start, sigma, max_nfev, tol)
     if objective == "weighted" and isinstance(weights, str):
         variance, _ = component_noise(result.jac, result.fun)
         estimated = sigma * np.sqrt(variance[list(NOISE_GROUPS)])
         if np.all(estimated > 1e-12 * np.maximum(sigma, 1.0)):
             sigma = estimated
             result = _solve(q, measured, m, Parameters.from_vector(result.x, m, base=start),
-                            sigma, max_nfev)
+                            sigma, max_nfev, tol)
     J = result.jac
     dof_total = J.shape[0] - m.n_parameters
     s2 = float(result.fun @ result.fun / dof_total) if dof_total > 0 else float("nan")

@@ -71,7 +71,8 @@ def calibration_outcome(q: np.ndarray, measured: np.ndarray,
                         objective: str = DEFAULT_OBJECTIVE,
                         verification: tuple[np.ndarray, np.ndarray] | None = None,
                         truth: TrueRobot | None = None,
-                        grid: AccuracyGrid | None = None) -> CalibrationOutcome:
+                        grid: AccuracyGrid | None = None,
+                        tol: float | None = None) -> CalibrationOutcome:
     """Calibrate on ``(q, measured)`` and score the result.
 
     Parameters
@@ -88,6 +89,8 @@ def calibration_outcome(q: np.ndarray, measured: np.ndarray,
         The true robot, for parameter recovery.
     grid : AccuracyGrid, optional
         The true robot's accuracy grid, for the true accuracy.
+    tol : float, optional
+        The solver's tolerance (default that of :func:`calibrate`).
 
     Returns
     -------
@@ -98,7 +101,8 @@ def calibration_outcome(q: np.ndarray, measured: np.ndarray,
     sim.errors.RankDeficientError
         The poses cannot identify every parameter (from :func:`calibrate`).
     """
-    result = calibrate(q, measured, model, objective=objective)
+    result = (calibrate(q, measured, model, objective=objective) if tol is None else
+              calibrate(q, measured, model, objective=objective, tol=tol))
     outcome = CalibrationOutcome(result)
     if verification is not None:
         outcome.verification = rms_of(model_errors(*verification, result.parameters))

@@ -45,7 +45,7 @@ def model_errors(q: np.ndarray, measured: np.ndarray, params: Parameters) -> np.
 
 def _inverse_left_jacobian(phi: np.ndarray) -> np.ndarray:
     """Inverse left Jacobian of SO(3) at rotation vectors ``(n, 3)`` -> ``(n, 3, 3)``."""
-    theta = np.linalg.norm(phi, axis=1)
+    theta = np.sqrt(phi[:, 0] ** 2 + phi[:, 1] ** 2 + phi[:, 2] ** 2)
     K = np.zeros((phi.shape[0], 3, 3))
     K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -phi[:, 2], phi[:, 1], -phi[:, 0]
     K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = phi[:, 2], -phi[:, 1], phi[:, 0]
@@ -76,7 +76,8 @@ def residual_functions(q: np.ndarray, measured: np.ndarray, model: CalibrationMo
     cache: dict[str, Any] = {}
 
     def evaluate(x: np.ndarray) -> None:
-        if cache.get("x") is not None and np.array_equal(cache["x"], x):
+        key = x.tobytes()
+        if cache.get("key") == key:
             return
         vec = base.copy()
         vec[idx] = x
@@ -85,7 +86,7 @@ def residual_functions(q: np.ndarray, measured: np.ndarray, model: CalibrationMo
         phi = rotation_log(T[:, :3, :3] @ np.swapaxes(measured[:, :3, :3], 1, 2))
         J = jac[:, :, idx]
         J_rot = _inverse_left_jacobian(phi) @ J[:, 3:, :]
-        cache["x"] = x.copy()
+        cache["key"] = key
         cache["r"] = (np.concatenate([dt, phi], axis=1) * weights).ravel()
         cache["J"] = (np.concatenate([J[:, :3, :], J_rot], axis=1)
                       * weights[None, :, None]).reshape(-1, idx.size)

@@ -17,10 +17,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import OptimizeResult, least_squares
+from scipy.optimize import OptimizeResult
 
 from sim.errors import RankDeficientError
 from sim.transforms import rotation_log
+from study.calibration.lm import lm_solve
 from study.calibration.residuals import _inverse_left_jacobian
 from study.calibration.uncertainty import (
     NOISE_GROUPS,
@@ -167,8 +168,7 @@ def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
         def jac(x: np.ndarray) -> np.ndarray:
             return evaluate(x, w)[1]
         # typical errors: a millimetre, a milliradian
-        return least_squares(fun, start_x, jac=jac, method="lm", x_scale=1e-3, ftol=1e-15,
-                             xtol=1e-15, gtol=1e-15, max_nfev=max_nfev)
+        return lm_solve(fun, jac, start_x, 1e-3, 1e-15, max_nfev)
 
     groups = NOISE_GROUPS if rows == 6 else POSITION_NOISE_GROUPS
     result = solve(base[model.kept], weights)

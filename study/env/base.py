@@ -28,6 +28,10 @@ from study.selection.core import Problem
 #: Range of the observed log10 singular values; zero singular values sit at the bottom.
 LOG_SV_RANGE = (-12.0, 12.0)
 REWARD_MODES: tuple[str, ...] = ("index", "accuracy")
+#: The episode calibration's solver tolerance: the true accuracy it scores is within about
+#: 1e-7 mm of the machine-precision solution's (``calibrate``'s 1e-15), at half the
+#: solver evaluations.
+SCORING_TOLERANCE = 1e-12
 #: Parameters the environments identify (the default calibration model's).
 N_PARAMETERS = get_model(DEFAULT_MODEL).n_parameters
 
@@ -275,7 +279,8 @@ def episode_outcome(readings: np.ndarray, poses: np.ndarray, truth: TrueRobot,
 
     try:
         with accuracy_only():            # the episode scores accuracy only
-            out = calibration_outcome(readings, poses, grid=AccuracyGrid(truth, 4))
+            out = calibration_outcome(readings, poses, grid=AccuracyGrid(truth, 4),
+                                      tol=SCORING_TOLERANCE)
     except RankDeficientError:                  # these poses cannot be calibrated
         return {"calibrated": False, "true_translation_mm": float(failure_penalty),
                 "true_rotation_deg": 0.0}, None
