@@ -22,7 +22,7 @@ import functools
 
 import numpy as np
 
-from sim.chain import FIXED, ROT, TRANS, Op, compiled, cross_rows
+from sim.chain import FIXED, ROT, TRANS, CompiledChain, Op, compiled, cross_rows
 from sim.parameters import CHAIN_INDEX, DEG, N_CHAIN, Parameters
 
 #: Joint order of the encoder vector.
@@ -313,6 +313,15 @@ def pose_and_jacobian(q: np.ndarray, params: Parameters | np.ndarray | None = No
     poses, jac = compiled(CHAIN_OPS, N_CHAIN).evaluate(_with_j3(q), p, jacobian=True)
     assert jac is not None
     return poses, jac
+
+
+def chain_inputs(q: np.ndarray) -> tuple[CompiledChain, np.ndarray]:
+    """The compiled chain and its joint values for encoder angles ``q`` ``(n, 4)`` (rad).
+
+    ``chain.evaluate(values, p, jacobian=True)`` is :func:`pose_and_jacobian` ``(q, p)``
+    without its per-call checks: for solvers that evaluate the same poses many times.
+    """
+    return compiled(CHAIN_OPS, N_CHAIN), _with_j3(check_joint_angles(q))
 
 
 def joint_jacobian(q: np.ndarray, params: Parameters | np.ndarray | None = None) -> np.ndarray:

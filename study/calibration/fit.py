@@ -53,23 +53,25 @@ from study.choices import PAPER_OBJECTIVE as PAPER_OBJECTIVE
 from study.identification.identifiability import SVD_RANK_RTOL, normalise_columns
 
 log = logging.getLogger(__name__)
-#: Whether calibrate warns about non-finite standard deviations (see :func:`accuracy_only`).
-_WARN_STD: ContextVar[bool] = ContextVar("warn_std", default=True)
+#: Whether calibrate computes standard deviations (see :func:`accuracy_only`).
+_UNCERTAINTY: ContextVar[bool] = ContextVar("uncertainty", default=True)
 
 
 @contextmanager
 def accuracy_only() -> Iterator[None]:
-    """Calibrations inside score accuracy only: no warning about non-finite std.
+    """Calibrations inside score accuracy only: no standard deviations, no warning about them.
 
-    Small subsets legitimately leave too few degrees of freedom for a finite standard
-    deviation; callers that use only the identified parameters (the k-sweep, the gym
-    environments) would otherwise repeat that warning for every episode.
+    Callers that use only the identified parameters (the k-sweep, the gym environments)
+    need neither the covariance (a sixth of a small calibration's time) nor, for small
+    subsets that leave too few degrees of freedom, a warning every episode. Inside,
+    ``std``, ``covariance``, ``dof``, ``noise``, the initial and final RMS and the
+    residuals of the result are NaN.
     """
-    token = _WARN_STD.set(False)
+    token = _UNCERTAINTY.set(False)
     try:
         yield
     finally:
-        _WARN_STD.reset(token)
+        _UNCERTAINTY.reset(token)
 
 #: The solver's default ftol = xtol = gtol: converged to machine precision.
 TOLERANCE = 1e-15
@@ -235,6 +237,25 @@ def _solve(q: np.ndarray, measured: np.ndarray, model: CalibrationModel, start: 
 
 
 
+def _standard_deviations(J: np.ndarray, fun: np.ndarray, m: CalibrationModel,
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Sandwich covariance, t-corrected standard deviations and their degrees of freedom."""
+    try:
+        cov, dof = sandwich_covariance(J, fun)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            factor = np.where(dof > 2, dof / (dof - 2), np.nan)
+        std = np.sqrt(np.clip(np.diag(cov), 0.0, None) * factor)
+        if not np.all(np.isfinite(std)):
+            log.warning("too few poses for a finite standard deviation of %s (effective "
+                        "degrees of freedom <= 2); add poses",
+                        [m.parameter_names[i] for i in np.flatnonzero(~np.isfinite(std))])
+    except np.linalg.LinAlgError:
+        cov = np.full((m.n_parameters, m.n_parameters), np.nan)
+        std = np.full(m.n_parameters, np.nan)
+        dof = np.full(m.n_parameters, np.nan)
+    return cov, std, dof
+
+
 def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel = "paper18",
               start: Parameters | None = None, weights: Any = "estimated",
               max_nfev: int = 200, objective: str = DEFAULT_OBJECTIVE,
@@ -319,27 +340,25 @@ def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel
     J = result.jac
     dof_total = J.shape[0] - m.n_parameters
     s2 = float(result.fun @ result.fun / dof_total) if dof_total > 0 else float("nan")
-    try:
-        cov, dof = sandwich_covariance(J, result.fun)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            factor = np.where(dof > 2, dof / (dof - 2), np.nan)
-        std = np.sqrt(np.clip(np.diag(cov), 0.0, None) * factor)
-        if not np.all(np.isfinite(std)) and _WARN_STD.get():
-            log.warning("too few poses for a finite standard deviation of %s (effective "
-                        "degrees of freedom <= 2); add poses",
-                        [m.parameter_names[i] for i in np.flatnonzero(~np.isfinite(std))])
-    except np.linalg.LinAlgError:
+    if _UNCERTAINTY.get():
+        cov, std, dof = _standard_deviations(J, result.fun, m)
+        noise = sigma * np.sqrt(component_noise(J, result.fun)[0][list(NOISE_GROUPS)])
+    else:                                       # accuracy_only(): not needed
         cov = np.full((m.n_parameters, m.n_parameters), np.nan)
-        std = np.full(m.n_parameters, np.nan)
-        dof = np.full(m.n_parameters, np.nan)
-    noise = sigma * np.sqrt(component_noise(J, result.fun)[0][list(NOISE_GROUPS)])
+        std, dof, noise = np.full(m.n_parameters, np.nan), np.full(m.n_parameters, np.nan), \
+            np.full(6, np.nan)
     reason = StopReason(int(result.status))
     if not reason.converged:
         log.warning("calibration did not converge: %s (%s)", reason.name, result.message)
     identified = Parameters.from_vector(result.x, m, base=start)
-    residuals = model_errors(q, measured, identified)
+    if _UNCERTAINTY.get():
+        residuals = model_errors(q, measured, identified)
+        initial, final = rms_of(model_errors(q, measured, start)), rms_of(residuals)
+    else:                                       # accuracy_only(): not needed either
+        residuals = np.full((q.shape[0], 6), np.nan)
+        initial = final = Rms(float("nan"), float("nan"))
     return CalibrationResult(
         m, identified, result.x.copy(), std, cov, dof, reason.converged, reason,
         str(result.message), int(result.njev or 0), int(result.nfev), sigma, noise, objective,
-        s2, condition, condition > ILL_CONDITIONED, rms_of(model_errors(q, measured, start)),
-        rms_of(residuals), residuals, time.perf_counter() - t0, result)
+        s2, condition, condition > ILL_CONDITIONED, initial, final, residuals,
+        time.perf_counter() - t0, result)

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from sim.kinematics import forward_kinematics, pose_and_jacobian
+from sim.kinematics import chain_inputs, forward_kinematics
 from sim.parameters import DEG, CalibrationModel, Parameters
 from sim.transforms import pose_error, rotation_log
 
@@ -72,6 +72,7 @@ def residual_functions(q: np.ndarray, measured: np.ndarray, model: CalibrationMo
     """
     idx = model.indices
     weights = 1.0 / sigma
+    chain, q_chain = chain_inputs(q)           # checked once, not at every evaluation
     base = start.vector.copy()
     cache: dict[str, Any] = {}
 
@@ -81,7 +82,7 @@ def residual_functions(q: np.ndarray, measured: np.ndarray, model: CalibrationMo
             return
         vec = base.copy()
         vec[idx] = x
-        T, jac = pose_and_jacobian(q, vec)
+        T, jac = chain.evaluate(q_chain, vec, jacobian=True)
         dt = T[:, :3, 3] - measured[:, :3, 3]
         phi = rotation_log(T[:, :3, :3] @ np.swapaxes(measured[:, :3, :3], 1, 2))
         J = jac[:, :, idx]
