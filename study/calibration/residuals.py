@@ -83,6 +83,7 @@ def residual_functions(q: np.ndarray, measured: np.ndarray, model: CalibrationMo
         vec = base.copy()
         vec[idx] = x
         T, jac = chain.evaluate(q_chain, vec, jacobian=True)
+        assert jac is not None
         dt = T[:, :3, 3] - measured[:, :3, 3]
         phi = rotation_log(T[:, :3, :3] @ np.swapaxes(measured[:, :3, :3], 1, 2))
         J = jac[:, :, idx]
