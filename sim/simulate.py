@@ -219,15 +219,15 @@ def joint_play(markers: np.ndarray, anchors: np.ndarray, axes: np.ndarray, play:
     out = markers.copy()
     n, joints = anchors.shape[:2]
     tilt = rng.standard_normal((n, joints, 2)) * play
+    # every joint's tilt rotation at once; then applied from the platform inwards
+    helper = np.where(np.abs(axes[..., :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    u = cross_rows(axes, helper)
+    u /= np.linalg.norm(u, axis=-1, keepdims=True)
+    v = cross_rows(axes, u)
+    R = rotation_exp(tilt[..., :1] * u + tilt[..., 1:] * v)           # (n, joints, 3, 3)
     for j in reversed(range(joints)):
-        axis = axes[:, j]
-        helper = np.where(np.abs(axis[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-        u = cross_rows(axis, helper)
-        u /= np.linalg.norm(u, axis=1, keepdims=True)
-        v = cross_rows(axis, u)
-        R = rotation_exp(tilt[:, j, :1] * u + tilt[:, j, 1:] * v)
         rel = out - anchors[:, j, None, :]
-        out = np.einsum("nij,nkj->nki", R, rel) + anchors[:, j, None, :]
+        out = np.einsum("nij,nkj->nki", R[:, j], rel) + anchors[:, j, None, :]
     return out
 
 

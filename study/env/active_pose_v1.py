@@ -14,13 +14,13 @@ from study.env.base import (
     LOG_SV_RANGE,
     N_PARAMETERS,
     CalibrationEnv,
+    CompiledInformationState,
     check_k_reaches_full_rank,
     episode_outcome,
     normalise_angles,
 )
-from study.env.features import CandidateFeatures, squash
+from study.env.features import CandidateFeatures
 from study.identification.conventions import DEFAULT_PRESET, Conventions
-from study.identification.indices import ranks
 
 
 class ActivePoseV1Env(CalibrationEnv):
@@ -92,6 +92,8 @@ class ActivePoseV1Env(CalibrationEnv):
     - v0: ``posecal/ActivePose-v0`` (unchanged).
     """
 
+    state_class = CompiledInformationState
+
     def __init__(self, k: int = 15, scenario: str = "clean", criterion: str = "O1",
                  spectrum: str | None = None, reward_mode: str = "index",
                  invalid_action_penalty: float = -0.1, full_rank_bonus: float = 1.0,
@@ -134,7 +136,7 @@ class ActivePoseV1Env(CalibrationEnv):
         check_k_reaches_full_rank(self.k, self._blocks(self._spread(max(4 * self.k, 24), 0)))
         self._features = CandidateFeatures(probe_blocks, self.criterion, self.spectrum)
         self._probe_actions = self._normalise(self.probe_theta)
-        self._all_probes = np.arange(self.n_probes)
+        self._all_probes = np.ones(self.n_probes, dtype=bool)
         n, p = self.n_probes, n_params
         self.n_joints = 4 if self._serial is None else self._serial.n_joints
         lo, hi = ((JOINT_RANGES[:, 0], JOINT_RANGES[:, 1]) if self._serial is None else
@@ -196,13 +198,9 @@ class ActivePoseV1Env(CalibrationEnv):
         self.rejected: dict[str, int] = {}
         self._last_rejected = 0.0
         self._ready = True
-        self._start_episode()
-        self.state.n_params = self.n_params
-        self.state.reset()
+        self._start_episode(self.n_params)
         self.rank = 0
-        lam, vectors = self._features.spectrum_of(self.state.matrix)
-        self._log_value = self._features.log_criterion(lam)
-        self._refresh(lam, vectors)
+        self._log_value = self._refresh()
         return self._observation(), self._info()
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool,
@@ -224,15 +222,13 @@ class ActivePoseV1Env(CalibrationEnv):
             self.readings.append(reading)
             self.poses.append(pose)
             self.state.add(block.T @ block)
-            lam, vectors = self._features.spectrum_of(self.state.matrix)
-            log_value = self._features.log_criterion(lam)
+            log_value = self._refresh()
             reward += log_value - self._log_value
             self._log_value = log_value
-            rank = int(ranks(self.state.eigenvalues[None])[0])
+            rank = self.state.rank
             if rank >= self.n_params > self.rank:
                 reward += self.full_rank_bonus
             self.rank = rank
-            self._refresh(lam, vectors)
         if self.reward_mode != "index":
             reward = 0.0
         info = self._info()
@@ -265,13 +261,12 @@ class ActivePoseV1Env(CalibrationEnv):
         return self._best.copy()
 
     # --- helpers ------------------------------------------------------------------------
-    def _refresh(self, lam: np.ndarray, vectors: np.ndarray) -> None:
-        logdet, leverage, crit = self._features.compute(self.state.matrix, lam, vectors,
-                                                        self._all_probes)
-        self._logdet = squash(logdet / self.n_params)
-        self._leverage = np.clip(leverage, 0.0, 1.0).astype(np.float32)
-        self._crit = squash(crit)
+    def _refresh(self) -> float:
+        """The probes' features; returns ``log c(M + R)``."""
+        rows, crit, log_value = self._features.observe(self.state.matrix, self._all_probes)
+        self._logdet, self._leverage, self._crit = rows[0], rows[1], rows[2]
         self._best = self._probe_actions[int(np.argmax(crit))].copy()
+        return log_value
 
     def _finish_info(self, info: dict[str, Any]) -> None:
         """End-of-episode facts, on termination and on truncation alike."""
