@@ -281,8 +281,9 @@ def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel
         metres and radians (then ``weights`` must stay ``"estimated"``).
     tol : float
         The solver's ``ftol``, ``xtol`` and ``gtol`` (default :data:`TOLERANCE`: run to
-        machine precision; 1e-12 stops about six evaluations earlier, within 1e-6 of an
-        expected deviation).
+        machine precision). 1e-12 halves the evaluations; the estimate then moves by less
+        than 2e-4 of an expected deviation (worst of 40 robots, paper scenario, 6 poses;
+        1e-5 with 15 poses).
 
     Returns
     -------

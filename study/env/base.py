@@ -28,9 +28,9 @@ from study.selection.core import Problem
 #: Range of the observed log10 singular values; zero singular values sit at the bottom.
 LOG_SV_RANGE = (-12.0, 12.0)
 REWARD_MODES: tuple[str, ...] = ("index", "accuracy")
-#: The episode calibration's solver tolerance: the true accuracy it scores is within about
-#: 1e-7 mm of the machine-precision solution's (``calibrate``'s 1e-15), at half the
-#: solver evaluations.
+#: The episode calibration's solver tolerance: half the solver evaluations of
+#: ``calibrate``'s 1e-15, and the true accuracy it scores moves by at most 2e-7 mm (clean
+#: scenario, 6 or 15 poses) and 2e-5 mm (paper scenario, 6 poses; 40 robots each).
 SCORING_TOLERANCE = 1e-12
 #: Parameters the environments identify (the default calibration model's).
 N_PARAMETERS = get_model(DEFAULT_MODEL).n_parameters
