@@ -90,8 +90,22 @@ def body_frames(truth: TrueRobot) -> dict[str, np.ndarray]:
     Returns a dict with the body frames ``link1, bar1, coupler, link4, platform``, the
     frames ``frame0``, ``frame1`` (before J2), ``J3`` (the J3 point before the coupler
     rotation), ``tool`` (marker body) and the hinge axes ``axis_J1`` .. ``axis_J5`` in their
-    body's coordinates.
+    body's coordinates. The last robot's frames are kept (building a mechanism asks twice);
+    the arrays are read-only.
     """
+    if _LAST_FRAMES and _LAST_FRAMES[0] is truth:
+        return dict(_LAST_FRAMES[1])
+    frames = _body_frames(truth)
+    for value in frames.values():
+        value.setflags(write=False)
+    _LAST_FRAMES[:] = [truth, frames]
+    return dict(frames)
+
+
+_LAST_FRAMES: list = []
+
+
+def _body_frames(truth: TrueRobot) -> dict[str, np.ndarray]:
     ops = truth.ops()
     q = np.concatenate([-truth.offsets, [0.0]])[None]
     frames = [f[0] for f in _frames(q, truth.params.vector, ops=ops)]

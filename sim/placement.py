@@ -43,6 +43,8 @@ LOOP_TOLERANCE_MM = 1e-9
 MAX_ITERATIONS = 20
 #: Poses per rollout thread in compliant placement (small batches run on one thread).
 ROLLOUT_POSES_PER_THREAD = 128
+#: Cores (os.cpu_count costs 25 us, and every single-pose placement asked).
+_CPUS = os.cpu_count() or 1
 
 
 @dataclass
@@ -109,7 +111,7 @@ class Mechanism:
 
         self.tip, self.j3b = site("bar2_tip"), site("coupler_j3b")
         self.marker_ids = np.array([site(s) for s in MARKER_SITES])
-        frames = body_frames(self.truth)
+        frames = body_frames(self.truth)            # kept from build_model's call
         world = frames["frame0"].copy()
         world[:3, :3] = world[:3, :3] @ R_BASE_FRAME0[:3, :3].T
         self.world_in_tracker = world            # W -> tracker, mm
@@ -241,7 +243,7 @@ class Mechanism:
         # a thread per ROLLOUT_POSES_PER_THREAD poses: for small batches a second thread
         # costs more than it saves (and much more on a loaded machine)
         wanted = threads or -(-n // ROLLOUT_POSES_PER_THREAD)
-        nthread = max(1, min(wanted, os.cpu_count() or 1, n))
+        nthread = max(1, min(wanted, _CPUS, n))
         while len(self._rollout_datas) < nthread:
             self._rollout_datas.append(mujoco.MjData(m))
         datas = self._rollout_datas[:nthread]

@@ -208,7 +208,7 @@ def bench_env(repeats: int = 7, seed: int = 0, steps: int = 3000) -> BenchResult
                 if terminated or truncated:
                     _, info = env.reset()
 
-        fast = median_time(run, repeats if "PoseSelection" in env_id else max(3, repeats // 2))
+        fast = median_time(run, repeats)
         result.rows.append({"case": f"{env_id.split('/')[1]} ({label}), {n} steps including "
                                     f"resets (steps/s = {n / fast:,.0f})",
                             "median_s": fast, "reference_median_s": float("nan"),
