@@ -50,11 +50,23 @@ class CandidateFeatures:
                  info: np.ndarray | None = None, ridge: np.ndarray | None = None) -> None:
         self.blocks = np.ascontiguousarray(blocks, dtype=float)
         self.n, self.rows, self.p = blocks.shape
-        self.info = (np.einsum("nrp,nrq->npq", blocks, blocks) if info is None
-                     else np.asarray(info, dtype=float))
+        self._info = None if info is None else np.asarray(info, dtype=float)
         self.column = CRITERIA.index(criterion)
         self.spectrum = spectrum
         self.ridge = RIDGE * self.info.mean(axis=0) if ridge is None else ridge
+
+    @property
+    def info(self) -> np.ndarray:
+        """``blocksᵀ blocks`` per candidate, ``(n, p, p)`` (computed on first use)."""
+        if self._info is None:
+            self._info = np.einsum("nrp,nrq->npq", self.blocks, self.blocks)
+        return self._info
+
+    def info_of(self, i: int) -> np.ndarray:
+        """Candidate ``i``'s ``blocksᵀ blocks`` ``(p, p)`` (without computing all)."""
+        if self._info is not None:
+            return self._info[i]
+        return self.blocks[i].T @ self.blocks[i]
 
     def spectrum_of(self, matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Eigenvalues (ascending) and eigenvectors of ``matrix + R``."""

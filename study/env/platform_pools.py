@@ -50,10 +50,9 @@ class PlatformPool:
         Seen by the tracker and within its fit-error cut-off.
     blocks : ndarray, shape (n, rows, p)
         Identification blocks at the readings, in the env's conventions.
-    info : ndarray, shape (n, p, p)
-        ``blocksᵀ blocks`` per candidate.
     ridge : ndarray, shape (p, p)
-        The features' prior, :data:`~study.env.features.RIDGE` times the mean of ``info``.
+        The features' prior: :data:`~study.env.features.RIDGE` times the candidates' mean
+        information matrix (``blocksᵀ blocks`` summed over the pool, over ``n``).
     candidates : ndarray, shape (n, 4)
         ``theta`` over the joint ranges, in [-1, 1] (float32, the observation's rows).
     """
@@ -64,7 +63,6 @@ class PlatformPool:
     tracked_poses: np.ndarray
     visible: np.ndarray
     blocks: np.ndarray
-    info: np.ndarray
     ridge: np.ndarray
     candidates: np.ndarray
 
@@ -106,12 +104,12 @@ def draw_platform_pools(count: int, scenario: Scenario, conventions: Conventions
         flat = conventions.blocks(readings.reshape(count * n, 4)).blocks
         blocks = flat.reshape(count, n, *flat.shape[1:])
     blocks = np.ascontiguousarray(blocks)
-    info = blocks.transpose(0, 1, 3, 2) @ blocks
-    ridge = RIDGE * info.mean(axis=1)
+    stacked = blocks.reshape(count, -1, blocks.shape[-1])          # each pool's rows
+    ridge = (RIDGE / n) * (stacked.transpose(0, 2, 1) @ stacked)
     candidates = normalise_angles(theta).clip(-1.0, 1.0)
     poses = tracked.poses.reshape(count, n, 4, 4)
     return [PlatformPool(truths[b], theta[b], readings[b], poses[b], visible[b], blocks[b],
-                         info[b], ridge[b], candidates[b]) for b in range(count)]
+                         ridge[b], candidates[b]) for b in range(count)]
 
 
 class PoolStream:

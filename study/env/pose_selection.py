@@ -119,7 +119,6 @@ class PoseSelectionEnv(PoolEnv):
         self.truth, self.theta, self.readings = pool.truth, pool.theta, pool.readings
         self.tracked_poses, self.visible = pool.tracked_poses, pool.visible
         self._candidates = pool.candidates
-        self._info_matrices = pool.info
         self._pool_blocks = pool.blocks
         self._problem = None
         self.chosen_mask = np.zeros(self.pool_size, dtype=bool)
@@ -138,7 +137,8 @@ class PoseSelectionEnv(PoolEnv):
         else:
             self.chosen_mask[action] = True
             self.order.append(action)
-            gain = self.state.add(self._info_matrices[action])
+            block = self._pool_blocks[action]
+            gain = self.state.add(block.T @ block)
             if self.reward_mode == "index":
                 reward = gain
         info = self._info()

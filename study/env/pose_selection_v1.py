@@ -222,7 +222,7 @@ class PoseSelectionV1Env(PoolEnv):
         """
         super().reset(seed=seed)
         rng = self.np_random
-        info = ridge = None
+        ridge = None
         if self._serial is not None:
             self.visible = np.ones(self.pool_size, dtype=bool)
             self.theta, blocks = self._serial.draw(self.pool_size, self.scenario,
@@ -241,8 +241,8 @@ class PoseSelectionV1Env(PoolEnv):
             self.truth, self.theta, self.readings = pool.truth, pool.theta, pool.readings
             self.tracked_poses, self.visible = pool.tracked_poses, pool.visible
             self._candidates = pool.candidates
-            blocks, info, ridge = pool.blocks, pool.info, pool.ridge
-        self._features = CandidateFeatures(blocks, self.criterion, self.spectrum, info, ridge)
+            blocks, ridge = pool.blocks, pool.ridge
+        self._features = CandidateFeatures(blocks, self.criterion, self.spectrum, ridge=ridge)
         self._pool_blocks = self._features.blocks
         self._problem = None
         self._start_episode(self.n_params)
@@ -269,7 +269,7 @@ class PoseSelectionV1Env(PoolEnv):
             self.chosen_mask[action] = True
             self._open[action] = False
             self.order.append(action)
-            self.state.add(features.info[action])
+            self.state.add(features.info_of(action))
             log_value = self._refresh()
             reward = log_value - self._log_value - baseline - self.measurement_cost
             self._log_value = log_value
