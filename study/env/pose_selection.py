@@ -129,7 +129,9 @@ class PoseSelectionEnv(PoolEnv):
     def step(self, action: int) -> tuple[dict[str, np.ndarray], float, bool, bool,
                                          dict[str, Any]]:
         """Measure candidate ``action`` (a masked one is a penalised no-op)."""
-        self._check_can_step(self._pool_blocks is not None)
+        blocks = self._pool_blocks
+        self._check_can_step(blocks is not None)
+        assert blocks is not None
         action = int(action)
         reward = 0.0
         if not self._count_step(action):
@@ -137,8 +139,7 @@ class PoseSelectionEnv(PoolEnv):
         else:
             self.chosen_mask[action] = True
             self.order.append(action)
-            block = self._pool_blocks[action]
-            gain = self.state.add(block.T @ block)
+            gain = self.state.add(blocks[action].T @ blocks[action])
             if self.reward_mode == "index":
                 reward = gain
         info = self._info()
