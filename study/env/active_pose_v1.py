@@ -221,14 +221,9 @@ class ActivePoseV1Env(CalibrationEnv):
             self.theta.append(theta)
             self.readings.append(reading)
             self.poses.append(pose)
-            self.state.add(block.T @ block)
-            log_value = self._refresh()
-            reward += log_value - self._log_value
-            self._log_value = log_value
-            rank = self.state.rank
-            if rank >= self.n_params > self.rank:
-                reward += self.full_rank_bonus
-            self.rank = rank
+            gain, bonus = self._add_information(block.T @ block)
+            reward += gain
+            reward += bonus
         if self.reward_mode != "index":
             reward = 0.0
         info = self._info()

@@ -119,6 +119,9 @@ class CalibrationEnv(gym.Env):
     max_steps: int
     truth: TrueRobot
     state: InformationState
+    rank: int
+    full_rank_bonus: float
+    _log_value: float
     #: The information state's class (the v1 pool env's spectrum is compiled).
     state_class: type[InformationState] = InformationState
     steps: int
@@ -159,6 +162,26 @@ class CalibrationEnv(gym.Env):
         self.state = self.state_class(self.criterion, self.spectrum, n_params)
         self.steps = 0
         self._done = False
+
+    def _add_information(self, info: np.ndarray) -> tuple[float, float]:
+        """Measure one pose (its information ``(p, p)``): the v1 envs' reward parts.
+
+        Returns the log-criterion gain ``log c(M + R) - log c(M_prev + R)`` and the
+        full-rank bonus (``full_rank_bonus`` the first time every parameter is identified,
+        else 0). Needs ``_refresh()`` (the features; returns the new ``log c(M + R)``),
+        ``_log_value``, ``rank`` and ``full_rank_bonus`` on the env.
+        """
+        self.state.add(info)
+        log_value = self._refresh()
+        gain = log_value - self._log_value
+        self._log_value = log_value
+        rank = self.state.rank
+        bonus = self.full_rank_bonus if rank >= self.state.n_params > self.rank else 0.0
+        self.rank = rank
+        return gain, bonus
+
+    def _refresh(self) -> float:
+        raise NotImplementedError
 
     def _check_can_step(self, ready: bool) -> None:
         if not ready:

@@ -269,14 +269,8 @@ class PoseSelectionV1Env(PoolEnv):
             self.chosen_mask[action] = True
             self._open[action] = False
             self.order.append(action)
-            self.state.add(features.info_of(action))
-            log_value = self._refresh()
-            reward = log_value - self._log_value - baseline - self.measurement_cost
-            self._log_value = log_value
-            rank = self.state.rank
-            if rank >= self.n_params > self.rank:
-                reward += self.full_rank_bonus
-            self.rank = rank
+            gain, bonus = self._add_information(features.info_of(action))
+            reward = gain - baseline - self.measurement_cost + bonus
             if self.reward_mode != "index":
                 reward = 0.0
         info = self._info()
