@@ -53,8 +53,7 @@ class ActivePoseV1Env(CalibrationEnv):
     - ``best_probe`` ``(4,)`` in [-1, 1]: the probe with the largest criterion gain, as an
       action (the greedy choice among the probes);
     - ``log_singular_values`` ``(p,)`` in [-12, 12]: of the measured poses' Jacobian,
-      ascending (zeros, below the rank tolerance,
-      at -12);
+      ascending; those below the rank tolerance read -12;
     - ``steps_left`` ``(1,)`` in [0, 1]: measurements left / k;
     - ``attempts_left`` ``(1,)`` in [0, 1]: steps left / max_steps;
     - ``last_rejected`` ``(1,)`` in {0, 1}: whether the last commanded pose was rejected.

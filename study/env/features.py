@@ -24,11 +24,6 @@ from study.identification.indices import CRITERIA, criterion_of_spectrum
 RIDGE = 1e-3
 
 
-def squash(x: np.ndarray) -> np.ndarray:
-    """``tanh`` as float32: unbounded gains mapped into their observation box."""
-    return np.tanh(x).astype(np.float32)
-
-
 class CandidateFeatures:
     """Per-candidate gains for one pool.
 
@@ -40,17 +35,16 @@ class CandidateFeatures:
         ``"O1"`` .. ``"O5"``.
     spectrum : {"singular", "gram"}
         Spectrum convention of the indices.
-    info : ndarray, shape (n, p, p), optional
-        ``blocksᵀ blocks`` per candidate, if already computed.
     ridge : ndarray, shape (p, p), optional
-        The prior ``R``, if already computed (:data:`RIDGE` times the mean of ``info``).
+        The prior ``R``, if already computed (:data:`RIDGE` times the candidates' mean
+        information matrix).
     """
 
     def __init__(self, blocks: np.ndarray, criterion: str, spectrum: str,
-                 info: np.ndarray | None = None, ridge: np.ndarray | None = None) -> None:
+                 ridge: np.ndarray | None = None) -> None:
         self.blocks = np.ascontiguousarray(blocks, dtype=float)
         self.n, self.rows, self.p = blocks.shape
-        self._info = None if info is None else np.asarray(info, dtype=float)
+        self._info: np.ndarray | None = None
         self.column = CRITERIA.index(criterion)
         self.spectrum = spectrum
         self.ridge = RIDGE * self.info.mean(axis=0) if ridge is None else ridge

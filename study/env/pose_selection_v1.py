@@ -48,8 +48,7 @@ class PoseSelectionV1Env(PoolEnv):
       one's (1 marks the greedy choice);
     - ``action_mask`` ``(pool_size,)`` in {0, 1}: candidates that may be chosen;
     - ``log_singular_values`` ``(p,)`` in [-12, 12]: log10 singular values of the measured
-      poses' Jacobian, ascending (zeros, below the rank tolerance,
-      at -12);
+      poses' Jacobian, ascending; those below the rank tolerance read -12;
     - ``steps_left`` ``(1,)`` in [0, 1]: measurements left / k.
 
     Gains are of the unmasked candidates; masked ones read 0.
@@ -242,7 +241,7 @@ class PoseSelectionV1Env(PoolEnv):
             self.tracked_poses, self.visible = pool.tracked_poses, pool.visible
             self._candidates = pool.candidates
             blocks, ridge = pool.blocks, pool.ridge
-        self._features = CandidateFeatures(blocks, self.criterion, self.spectrum, ridge=ridge)
+        self._features = CandidateFeatures(blocks, self.criterion, self.spectrum, ridge)
         self._pool_blocks = self._features.blocks
         self._problem = None
         self._start_episode(self.n_params)
