@@ -210,7 +210,7 @@ def load_dataset(directory: Path | str, require_verification: bool = False) -> D
 #: The extra error sources of ``truth.json`` and their shapes (numbers, mm and deg).
 EXTRA_ERROR_SHAPES: dict[str, tuple[int, ...]] = {
     "j1_tilt_deg": (2,), "j4_tilt_deg": (2,), "bar2_delta_mm": (), "marker_errors_mm": (3, 3),
-    "pivot_spacing_mm": ()}
+    "pivot_spacing_mm": (), "clearance_deg": (), "clearance_transition_nm": ()}
 
 
 def _numbers(value: Any, shape: tuple[int, ...], where: str) -> None:
@@ -262,6 +262,10 @@ def check_truth(truth: Any, path: Path | str) -> None:
                            f"{sorted(EXTRA_ERROR_SHAPES)}")
     for key, value in extra.items():
         _numbers(value, EXTRA_ERROR_SHAPES[key], f"{path}: extra_errors.{key}")
+    if extra.get("clearance_deg", 0.0) < 0 or extra.get("clearance_transition_nm", 1.0) <= 0:
+        raise DataSetError(f"{path}: extra_errors.clearance_deg must be >= 0 and "
+                           f"clearance_transition_nm > 0, got {extra.get('clearance_deg')} "
+                           f"and {extra.get('clearance_transition_nm')}")
 
 
 def write_dataset(dataset: DataSet, directory: Path | str) -> list[Path]:

@@ -23,7 +23,6 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 from mujoco import rollout
-from scipy.optimize import nnls
 
 from sim.kinematics import R_BASE_FRAME0, check_joint_angles
 from sim.mjcf import (
@@ -338,17 +337,11 @@ class Mechanism:
             torques[i] = solution[:4]
         return torques
 
-    def _wire_jacobian(self) -> np.ndarray:
-        """d(wire length)/dq, shape ``(n_wires, nv)``, at the current ``data`` (positions)."""
-        m, d = self.model, self.data
-        rows = np.zeros((m.ntendon, m.nv))
-        for w in range(m.ntendon):
-            adr = m.tendon_adr[w]
-            anchor, attach = m.wrap_objid[adr], m.wrap_objid[adr + 1]
-            span = d.site_xpos[attach] - d.site_xpos[anchor]
-            mujoco.mj_jacSite(m, d, self._jac1, None, attach)
-            rows[w] = span / np.linalg.norm(span) @ self._jac1
-        return rows
+    def clearance_tilts(self, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bearing-clearance tilts of J1-J5 (:func:`sim.clearance.mechanism_tilts`)."""
+        from sim.clearance import mechanism_tilts
+
+        return mechanism_tilts(self, qpos)
 
     def wire_tensions(self, qpos: np.ndarray, min_tension: float = 5.0,
                       max_tension: float = 400.0) -> tuple[np.ndarray, np.ndarray]:
@@ -371,27 +364,7 @@ class Mechanism:
             Wire tensions (N, positive = pulling).
         feasible : ndarray of bool, shape (n,)
         """
-        m, d = self.model, self.data
-        n = qpos.shape[0]
-        tensions = np.zeros((n, m.ntendon))
-        feasible = np.zeros(n, dtype=bool)
-        for i in range(n):
-            mujoco.mj_resetData(m, d)
-            d.qpos[self.qorder] = qpos[i]
-            mujoco.mj_forward(m, d)
-            mujoco.mj_comPos(m, d)
-            mujoco.mj_jacSite(m, d, self._jac1, None, self.tip)
-            mujoco.mj_jacSite(m, d, self._jac2, None, self.j3b)
-            loop = self._jac1 - self._jac2
-            _, sv, vt = np.linalg.svd(loop)
-            motion = vt[int(np.sum(sv > 1e-9 * sv[0])):].T       # nv x (nv - rank)
-            ten_j = self._wire_jacobian()
-            # a pulling tension t shortens the wire: generalised force -ten_J^T t
-            a = -(motion.T @ ten_j.T)
-            b = motion.T @ d.qfrc_bias - a @ np.full(m.ntendon, min_tension)
-            s, residual = nnls(a, b)
-            t = min_tension + s
-            tensions[i] = t
-            scale = max(float(np.linalg.norm(motion.T @ d.qfrc_bias)), 1e-9)
-            feasible[i] = residual <= 1e-6 * scale and float(t.max()) <= max_tension
+        from sim.statics import static_balance
+
+        tensions, feasible, _ = static_balance(self, qpos, min_tension, max_tension, False)
         return tensions, feasible

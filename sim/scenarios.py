@@ -14,11 +14,13 @@ backlash); it does not change the true robot.
   the joints, so a deflection of the actuation that moves a joint is read by its encoder and
   is not an error. What the encoders cannot see is (each magnitude's reason is beside it in
   ``SCENARIOS``): encoder offsets, link-length and twist tolerances, the J1/J4 axis
-  misalignments and tilts the 18-parameter model ignores, a second parallelogram bar off by
+  misalignments the 18-parameter model ignores, a second parallelogram bar off by
   a machining tolerance, encoder eccentricity, backlash and resolution on the joint side,
-  bearing clearance (joint play) whose side each pose's load picks, marker-definition
-  errors, tracker noise with outliers. Magnitudes within those physical
-  ranges were chosen so the simulated study lands near the paper's Table 8.
+  bearing clearance whose side and size follow each pose's static load (gravity plus the
+  wire tensions; :mod:`sim.clearance`, deterministic for a given robot), marker-definition
+  errors, tracker noise with outliers. Every magnitude comes from a physical reason written
+  beside it (a tolerance class, bearing data, the assembly method), none from the paper's
+  tables: the paper's Table 8 is compared with a population of such robots, not targeted.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from sim.encoders import EncoderModel
 from sim.mjcf import ModelOptions
 from sim.parameters import DEG, MODELS, Parameters
 from sim.tracker import TrackerModel
-from sim.truth import TrueRobot
+from sim.truth import CLEARANCE_TRANSITION_NM, TrueRobot
 
 
 @dataclass(frozen=True)
@@ -52,18 +54,22 @@ class Scenario:
     misalignment_std_deg : float
         The four J1/J4 misalignment parameters (if perturbed).
     axis_tilt_std_deg : float
-        J1 and J4 axis tilts (not in any model).
+        J1 and J4 axis tilts (outside ``paper18``; the ``full`` model's misalignment
+        parameters absorb them exactly).
     bar2_delta_std_mm : float
         Second-bar length mismatch.
     marker_error_std_mm : float
         Marker-definition errors: size of the errors' non-rigid part, i.e. the fit error
         they alone cause (mm). Drawn in a random direction and scaled to exactly this, so
         the tracker's fit-error floor does not change from seed to seed.
-    joint_play_deg : float
-        Bearing clearance of the serial joints J1-J5: per pose, each joint's distal part
-        tilts perpendicular to its axis by this std per component (deg), a fresh direction
-        each pose (see :func:`sim.simulate.joint_play`). Random, like backlash: scaled by
-        ``noise_scale`` and absent from the noise-free accuracy grid.
+    clearance_deg : float
+        Bearing clearance of the serial joints J1-J5: the largest tilt of each joint's
+        distal part perpendicular to its axis (deg). In each pose the tilt's side and size
+        follow from the joint's static load (:mod:`sim.clearance`): a deterministic
+        property of the robot, not measurement noise, so ``noise_scale`` does not scale it
+        and the true-accuracy grid contains it.
+    clearance_transition_nm : float
+        Bending moment at which the clearance is mostly taken up (N m).
     compliant : bool
         Wire- and servo-held placement, settled under gravity (else exact).
     model_options : ModelOptions
@@ -86,7 +92,8 @@ class Scenario:
     axis_tilt_std_deg: float = 0.0
     bar2_delta_std_mm: float = 0.0
     marker_error_std_mm: float = 0.0
-    joint_play_deg: float = 0.0
+    clearance_deg: float = 0.0
+    clearance_transition_nm: float = CLEARANCE_TRANSITION_NM
     compliant: bool = False
     model_options: ModelOptions = field(default_factory=ModelOptions)
     encoder: EncoderModel = field(default_factory=lambda: EncoderModel(resolution_deg=0.0))
@@ -121,7 +128,9 @@ class Scenario:
         bar2 = float(rng.standard_normal() * self.bar2_delta_std_mm)
         markers = _marker_errors(rng.standard_normal((3, 3)), self.marker_error_std_mm)
         return TrueRobot(Parameters(values), (float(tilt[0]), float(tilt[1])),
-                         (float(tilt[2]), float(tilt[3])), bar2, markers)
+                         (float(tilt[2]), float(tilt[3])), bar2, markers,
+                         clearance=float(np.radians(self.clearance_deg)),
+                         clearance_transition=self.clearance_transition_nm)
 
     def summary(self) -> dict:
         """The budget as a JSON-ready dict (for truth.json and reports)."""
@@ -133,7 +142,9 @@ class Scenario:
             "axis_tilt_std_deg": self.axis_tilt_std_deg,
             "bar2_delta_std_mm": self.bar2_delta_std_mm,
             "marker_error_std_mm": self.marker_error_std_mm,
-            "joint_play_deg": self.joint_play_deg, "compliant": self.compliant,
+            "clearance_deg": self.clearance_deg,
+            "clearance_transition_nm": self.clearance_transition_nm,
+            "compliant": self.compliant,
             "fixed_magnitude": self.fixed_magnitude,
             "servo_kp": self.model_options.servo_kp,
             "model_options": asdict(self.model_options),
@@ -215,34 +226,47 @@ SCENARIOS: dict[str, Scenario] = {
         tracker=TrackerModel(outlier_probability=0.0)),
     "paper": Scenario(
         "paper", "the prototype's error sources (encoders on the joints, gravity held by the "
-        "wires), magnitudes chosen within physical ranges to land near the paper's Table 8",
+        "wires, load-driven bearing clearance), each magnitude from a physical reason",
         MODELS["full"].parameter_names,
-        # relative encoders zeroed by eye at power-up near the zero configuration
-        offset_std_deg=0.85,
-        # joint centres of a hand-assembled prototype vs its drawings: a few mm
-        length_std_mm=3.0,
-        # twists between nominally perpendicular/parallel axes: machined plates, 0.15 deg
-        angle_std_deg=0.15,
-        # J1/J4 bearing housings bolted on by hand without dowels: 1.2 deg is 2.1 mm over a
-        # 100 mm housing (the paper's 18-parameter model assumes zero)
-        misalignment_std_deg=1.2,
-        # J1/J4 axis tilts within the same housings, in no model: 0.8 deg
-        axis_tilt_std_deg=0.8,
-        # second parallelogram bar: a machining tolerance of 0.3 mm on 400 mm (coupler
-        # turns by about 0.2 deg over the 80 mm pivot spacing)
-        bar2_delta_std_mm=0.3,
-        # non-rigid marker-definition error; with the tracker noise it gives the paper's
-        # fit errors (mean 0.23 mm, range 0.1-1.5 mm)
-        marker_error_std_mm=0.2,
-        # bearing clearance of the linkage's joints: 0.05 mm radial play over an 11 mm
-        # bearing pair tilts a link by up to 0.25 deg, the side set by each pose's load
-        joint_play_deg=0.25,
+        # Every magnitude below comes from a reason written before any comparison with the
+        # paper; a tolerance quoted as +-L is taken as two standard deviations (L / 2).
+        # Relative encoders zeroed by eye at power-up, no fixture: a link set within about
+        # +-2 deg of its mark (+-10 mm at a 300 mm link end).
+        offset_std_deg=1.0,
+        # Saw-cut link tubes and joint blocks bolted through clearance holes: each joint
+        # centre within +-3 mm of the drawing.
+        length_std_mm=1.5,
+        # Twists between nominally perpendicular/parallel axes of machined plates, ISO
+        # 2768-K general tolerance: perpendicularity 0.4 mm over 100 mm = +-0.23 deg.
+        angle_std_deg=0.11,
+        # J1/J4 housings bolted on by hand without dowels: M5 bolts in 5.5 mm holes (ISO 273
+        # medium) let a housing turn +-0.5 mm over its 50 mm bolt spacing = +-0.57 deg. In
+        # the full model, not in paper18 (the paper's model assumes zero).
+        misalignment_std_deg=0.3,
+        # J1/J4 axis tilts: none drawn. The full model's misalignment parameters absorb a
+        # tilt exactly (noise-free fit residual 3e-13 mm), and its cause is the same housing
+        # fit as the misalignments', which would count it twice.
+        axis_tilt_std_deg=0.0,
+        # Second parallelogram bar, ISO 2768-m on 400 mm: +-0.5 mm (coupler turns by about
+        # 0.2 deg over the 80 mm pivot spacing per 0.25 mm).
+        bar2_delta_std_mm=0.25,
+        # Non-rigid marker-definition error: marker posts on a hand-built body whose
+        # definition was digitised with the tracker itself (0.25 mm RMS per marker for a
+        # Polaris-class camera, the random part averaged away over many frames).
+        marker_error_std_mm=0.15,
+        # Bearing clearance of J1-J5: 0.05 mm radial play (H7/g6 housing fit plus C3
+        # internal clearance of a 10 mm bore bearing) over an 11 mm bearing pair tilts a
+        # link by up to 0.25 deg; side and size from each pose's static load.
+        clearance_deg=0.25,
         compliant=True,
         # servo stiffness of the position loop that corrects what the wires leave
         model_options=ModelOptions(servo_kp=700.0),
         # joint-side encoders: set-screw coupling play 0.1 deg, disc eccentricity 0.02 mm
         # on a 30 mm radius (0.04 deg), 20,000 counts per revolution
-        encoder=EncoderModel(backlash_deg=0.1, eccentricity_deg=0.04), fixed_magnitude=True),
+        encoder=EncoderModel(backlash_deg=0.1, eccentricity_deg=0.04),
+        # robots built to these tolerances differ in how wrong each is: magnitudes drawn,
+        # not fixed
+        fixed_magnitude=False),
 }
 
 

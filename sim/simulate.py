@@ -7,7 +7,8 @@ Pipeline for each candidate pose (drawn in rounds until enough are kept):
 2. placement of the true mechanism in MuJoCo: exact, or held against gravity by the
    tensioned wires (feed-forward) and the servos, then settled (``paper``);
 3. wire tension feasibility (the wires can only pull);
-4. joint play (bearing clearance, a fresh side per pose), then encoder readings of the
+4. bearing clearance (each joint tilts to the side its static load pushes it, a
+   deterministic function of the pose: :mod:`sim.clearance`), then encoder readings of the
    settled joint angles (the encoders sit on the joints): offset, resolution, eccentricity,
    backlash;
 5. tracker: noisy markers, volume and visibility, rigid fit, fit error;
@@ -28,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from sim.clearance import tilt_points
 from sim.dataset import DataSet, poses_table
 from sim.kinematics import JOINT_RANGES
 from sim.placement import Mechanism
@@ -92,11 +94,10 @@ def measure_poses(mechanism: Mechanism, scenario: Scenario, commanded: np.ndarra
                                      mechanism.truth.offsets, rng, noise_scale)
     markers = placement.markers
     finite = np.all(np.isfinite(markers), axis=(1, 2))
-    if scenario.joint_play_deg > 0 and finite.any():
+    if mechanism.truth.clearance > 0 and finite.any():
         markers = markers.copy()
-        anchors, axes = mechanism.joint_axes(placement.qpos[finite])
-        markers[finite] = joint_play(markers[finite], anchors, axes,
-                                     np.radians(scenario.joint_play_deg) * noise_scale, rng)
+        anchors, tilts = mechanism.clearance_tilts(placement.qpos[finite])
+        markers[finite] = tilt_points(markers[finite], anchors, tilts)
     body = np.full((n, 4, 4), np.nan)
     if finite.any():
         body[finite], _ = rigid_fit(mechanism.truth.markers, markers[finite])
@@ -120,7 +121,7 @@ def measure_rigid(theta: np.ndarray, truth: TrueRobot, scenario: Scenario,
     """Track and read poses of the rigid mechanism placed exactly (the fast path).
 
     The analytic placement equals MuJoCo's exact placement (``sim.placement``); wire
-    settling, joint play and the wire-tension check are not simulated, so this is for many
+    settling, bearing clearance and the wire-tension check are not simulated, so this is for many
     candidate poses at once (the ``PoseSelection`` env's pools). :func:`measure_poses` is
     the full path.
 
@@ -186,49 +187,6 @@ def measure_rigid_many(theta: np.ndarray, truths: list[TrueRobot], scenario: Sce
     offsets = np.repeat(np.stack([t.offsets for t in truths]), n, axis=0)
     readings = scenario.encoder.read(theta.reshape(count * n, 4), offsets, rng)
     return readings.reshape(count, n, 4), tracked, keep
-
-
-def joint_play(markers: np.ndarray, anchors: np.ndarray, axes: np.ndarray, play: float,
-               rng: np.random.Generator) -> np.ndarray:
-    """Tilt the platform within each joint's bearing clearance, a fresh direction per pose.
-
-    Each joint's distal part turns about a random axis perpendicular to the joint's own axis,
-    through the joint's anchor, by an angle with standard deviation ``play`` per component
-    (the load direction, set by the wire tensions and by how the pose was approached, picks
-    the side of the clearance). Joints are applied from the platform inwards; the angles are
-    small, so the order does not matter to first order.
-
-    Parameters
-    ----------
-    markers : ndarray, shape (n, 3, 3)
-        Marker positions (mm).
-    anchors, axes : ndarray, shape (n, n_joints, 3)
-        Joint anchors (mm) and unit axes, same frame.
-    play : float
-        Standard deviation of each tilt component (rad).
-    rng : numpy.random.Generator
-        Draws the tilts, ``(n, n_joints, 2)`` in that order.
-
-    Returns
-    -------
-    ndarray, shape (n, 3, 3)
-    """
-    from sim.chain import cross_rows
-    from sim.transforms import rotation_exp
-
-    out = markers.copy()
-    n, joints = anchors.shape[:2]
-    tilt = rng.standard_normal((n, joints, 2)) * play
-    # every joint's tilt rotation at once; then applied from the platform inwards
-    helper = np.where(np.abs(axes[..., :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
-    u = cross_rows(axes, helper)
-    u /= np.linalg.norm(u, axis=-1, keepdims=True)
-    v = cross_rows(axes, u)
-    R = rotation_exp(tilt[..., :1] * u + tilt[..., 1:] * v)           # (n, joints, 3, 3)
-    for j in reversed(range(joints)):
-        rel = out - anchors[:, j, None, :]
-        out = np.einsum("nij,nkj->nki", R[:, j], rel) + anchors[:, j, None, :]
-    return out
 
 
 def collect(mechanism: Mechanism, scenario: Scenario, count: int,

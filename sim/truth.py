@@ -4,11 +4,17 @@ A :class:`TrueRobot` is what a simulated data set is measured from. Besides the 
 parameters it has the error sources the paper's prototype had and its model did not:
 
 - ``j1_tilt``, ``j4_tilt``: the J1 and J4 joint axes tilted about the x and y axes of the
-  frame they sit in (rad), with the links unchanged at zero joint angle;
+  frame they sit in (rad), with the links unchanged at zero joint angle (outside
+  ``paper18``; the ``full`` model's misalignment parameters absorb them exactly);
 - ``bar2_delta``: the second parallelogram bar is longer than the first by this much (mm),
   so the loop closes with the coupler slightly rotated (solved exactly here and by MuJoCo);
 - ``marker_errors``: true marker positions on the platform minus the tool definition the
-  tracker fits (mm, marker-body frame).
+  tracker fits (mm, marker-body frame);
+- ``clearance``, ``clearance_transition``: the bearing clearance of J1-J5 (largest tilt,
+  rad) and the bending moment at which it is mostly taken up (N m); each pose's tilts
+  follow from its static loads (:mod:`sim.clearance`, :meth:`sim.placement.Mechanism.
+  clearance_tilts`). The analytic functions below give the untilted chain; the tilts need
+  the MuJoCo statics.
 
 Physical joint angles ``theta`` (rad) relate to encoder readings by
 ``theta = reading + offset``; the chain's offsets are the true ones.
@@ -31,6 +37,10 @@ from sim.parameters import CHAIN_INDEX, N_CHAIN, Parameters
 TOOL_DEFINITION = np.array([[-30.0, 0.0, -20.0], [35.0, 0.0, -20.0], [0.0, 0.0, 40.0]])
 #: Distance between the two pivots on link 1 and on the coupler (mm).
 PIVOT_SPACING = 80.0
+#: Default clearance transition moment (N m): the starting torque of a small ball-bearing
+#: pair (about 0.01-0.05 N m) times a few, below which friction holds an unloaded bearing
+#: wherever it was and the side of the clearance is not yet decided.
+CLEARANCE_TRANSITION_NM = 0.1
 
 _OFFSETS = np.array([CHAIN_INDEX[n] for n in ("offset1", "offset2", "offset4", "offset5")])
 
@@ -51,6 +61,10 @@ class TrueRobot:
         True marker positions minus the tool definition (mm).
     pivot_spacing : float
         Pivot spacing of the parallelogram (mm).
+    clearance : float
+        Largest bearing-clearance tilt of each serial joint (rad).
+    clearance_transition : float
+        Bending moment at which the tilt reaches ``1/sqrt(2)`` of ``clearance`` (N m).
     """
 
     params: Parameters = field(default_factory=Parameters.nominal)
@@ -59,6 +73,8 @@ class TrueRobot:
     bar2_delta: float = 0.0
     marker_errors: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
     pivot_spacing: float = PIVOT_SPACING
+    clearance: float = 0.0
+    clearance_transition: float = CLEARANCE_TRANSITION_NM
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, TrueRobot):
@@ -91,6 +107,8 @@ class TrueRobot:
             "bar2_delta_mm": float(self.bar2_delta),
             "marker_errors_mm": np.asarray(self.marker_errors, dtype=float).tolist(),
             "pivot_spacing_mm": float(self.pivot_spacing),
+            "clearance_deg": float(np.degrees(self.clearance)),
+            "clearance_transition_nm": float(self.clearance_transition),
         }
 
     @classmethod
@@ -101,7 +119,9 @@ class TrueRobot:
                    tuple(np.radians(data.get("j4_tilt_deg", [0.0, 0.0]))),
                    float(data.get("bar2_delta_mm", 0.0)),
                    np.asarray(data.get("marker_errors_mm", np.zeros((3, 3))), dtype=float),
-                   float(data.get("pivot_spacing_mm", PIVOT_SPACING)))
+                   float(data.get("pivot_spacing_mm", PIVOT_SPACING)),
+                   float(np.radians(data.get("clearance_deg", 0.0))),
+                   float(data.get("clearance_transition_nm", CLEARANCE_TRANSITION_NM)))
 
 
 def coupler_correction(theta2: np.ndarray, bar1: float | np.ndarray,

@@ -148,26 +148,3 @@ def test_cli_conventions_options(tmp_path, capsys):
     assert "one --conventions preset" in capsys.readouterr().err
 
 
-def test_joint_play_moves_the_platform_rigidly_and_randomly():
-    from sim.placement import Mechanism
-    from sim.simulate import joint_play
-    from sim.tracker import rigid_fit
-
-    sc = get_scenario("paper")
-    truth = sc.sample_truth(np.random.default_rng(0))
-    mechanism = Mechanism(truth)
-    placement = mechanism.place_exact(spread_joint_angles(50, np.random.default_rng(1)))
-    anchors, axes = mechanism.joint_axes(placement.qpos)
-    assert np.allclose(np.linalg.norm(axes, axis=2), 1)
-    moved = joint_play(placement.markers, anchors, axes, np.radians(0.25),
-                       np.random.default_rng(2))
-    before, fit_before = rigid_fit(truth.markers, placement.markers)
-    after, fit_after = rigid_fit(truth.markers, moved)
-    assert np.allclose(fit_before, fit_after, atol=1e-9)            # rigid: fit error unchanged
-    shift = np.linalg.norm(after[:, :3, 3] - before[:, :3, 3], axis=1)
-    assert 0.5 < np.sqrt(np.mean(shift**2)) < 20                   # mm, lever arms of ~0.5 m
-    again = joint_play(placement.markers, anchors, axes, np.radians(0.25),
-                       np.random.default_rng(2))
-    assert np.array_equal(moved, again)
-    assert np.allclose(joint_play(placement.markers, anchors, axes, 0.0,
-                                  np.random.default_rng(2)), placement.markers, atol=1e-9)

@@ -7,10 +7,18 @@
   tilts, bar mismatch, marker-definition errors) is compared with what the identified model
   predicts from those readings. A deflection of the actuation that moves a joint is seen by
   its encoder, so it moves the grid point, not the error: the grid needs no compliant
-  placement. The grid is cell-centred (6 points per joint, 1,296 poses), so it weighs the
-  workspace uniformly.
-- :func:`parameter_recovery`: identified minus true, and z-scores against the reported
-  standard deviations.
+  placement. The bearing clearance is a deterministic function of the pose (its side set
+  by the static load, :mod:`sim.clearance`), so the grid's true poses include it like any
+  other systematic error. The grid is cell-centred (6 points per joint, 1,296 poses), so it
+  weighs the workspace uniformly.
+- :meth:`AccuracyGrid.projection`: the truth projected onto a calibration model, the
+  model's parameters that best reproduce the true robot over the grid (a noise-free fit,
+  rows weighted by the default tracker noise, 0.2 mm : 0.3 deg). When the model contains
+  every error of the truth (the ``clean`` scenario) the projection is the truth; otherwise
+  it is what a calibration can at best recover, and the reference for estimation error.
+  Its own accuracy over the grid is the *model error*, what no choice of poses removes.
+- :func:`parameter_recovery`: identified minus the reference (the projection), and
+  z-scores against the reported standard deviations.
 """
 
 from __future__ import annotations
@@ -20,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from sim.kinematics import JOINT_RANGES, forward_kinematics
-from sim.parameters import CalibrationModel, Parameters
+from sim.parameters import CalibrationModel, Parameters, get_model
 from sim.transforms import pose_error
 from sim.truth import TrueRobot, true_tool_poses
 from sim.truth_record import TruthRecord
@@ -50,10 +58,47 @@ class AccuracyGrid:
         Grid points per joint.
     """
 
-    def __init__(self, truth: TrueRobot, points: int = GRID_POINTS) -> None:
+    def __init__(self, truth: TrueRobot, points: int = GRID_POINTS,
+                 clearance: bool = True) -> None:
         physical = workspace_grid(points)
+        self.truth = truth
         self.readings = physical - truth.offsets
         self.true_poses = true_tool_poses(physical, truth)
+        if clearance and truth.clearance > 0:
+            from sim.clearance import tilt_poses
+            from sim.placement import Mechanism
+
+            mechanism = Mechanism(truth)
+            placement = mechanism.place_exact(physical, markers=False)
+            anchors, tilts = mechanism.clearance_tilts(placement.qpos)
+            self.true_poses = tilt_poses(self.true_poses, anchors, tilts)
+        self._projections: dict[str, tuple[np.ndarray, Rms]] = {}
+
+    def projection(self, model: str | CalibrationModel) -> np.ndarray:
+        """The truth projected onto ``model``: its best parameters over the grid, ``(p,)``.
+
+        A noise-free weighted fit (default tracker noise, 0.2 mm and 0.3 deg, as the first
+        pass of every weighted calibration) of the model to the true poses of the grid,
+        from nominal; computed once per model. Lengths in mm, angles in rad.
+        """
+        return self._projected(model)[0]
+
+    def model_error(self, model: str | CalibrationModel) -> Rms:
+        """RMS error of the projected model against the truth over the grid (mm, deg)."""
+        return self._projected(model)[1]
+
+    def _projected(self, model: str | CalibrationModel) -> tuple[np.ndarray, Rms]:
+        from study.calibration.fit import DEFAULT_SIGMA, accuracy_only, calibrate
+
+        m = get_model(model)
+        hit = self._projections.get(m.name)
+        if hit is None:
+            with accuracy_only():
+                fit = calibrate(self.readings, self.true_poses, m, weights=DEFAULT_SIGMA,
+                                objective="weighted")
+            hit = (fit.x.copy(), self.evaluate(fit.parameters))
+            self._projections[m.name] = hit
+        return hit
 
     def evaluate(self, identified: Parameters) -> Rms:
         """RMS error of the identified model over the grid (mm, deg)."""
@@ -74,14 +119,29 @@ def truth_from_record(record: TruthRecord | dict[str, Any]) -> TrueRobot:
     return record.robot()
 
 
-def parameter_recovery(identified: np.ndarray, std: np.ndarray, truth: Parameters,
-                       model: CalibrationModel) -> dict[str, np.ndarray]:
-    """Identified minus true (mm, rad) and z-scores, each of shape ``(p,)``."""
-    true = truth.to_vector(model)
-    error = np.asarray(identified) - true
+def parameter_recovery(identified: np.ndarray, std: np.ndarray, reference: np.ndarray,
+                       ) -> dict[str, np.ndarray]:
+    """Identified minus the reference (mm, rad) and z-scores, each of shape ``(p,)``.
+
+    Parameters
+    ----------
+    identified, std : ndarray, shape (p,)
+        Identified parameters and their standard deviations (mm, rad).
+    reference : ndarray, shape (p,)
+        What the estimate is compared with: the truth projected onto the model
+        (:meth:`AccuracyGrid.projection`), which is the truth itself when the model holds
+        every error of the robot.
+
+    Returns
+    -------
+    dict
+        ``{"true": reference, "error", "z"}``.
+    """
+    reference = np.asarray(reference, dtype=float)
+    error = np.asarray(identified) - reference
     with np.errstate(divide="ignore", invalid="ignore"):
         z = error / np.asarray(std)
-    return {"true": true, "error": error, "z": z}
+    return {"true": reference, "error": error, "z": z}
 
 
 def recovery_rms(error: np.ndarray, model: CalibrationModel) -> dict[str, float]:

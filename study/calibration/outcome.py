@@ -33,11 +33,16 @@ class CalibrationOutcome:
     verification : Rms or None
         RMS error of the identified model on independent poses (when given).
     recovery : dict or None
-        ``{"true", "error", "z"}``, each of shape ``(p,)`` (mm, rad), when the truth is known.
+        ``{"true", "error", "z"}``, each of shape ``(p,)`` (mm, rad), when the truth is known:
+        identified minus the truth projected onto the model (the truth itself when the
+        model holds every error of the robot; :meth:`AccuracyGrid.projection`).
     recovery_rms : dict or None
-        ``{"lengths_mm", "angles_deg"}``: RMS of identified - true by kind.
+        ``{"lengths_mm", "angles_deg"}``: RMS of identified - projected by kind.
     true_accuracy : Rms or None
         RMS error against the true mechanism over the accuracy grid (when given).
+    model_error : Rms or None
+        RMS error of the projected model against the truth over the grid: the part of the
+        true accuracy no choice of poses removes (when the truth is known).
     """
 
     result: CalibrationResult
@@ -45,6 +50,7 @@ class CalibrationOutcome:
     recovery: dict[str, np.ndarray] | None = None
     recovery_rms: dict[str, float] | None = None
     true_accuracy: Rms | None = None
+    model_error: Rms | None = None
 
     def verified(self) -> Rms:
         """:attr:`verification`, or a one-line error if no verification poses were given."""
@@ -86,7 +92,8 @@ def calibration_outcome(q: np.ndarray, measured: np.ndarray,
     verification : (ndarray (m, 4), ndarray (m, 4, 4)), optional
         Independent poses: readings (rad) and tracker poses (mm).
     truth : TrueRobot, optional
-        The true robot, for parameter recovery.
+        The true robot, for parameter recovery (against its projection onto the model, from
+        ``grid`` when given, else from a grid built here).
     grid : AccuracyGrid, optional
         The true robot's accuracy grid, for the true accuracy.
     tol : float, optional
@@ -107,8 +114,11 @@ def calibration_outcome(q: np.ndarray, measured: np.ndarray,
     if verification is not None:
         outcome.verification = rms_of(model_errors(*verification, result.parameters))
     if truth is not None:
-        outcome.recovery = parameter_recovery(result.x, result.std, truth.params, result.model)
+        reference = grid if grid is not None else AccuracyGrid(truth)
+        outcome.recovery = parameter_recovery(result.x, result.std,
+                                              reference.projection(result.model))
         outcome.recovery_rms = recovery_rms(outcome.recovery["error"], result.model)
+        outcome.model_error = reference.model_error(result.model)
     if grid is not None:
         outcome.true_accuracy = grid.evaluate(result.parameters)
     return outcome

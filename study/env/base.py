@@ -261,7 +261,7 @@ class PoolEnv(CalibrationEnv):
 
         ids = np.array(sorted(self.order))
         out, params = episode_outcome(self.readings[ids], self.tracked_poses[ids],
-                                      self.truth, self.failure_penalty)
+                                      self.truth, self.failure_penalty, clearance=False)
         out["verification_translation_mm"] = 0.0
         if params is not None and self.verification:
             theta = spread_joint_angles(self.verification, self.np_random)
@@ -276,7 +276,8 @@ class PoolEnv(CalibrationEnv):
 
 
 def episode_outcome(readings: np.ndarray, poses: np.ndarray, truth: TrueRobot,
-                    failure_penalty: float) -> tuple[dict[str, Any], Parameters | None]:
+                    failure_penalty: float, clearance: bool = True,
+                    ) -> tuple[dict[str, Any], Parameters | None]:
     """Calibrate on measured poses and score the result against the true robot.
 
     Parameters
@@ -289,6 +290,10 @@ def episode_outcome(readings: np.ndarray, poses: np.ndarray, truth: TrueRobot,
         The episode's robot.
     failure_penalty : float
         Reported as the true translation error (mm) when the poses cannot be calibrated.
+    clearance : bool
+        Whether the truth the accuracy is scored against has the robot's bearing clearance:
+        True for poses measured on the MuJoCo mechanism (``measure_poses``), False for the
+        rigid fast path (``measure_rigid``), which does not simulate it.
 
     Returns
     -------
@@ -302,7 +307,7 @@ def episode_outcome(readings: np.ndarray, poses: np.ndarray, truth: TrueRobot,
 
     try:
         with accuracy_only():            # the episode scores accuracy only
-            out = calibration_outcome(readings, poses, grid=AccuracyGrid(truth, 4),
+            out = calibration_outcome(readings, poses, grid=AccuracyGrid(truth, 4, clearance),
                                       tol=SCORING_TOLERANCE)
     except RankDeficientError:                  # these poses cannot be calibrated
         return {"calibrated": False, "true_translation_mm": float(failure_penalty),
