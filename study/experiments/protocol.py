@@ -32,7 +32,12 @@ from sim.simulate import simulate_pools
 from sim.truth import TrueRobot
 from sim.truth_record import TruthRecord
 from study.calibration import PAPER_OBJECTIVE
-from study.calibration.accuracy import AccuracyGrid, grid_for_record, truth_from_record
+from study.calibration.accuracy import (
+    GRID_POINTS,
+    AccuracyGrid,
+    grid_for_record,
+    truth_from_record,
+)
 from study.calibration.outcome import calibration_outcome
 from study.identification.conventions import Conventions, get_conventions
 from study.identification.indices import CRITERIA
@@ -93,6 +98,13 @@ class ProtocolConfig:
         paper's unweighted sum of squares.
     exact_time_limit : float
         Seconds each exact (branch-and-bound) search of O1, O3, O5 may take; 0 skips them.
+    paper_only : bool
+        Only what the paper did (criteria, elimination, random and exhaustive search; the
+        full set, random subsets and elimination selections calibrated): no greedy,
+        exchange, bounds or exact search. The population of :mod:`study.experiments.
+        population` runs this.
+    grid_points : int
+        Accuracy grid points per joint (``grid_points**4`` poses).
     """
 
     scenario: str = "paper"
@@ -107,6 +119,8 @@ class ProtocolConfig:
     noise_scale: float = 1.0
     objective: str = PAPER_OBJECTIVE
     exact_time_limit: float = 30.0
+    paper_only: bool = False
+    grid_points: int = GRID_POINTS
 
 
 @dataclass
@@ -239,15 +253,16 @@ def run_case(spec: CaseSpec, pool: pd.DataFrame, verification: pd.DataFrame,
         exhaustive = exhaustive_all(problem, spec.k, progress=progress)
         seconds["exhaustive"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    greedy_results = {c: run_search(problem.with_criterion(c), spec.k, "greedy")
-                      for c in CRITERIA}
-    exchange_results = {c: run_search(problem.with_criterion(c), spec.k, "exchange",
-                                      start=elim[c].selected) for c in CRITERIA}
-    bounds = {c: relaxation_bound(problem.with_criterion(c), spec.k)[0]
-              for c in BOUNDED_CRITERIA}
-    seconds["greedy, exchange, bounds"] = time.perf_counter() - t0
-    exact = {}
-    if config.exact_time_limit > 0:
+    greedy_results, exchange_results, bounds, exact = {}, {}, {}, {}
+    if not config.paper_only:
+        greedy_results = {c: run_search(problem.with_criterion(c), spec.k, "greedy")
+                          for c in CRITERIA}
+        exchange_results = {c: run_search(problem.with_criterion(c), spec.k, "exchange",
+                                          start=elim[c].selected) for c in CRITERIA}
+        bounds = {c: relaxation_bound(problem.with_criterion(c), spec.k)[0]
+                  for c in BOUNDED_CRITERIA}
+        seconds["greedy, exchange, bounds"] = time.perf_counter() - t0
+    if config.exact_time_limit > 0 and not config.paper_only:
         t0 = time.perf_counter()
         exact = {c: run_search(problem.with_criterion(c), spec.k, "exact",
                                time_limit=config.exact_time_limit) for c in BOUNDED_CRITERIA}
@@ -259,6 +274,8 @@ def run_case(spec: CaseSpec, pool: pd.DataFrame, verification: pd.DataFrame,
     jobs += [(f"Random {i + 1}", "random", "-", s) for i, s in enumerate(baseline)]
     for c in CRITERIA:
         jobs.append((f"{c} elimination", "elimination", c, elim[c].selected))
+        if config.paper_only:
+            continue
         if exhaustive is not None:
             jobs.append((f"{c} exhaustive", "exhaustive", c, exhaustive[c].selected))
         jobs.append((f"{c} greedy", "greedy", c, greedy_results[c].selected))
@@ -290,7 +307,7 @@ def run_protocol(config: ProtocolConfig | None = None, progress: bool = False) -
     seconds["simulate"] = time.perf_counter() - t0
     verification = tables[-1]
     t0 = time.perf_counter()
-    grid = grid_for_record(truth)
+    grid = grid_for_record(truth, config.grid_points)
     seconds["accuracy grid"] = time.perf_counter() - t0
     rng_baseline = np.random.default_rng(baseline_seq)
     rng_search = np.random.default_rng(search_seq)

@@ -12,7 +12,6 @@ import numpy as np
 import pandas as pd
 
 from study.experiments.protocol import StudyResult
-from study.experiments.seed_spread import seed_spread
 from study.identification.indices import CRITERIA
 from study.reporting import paper_values
 from study.reporting.tables import (
@@ -41,7 +40,7 @@ def _format(frame: pd.DataFrame) -> str:
     return frame.map(fmt).to_markdown(index=False)
 
 
-def summary(study: StudyResult, spread: pd.DataFrame | None) -> dict[str, Any]:
+def summary(study: StudyResult, population: dict[str, Any] | None = None) -> dict[str, Any]:
     """Headline numbers (JSON-ready)."""
     config = study.config
     scenario = config.scenario if isinstance(config.scenario, str) else config.scenario.name
@@ -81,50 +80,34 @@ def summary(study: StudyResult, spread: pd.DataFrame | None) -> dict[str, Any]:
         out["paper_ratio_case_a_full_set"] = ratios
         out["within_25_percent_of_paper"] = all(abs(r - 1) <= TOLERANCE
                                                 for r in ratios.values())
-    if spread is not None:
-        calibration = [c for c in spread.columns if c.startswith(("Transl.", "Rot."))]
-        out["seed_spread_mean_case_a_full_set"] = {k: float(spread[k].mean())
-                                                   for k in calibration}
-        out["seed_spread"] = {
-            "seeds": [int(v) for v in spread["seed"]],
-            "median_full_pool_ratio": {c: float(spread[f"{c} full / paper"].median())
-                                       for c in CRITERIA},
-            "elimination_equals_exhaustive_robots": {
-                c: int(spread[f"{c} elim = exh"].sum()) for c in CRITERIA},
-        }
+    if population is not None:
+        out["population"] = population
     return out
 
 
 def write_report(study: StudyResult, out: Path | str, command: str,
-                 spread_seeds: int = 10, figures: bool = True, render: bool = True,
-                 ) -> dict[str, Any]:
-    """Write everything into ``out``; return the summary."""
+                 population: list[dict[str, Any]] | None = None, figures: bool = True,
+                 render: bool = True) -> dict[str, Any]:
+    """Write everything into ``out``; return the summary.
+
+    ``population``: one row per robot from :func:`study.experiments.population.
+    run_population` (the caller runs it); its tables follow the paper's and its summary
+    leads the headline.
+    """
+    from study.experiments.population import summarise
+    from study.reporting.population_report import population_tables
+
     t0 = time.perf_counter()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     tables = build_tables(study)
-    c = study.config
-    spread = (seed_spread(c.scenario, range(1, spread_seeds + 1), conventions=c.conventions,
-                          objective=c.objective, model=c.model) if spread_seeds else None)
-    if spread is not None:
-        numeric = spread.drop(columns="seed").astype(float)
-        paper = paper_values.CALIBRATION["A"]["Full set"]
-        stats = pd.DataFrame([["mean", *numeric.mean()], ["median", *numeric.median()],
-                              ["SD", *numeric.std(ddof=1)],
-                              ["paper (full set of 20)", *paper[0], *paper[1],
-                               *[1.0] * len(CRITERIA), *[1.0] * len(CRITERIA)]],
-                             columns=spread.columns)
-        tables.append(Table(tables[-1].number + 1, "Seed Sensitivity (15 out of 20 case pool, "
-                            f"{spread_seeds} simulated robots)",
-                            pd.concat([spread.astype({"seed": object}), stats],
-                                      ignore_index=True), "extra",
-                            "each seed is another true robot drawn from the same error budget; "
-                            "calibration of the full set of 20, full-pool indices over the "
-                            "paper's Table 1 values, and whether elimination found the "
-                            "exhaustive optimum (1 = yes; the mean row is the share of robots)"))
+    pop = summarise(population) if population else None
+    if pop is not None:
+        assert population is not None
+        tables += population_tables(population, pop, tables[-1].number + 1)
     for table in tables:
         table.frame.to_csv(out / f"{table.slug}.csv", index=False, float_format="%.10g")
-    info = summary(study, spread)
+    info = summary(study, pop)
     (out / "summary.json").write_text(json.dumps(info, indent=2, sort_keys=True) + "\n")
     figure_files: list[str] = []
     if figures:
@@ -191,13 +174,14 @@ def _why_section(study: StudyResult, info: dict) -> list[str]:
            if c.objective == "unweighted" else
            "Noise-weighted least squares (each residual group divided by its estimated "
            "noise), not the paper's plain sum of squares (`--objective unweighted`). ")
-        + "On the `paper` scenario, seed 0, both objectives land within the paper's Table 8 "
-        "+-25 % (measured, README); `python -m study reproduce --objective "
-        "weighted|unweighted` compares them on any robot.",
+        + "`python -m study reproduce --objective weighted|unweighted` compares them on any "
+        "robot.",
         "- The simulated robot is not the prototype: its geometry follows the paper's "
         "structure with our own sizes, and its error budget (sim/scenarios.py, "
-        "models/README.md) uses physical magnitudes chosen to land near Table 8. The encoders "
-        "sit on the joints, so the actuation's compliance is not an error source.",
+        "models/README.md) takes every magnitude from a physical reason, none from the "
+        "paper's tables; the paper's values are compared with the population, not targeted. "
+        "The encoders sit on the joints, so the actuation's compliance is not an error "
+        "source.",
         ""]
     for case_name, found in info.get("exact_optimum", {}).items():
         case = next(cs for cs in study.cases if cs.spec.name == case_name)
@@ -220,15 +204,24 @@ def _markdown(study: StudyResult, tables: list[Table], info: dict, command: str,
              f"seed {c.seed})", "",
              f"Command: `{command}`", "",
              "Tables 1-15 follow the paper's numbering and layout; calibration tables add "
-             "parameter recovery (RMS of identified - true over the model's parameters) and "
+             "parameter recovery (RMS of identified - projected over the model's parameters: the "
+             "projection is the model's best fit to the true robot over the grid) and "
              "true accuracy (RMS error against the true mechanism over a 1,296-pose grid of "
              "the workspace, noise-free). Tables 16 onward are new.", "",
              _conventions(study), ""]
     a = info.get("calibration_full_pool_case_a")
+    pop = info.get("population")
+    if pop is not None:
+        from study.reporting.population_report import headline_lines
+
+        first = next(t.number for t in tables if t.title.startswith("Table 8 over"))
+        lines += ["## Headline: the population", "", *headline_lines(pop, first), "",
+                  f"## One robot: seed {c.seed} (the paper's tables below)", ""]
     if a is not None:
         verdict = "within" if info["within_25_percent_of_paper"] else "NOT within"
-        lines += ["## Headline", "",
-                  f"- Full set of 20 (Table 8): translation {a['translation_mm']['initial']:.2f}"
+        if pop is None:
+            lines += ["## Headline", ""]
+        lines += [f"- Full set of 20 (Table 8): translation {a['translation_mm']['initial']:.2f}"
                   f" / {a['translation_mm']['final']:.2f} / "
                   f"{a['translation_mm']['verification']:.2f} mm, rotation "
                   f"{a['rotation_deg']['initial']:.2f} / {a['rotation_deg']['final']:.2f} / "
@@ -254,26 +247,6 @@ def _markdown(study: StudyResult, tables: list[Table], info: dict, command: str,
                          f"{', '.join(same) if same else 'no criterion'}"
                          f"{'' if len(same) == len(CRITERIA) else ' only'} (the paper: all "
                          f"five).")
-        if "seed_spread" in info:
-            sp = info["seed_spread"]
-            lines.append(f"- Over {len(sp['seeds'])} other robots (seeds {sp['seeds'][0]}-"
-                         f"{sp['seeds'][-1]}, Table {tables[-1].number}): median full-pool "
-                         "index / paper's " + ", ".join(
-                             f"{k} {v:.2f}" for k, v in sp["median_full_pool_ratio"].items())
-                         + "; elimination found the exhaustive optimum on " + ", ".join(
-                             f"{k} {v}/{len(sp['seeds'])}"
-                             for k, v in sp["elimination_equals_exhaustive_robots"].items())
-                         + " robots.")
-        if "seed_spread_mean_case_a_full_set" in info:
-            m = info["seed_spread_mean_case_a_full_set"]
-            lines.append(f"- Over {len(info['seed_spread']['seeds'])} simulated robots (Table "
-                         f"{tables[-1].number}) the full-set values average "
-                         f"{m['Transl. initial (mm)']:.2f} / {m['Transl. final (mm)']:.2f} / "
-                         f"{m['Transl. verification (mm)']:.2f} mm and "
-                         f"{m['Rot. initial (deg)']:.2f} / {m['Rot. final (deg)']:.2f} / "
-                         f"{m['Rot. verification (deg)']:.2f} deg; one robot's values scatter "
-                         "by 20-40 % around these, as one prototype's may around the "
-                         "population's.")
         lines.append("")
     lines += _why_section(study, info)
     lines += ["## Time per part (s)", "",
@@ -285,10 +258,8 @@ def _markdown(study: StudyResult, tables: list[Table], info: dict, command: str,
             lines += [_conventions(study), ""]
         if table.note:
             lines += [f"Note: {table.note}.", ""]
-        made_by = (f"`{command}`" if table.number != tables[-1].number or "Seed" not in
-                   table.title else f"`{command}` (the calibration columns: `python -m study "
-                   f"simulate --scenario {info['scenario']} --poses 20 --verification 110 "
-                   f"--seed S` then `python -m study calibrate --objective {c.objective}`)")
+        made_by = (f"`{command}`" if "Population" not in table.title else
+                   f"`{command}` (robot S alone: `python -m study reproduce --seed S`)")
         lines += [_format(table.frame), "", f"Data: `{table.slug}.csv`. Made by: {made_by}.",
                   ""]
     if figure_files:

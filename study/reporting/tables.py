@@ -131,8 +131,8 @@ CAL_COLUMNS = {
     "rotation_initial_deg": "Rot. initial (deg)",
     "rotation_final_deg": "Rot. final (deg)",
     "rotation_verification_deg": "Rot. verification (deg)",
-    "recovery_lengths_mm": "Recovery RMS lengths (mm)",
-    "recovery_angles_deg": "Recovery RMS angles (deg)",
+    "recovery_lengths_mm": "Recovery RMS lengths vs projection (mm)",
+    "recovery_angles_deg": "Recovery RMS angles vs projection (deg)",
     "true_translation_mm": "True accuracy transl. (mm)",
     "true_rotation_deg": "True accuracy rot. (deg)",
 }
