@@ -4,6 +4,8 @@ Each fast path (issue 15's speed work) is checked against the code it replaces, 
 same inputs: bit for bit where the operations are the same, to rounding where they differ.
 """
 
+import itertools
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -182,7 +184,8 @@ def test_lm_solve_follows_least_squares_step_for_step():
 
 
 def test_scoring_tolerance_and_accuracy_only_change_what_they_say():
-    q, measured, _ = next(_calibration_problems())
+    # 15 poses (the second problem): six leave too few degrees of freedom for every std
+    q, measured, _ = list(itertools.islice(_calibration_problems(), 2))[1]
     full = calibrate(q, measured)
     loose = calibrate(q, measured, tol=1e-12)
     scale = expected_deviations(full.model)

@@ -25,7 +25,10 @@ def study():
 @pytest.fixture(scope="module")
 def written(study, tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
-    info = write_report(study, out, "test", spread_seeds=2, figures=True, render=False)
+    from study.experiments.population import PopulationSpec, run_population
+
+    rows = run_population(PopulationSpec(), 2, seed=40)
+    info = write_report(study, out, "test", population=rows, figures=True, render=False)
     return out, info
 
 
@@ -36,7 +39,7 @@ def table(out, number):
 def test_outputs_exist(written):
     out, _info = written
     for name in ("report.md", "summary.json", "pools_3d.png", "elimination_traces.png",
-                 "error_distributions.png", *[f"table{n:02d}.csv" for n in range(1, 21)]):
+                 "error_distributions.png", *[f"table{n:02d}.csv" for n in range(1, 23)]):
         assert (out / name).exists(), name
     summary = json.loads((out / "summary.json").read_text())
     a = summary["calibration_full_pool_case_a"]
@@ -141,3 +144,75 @@ def test_exact_optimum_is_proved_and_bounds_every_search(study, written):
         assert np.array_equal(result.selected, case_a.exhaustive[c].selected)
     stored = info["exact_optimum"]["B"]["O1"]
     assert stored["proved_optimal"] and stored["elimination_below_optimum"] >= -1e-9
+
+
+def test_population_block_summarises_its_robots(written):
+    import json
+
+    import numpy as np
+
+    from study.experiments.population import FINDINGS, TABLE8
+
+    out, info = written
+    pop = info["population"]
+    assert pop == json.loads((out / "summary.json").read_text())["population"]
+    assert pop["n_robots"] == 2 and pop["seeds"] == [41, 42]
+    robots = table(out, 23)
+    assert robots["seed"].tolist() == [41, 42]
+    for key, _, _ in TABLE8:
+        entry = pop["table8"][key]
+        label = [c for c in robots.columns if c.split(" (")[0].lower().replace(
+            "transl.", "translation").replace("rot.", "rotation").replace(" ", "_")
+            == key.rsplit("_", 1)[0]]
+        assert len(label) == 1, key
+        assert np.isclose(entry["median"], robots[label[0]].median())
+        assert entry["p05"] <= entry["median"] <= entry["p95"]
+        assert entry["paper_percentile"] in (0.0, 25.0, 50.0, 75.0, 100.0)
+    assert set(pop["qualitative"]) == set(FINDINGS)
+    for key, share in pop["qualitative"].items():
+        assert share == robots[key].mean()
+
+
+def test_findings_and_percentiles_on_made_up_robots():
+    from study.experiments.population import findings_of, percentile_of, summarise
+
+    assert percentile_of([1.0, 2.0, 3.0, 4.0], 2.0) == 37.5        # a tie counts half
+    assert percentile_of([1.0, 2.0], 5.0) == 100.0
+    row = {"seed": 1, "translation_initial_mm": 25.0, "translation_final_mm": 6.0,
+           "translation_verification_mm": 7.0, "rotation_initial_deg": 2.0,
+           "rotation_final_deg": 1.2, "rotation_verification_deg": 1.0,
+           "A_true_translation_mm": 5.0, "A_true_rotation_deg": 1.0,
+           "A_full_verification_mm": 7.0, "B_full_verification_mm": 8.0,
+           "A_random_mean_mm": 7.5, "A_random_sd_mm": 0.1, "B_random_mean_mm": 7.0,
+           "B_random_sd_mm": 1.0, "stat108_median_ratio": 1.0,
+           "stat108_within_25_percent": 0.5, "stat108_within_30_percent": 0.6}
+    for i, c in enumerate(("O1", "O2", "O3", "O4", "O5")):
+        row[f"A_{c}_elimination_equals_exhaustive"] = c != "O2"
+        row[f"A_{c}_verification_mm"] = 7.4 - 0.1 * i      # O5 lowest, 7.0 < 7.5 - 0.19
+        row[f"B_{c}_verification_mm"] = 7.5 + (c == "O3") * -0.4
+    held = findings_of(row)
+    assert not held["A_elimination_equals_exhaustive"]
+    assert not held["A_no_criterion_better_than_random"]         # O4, O5 below the bound
+    assert held["B_no_criterion_better_than_random"]
+    assert held["A_criteria_below_random_average"]
+    assert held["B_criteria_not_below_random_average"]
+    assert held["B_full_set_above_random_average"]
+    assert held["A_O5_lowest_verification"] and held["B_O3_lowest_verification"]
+    assert held["A_verification_above_final_translation"]
+    assert not held["A_verification_above_final_rotation"]
+    summary = summarise([row, {**row, "seed": 2, "translation_final_mm": 7.0}])
+    assert summary["table8"]["translation_final_mm"]["paper_percentile"] == 50.0
+    assert summary["elimination_equals_exhaustive"]["O2"] == 0.0
+    with pytest.raises(ValueError, match="at least one robot"):
+        summarise([])
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--robots", "-1"], "--robots must be between 0"),
+    (["--no-spread", "--robots", "3"], "--no-spread contradicts --robots"),
+])
+def test_bad_population_options_are_one_line_errors(tmp_path, capsys, argv, message):
+    assert main(["reproduce", "--out", str(tmp_path / "r"), "--no-figures", *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert not (tmp_path / "r").exists()

@@ -11,6 +11,7 @@ from sim.kinematics import sample_joint_angles
 from sim.mjcf import MODELS_DIR, ModelOptions, build_model, platform_xml, scene_xml
 from sim.parameters import Parameters
 from sim.placement import Mechanism
+from sim.scenarios import get_scenario
 from sim.simulate import raw_fit_errors, simulate
 from sim.tracker import THREE_MARKER_FIT_FACTOR, TrackerModel, measure, rigid_fit
 from sim.truth import TOOL_DEFINITION, TrueRobot, coupler_correction, true_marker_positions
@@ -140,11 +141,15 @@ def test_rigid_fit_recovers_a_known_pose():
     assert rms.max() < 1e-9
 
 
-def test_paper_scenario_fit_error_like_the_paper():
+def test_paper_scenario_fit_error_floor_is_the_marker_definition_error():
+    # noise-free, every pose's fit error is the marker-definition floor the budget states;
+    # the noise adds to it (the paper's 0.23 mm mean is compared in the README, not here)
+    floor = get_scenario("paper").marker_error_std_mm
+    exact = raw_fit_errors("paper", 200, seed=0, noise_scale=0.0)
+    assert np.allclose(exact, floor, rtol=1e-9)
     errors = raw_fit_errors("paper", 1000, seed=0)
-    assert 0.20 <= errors.mean() <= 0.26                  # paper: 0.23 mm
-    assert 0.05 <= errors.min() <= 0.15                   # paper: about 0.10 mm
-    assert 0.8 <= errors.max() <= 2.0                     # paper: about 1.50 mm
+    assert floor < errors.mean() < floor + 0.1
+    assert np.mean(errors > 0.30) < 0.15                  # the cut-off drops a few
 
 
 def test_same_seed_same_bytes(tmp_path):

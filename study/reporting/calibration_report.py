@@ -65,11 +65,29 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
                            "rotation_deg": np.degrees(result.noise[3:]).tolist()},
         "rms": rms, "parameters": parameters,
     }
+    out["lack_of_fit"] = _lack_of_fit(result, pool, model)
     if truth is not None:
         out["true_accuracy"] = outcome.accuracy().to_dict()
+        out["model_error"] = outcome.model_error.to_dict() if outcome.model_error else None
+        out["recovery_reference"] = "projected"
         out["scenario"] = truth.scenario
     out["seconds"] = time.perf_counter() - t0
     return out
+
+
+def _lack_of_fit(result: Any, pool: pd.DataFrame, model: str) -> dict[str, Any] | None:
+    """The lack-of-fit test on the noise-weighted fit (refitted if the objective was not)."""
+    from study.calibration import calibrate
+    from study.calibration.lack_of_fit import lack_of_fit
+
+    fit_error = pool["error_mm"].to_numpy(float) if "error_mm" in pool else None
+    if fit_error is None or not np.any(fit_error > 0):
+        return None
+    measured = measured_poses(pool)
+    weighted = result if result.objective == "weighted" else calibrate(
+        encoder_angles(pool), measured, model, objective="weighted")
+    return lack_of_fit(weighted.residuals, weighted.scipy_result.jac, weighted.sigma,
+                       measured, fit_error).to_dict()
 
 
 def format_report(report: dict[str, Any]) -> str:
@@ -89,10 +107,28 @@ def format_report(report: dict[str, Any]) -> str:
     lines.append(pd.DataFrame(rows).to_markdown(index=False, floatfmt=".4f"))
     if "verification" not in report["rms"]:
         lines.append("(no verification.csv in the data set: verification skipped)")
+    lof = report.get("lack_of_fit")
+    if lof is None:
+        lines.append("lack of fit: not tested (the data set has no tracker fit errors)")
+    elif lof["adequate"]:
+        lines.append(f"lack of fit: none found (F = {lof['statistic']:.2f}, p = "
+                     f"{lof['p_value']:.3g} >= {lof['alpha']:g}): the residuals are the size "
+                     "the tracker's noise explains")
+    else:
+        lines.append(f"LACK OF FIT: the model does not explain the data (F = "
+                     f"{lof['statistic']:.2f}, p = {lof['p_value']:.2g} < {lof['alpha']:g}): "
+                     f"the residuals are {np.sqrt(lof['statistic']):.1f} x what the tracker's "
+                     "noise explains; the std and 95 % intervals below treat what is left as "
+                     "independent noise and cover the noise part only")
     if "true_accuracy" in report:
         acc = report["true_accuracy"]
         lines.append(f"true accuracy over the workspace grid: {acc['translation_mm']:.4f} mm, "
                      f"{acc['rotation_deg']:.4f} deg")
+        if report.get("model_error"):
+            me = report["model_error"]
+            lines.append(f"model error (the model's best fit to the true robot, over the "
+                         f"grid): {me['translation_mm']:.4f} mm, {me['rotation_deg']:.4f} deg;"
+                         " true/error/z columns are against that projection")
     lines.append("")
     lines.append(pd.DataFrame(report["parameters"]).to_markdown(index=False, floatfmt=".5g"))
     return "\n".join(lines)
