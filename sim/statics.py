@@ -19,6 +19,9 @@ from sim.mjcf import ENCODER_JOINT_NAMES
 if TYPE_CHECKING:
     from sim.placement import Mechanism
 
+#: Relative singular value below which a loop-closure row is redundant.
+LOOP_RANK_RTOL = 1e-6
+
 
 def static_balance(mech: Mechanism, qpos: np.ndarray, min_tension: float, max_tension: float,
                    loads: bool,
@@ -40,8 +43,8 @@ def static_balance(mech: Mechanism, qpos: np.ndarray, min_tension: float, max_te
     Returns
     -------
     tensions : ndarray, shape (n, n_wires)
-        Wire tensions (N, positive = pulling): ``min_tension + s``, ``s >= 0`` from
-        non-negative least squares.
+        Wire tensions (N, positive = pulling): ``min_tension + s``, ``s >= 0`` the least-norm
+        balance (non-negative least squares with a vanishing ridge).
     feasible : ndarray of bool, shape (n,)
     loads : tuple of three ndarrays (n, 5, 3), or None
         Anchors (mm), unit axes and moments (N m) of J1-J5, tracker frame.
@@ -66,12 +69,23 @@ def static_balance(mech: Mechanism, qpos: np.ndarray, min_tension: float, max_te
         mujoco.mj_jacSite(m, d, mech._jac2, None, mech.j3b)
         loop = mech._jac1 - mech._jac2
         _, sv, vt = np.linalg.svd(loop)
-        motion = vt[int(np.sum(sv > 1e-9 * sv[0])):].T       # nv x (nv - rank)
+        # The parallelogram's out-of-plane closure row is redundant (singular value ~1e-16
+        # at an exact placement, ~1e-8 where the soft loop settled): a relative 1e-6 keeps
+        # its rank at 2 in both, so the motion space, and the tensions, do not jump.
+        motion = vt[int(np.sum(sv > LOOP_RANK_RTOL * sv[0])):].T     # nv x (nv - rank)
         ten_j = _wire_jacobian(mech)
         # a pulling tension t shortens the wire: generalised force -ten_J^T t
         a = -(motion.T @ ten_j.T)
         b = motion.T @ d.qfrc_bias - a @ np.full(m.ntendon, min_tension)
-        s, residual = nnls(a, b)
+        # More wires than the motion space has directions: many tensions balance the pose.
+        # The least-norm one (of s >= 0) is unique and moves continuously with the pose, as
+        # a tension controller's distribution does; a bare NNLS vertex would jump between
+        # poses a micro-radian apart, and the clearance's side with it. Tikhonov rows of
+        # weight 1e-6 |a| pick it without moving the balance measurably.
+        ridge = 1e-6 * float(np.linalg.norm(a, 2))
+        s, _ = nnls(np.vstack([a, ridge * np.eye(m.ntendon)]),
+                    np.concatenate([b, np.zeros(m.ntendon)]))
+        residual = float(np.linalg.norm(a @ s - b))
         t = min_tension + s
         tensions[i] = t
         scale = max(float(np.linalg.norm(motion.T @ d.qfrc_bias)), 1e-9)
@@ -79,7 +93,8 @@ def static_balance(mech: Mechanism, qpos: np.ndarray, min_tension: float, max_te
         if not loads:
             continue
         system = np.hstack([select, loop.T])
-        solution, *_ = np.linalg.lstsq(system, d.qfrc_bias + ten_j.T @ t, rcond=None)
+        solution, *_ = np.linalg.lstsq(system, d.qfrc_bias + ten_j.T @ t,
+                                       rcond=LOOP_RANK_RTOL)
         lam = solution[4:]                 # on bar2 at its tip; -lam on the coupler
         a_j = d.xanchor[serial]                                  # (5, 3) m
         span = d.site_xpos[wire_anchors] - d.site_xpos[attach]

@@ -59,9 +59,10 @@ def test_joint_loads_balance_the_mechanism(paper_robot):
     # about its own axis (the passive J3 never can); a wrong subtree, sign or loop force
     # breaks this
     axial = np.sum(moments * axes, axis=-1)
-    assert np.abs(axial).max() < 1e-9
     bending = np.linalg.norm(moments, axis=-1)
     assert 0.5 < np.median(bending) < 50                             # N m: a 5 kg linkage
+    assert np.abs(axial).max() < 1e-6 * np.median(bending)      # the servos carry ~nothing
+    assert np.abs(axial[:, 2]).max() < 1e-12                         # passive J3: nothing
     ref_anchors, ref_axes = mechanism.joint_axes(placement.qpos)
     assert np.allclose(anchors, ref_anchors) and np.allclose(axes, ref_axes)
 
@@ -83,6 +84,29 @@ def test_clearance_side_follows_the_load_pose_by_pose(paper_robot):
     assert opposite >= 1
     _, again = mechanism.clearance_tilts(placement.qpos)
     assert np.array_equal(tilts, again)                              # same pose, same tilt
+
+
+def test_measured_poses_equal_the_accuracy_grid_truth_at_the_same_angles(paper_robot):
+    # the compliant, wire-held measurement and the grid's exact placement give one truth:
+    # the clearance is the same function of the pose in both (a rank decision on the soft
+    # loop's redundant row once made the tensions, and the tilts, jump between them)
+    from dataclasses import replace
+
+    from sim.transforms import pose_error
+
+    sc, truth, _, _ = paper_robot
+    sc = replace(sc, encoder=EncoderModel(resolution_deg=0.0))
+    rigid_body = type(truth)(truth.params, truth.j1_tilt, truth.j4_tilt, truth.bar2_delta,
+                             np.zeros((3, 3)), clearance=truth.clearance)
+    mech = Mechanism(rigid_body, sc.model_options)
+    got = measure_poses(mech, sc, spread_joint_angles(20, np.random.default_rng(8)),
+                        np.random.default_rng(1), noise_scale=0.0)
+    placed = mech.place_exact(got.theta, markers=False)
+    anchors, tilts = mech.clearance_tilts(placed.qpos)
+    expect = tilt_poses(true_tool_poses(got.theta, rigid_body), anchors, tilts)
+    error = pose_error(got.poses, expect)
+    assert np.abs(error[:, :3]).max() < 2e-3                        # mm: the soft loop's give
+    assert np.abs(error[:, 3:]).max() < 1e-5                        # rad
 
 
 def test_measured_clearance_is_a_function_of_the_pose_not_of_the_noise(paper_robot):

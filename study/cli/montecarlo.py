@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 from study.cli.common import (
     Subparsers,
@@ -30,6 +31,9 @@ def add_parser(sub: Subparsers) -> None:
                    help="clean|paper (default: paper; clean with --robot)")
     p.add_argument("--trials", type=int, required=True, help="number of trials")
     p.add_argument("--seed", type=int, default=0, help="root seed")
+    p.add_argument("--replicate", type=int, metavar="SEED2", default=None,
+                   help="also run an independent replication with root seed SEED2 (into "
+                        "OUT/replication-SEED2) and mark which verdicts held in both")
     p.add_argument("--workers", type=int, default=None,
                    help="local worker processes (default: all cores)")
     p.add_argument("--dask", metavar="ADDRESS", help="run on a Dask scheduler, e.g. "
@@ -57,6 +61,11 @@ def run(args: argparse.Namespace) -> int:
     """Run (or resume) a Monte-Carlo study and summarise it."""
     from sim.outputs import replaced_atomically
     from study.experiments.montecarlo import run_study
+    if args.replicate is not None and (args.replicate == args.seed or args.replicate < 0
+                                       or args.k_sweep):
+        raise UsageError(f"--replicate needs another root seed >= 0 than --seed {args.seed} "
+                         "(and no --k-sweep), got "
+                         f"{args.replicate}")
     from study.experiments.serial_trials import SerialSweepSpec, SerialTrialSpec
     from study.experiments.statistics import sweep_summary
     from study.experiments.trials import CASES, SweepSpec, TrialSpec
@@ -138,5 +147,38 @@ def run(args: argparse.Namespace) -> int:
         print(answer.to_markdown(index=False, floatfmt=".4g"))
         print()
         print(robustness_table(answer).to_markdown(index=False))
+        if args.replicate is not None:
+            _replicate(args, spec, out, label, command, conventions, answer)
     print(f"summary: {out}/summary.md")
     return 0
+
+
+def _replicate(args: argparse.Namespace, spec: Any, out: Path, label: str, command: str,
+               conventions: tuple, answer: Any) -> None:
+    """Run the independent replication and write ``replication.csv`` / ``replication.md``."""
+    from sim.outputs import replaced_atomically
+    from study.experiments.montecarlo import run_study
+    from study.experiments.statistics import replication_table
+    from study.reporting.montecarlo_report import write_summary
+
+    folder = out / f"replication-{args.replicate}"
+    report = run_study(spec, args.trials, args.replicate, folder, args.workers, args.dask,
+                       progress=True)
+    second = write_summary(folder, report.table, label, f"{command} (replication, seed "
+                           f"{args.replicate})", args.replicate, conventions,
+                           "weighted" if args.robot else args.objective)
+    both = replication_table(answer, second)
+    with replaced_atomically(out / "replication.csv") as path:
+        both.to_csv(path, index=False, float_format="%.6g")
+    held = int((both["replicated"] == "yes").sum())
+    text = (f"# Replication: seeds {args.seed} and {args.replicate}, {args.trials} trials "
+            f"each\n\nCommand: `{command}`\n\n{held} of {len(both)} rows give the same "
+            "significant verdict in both independent runs (`yes`); `null in both`: neither "
+            "run finds a difference.\n\n"
+            + both.to_markdown(index=False, floatfmt=".4g") + "\n")
+    with replaced_atomically(out / "replication.md") as path:
+        path.write_text(text)
+    print()
+    print(f"replication (seed {args.replicate}): {held} of {len(both)} significant verdicts "
+          "held in both")
+    print(both.to_markdown(index=False, floatfmt=".4g"))

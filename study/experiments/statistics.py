@@ -7,7 +7,16 @@
   median with bootstrap CIs, and the **Wilcoxon signed-rank test** (two-sided; paired and
   free of a normality assumption, which error metrics do not meet). A criterion "beats
   random" when the median paired difference is negative and p < 0.05 after Holm's
-  correction over **all** rows of the study (every conventions x method x criterion).
+  correction over the study's family: one member per distinct selection outcome of every
+  conventions x method x criterion row; rows whose paired differences are identical in
+  every trial (elimination and exhaustive choosing the same subsets, criteria that pick the
+  same poses) are one member, tested once and given the same adjusted p.
+- Per verdict: the effect (median and mean paired difference with bootstrap CIs) and the
+  smallest mean difference the run could detect, ``(z(1 - alpha / 2m) + z(0.8)) sd / sqrt(n)``
+  (80 % power at the family's Bonferroni level, normal approximation; ``m`` members).
+- Replication (:func:`replication_table`): the verdicts of two independent runs (other root
+  seeds, so other robots, pools and noise) side by side; only a verdict both give is
+  "replicated".
 - Robustness: each criterion's verdict under every index convention the study ran, and
   whether it is the same under all (only such a verdict is an answer, not an artefact of the
   unit of length or the spectrum).
@@ -109,9 +118,19 @@ def paired_vs_random(table: pd.DataFrame, metric: str = "true_translation_mm",
                      else float("nan"),
                      "wins_percent": 100 * float(np.mean(d < 0)) if d.size else float("nan"),
                      "p_wilcoxon": p})
+        rows[-1]["_key"] = np.round(d, 12).tobytes()
+        rows[-1]["sd_difference"] = float(np.std(d, ddof=1)) if d.size > 1 else float("nan")
     out = pd.DataFrame(rows)
     if not out.empty:
-        out["p_holm"] = _holm(out["p_wilcoxon"].to_numpy())
+        members = pd.factorize(out.pop("_key"))[0]
+        family = int(members.max()) + 1
+        first = pd.Series(range(len(out))).groupby(members).first().to_numpy()
+        adjusted = _holm(out["p_wilcoxon"].to_numpy()[first])
+        out["family_member"] = members
+        out["family_size"] = family
+        out["p_holm"] = adjusted[members]
+        power = stats.norm.ppf(1 - ALPHA / (2 * family)) + stats.norm.ppf(0.8)
+        out["detectable_difference"] = power * out["sd_difference"] / np.sqrt(out["n"])
         out["verdict"] = np.where(out["p_holm"] >= ALPHA, "no significant difference",
                                   np.where(out["median_difference"] < 0, "better than random",
                                            "worse than random"))
@@ -131,7 +150,32 @@ def answer_table(table: pd.DataFrame, scenario: str, seed: int = 0) -> pd.DataFr
         "95% CI (mm)": [f"[{lo:.3g}, {hi:.3g}]" for lo, hi in paired["median_ci"]],
         "relative (%)": paired["relative_median_percent"],
         "trials better (%)": paired["wins_percent"],
-        "p (Wilcoxon, Holm)": paired["p_holm"], "verdict": paired["verdict"]})
+        "p (Wilcoxon, Holm)": paired["p_holm"],
+        "detectable (mm)": paired["detectable_difference"],
+        "family": [f"{m + 1} of {f}" for m, f in zip(paired["family_member"],
+                                                      paired["family_size"], strict=True)],
+        "verdict": paired["verdict"]})
+
+
+def replication_table(first: pd.DataFrame, second: pd.DataFrame) -> pd.DataFrame:
+    """The verdicts of two independent runs side by side (:func:`answer_table` outputs).
+
+    Returns
+    -------
+    DataFrame
+        One row per conventions x method x criterion: each run's median difference (mm) and
+        verdict, and ``replicated``: ``"yes"`` when both runs give the same significant
+        verdict (better or worse than random), ``"null in both"`` when neither finds a
+        difference, else ``"no"``.
+    """
+    keys = ["conventions", "method", "criterion"]
+    cols = [*keys, "trials", "median difference (mm)", "verdict"]
+    merged = first[cols].merge(second[cols], on=keys, how="outer", suffixes=(" (run 1)",
+                                                                             " (run 2)"))
+    same = merged["verdict (run 1)"] == merged["verdict (run 2)"]
+    null = merged["verdict (run 1)"] == "no significant difference"
+    merged["replicated"] = np.where(same & ~null, "yes", np.where(same, "null in both", "no"))
+    return merged
 
 
 def robustness_table(answer: pd.DataFrame) -> pd.DataFrame:

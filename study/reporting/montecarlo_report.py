@@ -120,9 +120,13 @@ def write_summary(out: Path, table: pd.DataFrame, scenario: str, command: str,
     lines += [
              "Each trial is its own true robot, pool, noise and random baseline. Differences "
              "are paired per trial against random selection on the same pool (negative = "
-             "better); test: Wilcoxon signed-rank, two-sided, Holm-corrected over all rows "
-             "of the study (every conventions x method x criterion); intervals: percentile "
-             "bootstrap, 95 %, 2,000 resamples.", "",
+             "better); test: Wilcoxon signed-rank, two-sided, Holm-corrected over the "
+             "family: one member per distinct outcome of a conventions x method x criterion "
+             "row (rows with identical paired differences in every trial, e.g. elimination "
+             "and exhaustive choosing the same subsets, are one member; column `family`); "
+             "`detectable (mm)`: the smallest mean difference this run detects with 80 % "
+             "power at the family's Bonferroni level; intervals: percentile bootstrap, 95 %, "
+             "2,000 resamples.", "",
              "## Robustness: the verdict under each index convention", "",
              "Every convention's selections are made on the same robots, pools, noise and "
              "random baseline. Only a verdict that holds under all conventions answers the "
