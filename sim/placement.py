@@ -119,6 +119,8 @@ class Mechanism:
         self._jac1 = np.zeros((3, m.nv))
         self._jac2 = np.zeros((3, m.nv))
         self._rollout_datas: list[mujoco.MjData] = []   # grown on demand, ~1 ms each
+        #: Which bodies and load points lie distal of each joint (kept by sim.statics).
+        self.statics_layout: tuple[np.ndarray, ...] | None = None
 
     # --- geometry helpers ---------------------------------------------------------------
     def to_tracker(self, points_world_m: np.ndarray) -> np.ndarray:

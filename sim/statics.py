@@ -50,67 +50,79 @@ def static_balance(mech: Mechanism, qpos: np.ndarray, min_tension: float, max_te
         Anchors (mm), unit axes and moments (N m) of J1-J5, tracker frame.
     """
     m, d = mech.model, mech.data
-    n = qpos.shape[0]
-    tensions = np.zeros((n, m.ntendon))
-    feasible = np.zeros(n, dtype=bool)
-    anchors, axes, moments = (np.zeros((n, 5, 3)) for _ in range(3))
-    if loads:
-        select = np.zeros((m.nv, 4))
-        for k, name in enumerate(ENCODER_JOINT_NAMES):
-            select[mech.dadr[name], k] = 1.0
-        layout = _load_layout(mech)
-        serial, subtree, weight, attach, wire_anchors, attach_in, tip_in, j3b_in = layout
+    n, nv, wires = qpos.shape[0], m.nv, m.ntendon
+    serial, subtree, weight, attach, wire_anchors, attach_in, tip_in, j3b_in = \
+        _load_layout(mech)
+    # MuJoCo state per pose (the only per-pose loop); the algebra below is batched
+    loop = np.zeros((n, 3, nv))
+    ten_j = np.zeros((n, wires, nv))
+    bias = np.zeros((n, nv))
+    sites = np.zeros((n, m.nsite, 3))
+    xipos = np.zeros((n, m.nbody, 3))
+    a_j, axis = np.zeros((n, 5, 3)), np.zeros((n, 5, 3))
     for i in range(n):
         mujoco.mj_resetData(m, d)
         d.qpos[mech.qorder] = qpos[i]
         mujoco.mj_forward(m, d)
-        mujoco.mj_comPos(m, d)
         mujoco.mj_jacSite(m, d, mech._jac1, None, mech.tip)
         mujoco.mj_jacSite(m, d, mech._jac2, None, mech.j3b)
-        loop = mech._jac1 - mech._jac2
-        _, sv, vt = np.linalg.svd(loop)
-        # The parallelogram's out-of-plane closure row is redundant (singular value ~1e-16
-        # at an exact placement, ~1e-8 where the soft loop settled): a relative 1e-6 keeps
-        # its rank at 2 in both, so the motion space, and the tensions, do not jump.
-        motion = vt[int(np.sum(sv > LOOP_RANK_RTOL * sv[0])):].T     # nv x (nv - rank)
-        ten_j = _wire_jacobian(mech)
+        loop[i] = mech._jac1 - mech._jac2
+        # d(wire length)/dq: MuJoCo's tendon Jacobian (equal to the straight-wire
+        # geometry's to 1e-16), stored sparse
+        mujoco.mju_sparse2dense(ten_j[i], d.ten_J, m.ten_J_rownnz, m.ten_J_rowadr,
+                                m.ten_J_colind)
+        bias[i] = d.qfrc_bias
+        sites[i] = d.site_xpos
+        xipos[i] = d.xipos
+        a_j[i], axis[i] = d.xanchor[serial], d.xaxis[serial]
+    _, sv, vt = np.linalg.svd(loop)
+    # The parallelogram's out-of-plane closure row is redundant (singular value ~1e-16 at
+    # an exact placement, ~1e-8 where the soft loop settled): a relative 1e-6 keeps its rank
+    # at 2 in both, so the motion space, and the tensions, do not jump.
+    rank = np.sum(sv > LOOP_RANK_RTOL * sv[:, :1], axis=1)
+    tensions = np.zeros((n, wires))
+    feasible = np.zeros(n, dtype=bool)
+    for r in np.unique(rank):
+        at = np.flatnonzero(rank == r)
+        motion = np.swapaxes(vt[at, r:], 1, 2)                       # (k, nv, nv - r)
         # a pulling tension t shortens the wire: generalised force -ten_J^T t
-        a = -(motion.T @ ten_j.T)
-        b = motion.T @ d.qfrc_bias - a @ np.full(m.ntendon, min_tension)
-        # More wires than the motion space has directions: many tensions balance the pose.
-        # The least-norm one (of s >= 0) is unique and moves continuously with the pose, as
-        # a tension controller's distribution does; a bare NNLS vertex would jump between
-        # poses a micro-radian apart, and the clearance's side with it. Tikhonov rows of
-        # weight 1e-6 |a| pick it without moving the balance measurably.
-        ridge = 1e-6 * float(np.linalg.norm(a, 2))
-        s, _ = nnls(np.vstack([a, ridge * np.eye(m.ntendon)]),
-                    np.concatenate([b, np.zeros(m.ntendon)]))
-        residual = float(np.linalg.norm(a @ s - b))
-        t = min_tension + s
-        tensions[i] = t
-        scale = max(float(np.linalg.norm(motion.T @ d.qfrc_bias)), 1e-9)
-        feasible[i] = residual <= 1e-6 * scale and float(t.max()) <= max_tension
-        if not loads:
-            continue
-        system = np.hstack([select, loop.T])
-        solution, *_ = np.linalg.lstsq(system, d.qfrc_bias + ten_j.T @ t,
-                                       rcond=LOOP_RANK_RTOL)
-        lam = solution[4:]                 # on bar2 at its tip; -lam on the coupler
-        a_j = d.xanchor[serial]                                  # (5, 3) m
-        span = d.site_xpos[wire_anchors] - d.site_xpos[attach]
-        pulls = t[:, None] * span / np.linalg.norm(span, axis=1, keepdims=True)
-        moment = np.einsum("jb,jbk->jk", subtree,
-                           np.cross(d.xipos[None] - a_j[:, None], weight[None]))
-        moment += np.einsum("jw,jwk->jk", attach_in,
-                            np.cross(d.site_xpos[attach][None] - a_j[:, None],
-                                     pulls[None]))
-        moment += tip_in[:, None] * np.cross(d.site_xpos[mech.tip] - a_j, lam)
-        moment -= j3b_in[:, None] * np.cross(d.site_xpos[mech.j3b] - a_j, lam)
-        anchors[i], axes[i], moments[i] = a_j, d.xaxis[serial], moment
+        A = -np.einsum("kvm,kwv->kmw", motion, ten_j[at])
+        held = np.einsum("kvm,kv->km", motion, bias[at])
+        B = held - A.sum(axis=2) * min_tension
+        for k, i in enumerate(at):
+            # More wires than the motion space has directions: many tensions balance the
+            # pose. The least-norm one (of s >= 0) is unique and moves continuously with the
+            # pose, as a tension controller's distribution does; a bare NNLS vertex would
+            # jump between poses a micro-radian apart, and the clearance's side with it.
+            # Tikhonov rows of weight 1e-6 |A| pick it without moving the balance.
+            ridge = 1e-6 * float(np.linalg.norm(A[k], 2))
+            s, _ = nnls(np.vstack([A[k], ridge * np.eye(wires)]),
+                        np.concatenate([B[k], np.zeros(wires)]))
+            tensions[i] = min_tension + s
+            scale = max(float(np.linalg.norm(held[k])), 1e-9)
+            feasible[i] = (float(np.linalg.norm(A[k] @ s - B[k])) <= 1e-6 * scale
+                           and float(tensions[i].max()) <= max_tension)
     if not loads:
         return tensions, feasible, None
+    select = np.zeros((nv, 4))
+    for k, name in enumerate(ENCODER_JOINT_NAMES):
+        select[mech.dadr[name], k] = 1.0
+    system = np.concatenate([np.broadcast_to(select, (n, nv, 4)), np.swapaxes(loop, 1, 2)],
+                            axis=2)                                   # (n, nv, 7)
+    rhs = bias + np.einsum("nwv,nw->nv", ten_j, tensions)
+    solution = np.einsum("nij,nj->ni", np.linalg.pinv(system, rcond=LOOP_RANK_RTOL), rhs)
+    lam = solution[:, 4:]                    # on bar2 at its tip; -lam on the coupler
+    span = sites[:, wire_anchors] - sites[:, attach]
+    pulls = tensions[..., None] * span / np.linalg.norm(span, axis=2, keepdims=True)
+    arm = xipos[:, None] - a_j[:, :, None]                            # (n, 5, nbody, 3)
+    moment = np.einsum("jb,njbk->njk", subtree, np.cross(arm, weight[None, None]))
+    arm = sites[:, None, attach] - a_j[:, :, None]                    # (n, 5, wires, 3)
+    moment += np.einsum("jw,njwk->njk", attach_in, np.cross(arm, pulls[:, None]))
+    moment += tip_in[None, :, None] * np.cross(sites[:, None, mech.tip] - a_j, lam[:, None])
+    moment -= j3b_in[None, :, None] * np.cross(sites[:, None, mech.j3b] - a_j, lam[:, None])
     R = mech.world_in_tracker[:3, :3]
-    return tensions, feasible, (mech.to_tracker(anchors), axes @ R.T, moments @ R.T)
+    return tensions, feasible, (mech.to_tracker(a_j), axis @ R.T, moment @ R.T)
+
 
 def joint_loads(mech: Mechanism, qpos: np.ndarray,
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -146,6 +158,12 @@ def joint_loads(mech: Mechanism, qpos: np.ndarray,
 
 
 def _load_layout(mech: Mechanism) -> tuple[np.ndarray, ...]:
+    if mech.statics_layout is None:                 # one model per mechanism: fixed
+        mech.statics_layout = _new_load_layout(mech)
+    return mech.statics_layout
+
+
+def _new_load_layout(mech: Mechanism) -> tuple[np.ndarray, ...]:
     """Joint ids of J1-J5, which bodies and load points lie distal of each, body weights."""
     m = mech.model
     serial = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)
@@ -168,16 +186,3 @@ def _load_layout(mech: Mechanism) -> tuple[np.ndarray, ...]:
     tip_in = subtree[:, m.site_bodyid[mech.tip]]
     j3b_in = subtree[:, m.site_bodyid[mech.j3b]]
     return serial, subtree, weight, attach, wire_anchors, attach_in, tip_in, j3b_in
-
-
-def _wire_jacobian(mech: Mechanism) -> np.ndarray:
-    """d(wire length)/dq, shape ``(n_wires, nv)``, at the current ``data`` (positions)."""
-    m, d = mech.model, mech.data
-    rows = np.zeros((m.ntendon, m.nv))
-    for w in range(m.ntendon):
-        adr = m.tendon_adr[w]
-        anchor, attach = m.wrap_objid[adr], m.wrap_objid[adr + 1]
-        span = d.site_xpos[attach] - d.site_xpos[anchor]
-        mujoco.mj_jacSite(m, d, mech._jac1, None, attach)
-        rows[w] = span / np.linalg.norm(span) @ mech._jac1
-    return rows

@@ -180,3 +180,34 @@ def test_noise_free_recovery_against_the_projection_is_exact(model, tilt):
         assert np.abs(named - out.recovery["true"]).max() > 1e-3
     else:                          # the model is exact: the projection is the truth
         assert np.abs(named - out.recovery["true"]).max() < 1e-8
+
+
+def test_recovery_reference_is_the_projection_in_the_calibrations_own_metric():
+    from sim.dataset import encoder_angles, measured_poses
+    from study.calibration import AccuracyGrid, calibration_outcome
+
+    data = simulate("paper", 20, 0, seed=21)
+    truth = data.truth.robot()
+    grid = AccuracyGrid(truth, 4)
+    out = calibration_outcome(encoder_angles(data.poses), measured_poses(data.poses),
+                              "paper18", "weighted", truth=truth, grid=grid)
+    sigma = out.result.sigma
+    assert out.recovery is not None and out.model_error is not None
+    assert np.array_equal(out.recovery["true"], grid.projection("paper18", sigma))
+    other = grid.projection("paper18", sigma * np.array([1, 1, 1, 10, 10, 10]))
+    assert np.abs(other - out.recovery["true"]).max() > 1e-3   # the metric matters here
+    assert grid.model_error("paper18", sigma).translation_mm > 0.1
+
+
+def test_paper_std_is_honest_against_the_projection_at_20_poses():
+    # 30 robots not used for any magnitude (seeds 2000-2029); README: 200 robots, 0.93
+    from sim.dataset import encoder_angles, measured_poses
+    from study.calibration import AccuracyGrid, calibrate
+
+    z2 = []
+    for seed in range(2000, 2030):
+        data = simulate("paper", 20, 0, seed=seed)
+        result = calibrate(encoder_angles(data.poses), measured_poses(data.poses))
+        reference = AccuracyGrid(data.truth.robot(), 4).projection("paper18", result.sigma)
+        z2.append(((result.x - reference) / result.std) ** 2)
+    assert 0.6 < np.mean(z2) < 1.6

@@ -12,8 +12,9 @@
   other systematic error. The grid is cell-centred (6 points per joint, 1,296 poses), so it
   weighs the workspace uniformly.
 - :meth:`AccuracyGrid.projection`: the truth projected onto a calibration model, the
-  model's parameters that best reproduce the true robot over the grid (a noise-free fit,
-  rows weighted by the default tracker noise, 0.2 mm : 0.3 deg). When the model contains
+  model's parameters that best reproduce the true robot over the grid (a noise-free fit
+  with the calibration's own row weights, so that it is what that calibration estimates).
+  When the model contains
   every error of the truth (the ``clean`` scenario) the projection is the truth; otherwise
   it is what a calibration can at best recover, and the reference for estimation error.
   Its own accuracy over the grid is the *model error*, what no choice of poses removes.
@@ -23,7 +24,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -33,6 +34,9 @@ from sim.transforms import pose_error
 from sim.truth import TrueRobot, true_tool_poses
 from sim.truth_record import TruthRecord
 from study.calibration.residuals import Rms, rms_of
+
+if TYPE_CHECKING:
+    from sim.placement import Mechanism
 
 #: Grid points per joint of the accuracy grid (6^4 = 1,296 poses).
 GRID_POINTS = 6
@@ -56,48 +60,75 @@ class AccuracyGrid:
         The mechanism.
     points : int
         Grid points per joint.
+    clearance : bool
+        Include the robot's bearing clearance (its statics need MuJoCo: about 0.2 ms a pose).
+    mechanism : Mechanism, optional
+        The truth's compiled mechanism, reused when given.
     """
 
     def __init__(self, truth: TrueRobot, points: int = GRID_POINTS,
-                 clearance: bool = True) -> None:
+                 clearance: bool = True, mechanism: Mechanism | None = None) -> None:
         physical = workspace_grid(points)
         self.truth = truth
         self.readings = physical - truth.offsets
         self.true_poses = true_tool_poses(physical, truth)
         if clearance and truth.clearance > 0:
             from sim.clearance import tilt_poses
-            from sim.placement import Mechanism
+            from sim.placement import Mechanism as Compiled
 
-            mechanism = Mechanism(truth)
+            if mechanism is None or mechanism.truth is not truth:
+                mechanism = Compiled(truth)
             placement = mechanism.place_exact(physical, markers=False)
             anchors, tilts = mechanism.clearance_tilts(placement.qpos)
             self.true_poses = tilt_poses(self.true_poses, anchors, tilts)
-        self._projections: dict[str, tuple[np.ndarray, Rms]] = {}
+        self._projections: dict[tuple[str, bytes], tuple[np.ndarray, Rms]] = {}
 
-    def projection(self, model: str | CalibrationModel) -> np.ndarray:
+    def projection(self, model: str | CalibrationModel,
+                   sigma: np.ndarray | None = None) -> np.ndarray:
         """The truth projected onto ``model``: its best parameters over the grid, ``(p,)``.
 
-        A noise-free weighted fit (default tracker noise, 0.2 mm and 0.3 deg, as the first
-        pass of every weighted calibration) of the model to the true poses of the grid,
-        from nominal; computed once per model. Lengths in mm, angles in rad.
+        A noise-free fit of the model to the grid's true poses with the row weights
+        ``1 / sigma``: the calibration's own weights, so that the projection is what that
+        calibration estimates (with misspecification the best fit depends on how
+        translation and rotation rows are weighed; against a projection in another metric
+        the estimate looks biased by several standard deviations at 100 poses). Lengths in
+        mm, angles in rad.
+
+        Parameters
+        ----------
+        model : str or CalibrationModel
+            The calibration model.
+        sigma : ndarray, shape (6,), optional
+            Row sigmas (mm x3, rad x3), e.g. ``CalibrationResult.sigma``; default the
+            tracker noise of the weighted objective's first pass (0.2 mm, 0.3 deg).
         """
-        return self._projected(model)[0]
+        return self._projected(model, sigma)[0]
 
-    def model_error(self, model: str | CalibrationModel) -> Rms:
+    def model_error(self, model: str | CalibrationModel,
+                    sigma: np.ndarray | None = None) -> Rms:
         """RMS error of the projected model against the truth over the grid (mm, deg)."""
-        return self._projected(model)[1]
+        return self._projected(model, sigma)[1]
 
-    def _projected(self, model: str | CalibrationModel) -> tuple[np.ndarray, Rms]:
+    def _projected(self, model: str | CalibrationModel,
+                   sigma: np.ndarray | None) -> tuple[np.ndarray, Rms]:
         from study.calibration.fit import DEFAULT_SIGMA, accuracy_only, calibrate
 
         m = get_model(model)
-        hit = self._projections.get(m.name)
+        rows = (np.array([DEFAULT_SIGMA[0]] * 3 + [np.radians(DEFAULT_SIGMA[1])] * 3)
+                if sigma is None else np.asarray(sigma, dtype=float))
+        key = (m.name, np.round(rows, 12).tobytes())
+        hit = self._projections.get(key)
         if hit is None:
+            # start from a projection of the same model in another metric (a few
+            # iterations instead of a dozen)
+            near = next((v for k, v in self._projections.items() if k[0] == m.name), None)
+            start = (Parameters.from_vector(near[0], m) if near is not None else None)
+            weights = np.concatenate([rows[:3], np.degrees(rows[3:])])
             with accuracy_only():
-                fit = calibrate(self.readings, self.true_poses, m, weights=DEFAULT_SIGMA,
-                                objective="weighted")
+                fit = calibrate(self.readings, self.true_poses, m, start=start,
+                                weights=weights, objective="weighted")
             hit = (fit.x.copy(), self.evaluate(fit.parameters))
-            self._projections[m.name] = hit
+            self._projections[key] = hit
         return hit
 
     def evaluate(self, identified: Parameters) -> Rms:

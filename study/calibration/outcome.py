@@ -116,9 +116,9 @@ def calibration_outcome(q: np.ndarray, measured: np.ndarray,
     if truth is not None:
         reference = grid if grid is not None else AccuracyGrid(truth)
         outcome.recovery = parameter_recovery(result.x, result.std,
-                                              reference.projection(result.model))
+                                              reference.projection(result.model, result.sigma))
         outcome.recovery_rms = recovery_rms(outcome.recovery["error"], result.model)
-        outcome.model_error = reference.model_error(result.model)
+        outcome.model_error = reference.model_error(result.model, result.sigma)
     if grid is not None:
         outcome.true_accuracy = grid.evaluate(result.parameters)
     return outcome

@@ -122,7 +122,8 @@ class ActivePoseEnv(CalibrationEnv):
 
     def _calibrate(self) -> dict[str, Any]:
         outcome, _ = episode_outcome(np.array(self.readings), np.array(self.poses),
-                                         self.truth, self.failure_penalty)
+                                     self.truth, self.failure_penalty,
+                                     mechanism=self._mechanism)
         return outcome
 
     def _observation(self) -> dict[str, np.ndarray]:

@@ -284,7 +284,8 @@ class ActivePoseV1Env(CalibrationEnv):
                                       self.failure_penalty, self.np_random)
         assert self._mechanism is not None
         out, params = episode_outcome(np.array(self.readings), np.array(self.poses),
-                                      self.truth, self.failure_penalty)
+                                      self.truth, self.failure_penalty,
+                                      mechanism=self._mechanism)
         out["verification_translation_mm"] = 0.0
         if params is not None and self.verification:
             theta = spread_joint_angles(self.verification, self.np_random)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -24,6 +24,9 @@ from study.identification.indices import (
     criterion_of_spectrum,
 )
 from study.selection.core import Problem
+
+if TYPE_CHECKING:
+    from sim.placement import Mechanism
 
 #: Range of the observed log10 singular values; zero singular values sit at the bottom.
 LOG_SV_RANGE = (-12.0, 12.0)
@@ -277,6 +280,7 @@ class PoolEnv(CalibrationEnv):
 
 def episode_outcome(readings: np.ndarray, poses: np.ndarray, truth: TrueRobot,
                     failure_penalty: float, clearance: bool = True,
+                    mechanism: Mechanism | None = None,
                     ) -> tuple[dict[str, Any], Parameters | None]:
     """Calibrate on measured poses and score the result against the true robot.
 
@@ -294,6 +298,8 @@ def episode_outcome(readings: np.ndarray, poses: np.ndarray, truth: TrueRobot,
         Whether the truth the accuracy is scored against has the robot's bearing clearance:
         True for poses measured on the MuJoCo mechanism (``measure_poses``), False for the
         rigid fast path (``measure_rigid``), which does not simulate it.
+    mechanism : Mechanism, optional
+        The episode's compiled robot (reused for the clearance's statics on the grid).
 
     Returns
     -------
@@ -307,8 +313,8 @@ def episode_outcome(readings: np.ndarray, poses: np.ndarray, truth: TrueRobot,
 
     try:
         with accuracy_only():            # the episode scores accuracy only
-            out = calibration_outcome(readings, poses, grid=AccuracyGrid(truth, 4, clearance),
-                                      tol=SCORING_TOLERANCE)
+            grid = AccuracyGrid(truth, 4, clearance, mechanism)
+            out = calibration_outcome(readings, poses, grid=grid, tol=SCORING_TOLERANCE)
     except RankDeficientError:                  # these poses cannot be calibrated
         return {"calibrated": False, "true_translation_mm": float(failure_penalty),
                 "true_rotation_deg": 0.0}, None

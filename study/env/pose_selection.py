@@ -28,8 +28,9 @@ class PoseSelectionEnv(PoolEnv):
     candidate at reset; candidates it cannot see are masked from the start. For speed the
     pool is placed exactly (rigid mechanism, equal to MuJoCo's exact placement): the wire-held
     settling (which moves the joints, not the error: the encoders sit on the joints) and the
-    scenario's joint play are not simulated here. ``posecal/ActivePose-v0`` places every pose
-    in MuJoCo with both.
+    scenario's bearing clearance are not simulated here (the episode's accuracy is scored
+    against the same rigid robot). ``posecal/ActivePose-v0`` places every pose in MuJoCo
+    with both.
 
     ## Action Space
     ``Discrete(pool_size)``: the candidate to measure next. Masked candidates (already

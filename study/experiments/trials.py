@@ -195,7 +195,9 @@ def run_trial(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]
                           "true_translation_mm": acc.translation_mm,
                           "true_rotation_deg": acc.rotation_deg,
                           "recovery_lengths_mm": rec["lengths_mm"],
-                          "recovery_angles_deg": rec["angles_deg"]}
+                          "recovery_angles_deg": rec["angles_deg"],
+                          "model_error_translation_mm": out.model_error.translation_mm
+                          if out.model_error is not None else float("nan")}
         return cache[key]
 
     rows = []
