@@ -89,7 +89,7 @@ def static_balance(mech: Mechanism, qpos: np.ndarray, min_tension: float, max_te
         A = -np.einsum("kvm,kwv->kmw", motion, ten_j[at])
         held = np.einsum("kvm,kv->km", motion, bias[at])
         B = held - A.sum(axis=2) * min_tension
-        for k, i in enumerate(at):
+        for k, i in enumerate(at.tolist()):
             # More wires than the motion space has directions: many tensions balance the
             # pose. The least-norm one (of s >= 0) is unique and moves continuously with the
             # pose, as a tension controller's distribution does; a bare NNLS vertex would
