@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 from scipy.optimize import nnls
 
+from sim.chain import cross_rows
 from sim.mjcf import ENCODER_JOINT_NAMES
 
 if TYPE_CHECKING:
@@ -60,10 +61,14 @@ def static_balance(mech: Mechanism, qpos: np.ndarray, min_tension: float, max_te
     sites = np.zeros((n, m.nsite, 3))
     xipos = np.zeros((n, m.nbody, 3))
     a_j, axis = np.zeros((n, 5, 3)), np.zeros((n, 5, 3))
+    d.qvel[:] = 0.0                  # static: the bias force is gravity alone
     for i in range(n):
-        mujoco.mj_resetData(m, d)
         d.qpos[mech.qorder] = qpos[i]
-        mujoco.mj_forward(m, d)
+        # only what the statics read: positions, com frames, tendons, gravity (RNE)
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_tendon(m, d)
+        mujoco.mj_rne(m, d, 0, bias[i])
         mujoco.mj_jacSite(m, d, mech._jac1, None, mech.tip)
         mujoco.mj_jacSite(m, d, mech._jac2, None, mech.j3b)
         loop[i] = mech._jac1 - mech._jac2
@@ -71,7 +76,6 @@ def static_balance(mech: Mechanism, qpos: np.ndarray, min_tension: float, max_te
         # geometry's to 1e-16), stored sparse
         mujoco.mju_sparse2dense(ten_j[i], d.ten_J, m.ten_J_rownnz, m.ten_J_rowadr,
                                 m.ten_J_colind)
-        bias[i] = d.qfrc_bias
         sites[i] = d.site_xpos
         xipos[i] = d.xipos
         a_j[i], axis[i] = d.xanchor[serial], d.xaxis[serial]
@@ -94,8 +98,8 @@ def static_balance(mech: Mechanism, qpos: np.ndarray, min_tension: float, max_te
             # pose. The least-norm one (of s >= 0) is unique and moves continuously with the
             # pose, as a tension controller's distribution does; a bare NNLS vertex would
             # jump between poses a micro-radian apart, and the clearance's side with it.
-            # Tikhonov rows of weight 1e-6 |A| pick it without moving the balance.
-            ridge = 1e-6 * float(np.linalg.norm(A[k], 2))
+            # Tikhonov rows of weight 1e-6 |A|_F pick it without moving the balance.
+            ridge = 1e-6 * float(np.sqrt(np.sum(A[k] ** 2)))
             s, _ = nnls(np.vstack([A[k], ridge * np.eye(wires)]),
                         np.concatenate([B[k], np.zeros(wires)]))
             tensions[i] = min_tension + s
@@ -115,11 +119,11 @@ def static_balance(mech: Mechanism, qpos: np.ndarray, min_tension: float, max_te
     span = sites[:, wire_anchors] - sites[:, attach]
     pulls = tensions[..., None] * span / np.linalg.norm(span, axis=2, keepdims=True)
     arm = xipos[:, None] - a_j[:, :, None]                            # (n, 5, nbody, 3)
-    moment = np.einsum("jb,njbk->njk", subtree, np.cross(arm, weight[None, None]))
+    moment = np.einsum("jb,njbk->njk", subtree, cross_rows(arm, weight[None, None]))
     arm = sites[:, None, attach] - a_j[:, :, None]                    # (n, 5, wires, 3)
-    moment += np.einsum("jw,njwk->njk", attach_in, np.cross(arm, pulls[:, None]))
-    moment += tip_in[None, :, None] * np.cross(sites[:, None, mech.tip] - a_j, lam[:, None])
-    moment -= j3b_in[None, :, None] * np.cross(sites[:, None, mech.j3b] - a_j, lam[:, None])
+    moment += np.einsum("jw,njwk->njk", attach_in, cross_rows(arm, pulls[:, None]))
+    moment += tip_in[None, :, None] * cross_rows(sites[:, None, mech.tip] - a_j, lam[:, None])
+    moment -= j3b_in[None, :, None] * cross_rows(sites[:, None, mech.j3b] - a_j, lam[:, None])
     R = mech.world_in_tracker[:3, :3]
     return tensions, feasible, (mech.to_tracker(a_j), axis @ R.T, moment @ R.T)
 

@@ -159,6 +159,41 @@ def coupler_correction(theta2: np.ndarray, bar1: float | np.ndarray,
     return np.take_along_axis(candidates, pick[None], axis=0)[0]
 
 
+def closed_loop_angles(theta: np.ndarray, truth: TrueRobot) -> np.ndarray:
+    """All six joint angles of the exactly placed mechanism, in closed form.
+
+    The parallelogram closes in its plane: the coupler turns by :func:`coupler_correction`
+    (``J3 = psi - theta2``) and the second bar points from its pivot on link 1 to the
+    coupler's second pivot. Equal to MuJoCo's exact placement
+    (:meth:`sim.placement.Mechanism.place_exact`, Gauss-Newton on the loop) to about 1e-14
+    rad, without its per-pose iterations.
+
+    Parameters
+    ----------
+    theta : ndarray, shape (n, 4)
+        Physical angles of J1, J2, J4, J5 (rad).
+    truth : TrueRobot
+        The mechanism.
+
+    Returns
+    -------
+    ndarray, shape (n, 6)
+        J1, J2, J3, J4, J5, J2b (rad), the order of ``Placement.qpos``; NaN rows where the
+        loop cannot close.
+    """
+    theta = check_joint_angles(theta)
+    bar1, spacing = truth.params["a2"], truth.pivot_spacing
+    theta2 = theta[:, 1]
+    psi = coupler_correction(theta2, bar1, bar1 + truth.bar2_delta, spacing)
+    tip = np.stack([bar1 * np.cos(theta2) + spacing * np.sin(psi),
+                    bar1 * np.sin(theta2) - spacing * np.cos(psi) + spacing], axis=1)
+    bar2 = np.arctan2(tip[:, 1], tip[:, 0])
+    qpos = np.stack([theta[:, 0], theta2, psi - theta2, theta[:, 2], theta[:, 3], bar2],
+                    axis=1)
+    qpos[~np.isfinite(psi)] = np.nan
+    return qpos
+
+
 def true_tool_poses(theta: np.ndarray, truth: TrueRobot) -> np.ndarray:
     """Marker-body poses of the true mechanism in the tracker frame.
 

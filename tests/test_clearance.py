@@ -211,3 +211,13 @@ def test_paper_std_is_honest_against_the_projection_at_20_poses():
         reference = AccuracyGrid(data.truth.robot(), 4).projection("paper18", result.sigma)
         z2.append(((result.x - reference) / result.std) ** 2)
     assert 0.6 < np.mean(z2) < 1.6
+
+
+def test_closed_loop_angles_equal_mujocos_exact_placement():
+    from sim.truth import closed_loop_angles
+
+    for seed in range(4):
+        truth = get_scenario("paper").sample_truth(np.random.default_rng(seed))
+        theta = spread_joint_angles(80, np.random.default_rng(seed + 10))
+        placed = Mechanism(truth).place_exact(theta, markers=False)
+        assert np.abs(closed_loop_angles(theta, truth) - placed.qpos).max() < 1e-10

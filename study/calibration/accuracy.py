@@ -31,7 +31,7 @@ import numpy as np
 from sim.kinematics import JOINT_RANGES, forward_kinematics
 from sim.parameters import CalibrationModel, Parameters, get_model
 from sim.transforms import pose_error
-from sim.truth import TrueRobot, true_tool_poses
+from sim.truth import TrueRobot, closed_loop_angles, true_tool_poses
 from sim.truth_record import TruthRecord
 from study.calibration.residuals import Rms, rms_of
 
@@ -78,8 +78,7 @@ class AccuracyGrid:
 
             if mechanism is None or mechanism.truth is not truth:
                 mechanism = Compiled(truth)
-            placement = mechanism.place_exact(physical, markers=False)
-            anchors, tilts = mechanism.clearance_tilts(placement.qpos)
+            anchors, tilts = mechanism.clearance_tilts(closed_loop_angles(physical, truth))
             self.true_poses = tilt_poses(self.true_poses, anchors, tilts)
         self._projections: dict[tuple[str, bytes], tuple[np.ndarray, Rms]] = {}
 
@@ -124,9 +123,10 @@ class AccuracyGrid:
             near = next((v for k, v in self._projections.items() if k[0] == m.name), None)
             start = (Parameters.from_vector(near[0], m) if near is not None else None)
             weights = np.concatenate([rows[:3], np.degrees(rows[3:])])
+            # tol 1e-12: half the evaluations, within 1e-7 of a standard deviation of 1e-15's
             with accuracy_only():
                 fit = calibrate(self.readings, self.true_poses, m, start=start,
-                                weights=weights, objective="weighted")
+                                weights=weights, objective="weighted", tol=1e-12)
             hit = (fit.x.copy(), self.evaluate(fit.parameters))
             self._projections[key] = hit
         return hit
