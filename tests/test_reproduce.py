@@ -216,3 +216,17 @@ def test_bad_population_options_are_one_line_errors(tmp_path, capsys, argv, mess
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
     assert not (tmp_path / "r").exists()
+
+
+def test_population_rows_are_the_same_locally_in_processes_and_on_dask():
+    from study.experiments.population import PopulationSpec, run_population
+
+    distributed = pytest.importorskip("distributed")
+    spec = PopulationSpec()
+    here = run_population(spec, 2, seed=60)
+    processes = run_population(spec, 2, seed=60, workers=2)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address=None) as cluster:
+        on_dask = run_population(spec, 2, seed=60, dask=cluster.scheduler_address)
+    assert [r["seed"] for r in here] == [61, 62]
+    assert here == processes == on_dask
