@@ -35,14 +35,14 @@ _EXPORTS = {
     "TruthRecord": "sim.truth_record",
     "render_image": "sim.render",
     "PosecalError": "sim.errors", "InputError": "sim.errors",
-    "RankDeficientError": "sim.errors", "NotConvergedError": "sim.errors",
+    "RankDeficientError": "sim.errors",
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
 if TYPE_CHECKING:
     from sim.dataset import DataSet, encoder_angles, load_dataset, measured_poses, write_dataset
-    from sim.errors import InputError, NotConvergedError, PosecalError, RankDeficientError
+    from sim.errors import InputError, PosecalError, RankDeficientError
     from sim.kinematics import JOINT_RANGES, forward_kinematics, pose_and_jacobian
     from sim.parameters import CalibrationModel, Parameters, get_model
     from sim.placement import Mechanism

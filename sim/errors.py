@@ -6,8 +6,9 @@
   an array, an output path).
 - :class:`RankDeficientError` (an :class:`InputError`): a design that cannot identify every
   parameter (too few or too similar poses).
-- :class:`NotConvergedError` (also a ``RuntimeError``): a solver that did not converge, for
-  callers that ask for convergence to be enforced.
+
+A solver that stops without converging raises nothing: it says so in its result
+(``CalibrationResult.reason``, a ``StopReason``), and the caller decides.
 """
 
 from __future__ import annotations
@@ -23,7 +24,3 @@ class InputError(PosecalError, ValueError):
 
 class RankDeficientError(InputError):
     """The poses cannot identify every parameter of the model."""
-
-
-class NotConvergedError(PosecalError, RuntimeError):
-    """An iterative solver stopped without converging."""

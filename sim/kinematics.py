@@ -212,7 +212,7 @@ def _op_matrices(op: _Op, value: np.ndarray) -> np.ndarray:
     return m
 
 
-def _frames(q: np.ndarray, p: np.ndarray, first_op: int = 0,
+def chain_frames(q: np.ndarray, p: np.ndarray, first_op: int = 0,
             ops: tuple[_Op, ...] = CHAIN_OPS) -> list[np.ndarray]:
     """Cumulative frames before each op and after the last, each ``(n, 4, 4)``.
 
@@ -246,8 +246,8 @@ def final_frame(q: np.ndarray, p: np.ndarray, ops: tuple[_Op, ...] = CHAIN_OPS,
                 first_op: int = 0) -> np.ndarray:
     """The chain's end frame ``(n, 4, 4)``; runs of joint-free ops are multiplied once.
 
-    ``q`` is ``(n, 4)`` or ``(n, 5)`` as in :func:`_frames`; the result equals
-    ``_frames(...)[-1]`` up to rounding (:mod:`sim.chain`: far fewer batched products).
+    ``q`` is ``(n, 4)`` or ``(n, 5)`` as in :func:`chain_frames`; the result equals
+    ``chain_frames(...)[-1]`` up to rounding (:mod:`sim.chain`: far fewer batched products).
     """
     return compiled(ops, N_CHAIN, first_op).evaluate(_with_j3(q), p)[0]
 
@@ -335,7 +335,7 @@ def joint_jacobian(q: np.ndarray, params: Parameters | np.ndarray | None = None)
     """
     q = check_joint_angles(q)
     p = _as_params(params)
-    frames = _frames(q, p)
+    frames = chain_frames(q, p)
     end = frames[-1][:, :3, 3]
     jac = np.zeros((q.shape[0], 6, 4))
     for op, before in zip(CHAIN_OPS, frames[:-1], strict=False):

@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from sim.kinematics import FIRST_JOINT_OP, JOINT_RANGES, R_BASE_FRAME0, _frames
+from sim.kinematics import FIRST_JOINT_OP, JOINT_RANGES, R_BASE_FRAME0, chain_frames
 from sim.truth import TrueRobot
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
@@ -108,7 +108,7 @@ _LAST_FRAMES: list = []
 def _body_frames(truth: TrueRobot) -> dict[str, np.ndarray]:
     ops = truth.ops()
     q = np.concatenate([-truth.offsets, [0.0]])[None]
-    frames = [f[0] for f in _frames(q, truth.params.vector, ops=ops)]
+    frames = [f[0] for f in chain_frames(q, truth.params.vector, ops=ops)]
     groups = _joint_groups(ops)
     out: dict[str, np.ndarray] = {"frame0": frames[FIRST_JOINT_OP], "tool": frames[-1]}
     for body, joint in (("link1", "J1"), ("bar1", "J2"), ("coupler", "J3"), ("link4", "J4"),

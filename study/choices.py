@@ -7,8 +7,6 @@ each module that owns a name imports it from here, so every name has one definit
 
 from __future__ import annotations
 
-import argparse
-
 #: Observability indices.
 CRITERIA: tuple[str, ...] = ("O1", "O2", "O3", "O4", "O5")
 #: Spectra the indices read: singular values of J, or eigenvalues of JᵀJ.
@@ -38,20 +36,3 @@ ALGORITHMS: tuple[str, ...] = ("maskable-ppo", "ppo", "sac")
 BENCHMARK_NAMES: tuple[str, ...] = ("kinematics", "select", "calibrate", "sim", "montecarlo",
                                     "env", "zscores", "exact", "multistart", "threads")
 
-
-def add_convention_arguments(parser: argparse.ArgumentParser, several: bool = False) -> None:
-    """The four convention options plus ``--conventions``, on every command with indices."""
-    parser.add_argument(
-        "--conventions", default=DEFAULT_PRESET, metavar="PRESET" + (",..." if several else ""),
-        help=("comma-separated presets, each evaluated on the same trials: "
-              if several else "preset: ") + f"{'|'.join(CONVENTION_PRESETS)} (default: "
-        "%(default)s; paper = m, gram, none, none; raw = mm, singular, none, none; weighted = "
-        "m, gram, noise, expected)")
-    parser.add_argument("--length-unit", choices=LENGTH_UNITS,
-                        help="override the preset's unit of lengths in the blocks")
-    parser.add_argument("--spectrum", choices=SPECTRA,
-                        help="override the preset's spectrum: singular (of J) | gram (of JᵀJ)")
-    parser.add_argument("--row-weighting", choices=ROW_WEIGHTINGS,
-                        help="override the preset's row weighting")
-    parser.add_argument("--column-scaling", choices=COLUMN_SCALINGS,
-                        help="override the preset's column scaling")

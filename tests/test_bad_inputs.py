@@ -139,7 +139,8 @@ def _cases() -> list[tuple[str, list[str]]]:
     mcr = [*mc, *rob]
     add("montecarlo", mcr, "-k", ["2", "0", "500"])
     add("montecarlo", mcr, "--pool", ["0", "abc"])
-    cases += [("montecarlo robot sweep", [*mcr, "--k-sweep"])]
+    cases += [("montecarlo robot sweep pool below its minimum k",
+               [*mcr, "--k-sweep", "--sweep-pool", "2"])]
     # bench
     cases += [("bench unknown", ["bench", "everything"])]
     add("bench", ["bench", "kinematics"], "--repeats", [*NOT_POSITIVE, "abc"])

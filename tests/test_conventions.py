@@ -11,13 +11,13 @@ from sim.scenarios import get_scenario
 from sim.simulate import measure_poses, simulate, simulate_pools, spread_joint_angles
 from study.calibration import calibrate
 from study.cli import main
+from study.experiments import paper_values
 from study.experiments.montecarlo import run_study
 from study.experiments.trials import TrialSpec
 from study.experiments.zscores import zscore_check
 from study.identification.conventions import PRESETS, Conventions, get_conventions, parse_presets
 from study.identification.indices import CRITERIA, all_criteria
 from study.identification.jacobian import identification_jacobian
-from study.reporting import paper_values
 
 
 @pytest.fixture(scope="module")

@@ -126,16 +126,16 @@ def test_sampling_inside_ranges_and_seeded():
 @pytest.mark.parametrize("tilts", [(None, None), ((0.01, -0.02), (0.003, 0.004))])
 def test_compiled_chain_equals_op_by_op_products(tilts):
     """sim.chain reassociates the products: same frames as multiplying op by op."""
-    from sim.kinematics import FIRST_JOINT_OP, _frames, build_chain, final_frame
+    from sim.kinematics import FIRST_JOINT_OP, build_chain, chain_frames, final_frame
 
     rng = np.random.default_rng(7)
     q = np.concatenate([sample_joint_angles(12, rng), rng.normal(0, 0.01, (12, 1))], axis=1)
     p = Parameters.nominal().perturbed(rng, scale=3.0).vector
     ops = build_chain(*tilts)
-    np.testing.assert_allclose(final_frame(q, p, ops=ops), _frames(q, p, ops=ops)[-1],
+    np.testing.assert_allclose(final_frame(q, p, ops=ops), chain_frames(q, p, ops=ops)[-1],
                                atol=1e-10, rtol=0)
     np.testing.assert_allclose(final_frame(q, p, ops=ops, first_op=FIRST_JOINT_OP),
-                               _frames(q, p, first_op=FIRST_JOINT_OP, ops=ops)[-1],
+                               chain_frames(q, p, first_op=FIRST_JOINT_OP, ops=ops)[-1],
                                atol=1e-10, rtol=0)
     poses, _ = pose_and_jacobian(q[:, :4], p)
-    np.testing.assert_allclose(poses, _frames(q[:, :4], p)[-1], atol=1e-10, rtol=0)
+    np.testing.assert_allclose(poses, chain_frames(q[:, :4], p)[-1], atol=1e-10, rtol=0)

@@ -229,6 +229,26 @@ def test_ur10_montecarlo_smoke(tmp_path, capsys):
     assert (out / "summary.md").read_text().startswith("# Monte-Carlo study: ur10 (pose")
 
 
+def test_an_example_name_wins_over_a_folder_of_that_name(tmp_path, capsys, monkeypatch):
+    # the README's order: `montecarlo --robot ur10 ... --out ur10` makes ./ur10, and the
+    # next command's `--robot ur10` must still mean the example robot
+    pytest.importorskip("cmeel", reason="example-robot-data (the robots extra) is missing")
+    import gymnasium as gym
+
+    import study.env  # noqa: F401 (registers the environments)
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "ur10").mkdir()
+    (tmp_path / "ur10" / "trials.csv").write_text("trial\n")
+    assert main(["model", "--robot", "ur10", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["rank"] == 30
+    env = gym.make("posecal/PoseSelection-v1", robot="ur10", pool_size=20, k=6)
+    env.reset(seed=0)
+    assert env.unwrapped.n_params == 30
+    with pytest.raises(ValueError, match="needs base= and tool="):
+        gym.make("posecal/PoseSelection-v1", robot=str(tmp_path / "ur10"))
+
+
 def test_montecarlo_on_a_urdf_robot_gives_the_platform_tables_and_resumes(arm_files, tmp_path,
                                                                           capsys):
     robot = str(arm_files / "arm.urdf")
@@ -259,6 +279,22 @@ def test_montecarlo_on_a_urdf_robot_gives_the_platform_tables_and_resumes(arm_fi
     assert full.groupby("trial")["true_translation_mm"].nunique().eq(1).all()
     assert (tmp_path / "sweep" / "sweep.csv").exists()
     assert main([*sweep[:-1], str(tmp_path / "bad"), "--sweep-ks", "4", "40"]) == 2
+    at = sweep.index("--sweep-ks")
+    default = [*sweep[:at], *sweep[at + 4:-1], str(tmp_path / "default")]
+    assert main(default) == 0                       # no --sweep-ks: from the robot's minimum
+    rows = pd.read_csv(tmp_path / "default" / "trials.csv")
+    assert sorted(rows["k"].unique()) == [4, 5, 6, 8, 10, 15, 16]
+
+
+def test_default_sweep_ks_start_at_the_robots_minimum_and_end_at_the_pool() -> None:
+    from study.experiments.serial_trials import default_sweep_ks
+
+    assert default_sweep_ks(200, 4) == (4, 5, 6, 8, 10, 15, 20, 30, 50, 75, 100)
+    assert default_sweep_ks(100, 5) == (5, 6, 8, 10, 15, 20, 30, 50, 75, 100)
+    assert default_sweep_ks(100, 12) == (12, 15, 20, 30, 50, 75, 100)
+    assert default_sweep_ks(40, 7) == (7, 8, 10, 15, 20, 30, 40)
+    with pytest.raises(ValueError, match="--sweep-pool 6"):
+        default_sweep_ks(6, 10)
 
 
 @pytest.mark.parametrize(("measure", "offset"), [("pose", None),

@@ -22,7 +22,7 @@ from sim.serial.spec import SerialChain
 log = logging.getLogger(__name__)
 
 
-def _urdf_for_mujoco(path: Path, geometry: bool = True) -> str:
+def urdf_for_mujoco(path: Path, geometry: bool = True) -> str:
     """The URDF text for MuJoCo: ``package://`` meshes made absolute, compiler options.
 
     ``geometry=False`` keeps the kinematics only: visuals and collisions dropped and every
@@ -94,7 +94,7 @@ def self_collision(path: str | Path, chain: SerialChain) -> SelfCollision | None
     path = Path(path)
     try:
         if path.suffix.lower() == ".urdf":
-            model = mujoco.MjModel.from_xml_string(_urdf_for_mujoco(path))
+            model = mujoco.MjModel.from_xml_string(urdf_for_mujoco(path))
         else:
             model = mujoco.MjModel.from_xml_path(str(path))
     except ValueError as exc:

@@ -43,6 +43,32 @@ def example_robot(name: str) -> tuple[Path, str, str]:
     return robots_folder() / relative, base, tool
 
 
+def resolve_robot(robot: str, base: str | None = None, tool: str | None = None,
+                  ) -> tuple[str, str, str]:
+    """``(file, base frame, tool frame)`` of a robot argument: an example name or a file.
+
+    An example name (:data:`EXAMPLES`: ``ur3``, ``ur5``, ``ur10``, ``panda``) always means
+    that robot, even when a folder or file of that name exists in the working folder (a
+    Monte-Carlo run ``--out ur10`` makes one); to load a local file give its path with its
+    extension (``./ur10.urdf``). Frames given override the example's.
+
+    Raises
+    ------
+    FileNotFoundError
+        An example name while example-robot-data is not installed.
+    ValueError
+        A file without ``base`` and ``tool``.
+    """
+    if robot in EXAMPLES:
+        path, default_base, default_tool = example_robot(robot)
+        return str(path), base or default_base, tool or default_tool
+    if not base or not tool:
+        raise ValueError(f"robot {robot!r} needs base= and tool= frames (link names in URDF, "
+                         f"body or site names in MJCF), or one of the example names "
+                         f"{sorted(EXAMPLES)}")
+    return str(robot), base, tool
+
+
 if __name__ == "__main__":         # python -m sim.serial.examples ur10: print the path
     import sys
 

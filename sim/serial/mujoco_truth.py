@@ -53,9 +53,9 @@ def _quat(rotation: np.ndarray) -> np.ndarray:
 
 def _spec_of(path: Path, geometry: bool = True) -> mujoco.MjSpec:
     if path.suffix.lower() == ".urdf":
-        from sim.serial.collision import _urdf_for_mujoco
+        from sim.serial.collision import urdf_for_mujoco
 
-        return mujoco.MjSpec.from_string(_urdf_for_mujoco(path, geometry))
+        return mujoco.MjSpec.from_string(urdf_for_mujoco(path, geometry))
     return mujoco.MjSpec.from_file(str(path))
 
 

@@ -43,7 +43,7 @@ def model_errors(q: np.ndarray, measured: np.ndarray, params: Parameters) -> np.
     return pose_error(forward_kinematics(q, params), measured)
 
 
-def _inverse_left_jacobian(phi: np.ndarray) -> np.ndarray:
+def inverse_left_jacobian(phi: np.ndarray) -> np.ndarray:
     """Inverse left Jacobian of SO(3) at rotation vectors ``(n, 3)`` -> ``(n, 3, 3)``."""
     theta = np.sqrt(phi[:, 0] ** 2 + phi[:, 1] ** 2 + phi[:, 2] ** 2)
     K = np.zeros((phi.shape[0], 3, 3))
@@ -87,7 +87,7 @@ def residual_functions(q: np.ndarray, measured: np.ndarray, model: CalibrationMo
         dt = T[:, :3, 3] - measured[:, :3, 3]
         phi = rotation_log(T[:, :3, :3] @ np.swapaxes(measured[:, :3, :3], 1, 2))
         J = jac[:, :, idx]
-        J_rot = _inverse_left_jacobian(phi) @ J[:, 3:, :]
+        J_rot = inverse_left_jacobian(phi) @ J[:, 3:, :]
         cache["key"] = key
         cache["r"] = (np.concatenate([dt, phi], axis=1) * weights).ravel()
         cache["J"] = (np.concatenate([J[:, :3, :], J_rot], axis=1)

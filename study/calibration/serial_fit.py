@@ -22,7 +22,7 @@ from scipy.optimize import OptimizeResult
 from sim.errors import RankDeficientError
 from sim.transforms import rotation_log
 from study.calibration.lm import lm_solve
-from study.calibration.residuals import _inverse_left_jacobian
+from study.calibration.residuals import inverse_left_jacobian
 from study.calibration.uncertainty import (
     NOISE_GROUPS,
     POSITION_NOISE_GROUPS,
@@ -98,7 +98,7 @@ def _residuals(model: SerialModel, q: np.ndarray, measured: np.ndarray, errors: 
         return (dt * weights).ravel(), (J[:, :3] * weights[None, :, None]).reshape(
             -1, model.rank)
     phi = rotation_log(poses[:, :3, :3] @ np.swapaxes(measured[:, :3, :3], 1, 2))
-    rows = np.concatenate([J[:, :3], _inverse_left_jacobian(phi) @ J[:, 3:]], axis=1)
+    rows = np.concatenate([J[:, :3], inverse_left_jacobian(phi) @ J[:, 3:]], axis=1)
     return ((np.concatenate([dt, phi], axis=1) * weights).ravel(),
             (rows * weights[None, :, None]).reshape(-1, model.rank))
 

@@ -6,6 +6,7 @@ import argparse
 from typing import TYPE_CHECKING
 
 from sim.errors import InputError
+from study import choices
 
 if TYPE_CHECKING:
     from study.identification.conventions import Conventions
@@ -96,3 +97,30 @@ def check_common(args: argparse.Namespace) -> None:
 def one_line(exc: BaseException) -> str:
     """An exception's message on one line (its type name if it has none)."""
     return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def add_convention_arguments(parser: argparse.ArgumentParser, several: bool = False) -> None:
+    """The four convention options plus ``--conventions``, on every command with indices."""
+    parser.add_argument(
+        "--conventions", default=choices.DEFAULT_PRESET,
+        metavar="PRESET" + (",..." if several else ""),
+        help=("comma-separated presets, each evaluated on the same trials: "
+              if several else "preset: ") + f"{'|'.join(choices.CONVENTION_PRESETS)} (default: "
+        "%(default)s; paper = m, gram, none, none; raw = mm, singular, none, none; weighted = "
+        "m, gram, noise, expected)")
+    parser.add_argument("--length-unit", choices=choices.LENGTH_UNITS,
+                        help="override the preset's unit of lengths in the blocks")
+    parser.add_argument("--spectrum", choices=choices.SPECTRA,
+                        help="override the preset's spectrum: singular (of J) | gram (of JᵀJ)")
+    parser.add_argument("--row-weighting", choices=choices.ROW_WEIGHTINGS,
+                        help="override the preset's row weighting")
+    parser.add_argument("--column-scaling", choices=choices.COLUMN_SCALINGS,
+                        help="override the preset's column scaling")
+
+
+def from_arguments(args: argparse.Namespace) -> list[Conventions]:
+    """The conventions the parsed options ask for (one per preset, overrides applied)."""
+    from study.identification.conventions import FIELDS, get_conventions, parse_presets
+
+    overrides = {f: getattr(args, f, None) for f in FIELDS}
+    return [get_conventions(c, **overrides) for c in parse_presets(args.conventions)]

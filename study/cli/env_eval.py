@@ -16,7 +16,8 @@ from study.cli.robot_args import add_robot_arguments, robot_from_args
 
 def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
-    from study.choices import CRITERIA, add_convention_arguments
+    from study.choices import CRITERIA
+    from study.cli.common import add_convention_arguments
 
     p = sub.add_parser("env-eval", help="compare policies in a gym env on the same episodes",
                        description="Play an environment with baseline policies (random, "
@@ -48,8 +49,8 @@ def add_parser(sub: Subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Compare policies on the same episodes of one environment."""
+    from study.cli.common import from_arguments
     from study.env.policies import evaluate
-    from study.identification.conventions import from_arguments
 
     conv = one_convention(from_arguments(args))
     policies = args.policy or ["random", "greedy"]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 from typing import Any
@@ -17,7 +18,8 @@ from study.cli.robot_args import add_robot_arguments, robot_from_args
 
 def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
-    from study.choices import CASES, DEFAULT_OBJECTIVE, add_convention_arguments
+    from study.choices import CASES, DEFAULT_OBJECTIVE
+    from study.cli.common import add_convention_arguments
 
     p = sub.add_parser("montecarlo", help="repeat the protocol over many robots, with "
                                           "statistics (parallel, Dask, resumable)",
@@ -46,8 +48,10 @@ def add_parser(sub: Subparsers) -> None:
     p.add_argument("--k-sweep", action="store_true",
                    help="true accuracy against k for random selection and each criterion")
     p.add_argument("--sweep-pool", type=int, default=200, help="pool of the k-sweep")
-    p.add_argument("--sweep-ks", type=int, nargs="+",
-                   default=[4, 5, 6, 8, 10, 15, 20, 30, 50, 75, 100], help="k values")
+    p.add_argument("--sweep-ks", type=int, nargs="+", default=None,
+                   help="k values (default: 4 5 6 8 10 15 20 30 50 75 100; with --robot "
+                        "those from the fewest poses that identify the robot's base set up "
+                        "to the pool)")
     p.add_argument("--pool", type=int, default=None,
                    help="pool size (overrides --case; default for --robot: 100)")
     p.add_argument("-k", "--k", type=int, default=None, dest="k",
@@ -66,10 +70,14 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--replicate needs another root seed >= 0 than --seed {args.seed} "
                          "(and no --k-sweep), got "
                          f"{args.replicate}")
-    from study.experiments.serial_trials import SerialSweepSpec, SerialTrialSpec
+    from study.cli.common import from_arguments
+    from study.experiments.serial_trials import (
+        SerialSweepSpec,
+        SerialTrialSpec,
+        default_sweep_ks,
+    )
     from study.experiments.statistics import sweep_summary
-    from study.experiments.trials import CASES, SweepSpec, TrialSpec
-    from study.identification.conventions import from_arguments
+    from study.experiments.trials import CASES, SWEEP_KS, SweepSpec, TrialSpec
     from study.reporting.montecarlo_report import (
         sweep_plot,
         write_summary,
@@ -92,7 +100,13 @@ def run(args: argparse.Namespace) -> int:
             robot=str(Path(args.robot).resolve()), base=args.base, tool=args.tool,
             tool_offset=tuple(args.tool_offset) if args.tool_offset else None,
             measure=args.measure, scenario=args.scenario, pool=args.sweep_pool,
-            ks=tuple(args.sweep_ks), conventions=conventions)
+            conventions=conventions)
+        try:
+            ks = (tuple(args.sweep_ks) if args.sweep_ks is not None
+                  else default_sweep_ks(args.sweep_pool, spec.minimum_k()))
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        spec = dataclasses.replace(spec, ks=ks)
         label = f"{robot.chain.name} ({args.measure} measurements), {args.scenario}"
     elif args.robot:
         robot = robot_from_args(args)
@@ -106,8 +120,13 @@ def run(args: argparse.Namespace) -> int:
             searches=searches, conventions=conventions)
         label = f"{robot.chain.name} ({args.measure} measurements), {args.scenario}"
     elif args.k_sweep:
+        try:
+            ks = (tuple(args.sweep_ks) if args.sweep_ks is not None
+                  else default_sweep_ks(args.sweep_pool, SWEEP_KS[0]))
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
         spec = SweepSpec(scenario=args.scenario, pool=args.sweep_pool,
-                         ks=tuple(args.sweep_ks), conventions=conventions,
+                         ks=ks, conventions=conventions,
                          objective=args.objective)
     else:
         pool, k = CASES[args.case]

@@ -21,7 +21,8 @@ from study.cli.common import (
 
 def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
-    from study.choices import PAPER_OBJECTIVE, add_convention_arguments
+    from study.choices import PAPER_OBJECTIVE
+    from study.cli.common import add_convention_arguments
 
     p = sub.add_parser("reproduce", help="the paper's whole study on the simulated robot "
                                          "(the main job)",
@@ -67,11 +68,10 @@ def run(args: argparse.Namespace) -> int:
 
     from sim.outputs import output_folder
     from sim.scenarios import get_scenario
-    from study.cli.common import UsageError
+    from study.cli.common import UsageError, from_arguments
+    from study.experiments import paper_values
     from study.experiments.population import DEFAULT_ROBOTS, PopulationSpec, run_population
     from study.experiments.protocol import ProtocolConfig, run_protocol
-    from study.identification.conventions import from_arguments
-    from study.reporting import paper_values
     from study.reporting.report import write_report
 
     get_scenario(args.scenario)

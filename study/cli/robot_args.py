@@ -27,20 +27,17 @@ def add_robot_arguments(parser: argparse.ArgumentParser, required: bool = False)
 
 def robot_from_args(args: argparse.Namespace) -> SerialRobot:
     """Load ``--robot`` between ``--base`` and ``--tool``; one-line errors."""
-    from pathlib import Path
-
     from sim.serial import load_robot
-    from sim.serial.examples import EXAMPLES, example_robot
+    from sim.serial.examples import EXAMPLES, resolve_robot
 
-    if args.robot in EXAMPLES and not Path(args.robot).exists():
-        try:
-            path, base, tool = example_robot(args.robot)
-        except FileNotFoundError as exc:
-            raise UsageError(str(exc)) from None
-        args.robot, args.base, args.tool = str(path), args.base or base, args.tool or tool
-    if not args.base or not args.tool:
+    if args.robot not in EXAMPLES and (not args.base or not args.tool):
         raise UsageError("--robot needs --base FRAME and --tool FRAME (link names in URDF, "
                          "body or site names in MJCF)")
+    try:
+        # an example name wins over a folder of that name (e.g. a Monte-Carlo --out ur10)
+        args.robot, args.base, args.tool = resolve_robot(args.robot, args.base, args.tool)
+    except FileNotFoundError as exc:
+        raise UsageError(str(exc)) from None
     try:
         return load_robot(args.robot, args.base, args.tool, args.tool_offset)
     except FileNotFoundError as exc:

@@ -23,7 +23,8 @@ if TYPE_CHECKING:
 
 def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
-    from study.choices import CRITERIA, SEARCHES, add_convention_arguments
+    from study.choices import CRITERIA, SEARCHES
+    from study.cli.common import add_convention_arguments
 
     p = sub.add_parser(
         "select", help="choose calibration poses by an observability index",
@@ -85,7 +86,7 @@ def _load_blocks(path: str) -> np.ndarray:
 def run(args: argparse.Namespace) -> int:
     """Select poses from blocks (a .npy file or a data set folder)."""
     from sim.outputs import check_output_file, output_file
-    from study.identification.conventions import from_arguments
+    from study.cli.common import from_arguments
     from study.selection import select
 
     criterion = args.criterion                   # checked by the parser (choices)

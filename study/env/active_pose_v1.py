@@ -106,12 +106,13 @@ class ActivePoseV1Env(CalibrationEnv):
         self._serial = None
         rows, n_params = 6, N_PARAMETERS
         if robot is not None:
-            if base is None or tool is None:
-                raise ValueError("robot= needs base= and tool= (frame names in the file)")
             if render_mode == "rgb_array":
                 raise ValueError("render_mode='rgb_array' draws the 4-DOF platform; use "
                                  "'ansi' with robot=")
+            from sim.serial.examples import resolve_robot
             from study.env.serial_pools import SerialPools
+
+            robot, base, tool = resolve_robot(robot, base, tool)   # an example name, or a file
 
             self._serial = SerialPools(robot, base, tool, measure, tool_offset)
             rows, n_params = self._serial.rows, self._serial.model.rank

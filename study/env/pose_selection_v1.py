@@ -185,9 +185,10 @@ class PoseSelectionV1Env(PoolEnv):
         if render_mode == "rgb_array":
             raise ValueError("render_mode='rgb_array' draws the 4-DOF platform; use 'ansi' "
                              "with robot=")
-        if base is None or tool is None:
-            raise ValueError("robot= needs base= and tool= (frame names in the file)")
+        from sim.serial.examples import resolve_robot
         from study.env.serial_pools import SerialPools
+
+        robot, base, tool = resolve_robot(robot, base, tool)       # an example name, or a file
 
         return SerialPools(robot, base, tool, measure, tool_offset)
 

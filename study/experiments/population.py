@@ -95,24 +95,20 @@ class PopulationSpec:
     def run(self, trial: int, seed: int) -> list[dict[str, Any]]:
         """One robot (seed ``seed + 1 + trial``): its numbers as one flat row."""
         from study.experiments.protocol import ProtocolConfig, run_protocol
-        from study.selection import subsets as subset_module
+        from study.selection.subsets import threads_limited_to
 
         robot = seed + 1 + trial
-        previous = subset_module.N_THREADS
-        subset_module.N_THREADS = 1               # one robot per core: no nested threads
-        try:
+        with threads_limited_to(1):               # one robot per core: no nested threads
             study = run_protocol(ProtocolConfig(
                 scenario=self.scenario, seed=robot, conventions=self.conventions,
                 model=self.model, objective=self.objective, exact_time_limit=0.0,
                 paper_only=True, grid_points=self.grid_points))
-        finally:
-            subset_module.N_THREADS = previous
         return [robot_row(study)]
 
 
 def robot_row(study: Any) -> dict[str, Any]:
     """The numbers of one robot's paper-only study (see :class:`PopulationSpec`)."""
-    from study.reporting.tables import (
+    from study.experiments.paper_comparison import (
         baseline_calibration,
         calibration_vs_paper,
         elimination_equals_exhaustive,
@@ -199,7 +195,7 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         elimination_equals_exhaustive {criterion: share}, true_accuracy_full_set_a {...}}``;
         shares are fractions in [0, 1], percentiles in percent.
     """
-    from study.reporting import paper_values
+    from study.experiments import paper_values
 
     if not rows:
         raise ValueError("a population needs at least one robot; use --robots N with N >= 1")

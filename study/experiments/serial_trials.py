@@ -21,6 +21,7 @@ import numpy as np
 
 from sim.errors import RankDeficientError
 from sim.serial.measure import ErrorBudget
+from study.experiments.trials import SWEEP_KS, trial_sequence
 from study.identification.conventions import Conventions, get_conventions
 from study.selection import check_search
 
@@ -102,6 +103,37 @@ class SerialStudy:
     budget: ErrorBudget = field(default_factory=ErrorBudget)
     self_collision: bool = True
 
+    def rank(self) -> int:
+        """The number of base parameters (the robot is loaded once per process)."""
+        _, model, _ = measured_setup(self.robot, self.base, self.tool, self.tool_offset,
+                                     self.measure)
+        return int(model.rank)
+
+    def minimum_k(self) -> int:
+        """The fewest poses whose rows can identify the base set: ``ceil(rank / rows)``."""
+        rows = 6 if self.measure == "pose" else 3
+        return -(-self.rank() // rows)
+
+
+def default_sweep_ks(pool: int, minimum: int) -> tuple[int, ...]:
+    """The k values of a sweep when the user gives none.
+
+    The platform's list (4, 5, 6, 8, 10, 15, 20, 30, 50, 75, 100) cut to
+    ``minimum <= k <= pool``, with ``minimum`` itself first and ``pool`` last when the
+    list holds neither, so a robot of any rank gets a sweep that starts where calibration
+    becomes possible.
+    """
+    if not 1 <= minimum <= pool:
+        raise ValueError(f"a k-sweep needs a pool of at least {minimum} poses (the fewest "
+                         f"that identify the base set), got --sweep-pool {pool}")
+    ks = [k for k in SWEEP_KS if minimum <= k <= pool]
+    if not ks or ks[0] != minimum:
+        ks.insert(0, minimum)
+    if ks[-1] != pool and pool < SWEEP_KS[-1]:
+        ks.append(pool)
+    return tuple(ks)
+
+
 
 @dataclass(frozen=True)
 class SerialTrialSpec(SerialStudy):
@@ -131,13 +163,11 @@ class SerialTrialSpec(SerialStudy):
                              "drop it from the searches")
         if not 1 <= self.k <= self.pool:
             raise ValueError(f"k={self.k} must be between 1 and the pool size {self.pool}")
-        _, model, _ = measured_setup(self.robot, self.base, self.tool, self.tool_offset,
-                                     self.measure)
-        rows = 6 if self.measure == "pose" else 3
-        if self.k * rows < model.rank:
+        minimum = self.minimum_k()
+        if self.k < minimum:
+            rows = 6 if self.measure == "pose" else 3
             raise ValueError(f"k={self.k} poses x {rows} rows cannot identify the "
-                             f"{model.rank} base parameters; use k >= "
-                             f"{-(-model.rank // rows)}")
+                             f"{self.rank()} base parameters; use k >= {minimum}")
 
     def run(self, trial: int, seed: int) -> list[dict[str, Any]]:
         """Rows of one trial (see :func:`run_serial_trial`)."""
@@ -228,7 +258,7 @@ def run_serial_trial(trial: int, entropy: int, spec: SerialTrialSpec) -> list[di
     """One trial: the random baseline and every convention x criterion x search."""
     from study.selection import Problem, SelectionResult, run_search
 
-    sequence = np.random.SeedSequence(entropy, spawn_key=(trial,))
+    sequence = trial_sequence(entropy, trial)
     data_seq, baseline_seq, search_seq = sequence.spawn(3)
     data_seed = int(data_seq.generate_state(1)[0])
     world = SerialWorld(spec, np.random.default_rng(data_seq))
@@ -285,7 +315,7 @@ class SerialSweepSpec(SerialStudy):
         """Rows (trial, k, method, criterion, errors) of one sweep trial."""
         from study.selection import Problem, elimination
 
-        sequence = np.random.SeedSequence(seed, spawn_key=(trial,))
+        sequence = trial_sequence(seed, trial)
         data_seq, order_seq = sequence.spawn(2)
         data_seed = int(data_seq.generate_state(1)[0])
         world = SerialWorld(self, np.random.default_rng(data_seq))

@@ -131,9 +131,14 @@ def _check_conventions(conventions: object) -> None:
         raise ValueError(f"conventions repeat: {labels}; give each once")
 
 
-def trial_seeds(seed: int, trials: int) -> list[np.random.SeedSequence]:
-    """The trials' seed sequences: ``SeedSequence(seed).spawn(trials)``."""
-    return np.random.SeedSequence(seed).spawn(trials)
+def trial_sequence(seed: int, trial: int) -> np.random.SeedSequence:
+    """Trial ``trial``'s seed sequence under root seed ``seed``.
+
+    Child ``trial`` of ``SeedSequence(seed)``, i.e. ``SeedSequence(seed).spawn(n)[trial]``
+    for any ``n > trial``: a trial's draws depend on the root seed and its index only, so
+    trials can run in any order, on any worker, and be resumed.
+    """
+    return np.random.SeedSequence(seed, spawn_key=(trial,))
 
 
 def _row(trial: int, seed: int, conventions: str, method: str, criterion: str, value: float,
@@ -160,15 +165,20 @@ def run_trial(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]
         One row per (method, criterion); ``method="random selection"`` with
         ``criterion="-"`` is the baseline every other row is paired with.
     """
+    from study.selection.subsets import threads_limited_to
+
+    with threads_limited_to(1):            # one trial per core: no nested threads
+        return _trial_rows(trial, entropy, spec)
+
+
+def _trial_rows(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]:
     from sim.dataset import encoder_angles, measured_poses
     from sim.simulate import simulate_pools
     from study.calibration.accuracy import grid_for_record, truth_from_record
     from study.calibration.outcome import calibration_outcome
     from study.selection import Problem, SelectionResult, exhaustive_all, run_search
-    from study.selection import subsets as subset_module
 
-    subset_module.N_THREADS = 1            # one trial per core: no nested threads
-    sequence = np.random.SeedSequence(entropy, spawn_key=(trial,))
+    sequence = trial_sequence(entropy, trial)
     data_seq, baseline_seq, search_seq, rule_seq = sequence.spawn(4)
     data_seed = int(data_seq.generate_state(1)[0])
     (pool, verification), record = simulate_pools(spec.scenario,
@@ -245,6 +255,10 @@ def run_trial(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]
     return rows
 
 
+SWEEP_KS = (4, 5, 6, 8, 10, 15, 20, 30, 50, 75, 100)
+"""The k values of a sweep when none are given (robots cut it to their own minimum)."""
+
+
 @dataclass(frozen=True)
 class SweepSpec:
     """A k-sweep trial: true accuracy against the number of poses.
@@ -256,7 +270,7 @@ class SweepSpec:
 
     scenario: str = "paper"
     pool: int = 200
-    ks: tuple[int, ...] = (4, 5, 6, 8, 10, 15, 20, 30, 50, 75, 100)
+    ks: tuple[int, ...] = SWEEP_KS
     verification: int = 110
     criteria: tuple[str, ...] = ("O1", "O2", "O3", "O4", "O5")
     model: str = "paper18"
@@ -283,7 +297,7 @@ class SweepSpec:
         from study.calibration.accuracy import grid_for_record
         from study.selection import Problem, elimination
 
-        sequence = np.random.SeedSequence(seed, spawn_key=(trial,))
+        sequence = trial_sequence(seed, trial)
         data_seq, order_seq = sequence.spawn(2)
         data_seed = int(data_seq.generate_state(1)[0])
         (pool, verification), record = simulate_pools(self.scenario,

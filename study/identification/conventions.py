@@ -28,14 +28,12 @@ Presets (``--conventions NAME``):
 
 from __future__ import annotations
 
-import argparse
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
 from sim.parameters import CalibrationModel, Parameters
 from study.choices import DEFAULT_PRESET as DEFAULT_PRESET
-from study.choices import add_convention_arguments
 from study.identification.indices import SPECTRA
 from study.identification.jacobian import (
     COLUMN_SCALINGS,
@@ -159,12 +157,3 @@ def parse_presets(text: str) -> list[Conventions]:
         raise ValueError(f"--conventions names {repeated} more than once; give each preset once")
     return [get_conventions(name) for name in names]
 
-
-#: The CLI options (``--conventions`` and the four overrides), defined with the names.
-add_arguments = add_convention_arguments
-
-
-def from_arguments(args: argparse.Namespace) -> list[Conventions]:
-    """The conventions the parsed options ask for (one per preset, overrides applied)."""
-    overrides = {f: getattr(args, f, None) for f in FIELDS}
-    return [get_conventions(c, **overrides) for c in parse_presets(args.conventions)]

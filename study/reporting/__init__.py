@@ -1,6 +1,7 @@
-"""Reporting: the paper's values, tables, figures and the written reports.
+"""Reporting: tables, figures and the written reports.
 
-- :mod:`~study.reporting.paper_values`: numbers transcribed from the paper;
+The paper's numbers are in :mod:`study.experiments.paper_values` (below this layer).
+
 - :mod:`~study.reporting.tables`: the paper's tables from a study result;
 - :mod:`~study.reporting.report`: ``report.md`` and ``summary.json`` of ``reproduce``;
 - :mod:`~study.reporting.figures`: the figures;

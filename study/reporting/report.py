@@ -11,18 +11,15 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from study.experiments.protocol import StudyResult
-from study.identification.indices import CRITERIA
-from study.reporting import paper_values
-from study.reporting.tables import (
-    UNINFORMATIVE_CV,
-    Table,
+from study.experiments import paper_values
+from study.experiments.paper_comparison import (
     baseline_calibration,
-    build_tables,
     calibration_vs_paper,
     elimination_equals_exhaustive,
-    index_comparison,
 )
+from study.experiments.protocol import StudyResult
+from study.identification.indices import CRITERIA
+from study.reporting.tables import UNINFORMATIVE_CV, Table, build_tables, index_comparison
 
 log = logging.getLogger(__name__)
 

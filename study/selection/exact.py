@@ -30,7 +30,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_triangular
 from tqdm.auto import tqdm
 
 from sim.errors import RankDeficientError
@@ -43,6 +42,7 @@ from study.selection.concave import (
     value_of_phi,
 )
 from study.selection.core import Problem, SelectionResult
+from study.selection.newton import log_det_newton
 
 #: Relative tolerance of the proof: no subset beats the result by more than this.
 EXACT_RTOL = 1e-9
@@ -149,51 +149,11 @@ class BranchAndBound:
 
     def _newton(self, base: np.ndarray, info: np.ndarray, blocks: np.ndarray, w: np.ndarray,
                 r: int, cheap: float) -> _Relaxation:
-        """Log-barrier Newton on ``log det(base + sum w_i M_i)`` over the capped simplex."""
-        n = w.size
-        mu = 1.0
-        phi, g = -np.inf, np.zeros(n)
-        steps = 0
-        for _ in range(60):
-            for _ in range(30):
-                steps += 1
-                M = base + np.tensordot(w, info, axes=1)
-                try:
-                    L = np.linalg.cholesky(M)
-                except np.linalg.LinAlgError:
-                    break
-                U = solve_triangular(L, blocks.reshape(-1, self.p).T, lower=True)
-                U = U.T.reshape(n, -1, self.p)                 # J_i L^-T, (n, rows, p)
-                g = np.einsum("nrp,nrp->n", U, U)              # tr(M^-1 M_i)
-                B = np.einsum("nrp,nrq->npq", U, U).reshape(n, -1)
-                H = B @ B.T                                    # -Hessian of log det
-                phi = 2.0 * float(np.sum(np.log(np.diag(L))))
-                grad_f = g + mu * (1.0 / w - 1.0 / (1.0 - w))
-                D = H + mu * np.diag(1.0 / w**2 + 1.0 / (1.0 - w) ** 2)
-                try:
-                    C = np.linalg.cholesky(D)
-                except np.linalg.LinAlgError:
-                    break
-                a = np.linalg.solve(C.T, np.linalg.solve(C, grad_f))
-                b = np.linalg.solve(C.T, np.linalg.solve(C, np.ones(n)))
-                dw = a - (a.sum() / b.sum()) * b
-                decrement = float(grad_f @ dw)            # Newton decrement squared
-                if decrement < 1e-14:
-                    break
-                # damped Newton (the barrier problem is self-concordant): 1 / (1 + lambda)
-                step = 1.0 if decrement < 0.25 else 1.0 / (1.0 + np.sqrt(decrement))
-                neg, pos = dw < 0, dw > 0
-                if neg.any():
-                    step = min(step, 0.99 * float(np.min(-w[neg] / dw[neg])))
-                if pos.any():
-                    step = min(step, 0.99 * float(np.min((1.0 - w[pos]) / dw[pos])))
-                w = w + step * dw
-            if self.closes(value_of_phi("O1", self.problem.spectrum, self.p,
-                                        certificate(phi, g, w, r))):
-                break                                          # the node closes: stop here
-            if 2 * n * mu < 1e-11 * max(1.0, abs(phi)):
-                break
-            mu *= 0.1
+        """O1's node relaxation (:func:`study.selection.newton.log_det_newton`)."""
+        def closes(cert: float) -> bool:
+            return self.closes(value_of_phi("O1", self.problem.spectrum, self.p, cert))
+
+        phi, g, w, steps = log_det_newton(base, info, blocks, w, r, closes)
         return self._finish(phi, g, w, r, cheap, steps)
 
     def _gradient(self, base: np.ndarray, info: np.ndarray, w: np.ndarray, r: int,

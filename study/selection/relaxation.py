@@ -39,6 +39,7 @@ from study.selection.concave import (
     value_of_phi,
 )
 from study.selection.core import Problem
+from study.selection.newton import log_det_newton
 
 __all__ = ["BOUNDED_CRITERIA", "project_capped_simplex", "relaxation_bound"]
 
@@ -107,7 +108,7 @@ def relaxation_bound(problem: Problem, k: int, iterations: int = 300, rtol: floa
     Notes
     -----
     O1 on pools of up to :data:`NEWTON_MAX_POSES` poses is solved by the log-barrier Newton
-    method of :mod:`study.selection.exact` to about 1e-12 in log det; O3, O5 and larger
+    method of :mod:`study.selection.newton` to about 1e-12 in log det; O3, O5 and larger
     pools by projected gradient ascent, stopped at ``rtol`` (relative, in the surrogate).
     Either way the bound is the linearisation certificate at the final weights.
     """
@@ -118,14 +119,16 @@ def relaxation_bound(problem: Problem, k: int, iterations: int = 300, rtol: floa
     k = problem.check_k(k)
     n = problem.n_poses
     if problem.criterion == "O1" and n <= NEWTON_MAX_POSES:
-        from study.selection.exact import BranchAndBound
-
-        root = BranchAndBound(problem, k, rtol).relax(np.zeros(n, bool), np.arange(n), k, None)
-        assert root is not None                  # check_k: the pool has full rank
-        phi = root.base + float(root.gradient @ root.weights)
-        return root.bound, root.weights, {
-            "iterations": root.steps,
-            "relaxed_value": value_of_phi("O1", problem.spectrum, problem.n_params, phi),
+        p = problem.n_params
+        phi_all, _ = phi_and_gradient("O1", problem.spectrum, problem.info.sum(axis=0),
+                                      np.zeros((0, p, p)), np.zeros(0), 1.0)
+        phi, g, w, steps = log_det_newton(np.zeros((p, p)), problem.info, problem.blocks,
+                                          np.full(n, k / n), k)
+        bound = min(value_of_phi("O1", problem.spectrum, p, phi_all),
+                    value_of_phi("O1", problem.spectrum, p, certificate(phi, g, w, k)))
+        return bound, w, {
+            "iterations": steps,
+            "relaxed_value": value_of_phi("O1", problem.spectrum, p, phi),
             "seconds": time.perf_counter() - start_time,
             "certificate": "log-barrier Newton, linearisation at the final weights (the k "
                            "largest gradients)"}

@@ -7,7 +7,9 @@ over threads (LAPACK releases the GIL, so both cores work).
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -17,6 +19,25 @@ from study.selection.core import Problem
 #: Threads for batched eigenvalue problems (both cores of the target machine).
 N_THREADS = max(1, min(4, os.cpu_count() or 1))
 _MIN_PER_THREAD = 2048
+
+
+@contextmanager
+def threads_limited_to(count: int) -> Iterator[None]:
+    """Within the block, batched eigenvalue problems use at most ``count`` threads.
+
+    A Monte-Carlo or population worker runs one trial per core, so nested threads only
+    compete: it wraps its trial in ``threads_limited_to(1)``. The previous count is restored
+    on exit, also after an exception.
+    """
+    global N_THREADS
+    if count < 1:
+        raise ValueError(f"thread count must be at least 1, got {count}")
+    previous = N_THREADS
+    N_THREADS = min(previous, count)
+    try:
+        yield
+    finally:
+        N_THREADS = previous
 
 
 def subset_information(problem: Problem, subsets: np.ndarray) -> np.ndarray:
@@ -32,7 +53,7 @@ def batched_eigenvalues(info: np.ndarray, threads: int | None = None) -> np.ndar
     """``eigenvalues(info)`` for ``(c, p, p)``, split over threads when it pays.
 
     ``threads`` defaults to the module's :data:`N_THREADS` at call time (a Monte-Carlo
-    worker sets it to 1: one trial per core, no nested threads).
+    worker lowers it to 1 with :func:`threads_limited_to`: one trial per core).
     """
     threads = N_THREADS if threads is None else threads
     c = info.shape[0]
