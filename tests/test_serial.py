@@ -136,6 +136,34 @@ def test_base_set_has_the_expected_size_and_reproduces_any_perturbation(arm_file
     assert np.abs(gap[:, :rows]).max() < 1e-9 and fit.converged
 
 
+@pytest.mark.parametrize("measure", ["pose", "position"])
+def test_serial_blocks_under_every_convention_preset(arm_files, measure):
+    """paper, raw and weighted (and a unit override) on an arm, written out by hand."""
+    from study.identification.conventions import get_conventions
+
+    robot = load_robot(arm_files / "arm.urdf", "base", "tcp")
+    model = base_parameters(robot, measure)
+    q = robot.sample_joints(10, np.random.default_rng(5))
+    si = model.blocks(q)                                  # rows m|rad, columns per m|rad
+    rows = si.shape[1]
+    length = robot.is_length[model.kept]
+    expected = np.where(length, 2e-4, 3e-4)
+    got = {name: model.convention_blocks(q, get_conventions(name), expected)
+           for name in ("paper", "raw", "weighted")}
+    np.testing.assert_array_equal(got["paper"], si)      # m and per m: SI as it is
+    mm_rows = np.array([1e3] * 3 + [1.0] * 3)[:rows]
+    np.testing.assert_allclose(got["raw"], si * mm_rows[:, None] * np.where(length, 1e-3, 1.0),
+                               rtol=1e-15, atol=0)
+    noise = np.array([1 / 0.2e-3] * 3 + [1 / np.radians(0.3)] * 3)[:rows]
+    np.testing.assert_allclose(got["weighted"], si * noise[:, None] * expected, rtol=1e-14,
+                               atol=0)
+    unit = model.convention_blocks(q, get_conventions("raw", column_scaling="unit"))
+    np.testing.assert_allclose(np.linalg.norm(unit.reshape(-1, model.rank), axis=0), 1.0,
+                               rtol=1e-12)
+    with pytest.raises(ValueError, match="expected deviation"):
+        model.convention_blocks(q, get_conventions("weighted"))
+
+
 def test_noise_free_calibration_recovers_the_true_base_parameters(arm_files):
     robot = load_robot(arm_files / "arm.urdf", "base", "tcp")
     model = base_parameters(robot, "pose")
@@ -384,14 +412,25 @@ def test_simulate_and_calibrate_a_serial_data_set(arm_files, tmp_path, capsys):
     report = json.loads(capsys.readouterr().out)
     assert report["converged"] and report["rank"] == 20 and report["n_poses"] == 25
     assert 0 < report["true_translation_mm"] < 1 and report["verification_translation_mm"] > 0
+    assert report["objective"] == "weighted"
+    assert main(["calibrate", str(out), "--json", "--objective", "unweighted"]) == 0
+    plain = json.loads(capsys.readouterr().out)
+    assert plain["objective"] == "unweighted" and plain["converged"]
+    assert 0 < plain["true_translation_mm"] < 1
+    assert plain["parameters"][0]["value"] != report["parameters"][0]["value"]
+    assert main(["calibrate", str(out), "--model", "full"]) == 2
+    err = capsys.readouterr().err
+    assert "names a model of the platform" in err and "drop --model" in err
+    assert len(err.strip().splitlines()) == 1
     assert main(["calibrate", str(out), "--poses", "0-2"]) == 2      # 3 poses: rank-deficient
     exact = tmp_path / "exact"
     assert main(["simulate", "--robot", robot, "--base", "base", "--tool", "tcp", "--poses",
                  "25", "--verification", "0", "--noise-scale", "0", "--out", str(exact)]) == 0
     capsys.readouterr()
-    assert main(["calibrate", str(exact), "--json"]) == 0
-    exact_report = json.loads(capsys.readouterr().out)
-    assert exact_report["true_translation_mm"] < 1e-6       # noise-free: the truth, exactly
+    for objective in ("weighted", "unweighted"):
+        assert main(["calibrate", str(exact), "--json", "--objective", objective]) == 0
+        exact_report = json.loads(capsys.readouterr().out)
+        assert exact_report["true_translation_mm"] < 1e-6   # noise-free: the truth, exactly
     text = (out / "poses.csv").read_text().splitlines()
     (out / "poses.csv").write_text("\n".join([text[0], text[1].replace(text[1].split(",")[2],
                                                                       "abc"), *text[2:]]))

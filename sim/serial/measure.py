@@ -17,6 +17,7 @@ exactly. Lengths: the chain in m, the tracker in mm (as the platform's).
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -111,6 +112,36 @@ def measured_chain(robot: SerialRobot, measure_kind: str = "pose", standoff_m: f
         tool = tool @ transform(np.zeros(3), np.column_stack([x, y, np.cross(x, y)]))
     return SerialRobot(dataclasses.replace(chain, joints=joints, tool_transform=tool,
                                            base="tracker"))
+
+
+@functools.lru_cache(maxsize=8)
+def measured_robot(robot: str, base: str, tool: str,
+                   tool_offset: tuple[float, float, float] | None = None,
+                   measure_kind: str = "pose") -> tuple[SerialRobot, SelfCollision | None]:
+    """A robot file as the tracker sees it, with its self-collision checker (once per process).
+
+    Parameters
+    ----------
+    robot, base, tool : str
+        URDF or MJCF file (an absolute path keeps the cache key unique) and the chain's
+        frames.
+    tool_offset : tuple of float, optional
+        The measured point in the tool frame (m).
+    measure_kind : {"pose", "position"}
+        What the tracker measures.
+
+    Returns
+    -------
+    seen : SerialRobot
+        The chain from the tracker frame to the marker body or point (:func:`measured_chain`).
+    collision : SelfCollision or None
+        Self-collision checker (None without usable collision geometry).
+    """
+    from sim.serial.collision import self_collision
+    from sim.serial.robot import load_robot
+
+    loaded = load_robot(robot, base, tool, None if tool_offset is None else np.array(tool_offset))
+    return measured_chain(loaded, measure_kind), self_collision(robot, loaded.chain)
 
 
 @dataclass

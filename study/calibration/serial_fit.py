@@ -29,6 +29,7 @@ from study.calibration.uncertainty import (
     component_noise,
     sandwich_covariance,
 )
+from study.choices import DEFAULT_OBJECTIVE, OBJECTIVES
 from study.identification.identifiability import SVD_RANK_RTOL
 from study.identification.serial_model import SerialModel
 
@@ -58,7 +59,8 @@ class SerialCalibration:
         Their standard deviations (m, rad): group-wise sandwich covariance with the
         Student-t variance factor, as the platform's calibration (``E[z^2] = 1``).
     residual_rms : float
-        RMS of the weighted residual at the end (about 1: the weights are estimated).
+        RMS of the residual at the end: about 1 under the weighted objective (the weights
+        are estimated), in m and rad under the unweighted one.
     converged : bool
     nfev : int
         Residual evaluations of both solves.
@@ -106,7 +108,7 @@ def _residuals(model: SerialModel, q: np.ndarray, measured: np.ndarray, errors: 
 def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
                      sigma: tuple[float, float] = (1e-4, 1e-4),
                      start: np.ndarray | None = None, max_nfev: int = 200,
-                     ) -> SerialCalibration:
+                     objective: str = DEFAULT_OBJECTIVE) -> SerialCalibration:
     """Identify the base parameters from joint readings and measured tool poses.
 
     Parameters
@@ -124,12 +126,22 @@ def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
         Start of every error parameter (default zero).
     max_nfev : int
         Function-evaluation cap.
+    objective : {"weighted", "unweighted"}
+        ``"weighted"``: rows divided by their noise, the noise of each group re-estimated at
+        the first solution and solved again (as the platform's weighted objective);
+        ``"unweighted"``: the plain sum of squared pose errors in m and rad (the paper's
+        eq. 7), one solve. The standard deviations are the group-wise sandwich covariance
+        under either (honest when the weights are not the noise's).
 
     Raises
     ------
     RankDeficientError
         The poses do not identify every base parameter (the message says how many).
+    ValueError
+        Bad shapes, NaN or an unknown objective.
     """
+    if objective not in OBJECTIVES:
+        raise ValueError(f"unknown objective {objective!r}; choose one of {list(OBJECTIVES)}")
     q = model.robot.check_joints(q)
     measured = np.asarray(measured, dtype=float)
     if measured.shape != (q.shape[0], 4, 4):
@@ -138,7 +150,8 @@ def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
     if not np.all(np.isfinite(measured)):
         raise ValueError("measured poses contain NaN or inf")
     rows = 6 if model.measure == "pose" else 3
-    weights = 1.0 / np.array([sigma[0]] * 3 + [sigma[1]] * 3)[:rows]
+    weights = (1.0 / np.array([sigma[0]] * 3 + [sigma[1]] * 3)[:rows] if objective == "weighted"
+               else np.ones(rows))
     base = np.zeros(model.robot.n_errors) if start is None else np.array(start, dtype=float)
     _, jac0 = _residuals(model, q, measured, base, weights)
     norms = np.linalg.norm(jac0, axis=0)
@@ -177,7 +190,9 @@ def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
         variance, _ = component_noise(result.jac, result.fun, groups)
         estimated = np.sqrt(variance)[list(groups)] / weights
     # noise-free data (or a group without degrees of freedom): keep the prior weights
-    if np.all(np.isfinite(estimated)) and np.all(estimated > 1e-12 / weights):
+    usable = np.all(np.isfinite(estimated)) and np.all(estimated > 1e-12 / weights)
+    sigma_rows = estimated if usable else 1.0 / weights
+    if objective == "weighted" and usable:
         weights = 1.0 / estimated
         result = solve(result.x, weights)
         nfev += int(result.nfev)
@@ -192,4 +207,5 @@ def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
         std = dof = np.full(model.rank, np.nan)
     return SerialCalibration(errors, result.x.copy(), std,
                              float(np.sqrt(np.mean(result.fun**2))), bool(result.status > 0),
-                             nfev, 1.0 / weights, dof)
+                             nfev, 1.0 / weights if objective == "weighted" else sigma_rows,
+                             dof)

@@ -26,8 +26,9 @@ def add_parser(sub: Subparsers) -> None:
                                    "recovery and true accuracy if DIR/truth.json exists.")
     p.add_argument("dataset", help="data set folder")
     p.add_argument("--poses", help="pose ids to calibrate on, e.g. 0,2,5-9 (default: all)")
-    p.add_argument("--model", choices=sorted(MODELS), default=DEFAULT_MODEL,
-                   help="calibration model (default: %(default)s)")
+    p.add_argument("--model", choices=sorted(MODELS),
+                   help=f"the platform's calibration model (default: {DEFAULT_MODEL}); a "
+                        "serial robot is calibrated on its base set and refuses it")
     add_objective_argument(p, DEFAULT_OBJECTIVE)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
@@ -42,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     if is_serial_dataset(args.dataset):          # a serial robot's data set (robot.json)
         return calibrate_serial_dataset(args)
     ids = parse_ids(args.poses) if args.poses else None
-    report = calibration_report(args.dataset, ids, args.model, args.objective)
+    report = calibration_report(args.dataset, ids, args.model or DEFAULT_MODEL, args.objective)
     if args.json:
         print(json.dumps(report, indent=2))
     else:

@@ -100,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
             robot=str(Path(args.robot).resolve()), base=args.base, tool=args.tool,
             tool_offset=tuple(args.tool_offset) if args.tool_offset else None,
             measure=args.measure, scenario=args.scenario, pool=args.sweep_pool,
-            conventions=conventions)
+            conventions=conventions, objective=args.objective)
         try:
             ks = (tuple(args.sweep_ks) if args.sweep_ks is not None
                   else default_sweep_ks(args.sweep_pool, spec.minimum_k()))
@@ -117,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
             tool_offset=tuple(args.tool_offset) if args.tool_offset else None,
             measure=args.measure, scenario=args.scenario,
             pool=100 if args.pool is None else args.pool, k=20 if args.k is None else args.k,
-            searches=searches, conventions=conventions)
+            searches=searches, conventions=conventions, objective=args.objective)
         label = f"{robot.chain.name} ({args.measure} measurements), {args.scenario}"
     elif args.k_sweep:
         try:
@@ -155,14 +155,14 @@ def run(args: argparse.Namespace) -> int:
             summary.to_csv(path, index=False, float_format="%.6g")
         sweep_plot(summary, out / "sweep.png")
         write_sweep_summary(out, summary, label, args.trials, command, conventions,
-                            "weighted" if args.robot else args.objective)
+                            args.objective)
         print(summary.pivot_table(index="k", columns=["conventions", "method", "criterion"],
                                   values="mean").to_markdown(floatfmt=".3f"))
     else:
         from study.experiments.statistics import robustness_table
 
         answer = write_summary(out, report.table, label, command, args.seed,
-                               conventions, "weighted" if args.robot else args.objective)
+                               conventions, args.objective)
         print(answer.to_markdown(index=False, floatfmt=".4g"))
         print()
         print(robustness_table(answer).to_markdown(index=False))
@@ -185,7 +185,7 @@ def _replicate(args: argparse.Namespace, spec: Any, out: Path, label: str, comma
                        progress=True)
     second = write_summary(folder, report.table, label, f"{command} (replication, seed "
                            f"{args.replicate})", args.replicate, conventions,
-                           "weighted" if args.robot else args.objective)
+                           args.objective)
     both = replication_table(answer, second)
     with replaced_atomically(out / "replication.csv") as path:
         both.to_csv(path, index=False, float_format="%.6g")

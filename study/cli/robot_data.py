@@ -22,7 +22,7 @@ def simulate_serial(args: argparse.Namespace) -> int:
     from sim.serial.dataset import write_serial_dataset
     from sim.serial.measure import ErrorBudget, collect_serial
     from study.calibration.serial_fit import calibrate_serial
-    from study.experiments.serial_trials import measured_setup
+    from study.identification.serial_model import measured_setup
 
     if not np.isfinite(args.noise_scale) or args.noise_scale < 0:
         raise UsageError(f"--noise-scale must be >= 0, got {args.noise_scale}")
@@ -74,9 +74,12 @@ def calibrate_serial_dataset(args: argparse.Namespace) -> int:
     from sim.serial.dataset import read_poses
     from sim.transforms import pose_error
     from study.calibration.serial_fit import calibrate_serial, pose_rms
-    from study.experiments.serial_trials import measured_setup
+    from study.identification.serial_model import measured_setup
 
     folder = Path(args.dataset)
+    if getattr(args, "model", None) is not None:
+        raise UsageError(f"--model {args.model} names a model of the platform; {folder} is a "
+                         "serial robot's data set, calibrated on its base set: drop --model")
     try:
         settings = json.loads((folder / "robot.json").read_text())
         offset = tuple(settings["tool_offset_m"]) if settings.get("tool_offset_m") else None
@@ -93,10 +96,11 @@ def calibrate_serial_dataset(args: argparse.Namespace) -> int:
 
         ids = parse_ids(args.poses)
         q, measured = q[ids], measured[ids]
-    fit = calibrate_serial(model, q, measured)
+    fit = calibrate_serial(model, q, measured, objective=args.objective)
     rows = 6 if settings["measure"] == "pose" else 3
     report: dict[str, Any] = {
-        "robot": seen.chain.name, "measure": settings["measure"], "n_poses": int(q.shape[0]),
+        "robot": seen.chain.name, "measure": settings["measure"], "objective": args.objective,
+        "n_poses": int(q.shape[0]),
         "rank": model.rank, "converged": fit.converged,
         "parameters": [{"name": n, "value": float(v), "std": float(s),
                         "unit": "m" if length else "rad"}

@@ -30,7 +30,7 @@ class SerialPools:
 
     def __init__(self, robot: str, base: str, tool: str, measure: str = "pose",
                  tool_offset: Any = None) -> None:
-        from study.experiments.serial_trials import measured_setup
+        from study.identification.serial_model import measured_setup
 
         offset = None if tool_offset is None else tuple(float(v) for v in tool_offset)
         self.seen, self.model, self.collision = measured_setup(robot, base, tool, offset, measure)

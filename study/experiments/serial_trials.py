@@ -12,7 +12,6 @@ robot exactly, found by a noise-free fit). Lengths in the rows are mm, angles de
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Iterable
 from dataclasses import dataclass, field, fields
 from typing import Any
@@ -21,46 +20,13 @@ import numpy as np
 
 from sim.errors import RankDeficientError
 from sim.serial.measure import ErrorBudget
+from study.choices import OBJECTIVES
 from study.experiments.trials import SWEEP_KS, trial_sequence
 from study.identification.conventions import Conventions, get_conventions
+from study.identification.serial_model import measured_setup
 from study.selection import check_search
 
 MM = 1000.0
-
-
-@functools.lru_cache(maxsize=8)
-def measured_setup(robot: str, base: str, tool: str, tool_offset: tuple[float, float, float] | None,
-           measure: str) -> Any:
-    """The measured chain, its base set and its self-collision checker (once per process).
-
-    Parameters
-    ----------
-    robot, base, tool : str
-        Robot file (an absolute path makes the cache key unique) and frames.
-    tool_offset : tuple of float, optional
-        The measured point in the tool frame (m).
-    measure : {"pose", "position"}
-        What the tracker measures.
-
-    Returns
-    -------
-    seen : SerialRobot
-        The chain from the tracker frame to the marker body or point
-        (:func:`sim.serial.measure.measured_chain`).
-    model : SerialModel
-        Its base parameters for ``measure``.
-    collision : SelfCollision or None
-        Self-collision checker (None without collision geometry).
-    """
-    from sim.serial import load_robot
-    from sim.serial.collision import self_collision
-    from sim.serial.measure import measured_chain
-    from study.identification.serial_model import base_parameters
-
-    loaded = load_robot(robot, base, tool,
-                        None if tool_offset is None else np.array(tool_offset))
-    seen = measured_chain(loaded, measure)
-    return seen, base_parameters(seen, measure), self_collision(robot, loaded.chain)
 
 
 @dataclass(frozen=True)
@@ -87,6 +53,8 @@ class SerialStudy:
     self_collision : bool
         Leave out poses whose collision geometry touches (MuJoCo contacts; robot files
         without collision geometry are not checked).
+    objective : {"weighted", "unweighted"}
+        The calibration objective (:func:`study.calibration.serial_fit.calibrate_serial`).
     """
 
     robot: str
@@ -102,6 +70,7 @@ class SerialStudy:
     accuracy_poses: int = 256
     budget: ErrorBudget = field(default_factory=ErrorBudget)
     self_collision: bool = True
+    objective: str = "weighted"
 
     def rank(self) -> int:
         """The number of base parameters (the robot is loaded once per process)."""
@@ -154,6 +123,9 @@ class SerialTrialSpec(SerialStudy):
         from study.identification.indices import check_criterion
 
         get_scenario(self.scenario)
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"unknown objective {self.objective!r}; choose one of "
+                             f"{list(OBJECTIVES)}")
         for c in self.criteria:
             check_criterion(c)
         for search in self.searches:
@@ -205,6 +177,7 @@ class SerialWorld:
         self.length = self.seen.is_length[self.model.kept]
         self.rows = 6 if spec.measure == "pose" else 3
         self.expected = spec.budget.std_of(self.length)
+        self.objective = spec.objective
         self._cache: dict[tuple[int, ...], dict[str, Any]] = {}
 
     def blocks(self, conventions: Conventions) -> np.ndarray:
@@ -221,7 +194,8 @@ class SerialWorld:
             return self._cache[key]
         idx, seen = list(key), self.seen
         try:
-            fit = calibrate_serial(self.model, self.pool.readings[idx], self.pool.measured[idx])
+            fit = calibrate_serial(self.model, self.pool.readings[idx], self.pool.measured[idx],
+                                   objective=self.objective)
         except RankDeficientError:
             self._cache[key] = {"identifiable": False, "converged": False,
                                 **dict.fromkeys(SCORES, float("nan"))}

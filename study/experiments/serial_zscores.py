@@ -43,7 +43,7 @@ def serial_zscore_check(robot: str, base: str, tool: str, n_poses: int, seeds: r
     from sim.scenarios import get_scenario
     from sim.serial.measure import ErrorBudget, collect_serial
     from study.calibration.serial_fit import calibrate_serial
-    from study.experiments.serial_trials import measured_setup
+    from study.identification.serial_model import measured_setup
 
     seen, model, _ = measured_setup(robot, base, tool, tool_offset, measure)
     sc = get_scenario(scenario)

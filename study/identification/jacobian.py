@@ -108,37 +108,91 @@ def row_weights(row_weighting: str, noise_std: tuple[float, float] = DEFAULT_NOI
     return np.array([1 / sigma_t] * 3 + [1 / (sigma_r_deg * DEG)] * 3)
 
 
-def apply_conventions(raw: np.ndarray, model: CalibrationModel, row_weighting: str = "none",
-                      column_scaling: str = "none",
-                      noise_std: tuple[float, float] = DEFAULT_NOISE_STD,
-                      length_unit: str = "mm") -> IdentificationJacobian:
-    """Convert units, weight rows and scale columns of raw blocks ``(n, 6, p)``.
+def scale_blocks(raw: np.ndarray, is_length: np.ndarray, names: list[str],
+                 row_weighting: str = "none", column_scaling: str = "none",
+                 length_unit: str = "mm", raw_unit: str = "mm",
+                 expected: np.ndarray | None = None,
+                 noise_std: tuple[float, float] = DEFAULT_NOISE_STD,
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The one application of index conventions, for every robot's raw blocks.
 
-    ``raw`` is in the internal units (rows mm|rad, columns per mm|rad). With
-    ``length_unit="m"`` the translation rows are divided by 1000 (unless noise weighting
-    makes them dimensionless) and the length columns multiplied by 1000 (unless a column
-    scaling makes them dimensionless).
+    Parameters
+    ----------
+    raw : ndarray, shape (n, rows, p)
+        Raw blocks: ``rows`` is 6 (translation then rotation rows) or 3 (translation only);
+        translation rows in ``raw_unit``, rotation rows in rad, length columns per
+        ``raw_unit`` and angle columns per rad.
+    is_length : ndarray of bool, shape (p,)
+        Which columns are lengths.
+    names : list of str
+        The columns' parameter names (for the error of a column that cannot be scaled).
+    row_weighting, column_scaling, length_unit : str
+        The conventions (see the module docstring).
+    raw_unit : {"mm", "m"}
+        Length unit of ``raw`` (the platform's internal mm, a serial robot's SI m).
+    expected : ndarray, shape (p,), optional
+        Expected deviation of each parameter (``raw_unit`` or rad); needed by
+        ``column_scaling="expected"``.
+    noise_std : (float, float)
+        Tracker noise for ``row_weighting="noise"`` (mm, deg).
+
+    Returns
+    -------
+    blocks : ndarray, shape (n, rows, p)
+        The blocks under the conventions.
+    row_factors : ndarray, shape (rows,)
+        What each row was multiplied by.
+    column_scale : ndarray, shape (p,)
+        What each column was multiplied by.
     """
     _check_option(column_scaling, COLUMN_SCALINGS, "column scaling")
     _check_option(length_unit, LENGTH_UNITS, "length unit")
+    _check_option(raw_unit, LENGTH_UNITS, "raw length unit")
+    rows = raw.shape[1]
     weights = row_weights(row_weighting, noise_std)
-    per_unit = MM_PER_UNIT[length_unit]
+    # target units per raw unit (1000 from mm to m for the platform, 1e-3 m to mm for arms)
+    per_unit = MM_PER_UNIT[length_unit] / MM_PER_UNIT[raw_unit]
     if row_weighting == "none":
         weights[:3] /= per_unit
+    else:
+        weights[:3] *= MM_PER_UNIT[raw_unit]        # the noise std is in mm
+    weights = weights[:rows]
     blocks = raw * weights[None, :, None]
     if column_scaling == "none":
-        scale = np.array([per_unit if spec.kind == "length" else 1.0 for spec in model.specs])
+        scale = np.where(np.asarray(is_length, dtype=bool), per_unit, 1.0)
     elif column_scaling == "expected":
-        scale = expected_deviations(model)
+        if expected is None:
+            raise ValueError("column scaling 'expected' needs each parameter's expected "
+                             "deviation; pass expected= (the error budget's std)")
+        scale = np.asarray(expected, dtype=float)
     else:
         norms = np.linalg.norm(blocks.reshape(-1, blocks.shape[-1]), axis=0)
-        zero = [model.parameter_names[i] for i in np.flatnonzero(norms == 0)]
+        zero = [names[i] for i in np.flatnonzero(norms == 0)]
         if zero:
             raise ValueError(f"cannot scale to unit norm: parameter(s) {zero} have an all-zero "
                              "column at these poses (not observable); drop them from the model")
         scale = 1.0 / norms
-    return IdentificationJacobian(blocks * scale[None, None, :], model, weights, scale,
-                                  row_weighting, column_scaling, length_unit)
+    return blocks * scale[None, None, :], weights, scale
+
+
+def apply_conventions(raw: np.ndarray, model: CalibrationModel, row_weighting: str = "none",
+                      column_scaling: str = "none",
+                      noise_std: tuple[float, float] = DEFAULT_NOISE_STD,
+                      length_unit: str = "mm") -> IdentificationJacobian:
+    """Convert units, weight rows and scale columns of the platform's raw blocks ``(n, 6, p)``.
+
+    ``raw`` is in the internal units (rows mm|rad, columns per mm|rad). With
+    ``length_unit="m"`` the translation rows are divided by 1000 (unless noise weighting
+    makes them dimensionless) and the length columns multiplied by 1000 (unless a column
+    scaling makes them dimensionless). The arithmetic is :func:`scale_blocks`'s.
+    """
+    is_length = np.array([spec.kind == "length" for spec in model.specs])
+    expected = expected_deviations(model) if column_scaling == "expected" else None
+    blocks, weights, scale = scale_blocks(raw, is_length, list(model.parameter_names),
+                                          row_weighting, column_scaling, length_unit, "mm",
+                                          expected, noise_std)
+    return IdentificationJacobian(blocks, model, weights, scale, row_weighting,
+                                  column_scaling, length_unit)
 
 
 def identification_jacobian(q: np.ndarray, params: Parameters | None = None,

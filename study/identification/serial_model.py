@@ -13,7 +13,9 @@ Expected counts for ``R`` revolute and ``P`` prismatic joints: ``4 R + 2 P + 6``
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -99,36 +101,22 @@ class SerialModel:
 
     def convention_blocks(self, q: np.ndarray, conventions: Conventions,
                           expected: np.ndarray | None = None) -> np.ndarray:
-        """Blocks under index conventions, as the platform's (:mod:`~.conventions`).
+        """Blocks ``(n, rows, rank)`` under index conventions, by the platform's arithmetic.
 
-        ``length_unit`` "m" keeps SI, "mm" turns translation rows into mm and length
-        columns into per-mm; ``row_weighting`` "noise" divides rows by the default noise
-        (0.2 mm, 0.3 deg); ``column_scaling`` "unit" scales columns to unit norm,
-        "expected" by ``expected`` (the error budget's std per base parameter, m or rad).
+        The raw blocks are in SI (rows m|rad, columns per m|rad) and go through
+        :func:`study.identification.jacobian.scale_blocks` with ``raw_unit="m"``:
+        ``length_unit`` "mm" gives translation rows in mm and length columns per mm;
+        ``row_weighting`` "noise" divides rows by the default noise (0.2 mm, 0.3 deg);
+        ``column_scaling`` "unit" scales columns to unit norm, "expected" by ``expected``
+        (the error budget's std per base parameter, m or rad).
         """
-        from study.identification.jacobian import DEFAULT_NOISE_STD, MM_PER_UNIT
+        from study.identification.jacobian import scale_blocks
 
-        blocks = self.blocks(q)
-        rows = blocks.shape[1]
-        length = self.robot.is_length[self.kept]
-        row_scale = np.ones(rows)
-        if conventions.row_weighting == "noise":
-            sigma_mm, sigma_deg = DEFAULT_NOISE_STD
-            row_scale = np.array([1e3 / sigma_mm] * 3 + [1.0 / np.radians(sigma_deg)] * 3)
-        elif conventions.length_unit == "mm":
-            row_scale[:3] = 1e3
-        col_scale = np.ones(self.rank)
-        if conventions.column_scaling == "unit":
-            norms = np.linalg.norm((blocks * row_scale[:rows, None]).reshape(-1, self.rank),
-                                   axis=0)
-            col_scale = 1.0 / np.where(norms > 0, norms, 1.0)
-        elif conventions.column_scaling == "expected":
-            if expected is None:
-                raise ValueError("column_scaling 'expected' needs the error budget's std")
-            col_scale = np.asarray(expected, dtype=float)
-        elif MM_PER_UNIT[conventions.length_unit] == 1.0:       # per mm, not per m
-            col_scale = np.where(length, 1e-3, 1.0)
-        return blocks * row_scale[None, :rows, None] * col_scale[None, None, :]
+        blocks, _, _ = scale_blocks(self.blocks(q), self.robot.is_length[self.kept],
+                                    self.names, conventions.row_weighting,
+                                    conventions.column_scaling, conventions.length_unit, "m",
+                                    expected)
+        return blocks
 
 
 def _greedy_order(R: np.ndarray, threshold: float) -> list[int]:
@@ -217,3 +205,27 @@ def base_parameters(robot: SerialRobot, measure: str = "pose", n_poses: int = 20
     sv = np.linalg.svd(basis, compute_uv=False)
     return SerialModel(robot, measure, np.array(kept, dtype=int), tuple(dependencies), sv,
                        full_rank, n_poses)
+
+
+@functools.lru_cache(maxsize=8)
+def measured_setup(robot: str, base: str, tool: str,
+                   tool_offset: tuple[float, float, float] | None, measure: str,
+                   ) -> tuple[SerialRobot, SerialModel, Any]:
+    """The measured chain, its base set and its self-collision checker (once per process).
+
+    :func:`sim.serial.measure.measured_robot` plus :func:`base_parameters` for ``measure``;
+    the arguments are the same.
+
+    Returns
+    -------
+    seen : SerialRobot
+        The chain from the tracker frame to the marker body or point.
+    model : SerialModel
+        Its base parameters for ``measure``.
+    collision : SelfCollision or None
+        Self-collision checker (None without collision geometry).
+    """
+    from sim.serial.measure import measured_robot
+
+    seen, collision = measured_robot(robot, base, tool, tool_offset, measure)
+    return seen, base_parameters(seen, measure), collision
