@@ -90,18 +90,30 @@ def measured_poses(frame: pd.DataFrame) -> np.ndarray:
 MAX_COORDINATE_MM = 10_000.0
 
 
-def validate_poses(frame: pd.DataFrame, source: str) -> pd.DataFrame:
-    """Check a poses table; return it with typed columns or raise :class:`DataSetError`."""
-    missing = [c for c in REQUIRED_COLUMNS if c not in frame.columns]
+def validate_poses(frame: pd.DataFrame, source: str,
+                   reading_columns: tuple[str, ...] = ENCODER_COLUMNS,
+                   require_fit_error: bool = True, allow_empty: bool = False) -> pd.DataFrame:
+    """Check a poses table; return it with typed columns or raise :class:`DataSetError`.
+
+    One validation for every robot: ``reading_columns`` are the robot's joint readings
+    (the platform's encoders by default; ``<joint>_deg`` or ``<joint>_mm`` for a serial
+    robot), angles (``_deg``) within [-360, 360]. ``error_mm`` (the tracker's fit error) is
+    required when ``require_fit_error``, checked when present. Rows are numbered as a
+    spreadsheet shows them (the header is row 1).
+    """
+    required = ("id", *reading_columns, *POSE_COLUMNS,
+                *(("error_mm",) if require_fit_error else ()))
+    missing = [c for c in required if c not in frame.columns]
     if missing:
         raise DataSetError(f"{source}: missing column(s) {missing}; expected at least "
-                           f"{list(REQUIRED_COLUMNS)}")
-    if len(frame) == 0:
+                           f"{list(required)}")
+    if len(frame) == 0 and not allow_empty:
         raise DataSetError(f"{source}: no poses (the file has a header only)")
     out = frame.copy()
-    numeric = [c for c in frame.columns if c in REQUIRED_COLUMNS or c in MARKER_COLUMNS]
+    optional = (*MARKER_COLUMNS, *(() if require_fit_error else ("error_mm",)))
+    numeric = [c for c in frame.columns if c in required or c in optional]
     for column in numeric:
-        out[column] = numeric_column(frame, column, source, column in REQUIRED_COLUMNS)
+        out[column] = numeric_column(frame, column, source, column in required)
     ids = out["id"]
     if not np.all(ids == np.round(ids)):
         row = int(np.flatnonzero(ids != np.round(ids))[0])
@@ -128,12 +140,11 @@ def validate_poses(frame: pd.DataFrame, source: str) -> pd.DataFrame:
             raise DataSetError(f"{source}, row {row + 2}, column {column}: "
                                f"{out[column].iloc[row]:g} mm is not a measurement (more than "
                                f"{MAX_COORDINATE_MM:g} mm, the size of any tracker's volume)")
-    negative = out["error_mm"] < 0
-    if negative.any():
-        row = int(np.flatnonzero(negative.to_numpy())[0])
+    if "error_mm" in out.columns and (out["error_mm"] < 0).any():
+        row = int(np.flatnonzero((out["error_mm"] < 0).to_numpy())[0])
         raise DataSetError(f"{source}, row {row + 2}, column error_mm: "
                            f"{out['error_mm'].iloc[row]:g} mm; a fit error cannot be negative")
-    for column in ENCODER_COLUMNS:
+    for column in (c for c in reading_columns if c.endswith("_deg")):
         big = np.abs(out[column]) > 360.0
         if big.any():
             row = int(np.flatnonzero(big.to_numpy())[0])

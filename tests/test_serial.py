@@ -4,6 +4,7 @@ import json
 
 import mujoco
 import numpy as np
+import pandas as pd
 import pytest
 
 from sim.serial import load_robot
@@ -435,7 +436,108 @@ def test_simulate_and_calibrate_a_serial_data_set(arm_files, tmp_path, capsys):
     (out / "poses.csv").write_text("\n".join([text[0], text[1].replace(text[1].split(",")[2],
                                                                       "abc"), *text[2:]]))
     assert main(["calibrate", str(out)]) == 2
-    assert "row 1, column 'j2_deg' is not a finite number" in capsys.readouterr().err
+    # the platform's validator and row numbers: the first data line is row 2, as a
+    # spreadsheet shows it
+    assert "poses.csv, row 2, column j2_deg: 'abc' is not a finite number" in \
+        capsys.readouterr().err
+
+
+def test_calibrate_a_serial_data_set_on_pose_ids(arm_files, tmp_path, capsys):
+    """--poses names ids (as on the platform), not row positions."""
+    out = tmp_path / "ds"
+    assert main(["simulate", "--robot", str(arm_files / "arm.urdf"), "--base", "base",
+                 "--tool", "tcp", "--poses", "30", "--verification", "0", "--seed", "4",
+                 "--out", str(out)]) == 0
+    frame = pd.read_csv(out / "poses.csv")
+    shifted = frame.assign(id=frame["id"] + 100).iloc[::-1]        # ids 129..100
+    shifted.to_csv(out / "poses.csv", index=False)
+    capsys.readouterr()
+    assert main(["calibrate", str(out), "--json", "--poses", "100-124"]) == 0
+    by_id = json.loads(capsys.readouterr().out)
+    frame.iloc[:25].assign(id=np.arange(25)).to_csv(out / "poses.csv", index=False)
+    assert main(["calibrate", str(out), "--json"]) == 0
+    first = json.loads(capsys.readouterr().out)
+    assert by_id["n_poses"] == first["n_poses"] == 25
+    assert [p["value"] for p in by_id["parameters"]] == [p["value"]
+                                                         for p in first["parameters"]]
+    assert main(["calibrate", str(out), "--poses", "0,99"]) == 2
+    assert "pose id(s) [99] not in" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("damage, message", [
+    ({"measure": "orientation"}, "measure 'orientation' is not one of"),
+    ({"tool": 3}, "'tool' must be a non-empty string"),
+    ({"tool_offset_m": [0.0, 1.0]}, "tool_offset_m must be a list of 3 numbers"),
+    ({"robot": "/nowhere/arm.urdf"}, "robot file '/nowhere/arm.urdf' not found"),
+    ({"tool": "no_such_frame"}, "cannot load the robot"),
+])
+def test_a_malformed_robot_json_is_one_line(arm_files, tmp_path, capsys, damage, message):
+    out = tmp_path / "ds"
+    assert main(["simulate", "--robot", str(arm_files / "arm.urdf"), "--base", "base",
+                 "--tool", "tcp", "--poses", "25", "--out", str(out)]) == 0
+    settings = json.loads((out / "robot.json").read_text())
+    (out / "robot.json").write_text(json.dumps({**settings, **damage}))
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    capsys.readouterr()
+    for command in (["calibrate", str(out)], ["select", str(out), "-k", "20"]):
+        assert main(command) == 2, command
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1, err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before      # nothing altered
+
+
+@pytest.mark.parametrize("damage, message", [
+    (lambda t: {**t, "errors": t["errors"][:-1]}, "errors must be a list of"),
+    (lambda t: {**t, "base_values": [float("nan")] * len(t["base_values"])},
+     "base_values holds NaN or inf"),
+    (lambda t: {**t, "error_names": [f"x{i}" for i in range(len(t["errors"]))]},
+     "not those of the robot in robot.json"),
+    (lambda t: {k: v for k, v in t.items() if k != "base_values"}, "missing key 'base_values'"),
+    (lambda t: [1, 2], "must hold a JSON object"),
+])
+def test_a_malformed_serial_truth_is_one_line(arm_files, tmp_path, capsys, damage, message):
+    out = tmp_path / "ds"
+    assert main(["simulate", "--robot", str(arm_files / "arm.urdf"), "--base", "base",
+                 "--tool", "tcp", "--poses", "25", "--out", str(out)]) == 0
+    truth = json.loads((out / "truth.json").read_text())
+    (out / "truth.json").write_text(json.dumps(damage(truth)))
+    capsys.readouterr()
+    assert main(["calibrate", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1, err
+
+
+@pytest.mark.parametrize("measure", ["pose", "position"])
+def test_select_on_a_serial_data_set_under_every_preset(arm_files, tmp_path, capsys, measure):
+    """select DIR reads a serial data set through the same command as the platform's."""
+    from study.identification.conventions import get_conventions
+    from study.identification.dataset_blocks import dataset_blocks
+    from study.selection import select
+
+    out = tmp_path / "ds"
+    assert main(["simulate", "--robot", str(arm_files / "arm.urdf"), "--base", "base",
+                 "--tool", "tcp", "--poses", "30", "--measure", measure, "--seed", "1",
+                 "--out", str(out)]) == 0
+    robot = load_robot(arm_files / "arm.urdf", "base", "tcp")
+    model = base_parameters(robot, measure)
+    capsys.readouterr()
+    for preset in ("paper", "raw", "weighted"):
+        assert main(["select", str(out), "-k", str(model.rank), "--conventions", preset,
+                     "--json", "--no-bound"]) == 0
+        body = json.loads(capsys.readouterr().out)
+        pool = dataset_blocks(out, conventions=get_conventions(preset))
+        assert pool.blocks.shape == (30, 6 if measure == "pose" else 3, model.rank)
+        assert pool.names == model.names and list(pool.ids) == list(range(30))
+        direct = select(pool.blocks, model.rank, "O1", "elimination",
+                        rng=np.random.default_rng(0), spectrum=get_conventions(preset).spectrum,
+                        with_bound=False, progress=False)
+        assert body["selected"] == direct.to_dict()["selected"]
+        assert body["conventions"]["name"] == preset
+    paper = dataset_blocks(out).blocks
+    weighted = dataset_blocks(out, conventions=get_conventions("weighted")).blocks
+    assert not np.allclose(paper, weighted)          # the preset reaches the serial blocks
+    assert main(["select", str(out), "-k", "5", "--model", "full"]) == 2
+    assert "drop --model" in capsys.readouterr().err
 
 
 def test_active_pose_env_on_a_serial_robot(arm_files):

@@ -36,7 +36,8 @@ def add_parser(sub: Subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Calibrate on a data set; verify and compare with the truth when available."""
-    from study.cli.robot_data import calibrate_serial_dataset, is_serial_dataset
+    from sim.serial.dataset import is_serial_dataset
+    from study.cli.robot_data import calibrate_serial_dataset
     from study.identification.dataset_blocks import parse_ids
     from study.reporting.calibration_report import calibration_report, format_report
 

@@ -19,7 +19,7 @@ def simulate_serial(args: argparse.Namespace) -> int:
     """Simulate a true serial robot measured by the tracker; write its data set."""
     from sim.outputs import output_folder
     from sim.scenarios import get_scenario
-    from sim.serial.dataset import write_serial_dataset
+    from sim.serial.dataset import SerialTruth, write_serial_dataset
     from sim.serial.measure import ErrorBudget, collect_serial
     from study.calibration.serial_fit import calibrate_serial
     from study.identification.serial_model import measured_setup
@@ -46,9 +46,8 @@ def simulate_serial(args: argparse.Namespace) -> int:
                 "tool_offset_m": list(offset) if offset else None, "measure": args.measure,
                 "scenario": scenario.name, "seed": args.seed, "noise_scale": args.noise_scale,
                 "units": "readings in deg (revolute) or mm (prismatic); tracker in mm"}
-    truth_doc = {"error_names": seen.error_names, "errors": truth.tolist(),
-                 "errors_units": "m, rad", "base_parameters": model.names,
-                 "base_values": true_base.tolist(), "budget": vars(ErrorBudget())}
+    truth_doc = SerialTruth(seen.error_names, truth, model.names, true_base,
+                            vars(ErrorBudget()))
     inputs = {k: v for k, v in settings.items() if k != "units"}
     empty = (np.zeros((0, seen.chain.n_joints)), np.zeros((0, 4, 4)))
     with output_folder(args.out, "simulate", inputs, args.force) as staging:
@@ -64,43 +63,38 @@ def simulate_serial(args: argparse.Namespace) -> int:
     return 0
 
 
-def is_serial_dataset(folder: str) -> bool:
-    """Whether a data set folder holds a serial robot's data (``robot.json``)."""
-    return (Path(folder) / "robot.json").is_file()
+def refuse_platform_model(args: argparse.Namespace) -> None:
+    """One line if ``--model`` (the platform's models) is given with a serial data set."""
+    from sim.serial.dataset import is_serial_dataset
+
+    if getattr(args, "model", None) is not None and is_serial_dataset(args.dataset):
+        raise UsageError(f"--model {args.model} names a model of the platform; {args.dataset} "
+                         "is a serial robot's data set, calibrated on its base set: drop "
+                         "--model")
 
 
 def calibrate_serial_dataset(args: argparse.Namespace) -> int:
     """Calibrate the base parameters on a serial data set; verify; compare with the truth."""
-    from sim.serial.dataset import read_poses
+    from sim.serial.dataset import pose_arrays
     from sim.transforms import pose_error
     from study.calibration.serial_fit import calibrate_serial, pose_rms
-    from study.identification.serial_model import measured_setup
+    from study.identification.dataset_blocks import (
+        open_serial_dataset,
+        parse_ids,
+        select_rows,
+    )
 
-    folder = Path(args.dataset)
-    if getattr(args, "model", None) is not None:
-        raise UsageError(f"--model {args.model} names a model of the platform; {folder} is a "
-                         "serial robot's data set, calibrated on its base set: drop --model")
-    try:
-        settings = json.loads((folder / "robot.json").read_text())
-        offset = tuple(settings["tool_offset_m"]) if settings.get("tool_offset_m") else None
-        seen, model, _ = measured_setup(settings["robot"], settings["base"], settings["tool"],
-                                offset, settings["measure"])
-    except (OSError, ValueError, KeyError) as exc:
-        raise UsageError(f"{folder / 'robot.json'}: cannot load the robot ({exc})") from None
-    try:
-        q, measured = read_poses(seen, folder / "poses.csv")
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+    refuse_platform_model(args)
+    data, seen, model = open_serial_dataset(args.dataset)
+    table = data.poses
     if args.poses:
-        from study.identification.dataset_blocks import parse_ids
-
-        ids = parse_ids(args.poses)
-        q, measured = q[ids], measured[ids]
+        table = select_rows(table, parse_ids(args.poses), str(Path(args.dataset) / "poses.csv"))
+    q, measured = pose_arrays(seen, table)
     fit = calibrate_serial(model, q, measured, objective=args.objective)
-    rows = 6 if settings["measure"] == "pose" else 3
+    rows = 6 if data.settings.measure == "pose" else 3
     report: dict[str, Any] = {
-        "robot": seen.chain.name, "measure": settings["measure"], "objective": args.objective,
-        "n_poses": int(q.shape[0]),
+        "robot": seen.chain.name, "measure": data.settings.measure,
+        "objective": args.objective, "n_poses": int(q.shape[0]),
         "rank": model.rank, "converged": fit.converged,
         "parameters": [{"name": n, "value": float(v), "std": float(s),
                         "unit": "m" if length else "rad"}
@@ -108,22 +102,21 @@ def calibrate_serial_dataset(args: argparse.Namespace) -> int:
                                                   seen.is_length[model.kept], strict=True)],
         "final_translation_mm": pose_rms(pose_error(seen.forward(q, fit.errors),
                                                    measured)[:, :3])[0]}
-    ver_path = folder / "verification.csv"
-    if ver_path.exists():
-        q_ver, m_ver = read_poses(seen, ver_path)
-        if q_ver.shape[0]:
-            report["verification_translation_mm"] = pose_rms(pose_error(
-                seen.forward(q_ver, fit.errors), m_ver)[:, :3])[0]
-    truth_path = folder / "truth.json"
-    if truth_path.exists():
-        truth = json.loads(truth_path.read_text())
-        errors, true_base = np.array(truth["errors"]), np.array(truth["base_values"])
+    if data.verification is not None and len(data.verification):
+        q_ver, m_ver = pose_arrays(seen, data.verification)
+        report["verification_translation_mm"] = pose_rms(pose_error(
+            seen.forward(q_ver, fit.errors), m_ver)[:, :3])[0]
+    if data.truth is not None:
+        truth = data.truth
+        if truth.base_parameters != model.names:
+            raise UsageError(f"{Path(args.dataset) / 'truth.json'}: its base parameters are "
+                             "not the robot's base set; the truth belongs to another model")
         grid = seen.sample_joints(256, np.random.default_rng(0))
-        gap = pose_error(seen.forward(grid, fit.errors), seen.forward(grid, errors))
+        gap = pose_error(seen.forward(grid, fit.errors), seen.forward(grid, truth.errors))
         report["true_translation_mm"], true_deg = pose_rms(gap)
         if rows == 6:
             report["true_rotation_deg"] = true_deg
-        z = (fit.x - true_base) / fit.std
+        z = (fit.x - truth.base_values) / fit.std
         report["recovery_mean_z2"] = float(np.mean(z**2))
     if args.json:
         print(json.dumps(report, indent=2))

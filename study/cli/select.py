@@ -43,8 +43,10 @@ def add_parser(sub: Subparsers) -> None:
                    help="random subsets drawn by --search random (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="seed of the numpy Generator")
     add_convention_arguments(p)
-    p.add_argument("--model", choices=sorted(MODELS), default=DEFAULT_MODEL,
-                   help="parameters of the blocks computed from a data set")
+    p.add_argument("--model", choices=sorted(MODELS),
+                   help=f"the platform's parameters of the blocks computed from a data set "
+                        f"(default: {DEFAULT_MODEL}); a serial robot's columns are its base "
+                        "set and it refuses --model")
     p.add_argument("--no-bound", action="store_true",
                    help="skip the certified relaxation bound (O1, O3, O5)")
     p.add_argument("--export-blocks", metavar="FILE.npy", help="also write the blocks used")
@@ -103,10 +105,12 @@ def run(args: argparse.Namespace) -> int:
                        "spectrum": conv.spectrum, "row_weighting": "as given",
                        "column_scaling": "as given"}
     elif args.dataset:
+        from study.cli.robot_data import refuse_platform_model
         from study.identification.dataset_blocks import dataset_blocks
 
-        ij = dataset_blocks(args.dataset, model=args.model, conventions=conv)
-        blocks, source, conventions = ij.blocks, args.dataset, conv.to_dict()
+        refuse_platform_model(args)
+        pool = dataset_blocks(args.dataset, model=args.model, conventions=conv)
+        blocks, source, conventions = pool.blocks, args.dataset, conv.to_dict()
     else:
         raise UsageError("no input: give --blocks FILE.npy or a data set folder")
     if args.iterations < 1:

@@ -1,25 +1,109 @@
-"""Data-set helpers for the study side: blocks at nominal, pose subsets by id."""
+"""Data-set helpers for the study side: any robot's data set, blocks at nominal, pose ids."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
-from sim.dataset import encoder_angles, load_dataset
+from sim.dataset import DataSetError, encoder_angles, load_dataset
 from study.identification.conventions import Conventions, get_conventions
-from study.identification.jacobian import IdentificationJacobian
+
+if TYPE_CHECKING:
+    from sim.serial import SerialRobot
+    from sim.serial.dataset import SerialDataSet
+    from study.identification.serial_model import SerialModel
 
 
-def dataset_blocks(directory: Path | str, model: str = "paper18",
-                   conventions: Conventions | None = None) -> IdentificationJacobian:
-    """Identification blocks of a data set's pool at nominal parameters (rows = poses.csv).
+@dataclass(frozen=True)
+class PoolBlocks:
+    """Identification blocks of a data set's pool at nominal, for any robot.
 
-    ``conventions`` default to the ``paper`` preset (see :mod:`study.identification.conventions`).
+    Attributes
+    ----------
+    blocks : ndarray, shape (n_poses, rows, n_params)
+        Under the conventions (rows = ``poses.csv``'s rows, in order): 6 rows per pose, or 3
+        for a serial robot measured by position.
+    names : list of str
+        The parameters of the columns (the platform's model, a serial robot's base set).
+    ids : ndarray of int, shape (n_poses,)
+        The pose ids of the rows.
+    robot : str
+        ``"platform"`` or the serial robot's name.
     """
+
+    blocks: np.ndarray
+    names: list[str]
+    ids: np.ndarray
+    robot: str
+
+
+def open_serial_dataset(directory: Path | str
+                        ) -> tuple[SerialDataSet, SerialRobot, SerialModel]:
+    """A serial data set validated whole, its measured chain and its base set.
+
+    Raises
+    ------
+    DataSetError
+        A file of the data set is malformed, or the robot it names cannot be loaded (the
+        message names ``robot.json``).
+    """
+    from sim.serial.dataset import load_serial_dataset, read_settings
+    from study.identification.serial_model import measured_setup
+
+    settings = read_settings(directory)
+    try:
+        seen, model, _ = measured_setup(settings.robot, settings.base, settings.tool,
+                                        settings.tool_offset_m, settings.measure)
+    except (OSError, ValueError, KeyError) as exc:
+        raise DataSetError(f"{Path(directory) / 'robot.json'}: cannot load the robot "
+                           f"({exc})") from None
+    return load_serial_dataset(directory, seen), seen, model
+
+
+def dataset_blocks(directory: Path | str, model: str | None = None,
+                   conventions: Conventions | None = None) -> PoolBlocks:
+    """Identification blocks of any data set's pool at nominal parameters.
+
+    Parameters
+    ----------
+    directory : path
+        A platform data set, or a serial robot's (``robot.json``).
+    model : str, optional
+        The platform's calibration model (default ``paper18``); a serial robot's columns
+        are its base set, and naming a model for it is an error.
+    conventions : Conventions, optional
+        Default: the ``paper`` preset (see :mod:`study.identification.conventions`). A
+        serial robot's ``expected`` column scaling uses its error budget's deviations.
+
+    Raises
+    ------
+    ValueError
+        ``model`` given for a serial data set.
+    DataSetError
+        A malformed file.
+    """
+    from sim.serial.dataset import is_serial_dataset, pose_arrays
+    from sim.serial.measure import ErrorBudget
+
+    conventions = conventions or get_conventions()
+    if is_serial_dataset(directory):
+        if model is not None:
+            raise ValueError(f"model {model!r} is a model of the platform; {directory} is a "
+                             "serial robot's data set, whose columns are its base set: drop "
+                             "the model")
+        data, seen, base = open_serial_dataset(directory)
+        readings, _ = pose_arrays(seen, data.poses)
+        expected = ErrorBudget().std_of(seen.is_length[base.kept])
+        return PoolBlocks(base.convention_blocks(readings, conventions, expected),
+                          base.names, data.poses["id"].to_numpy(), seen.chain.name)
     data = load_dataset(directory)
-    return (conventions or get_conventions()).blocks(encoder_angles(data.poses), model)
+    ij = conventions.blocks(encoder_angles(data.poses), model or "paper18")
+    return PoolBlocks(ij.blocks, list(ij.model.parameter_names), data.poses["id"].to_numpy(),
+                      "platform")
 
 
 #: Most pose ids one ``--poses`` list may name.
