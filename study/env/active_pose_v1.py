@@ -7,19 +7,14 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from sim.kinematics import JOINT_RANGES
-from sim.placement import Mechanism
-from sim.simulate import measure_poses, spread_joint_angles
 from study.env.base import (
     LOG_SV_RANGE,
-    N_PARAMETERS,
     CalibrationEnv,
     CompiledInformationState,
     check_k_reaches_full_rank,
-    episode_outcome,
-    normalise_angles,
 )
 from study.env.features import CandidateFeatures
+from study.env.robots import failed_outcome
 from study.identification.conventions import DEFAULT_PRESET, Conventions
 
 
@@ -103,28 +98,20 @@ class ActivePoseV1Env(CalibrationEnv):
                  conventions: str | Conventions = DEFAULT_PRESET, robot: str | None = None,
                  base: str | None = None, tool: str | None = None, measure: str = "pose",
                  tool_offset: Any = None) -> None:
-        self._serial = None
-        rows, n_params = 6, N_PARAMETERS
-        if robot is not None:
-            if render_mode == "rgb_array":
-                raise ValueError("render_mode='rgb_array' draws the 4-DOF platform; use "
-                                 "'ansi' with robot=")
-            from sim.serial.examples import resolve_robot
-            from study.env.serial_pools import SerialPools
+        from study.env.robots import resolve_env_robot
 
-            robot, base, tool = resolve_robot(robot, base, tool)   # an example name, or a file
-
-            self._serial = SerialPools(robot, base, tool, measure, tool_offset)
-            rows, n_params = self._serial.rows, self._serial.model.rank
+        self.robot = resolve_env_robot(robot, base, tool, measure, tool_offset, mechanism=True)
+        self.robot.check_render_mode(render_mode)
+        rows, n_params = self.robot.rows, self.robot.n_params
         self._configure(k, scenario, criterion, spectrum, reward_mode, invalid_action_penalty,
                         failure_penalty, max_steps, render_mode, conventions, n_params, rows)
         self.n_params = n_params
         if candidates is not None:
-            self.probe_theta = self._check_probes(candidates)
+            self.probe_theta = self.robot.check_joints(candidates)
         else:
             if probes < 1:
                 raise ValueError(f"probes={probes} must be at least 1")
-            self.probe_theta = self._spread(int(probes), probe_seed)
+            self.probe_theta = self.robot.spread(int(probes), probe_seed, self.scenario)
         self.n_probes = self.probe_theta.shape[0]
         self.full_rank_bonus = float(full_rank_bonus)
         self.measurement_cost = float(measurement_cost)
@@ -132,16 +119,15 @@ class ActivePoseV1Env(CalibrationEnv):
         self.score_episode = (reward_mode == "accuracy" if score_episode is None
                               else bool(score_episode))
         # probes are read as commanded (no offsets, no noise): what the design can know
-        probe_blocks = self._blocks(self.probe_theta)
-        check_k_reaches_full_rank(self.k, self._blocks(self._spread(max(4 * self.k, 24), 0)))
+        probe_blocks = self.robot.blocks(self.probe_theta, self.conventions)
+        check_k_reaches_full_rank(self.k, self.robot.blocks(self.robot.spread(
+            max(4 * self.k, 24), 0, self.scenario), self.conventions))
         self._features = CandidateFeatures(probe_blocks, self.criterion, self.spectrum)
-        self._probe_actions = self._normalise(self.probe_theta)
+        self._probe_actions = self.robot.normalise(self.probe_theta)
         self._all_probes = np.ones(self.n_probes, dtype=bool)
         n, p = self.n_probes, n_params
-        self.n_joints = 4 if self._serial is None else self._serial.n_joints
-        lo, hi = ((JOINT_RANGES[:, 0], JOINT_RANGES[:, 1]) if self._serial is None else
-                  tuple(self._serial.seen.chain.limits.T))
-        self._lo, self._hi = np.asarray(lo), np.asarray(hi)
+        self.n_joints = self.robot.n_joints
+        self._lo, self._hi = self.robot.lower, self.robot.upper
         j = self.n_joints
         self.action_space = spaces.Box(-1.0, 1.0, (j,), np.float32)
         self.observation_space = spaces.Dict({
@@ -155,43 +141,14 @@ class ActivePoseV1Env(CalibrationEnv):
             "attempts_left": spaces.Box(0.0, 1.0, (1,), np.float32),
             "last_rejected": spaces.Box(0.0, 1.0, (1,), np.float32),
         })
-        self._mechanism: Mechanism | None = None
         self._ready = False                            # reset() has drawn a robot
-
-    # --- the robot: the platform or a serial robot -----------------------------------------
-    def _check_probes(self, candidates: Any) -> np.ndarray:
-        if self._serial is not None:
-            return self._serial.seen.check_joints(candidates)
-        from sim.kinematics import check_joint_angles
-
-        return check_joint_angles(candidates)
-
-    def _spread(self, n: int, seed: int) -> np.ndarray:
-        if self._serial is not None:
-            return self._serial.feasible_poses(n, seed, self.scenario)
-        return spread_joint_angles(n, np.random.default_rng(seed))
-
-    def _blocks(self, q: np.ndarray) -> np.ndarray:
-        if self._serial is not None:
-            return self._serial.model.convention_blocks(q, self.conventions,
-                                                        self._serial.expected())
-        return self.conventions.blocks(q).blocks
-
-    def _normalise(self, q: np.ndarray) -> np.ndarray:
-        if self._serial is not None:
-            return self._serial.normalise(q)
-        return np.clip(normalise_angles(q), -1.0, 1.0)
 
     # --- episode ------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None,
               ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """Draw a robot; nothing measured."""
         super().reset(seed=seed)
-        if self._serial is not None:
-            self._serial.new_robot(self.scenario, self.np_random)
-        else:
-            self.truth = self.scenario.sample_truth(self.np_random)
-            self._mechanism = Mechanism(self.truth, self.scenario.model_options)
+        self.truth = self.robot.new_robot(self.scenario, self.np_random)
         self.theta: list[np.ndarray] = []
         self.readings: list[np.ndarray] = []
         self.poses: list[np.ndarray] = []
@@ -239,17 +196,8 @@ class ActivePoseV1Env(CalibrationEnv):
 
     def _measure(self, theta: np.ndarray) -> tuple[str, Any, Any, Any]:
         """``(rejection reason or "", reading, tracker pose, block)`` of one commanded pose."""
-        if self._serial is not None:
-            reason, block = self._serial.measure_one(theta, self.conventions, self.np_random)
-            if reason:
-                return reason, None, None, None
-            return "", self._serial.pool.readings[-1], self._serial.pool.measured[-1], block
-        assert self._mechanism is not None
-        got = measure_poses(self._mechanism, self.scenario, theta[None], self.np_random)
-        reason = next(iter(got.rejected), "")
-        if reason:
-            return reason, None, None, None
-        return "", got.readings[0], got.poses[0], self._blocks(got.readings)[0]
+        return self.robot.measure_one(self.truth, theta, self.scenario, self.conventions,
+                                      self.np_random)
 
     def greedy_action(self) -> np.ndarray:
         """The best probe as an action (float32, shape ``(4,)``): the greedy baseline."""
@@ -271,35 +219,19 @@ class ActivePoseV1Env(CalibrationEnv):
                 info.update(self._calibrate())
                 success = bool(info["calibrated"])
             else:
-                info.update({"calibrated": False, "verification_translation_mm": 0.0,
-                             "true_translation_mm": float(self.failure_penalty),
-                             "true_rotation_deg": 0.0})
+                info.update(failed_outcome(self.failure_penalty))
         info["is_success"] = bool(success)
 
     def _calibrate(self) -> dict[str, Any]:
         """Calibrate on the measured poses; true accuracy and verification RMS."""
-        from study.calibration import model_errors, rms_of
-
-        if self._serial is not None:
-            return self._serial.score(list(range(len(self.theta))), self.verification,
-                                      self.failure_penalty, self.np_random)
-        assert self._mechanism is not None
-        out, params = episode_outcome(np.array(self.readings), np.array(self.poses),
-                                      self.truth, self.failure_penalty,
-                                      mechanism=self._mechanism)
-        out["verification_translation_mm"] = 0.0
-        if params is not None and self.verification:
-            theta = spread_joint_angles(self.verification, self.np_random)
-            got = measure_poses(self._mechanism, self.scenario, theta, self.np_random)
-            if got.readings.shape[0]:
-                ver = rms_of(model_errors(got.readings, got.poses, params))
-                out["verification_translation_mm"] = ver.translation_mm
-        return out
+        return self.robot.score(self.truth, np.array(self.readings), np.array(self.poses),
+                                self.verification, self.failure_penalty, self.scenario,
+                                self.np_random)
 
     def _observation(self) -> dict[str, np.ndarray]:
         measured = np.zeros((self.k, self.n_joints), dtype=np.float32)
         if self.theta:
-            measured[: len(self.theta)] = self._normalise(np.array(self.theta))
+            measured[: len(self.theta)] = self.robot.normalise(np.array(self.theta))
         return {"measured": measured, "probe_logdet_gain": self._logdet.copy(),
                 "probe_criterion_gain": self._crit.copy(),
                 "probe_leverage": self._leverage.copy(), "best_probe": self._best.copy(),

@@ -260,19 +260,10 @@ class PoolEnv(CalibrationEnv):
 
     def _calibrate(self) -> dict[str, Any]:
         """Calibrate on the measured poses; true accuracy and verification RMS."""
-        from study.calibration import model_errors, rms_of
-
         ids = np.array(sorted(self.order))
-        out, params = episode_outcome(self.readings[ids], self.tracked_poses[ids],
-                                      self.truth, self.failure_penalty, clearance=False)
-        out["verification_translation_mm"] = 0.0
-        if params is not None and self.verification:
-            theta = spread_joint_angles(self.verification, self.np_random)
-            readings, tracked, keep = measure_rigid(theta, self.truth, self.scenario,
-                                                    self.np_random)
-            ver = rms_of(model_errors(readings[keep], tracked.poses[keep], params))
-            out["verification_translation_mm"] = ver.translation_mm
-        return out
+        return rigid_verification(self.readings[ids], self.tracked_poses[ids], self.truth,
+                                  self.failure_penalty, self.verification, self.scenario,
+                                  self.np_random)
 
     def _last_theta(self) -> np.ndarray:
         return self.theta[self.order[-1]] if self.order else np.zeros(4)
@@ -321,6 +312,46 @@ def episode_outcome(readings: np.ndarray, poses: np.ndarray, truth: TrueRobot,
     acc = out.accuracy()
     return {"calibrated": True, "true_translation_mm": acc.translation_mm,
             "true_rotation_deg": acc.rotation_deg}, out.result.parameters
+
+
+def rigid_verification(readings: np.ndarray, poses: np.ndarray, truth: TrueRobot,
+                       failure_penalty: float, verification: int, scenario: Scenario,
+                       rng: np.random.Generator) -> dict[str, Any]:
+    """Score poses measured on the rigid fast path: calibration, true accuracy, verification.
+
+    Parameters
+    ----------
+    readings : ndarray, shape (n, 4)
+        Encoder readings (rad).
+    poses : ndarray, shape (n, 4, 4)
+        Tracker poses (mm).
+    truth : TrueRobot
+        The episode's robot (scored without its bearing clearance, as the rigid path).
+    failure_penalty : float
+        The true translation error (mm) reported when the poses cannot be calibrated.
+    verification : int
+        Fresh spread poses measured on the same path for the verification RMS (0: none).
+    scenario : Scenario
+        Tracker and encoders of the verification poses.
+    rng : numpy.random.Generator
+        The verification poses and their noise.
+
+    Returns
+    -------
+    dict
+        ``calibrated``, ``true_translation_mm``, ``true_rotation_deg``,
+        ``verification_translation_mm``.
+    """
+    from study.calibration import model_errors, rms_of
+
+    out, params = episode_outcome(readings, poses, truth, failure_penalty, clearance=False)
+    out["verification_translation_mm"] = 0.0
+    if params is not None and verification:
+        theta = spread_joint_angles(verification, rng)
+        ver_readings, tracked, keep = measure_rigid(theta, truth, scenario, rng)
+        ver = rms_of(model_errors(ver_readings[keep], tracked.poses[keep], params))
+        out["verification_translation_mm"] = ver.translation_mm
+    return out
 
 
 def check_k_reaches_full_rank(k: int, blocks: np.ndarray) -> None:

@@ -17,12 +17,12 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from sim.scenarios import Scenario
 from sim.simulate import measure_rigid_many
-from sim.truth import TrueRobot
 from study.env.base import normalise_angles
 from study.env.features import RIDGE
 from study.identification.conventions import Conventions
@@ -34,42 +34,46 @@ MAX_BLOCK = 64
 
 
 @dataclass(frozen=True)
-class PlatformPool:
-    """One episode's robot and candidates.
+class EpisodePool:
+    """One episode's true robot and candidate poses, as measured (any robot).
 
     Attributes
     ----------
-    truth : TrueRobot
-    theta : ndarray, shape (n, 4)
-        Physical joint angles of the candidates (rad).
-    readings : ndarray, shape (n, 4)
-        Their encoder readings (rad).
+    truth : object
+        The episode's true robot (the robot's own type: the platform's ``TrueRobot``, a
+        serial robot's frame errors).
+    theta : ndarray, shape (n, J)
+        Commanded joint values (rad; m for prismatic joints).
+    readings : ndarray, shape (n, J)
+        Their joint readings.
     tracked_poses : ndarray, shape (n, 4, 4)
-        Their tracker poses (mm; NaN where not visible).
+        Their tracker poses (the robot's native unit: platform mm, serial m; NaN where not
+        visible).
     visible : ndarray of bool, shape (n,)
         Seen by the tracker and within its fit-error cut-off.
     blocks : ndarray, shape (n, rows, p)
         Identification blocks at the readings, in the env's conventions.
-    ridge : ndarray, shape (p, p)
+    ridge : ndarray, shape (p, p), or None
         The features' prior: :data:`~study.env.features.RIDGE` times the candidates' mean
-        information matrix (``blocksᵀ blocks`` summed over the pool, over ``n``).
-    candidates : ndarray, shape (n, 4)
-        ``theta`` over the joint ranges, in [-1, 1] (float32, the observation's rows).
+        information matrix (``blocksᵀ blocks`` summed over the pool, over ``n``); None lets
+        :class:`~study.env.features.CandidateFeatures` derive it.
+    candidates : ndarray, shape (n, J)
+        ``theta`` over the joint limits, in [-1, 1] (float32, the observation's rows).
     """
 
-    truth: TrueRobot
+    truth: Any
     theta: np.ndarray
     readings: np.ndarray
     tracked_poses: np.ndarray
     visible: np.ndarray
     blocks: np.ndarray
-    ridge: np.ndarray
+    ridge: np.ndarray | None
     candidates: np.ndarray
 
 
 def draw_platform_pools(count: int, scenario: Scenario, conventions: Conventions,
                         rng: np.random.Generator, pool_theta: Callable[[], np.ndarray],
-                        ) -> list[PlatformPool]:
+                        ) -> list[EpisodePool]:
     """Draw ``count`` robots with a pool each, as one batch.
 
     Parameters
@@ -89,7 +93,7 @@ def draw_platform_pools(count: int, scenario: Scenario, conventions: Conventions
 
     Returns
     -------
-    list of PlatformPool
+    list of EpisodePool
     """
     truths, thetas = [], []
     for _ in range(count):
@@ -108,7 +112,7 @@ def draw_platform_pools(count: int, scenario: Scenario, conventions: Conventions
     ridge = (RIDGE / n) * (stacked.transpose(0, 2, 1) @ stacked)
     candidates = normalise_angles(theta).clip(-1.0, 1.0)
     poses = tracked.poses.reshape(count, n, 4, 4)
-    return [PlatformPool(truths[b], theta[b], readings[b], poses[b], visible[b], blocks[b],
+    return [EpisodePool(truths[b], theta[b], readings[b], poses[b], visible[b], blocks[b],
                          ridge[b], candidates[b]) for b in range(count)]
 
 
@@ -135,7 +139,7 @@ class PoolStream:
         self.pool_theta = pool_theta
         self.least_visible = int(least_visible)
         self.max_block = int(max_block)
-        self._pending: deque[PlatformPool] = deque()
+        self._pending: deque[EpisodePool] = deque()
         self._block = 1
 
     def restart(self) -> None:
@@ -143,7 +147,7 @@ class PoolStream:
         self._pending.clear()
         self._block = 1
 
-    def next(self, rng: np.random.Generator) -> PlatformPool:
+    def next(self, rng: np.random.Generator) -> EpisodePool:
         """The next episode's pool.
 
         Raises

@@ -10,13 +10,12 @@ from gymnasium import spaces
 from sim.simulate import spread_joint_angles
 from study.env.base import (
     LOG_SV_RANGE,
-    N_PARAMETERS,
     CompiledInformationState,
     PoolEnv,
     check_k_reaches_full_rank,
 )
 from study.env.features import CandidateFeatures
-from study.env.platform_pools import PoolStream
+from study.env.robots import failed_outcome
 from study.identification.conventions import DEFAULT_PRESET, Conventions
 
 
@@ -81,7 +80,7 @@ class PoseSelectionV1Env(PoolEnv):
     ``candidates`` (None), ``blocks`` (None), ``render_mode`` (None, "ansi", "rgb_array"),
     ``score_episode`` (None: in accuracy mode), ``reward_baseline`` ("none" or "mean"),
     ``robot``, ``base``, ``tool`` (None: the platform; a URDF or MJCF serial robot and its
-    frames, :mod:`study.env.serial_pools`), ``measure`` ("pose" or "position"),
+    frames, :mod:`study.env.robots`), ``measure`` ("pose" or "position"),
     ``tool_offset`` (None).
 
     ## Version History
@@ -105,15 +104,19 @@ class PoseSelectionV1Env(PoolEnv):
                  measure: str = "pose", tool_offset: Any = None) -> None:
         if candidates is not None and blocks is not None:
             raise ValueError("give candidates= (joint angles) or blocks=, not both")
-        self._serial = self._serial_pools(robot, base, tool, measure, tool_offset,
-                                          candidates, blocks, pool_seed, fixed_pool,
-                                          render_mode)
+        from study.env.robots import resolve_env_robot
+
+        self.robot = resolve_env_robot(robot, base, tool, measure, tool_offset)
+        self.robot.check_render_mode(render_mode)
+        if not self.robot.given_pools and (candidates is not None or blocks is not None or
+                                           pool_seed is not None or fixed_pool):
+            raise ValueError("robot= draws its own pools: drop candidates=, blocks=, "
+                             "pool_seed= and fixed_pool=")
         self._given_blocks = None if blocks is None else self._check_blocks(blocks)
-        self._given_theta = None if candidates is None else self._check_candidates(candidates)
+        self._given_theta = (None if candidates is None
+                             else self.robot.check_joints(candidates))
         rows, n_params = (self._given_blocks.shape[1:] if self._given_blocks is not None
-                          else (6, N_PARAMETERS))
-        if self._serial is not None:
-            rows, n_params = self._serial.rows, self._serial.model.rank
+                          else (self.robot.rows, self.robot.n_params))
         self._configure(k, scenario, criterion, spectrum, reward_mode, invalid_action_penalty,
                         failure_penalty, max_steps, render_mode, conventions, n_params, rows)
         given = self._given_blocks if self._given_blocks is not None else self._given_theta
@@ -124,14 +127,9 @@ class PoseSelectionV1Env(PoolEnv):
                              "none (give candidates= joint angles instead)")
         if k > pool_size:
             raise ValueError(f"k={k} is larger than pool_size={pool_size}")
-        if self._serial is not None:
-            generic = self._serial.seen.sample_joints(max(4 * self.k, 24),
-                                                      np.random.default_rng(0))
-            check_k_reaches_full_rank(self.k, self._serial.model.blocks(generic))
-        else:
-            check_k_reaches_full_rank(self.k, self._given_blocks if self._given_blocks is not
-                                      None else self.conventions.blocks(spread_joint_angles(
-                                          max(4 * self.k, 24), np.random.default_rng(0))).blocks)
+        check_k_reaches_full_rank(self.k, self._given_blocks if self._given_blocks is not None
+                                  else self.robot.blocks(self.robot.spread(
+                                      max(4 * self.k, 24), 0, self.scenario), self.conventions))
         self.pool_size = int(pool_size)
         self.n_params = int(n_params)
         self.score_episode = (reward_mode == "accuracy" if score_episode is None
@@ -151,7 +149,7 @@ class PoseSelectionV1Env(PoolEnv):
             self._fixed_theta = spread_joint_angles(self.pool_size,
                                                     np.random.default_rng(pool_seed or 0))
         n = self.pool_size
-        self.n_joints = 4 if self._serial is None else self._serial.n_joints
+        self.n_joints = self.robot.n_joints
         self.action_space = spaces.Discrete(n)
         self.observation_space = spaces.Dict({
             "candidates": spaces.Box(-1.0, 1.0, (n, self.n_joints), np.float32),
@@ -167,42 +165,16 @@ class PoseSelectionV1Env(PoolEnv):
         self._problem = None
         self._pool_blocks = None
         self._open = np.zeros(n, dtype=bool)
-        self._stream = (PoolStream(self.scenario, self.conventions, self._pool_theta, self.k)
-                        if self._serial is None and self._given_blocks is None else None)
+        self._stream = (self.robot.pool_source(self.pool_size, self.k, self.scenario,
+                                               self.conventions, self._pool_theta)
+                        if self._given_blocks is None else None)
 
     # --- settings -----------------------------------------------------------------------
-    @staticmethod
-    def _serial_pools(robot: str | None, base: str | None, tool: str | None, measure: str,
-                      tool_offset: Any, *others: Any) -> Any:
-        """The serial robot's pool source (``robot=``), refusing settings it cannot take."""
-        if robot is None:
-            return None
-        candidates, blocks, pool_seed, fixed_pool, render_mode = others
-        if candidates is not None or blocks is not None or pool_seed is not None or \
-                fixed_pool:
-            raise ValueError("robot= draws its own pools: drop candidates=, blocks=, "
-                             "pool_seed= and fixed_pool=")
-        if render_mode == "rgb_array":
-            raise ValueError("render_mode='rgb_array' draws the 4-DOF platform; use 'ansi' "
-                             "with robot=")
-        from sim.serial.examples import resolve_robot
-        from study.env.serial_pools import SerialPools
-
-        robot, base, tool = resolve_robot(robot, base, tool)       # an example name, or a file
-
-        return SerialPools(robot, base, tool, measure, tool_offset)
-
     @staticmethod
     def _check_blocks(blocks: Any) -> np.ndarray:
         from study.selection.core import check_blocks
 
         return check_blocks(blocks)
-
-    @staticmethod
-    def _check_candidates(candidates: Any) -> np.ndarray:
-        from sim.kinematics import check_joint_angles
-
-        return check_joint_angles(candidates)
 
     def _pool_theta(self) -> np.ndarray:
         if self._given_theta is not None:
@@ -223,16 +195,11 @@ class PoseSelectionV1Env(PoolEnv):
         super().reset(seed=seed)
         rng = self.np_random
         ridge = None
-        if self._serial is not None:
-            self.visible = np.ones(self.pool_size, dtype=bool)
-            self.theta, blocks = self._serial.draw(self.pool_size, self.scenario,
-                                                   self.conventions, rng)
-            self._candidates = self._serial.normalise(self.theta)
-        elif self._given_blocks is not None:
+        if self._given_blocks is not None:
             self.visible = np.ones(self.pool_size, dtype=bool)
             blocks = self._given_blocks
-            self.theta = np.zeros((self.pool_size, 4))
-            self._candidates = np.zeros((self.pool_size, 4), dtype=np.float32)
+            self.theta = np.zeros((self.pool_size, self.n_joints))
+            self._candidates = np.zeros((self.pool_size, self.n_joints), dtype=np.float32)
         else:
             assert self._stream is not None
             if seed is not None:
@@ -305,19 +272,17 @@ class PoseSelectionV1Env(PoolEnv):
                 "measured": len(self.order), "steps": int(self.steps)}
 
     def _calibrate(self) -> dict[str, Any]:
-        """Calibrate on the measured poses and score them (the serial robot's own way)."""
-        if self._serial is not None:
-            return self._serial.score(self.order, self.verification, self.failure_penalty,
-                                      self.np_random)
-        return super()._calibrate()
+        """Calibrate on the measured poses and score them against the episode's robot."""
+        ids = np.array(sorted(self.order))
+        return self.robot.score(self.truth, self.readings[ids], self.tracked_poses[ids],
+                                self.verification, self.failure_penalty, self.scenario,
+                                self.np_random)
 
     def _finish_info(self, info: dict[str, Any], terminated: bool) -> None:
         """End-of-episode facts, on termination and on truncation alike."""
         success = self.rank >= self.n_params
         if self.score_episode and "true_translation_mm" not in info:
-            info.update(self._calibrate() if success else {
-                "calibrated": False, "true_translation_mm": float(self.failure_penalty),
-                "true_rotation_deg": 0.0, "verification_translation_mm": 0.0})
+            info.update(self._calibrate() if success else failed_outcome(self.failure_penalty))
         if "calibrated" in info:
             success = success and bool(info["calibrated"])
         info["is_success"] = bool(success)

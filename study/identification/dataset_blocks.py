@@ -100,10 +100,10 @@ def dataset_blocks(directory: Path | str, model: str | None = None,
         expected = ErrorBudget().std_of(seen.is_length[base.kept])
         return PoolBlocks(base.convention_blocks(readings, conventions, expected),
                           base.names, data.poses["id"].to_numpy(), seen.chain.name)
-    data = load_dataset(directory)
-    ij = conventions.blocks(encoder_angles(data.poses), model or "paper18")
-    return PoolBlocks(ij.blocks, list(ij.model.parameter_names), data.poses["id"].to_numpy(),
-                      "platform")
+    platform = load_dataset(directory)
+    ij = conventions.blocks(encoder_angles(platform.poses), model or "paper18")
+    return PoolBlocks(ij.blocks, list(ij.model.parameter_names),
+                      platform.poses["id"].to_numpy(), "platform")
 
 
 #: Most pose ids one ``--poses`` list may name.

@@ -1,0 +1,362 @@
+"""The robot behind a v1 env: the 4-DOF platform or a URDF/MJCF serial robot, one interface.
+
+The envs (``PoseSelection-v1``, ``ActivePose-v1``) see a robot only through
+:class:`EnvRobot`: its joints and limits, the identification blocks of commanded poses under
+the env's conventions, a stream of episode pools (a true robot, its candidates as measured,
+their blocks), one commanded pose measured at a time, and the calibration of the measured
+poses scored against the episode's truth. :class:`PlatformRobot` draws the platform's true
+robots from the scenario (pools on the rigid fast path, or one pose at a time on the MuJoCo
+mechanism with its bearing clearance); :class:`SerialRobotSource` draws a serial robot's from
+its error budget (:class:`sim.serial.measure.ErrorBudget`), with self-collision and tracker
+visibility, and scores true accuracy on 128 random poses inside the joint limits.
+
+Units: joint values rad (m for prismatic joints), tracker poses in the robot's native unit
+(platform mm, serial m), accuracy in mm and deg.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, Protocol
+
+import numpy as np
+
+from sim.scenarios import Scenario
+from study.env.platform_pools import EpisodePool
+from study.identification.conventions import Conventions
+
+#: What a scored episode reports when its poses cannot be calibrated.
+FAILED_KEYS = ("calibrated", "true_translation_mm", "true_rotation_deg",
+               "verification_translation_mm")
+
+
+def failed_outcome(failure_penalty: float) -> dict[str, Any]:
+    """The scored outcome of poses that cannot be calibrated."""
+    return {"calibrated": False, "true_translation_mm": float(failure_penalty),
+            "true_rotation_deg": 0.0, "verification_translation_mm": 0.0}
+
+
+class PoolSource(Protocol):
+    """Successive episodes' pools."""
+
+    def restart(self) -> None:
+        """Forget drawn pools (after a seeded reset)."""
+
+    def next(self, rng: np.random.Generator) -> EpisodePool:
+        """The next episode's pool."""
+
+
+class EnvRobot(Protocol):
+    """What a v1 env needs of a robot (see the module docstring)."""
+
+    name: str
+    given_pools: bool
+    rows: int
+    n_params: int
+    n_joints: int
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def check_render_mode(self, render_mode: str | None) -> None:
+        """Refuse a render mode the robot cannot draw."""
+
+    def check_joints(self, q: Any) -> np.ndarray:
+        """Validated joint values ``(n, J)``."""
+
+    def spread(self, n: int, seed: int, scenario: Scenario) -> np.ndarray:
+        """``n`` generic joint values ``(n, J)`` worth commanding, from ``seed``."""
+
+    def blocks(self, q: np.ndarray, conventions: Conventions) -> np.ndarray:
+        """Identification blocks ``(n, rows, p)`` at joint readings ``(n, J)``."""
+
+    def normalise(self, q: np.ndarray) -> np.ndarray:
+        """Joint values over the limits in [-1, 1] (float32)."""
+
+    def pool_source(self, pool_size: int, least_visible: int, scenario: Scenario,
+                    conventions: Conventions,
+                    pool_theta: Callable[[], np.ndarray] | None) -> PoolSource:
+        """Episodes' pools of ``pool_size`` candidates (``pool_theta``: their joints)."""
+
+    def new_robot(self, scenario: Scenario, rng: np.random.Generator) -> Any:
+        """Draw an episode's true robot for one-pose-at-a-time measurement; return it."""
+
+    def measure_one(self, truth: Any, theta: np.ndarray, scenario: Scenario,
+                    conventions: Conventions, rng: np.random.Generator
+                    ) -> tuple[str, Any, Any, Any]:
+        """``(rejection reason or "", reading, tracker pose, block)`` of one pose ``(J,)``."""
+
+    def score(self, truth: Any, readings: np.ndarray, poses: np.ndarray, verification: int,
+              failure_penalty: float, scenario: Scenario, rng: np.random.Generator
+              ) -> dict[str, Any]:
+        """Calibrate on measured poses; true accuracy and verification RMS (mm, deg)."""
+
+
+def resolve_env_robot(robot: str | None, base: str | None, tool: str | None,
+                      measure: str = "pose", tool_offset: Any = None,
+                      mechanism: bool = False) -> EnvRobot:
+    """The env's robot: the platform (``robot=None``) or a serial robot file or example name.
+
+    Parameters
+    ----------
+    robot, base, tool : str or None
+        A URDF/MJCF file and its frames, or an example name (``ur10``, ``panda``, ...)
+        whose frames default to the example's; None for the platform.
+    measure : {"pose", "position"}
+        What the tracker measures of a serial robot's tool (the platform: its pose).
+    tool_offset : sequence of 3 float, optional
+        The measured point in a serial robot's tool frame (m).
+    mechanism : bool
+        Platform only: measure one pose at a time on the MuJoCo mechanism (with its bearing
+        clearance, ``ActivePose``) instead of pools on the rigid fast path.
+    """
+    if robot is None:
+        return PlatformRobot(mechanism)
+    from sim.serial.examples import resolve_robot
+
+    robot, base, tool = resolve_robot(robot, base, tool)       # an example name, or a file
+    assert base is not None and tool is not None
+    return SerialRobotSource(robot, base, tool, measure, tool_offset)
+
+
+class PlatformRobot:
+    """The 4-DOF platform (see the module docstring)."""
+
+    name = "platform"
+    rows = 6
+    #: Pools of given joint angles (``candidates=``, ``fixed_pool``, ``pool_seed``) work.
+    given_pools = True
+
+    def __init__(self, mechanism: bool = False) -> None:
+        from sim.kinematics import JOINT_RANGES
+        from study.env.base import N_PARAMETERS
+
+        self.mechanism = bool(mechanism)
+        self.n_params = N_PARAMETERS
+        self.n_joints = 4
+        self.lower, self.upper = JOINT_RANGES[:, 0].copy(), JOINT_RANGES[:, 1].copy()
+        self._episode: tuple[Any, Any] | None = None
+
+    def check_render_mode(self, render_mode: str | None) -> None:
+        """Every mode draws the platform."""
+
+    def check_joints(self, q: Any) -> np.ndarray:
+        """Joint angles ``(n, 4)`` (rad), validated."""
+        from sim.kinematics import check_joint_angles
+
+        return check_joint_angles(q)
+
+    def spread(self, n: int, seed: int, scenario: Scenario) -> np.ndarray:
+        """``n`` spread joint angles ``(n, 4)`` (rad)."""
+        from sim.simulate import spread_joint_angles
+
+        return spread_joint_angles(n, np.random.default_rng(seed))
+
+    def blocks(self, q: np.ndarray, conventions: Conventions) -> np.ndarray:
+        """The platform's blocks ``(n, 6, 18)`` at encoder readings (rad)."""
+        return conventions.blocks(q).blocks
+
+    def normalise(self, q: np.ndarray) -> np.ndarray:
+        """Joint angles over the joint ranges in [-1, 1] (float32)."""
+        from study.env.base import normalise_angles
+
+        return np.clip(normalise_angles(q), -1.0, 1.0)
+
+    def pool_source(self, pool_size: int, least_visible: int, scenario: Scenario,
+                    conventions: Conventions,
+                    pool_theta: Callable[[], np.ndarray] | None) -> PoolSource:
+        """Pools drawn many episodes at a time (:class:`~study.env.platform_pools.PoolStream`)."""
+        from study.env.platform_pools import PoolStream
+
+        if pool_theta is None:
+            raise ValueError("the platform's pools need their joint angles (pool_theta)")
+        return PoolStream(scenario, conventions, pool_theta, least_visible)
+
+    def new_robot(self, scenario: Scenario, rng: np.random.Generator) -> Any:
+        """A true robot; its MuJoCo mechanism is kept for the episode's measurements."""
+        from sim.placement import Mechanism
+
+        truth = scenario.sample_truth(rng)
+        self._episode = (truth, Mechanism(truth, scenario.model_options))
+        return truth
+
+    def mechanism_of(self, truth: Any) -> Any:
+        """The compiled mechanism of the episode's robot ``truth`` (from :meth:`new_robot`)."""
+        if self._episode is None or self._episode[0] is not truth:
+            raise RuntimeError("no mechanism for this robot: call new_robot() first")
+        return self._episode[1]
+
+    def measure_one(self, truth: Any, theta: np.ndarray, scenario: Scenario,
+                    conventions: Conventions, rng: np.random.Generator
+                    ) -> tuple[str, Any, Any, Any]:
+        """Place the mechanism at ``theta`` and measure it (tracker mm, encoders rad)."""
+        from sim.simulate import measure_poses
+
+        got = measure_poses(self.mechanism_of(truth), scenario, theta[None], rng)
+        reason = next(iter(got.rejected), "")
+        if reason:
+            return reason, None, None, None
+        return "", got.readings[0], got.poses[0], self.blocks(got.readings, conventions)[0]
+
+    def score(self, truth: Any, readings: np.ndarray, poses: np.ndarray, verification: int,
+              failure_penalty: float, scenario: Scenario, rng: np.random.Generator
+              ) -> dict[str, Any]:
+        """Calibrate (``paper18``); true accuracy on the grid; verification on fresh poses.
+
+        On the mechanism the truth has its bearing clearance (as the measurements); on the
+        rigid fast path it has none (as the pools).
+        """
+        from study.calibration import model_errors, rms_of
+        from study.env.base import episode_outcome, rigid_verification
+
+        if not self.mechanism:
+            return rigid_verification(readings, poses, truth, failure_penalty, verification,
+                                      scenario, rng)
+        from sim.simulate import measure_poses, spread_joint_angles
+
+        mechanism = self.mechanism_of(truth)
+        out, params = episode_outcome(readings, poses, truth, failure_penalty,
+                                      mechanism=mechanism)
+        out["verification_translation_mm"] = 0.0
+        if params is not None and verification:
+            theta = spread_joint_angles(verification, rng)
+            got = measure_poses(mechanism, scenario, theta, rng)
+            if got.readings.shape[0]:
+                ver = rms_of(model_errors(got.readings, got.poses, params))
+                out["verification_translation_mm"] = ver.translation_mm
+        return out
+
+
+class SerialRobotSource:
+    """A URDF/MJCF serial robot measured by the tracker (see the module docstring).
+
+    Parameters
+    ----------
+    robot, base, tool : str
+        The robot file and its frames.
+    measure : {"pose", "position"}
+    tool_offset : sequence of float, optional
+        The measured point in the tool frame (m).
+    """
+
+    #: Random poses inside the limits the true accuracy is scored on.
+    ACCURACY_POSES = 128
+    #: Pools are drawn from the collision-free, visible workspace, never given.
+    given_pools = False
+
+    def __init__(self, robot: str, base: str, tool: str, measure: str = "pose",
+                 tool_offset: Any = None) -> None:
+        from sim.serial.measure import ErrorBudget
+        from study.identification.serial_model import measured_setup
+
+        offset = None if tool_offset is None else tuple(float(v) for v in tool_offset)
+        self.seen, self.model, self.collision = measured_setup(robot, base, tool, offset, measure)
+        self.name = self.seen.chain.name
+        self.measure = measure
+        self.rows = 6 if measure == "pose" else 3
+        self.n_params = self.model.rank
+        self.n_joints = self.seen.chain.n_joints
+        limits = self.seen.chain.limits
+        self.lower, self.upper = limits[:, 0].copy(), limits[:, 1].copy()
+        self.budget = ErrorBudget()
+        self.expected = self.budget.std_of(self.seen.is_length[self.model.kept])
+
+    def check_render_mode(self, render_mode: str | None) -> None:
+        """Only ``ansi``: ``rgb_array`` draws the platform."""
+        if render_mode == "rgb_array":
+            raise ValueError("render_mode='rgb_array' draws the 4-DOF platform; use 'ansi' "
+                             "with robot=")
+
+    def check_joints(self, q: Any) -> np.ndarray:
+        """Joint values ``(n, J)`` inside the limits, validated."""
+        return self.seen.check_joints(q)
+
+    def spread(self, n: int, seed: int, scenario: Scenario) -> np.ndarray:
+        """``n`` random joint values free of self-collision and seen on the nominal robot."""
+        from sim.serial.measure import collect_serial
+
+        rng = np.random.default_rng(seed)
+        return collect_serial(self.seen, np.zeros(self.seen.n_errors), n, scenario,
+                              self.measure, rng, collision=self.collision).q
+
+    def blocks(self, q: np.ndarray, conventions: Conventions) -> np.ndarray:
+        """Blocks ``(n, rows, rank)`` of the base parameters at readings ``(n, J)``."""
+        return self.model.convention_blocks(q, conventions, self.expected)
+
+    def normalise(self, q: np.ndarray) -> np.ndarray:
+        """Joint values mapped to [-1, 1] over the limits (float32)."""
+        span = self.upper - self.lower
+        return np.clip(2.0 * (q - self.lower) / span - 1.0, -1.0, 1.0).astype(np.float32)
+
+    def pool_source(self, pool_size: int, least_visible: int, scenario: Scenario,
+                    conventions: Conventions,
+                    pool_theta: Callable[[], np.ndarray] | None) -> PoolSource:
+        """A true robot and a pool of collision-free, visible poses per episode."""
+        return _SerialPools(self, pool_size, scenario, conventions)
+
+    def new_robot(self, scenario: Scenario, rng: np.random.Generator) -> Any:
+        """True frame errors ``(6 (J + 1),)`` (m, rad) from the error budget."""
+        return self.budget.sample(self.seen, rng)
+
+    def measure_one(self, truth: Any, theta: np.ndarray, scenario: Scenario,
+                    conventions: Conventions, rng: np.random.Generator
+                    ) -> tuple[str, Any, Any, Any]:
+        """Refuse a self-colliding or unseen pose; else measure it (tracker m)."""
+        from sim.serial.measure import measure_serial
+
+        if self.collision is not None and self.collision.colliding(theta[None])[0]:
+            return "self-collision", None, None, None
+        got = measure_serial(self.seen, truth, theta[None], scenario, self.measure, rng)
+        if got.q.shape[0] == 0:
+            return "not visible to the tracker", None, None, None
+        return "", got.readings[0], got.measured[0], self.blocks(got.readings, conventions)[0]
+
+    def score(self, truth: Any, readings: np.ndarray, poses: np.ndarray, verification: int,
+              failure_penalty: float, scenario: Scenario, rng: np.random.Generator
+              ) -> dict[str, Any]:
+        """Calibrate the base set; true accuracy on random poses; verification RMS."""
+        from sim.errors import RankDeficientError
+        from sim.serial.measure import collect_serial
+        from sim.transforms import pose_error
+        from study.calibration.serial_fit import calibrate_serial, pose_rms
+
+        try:
+            fit = calibrate_serial(self.model, readings, poses)
+        except RankDeficientError:
+            return failed_outcome(failure_penalty)
+        seen = self.seen
+        grid = seen.sample_joints(self.ACCURACY_POSES, rng)
+        true = pose_error(seen.forward(grid, fit.errors), seen.forward(grid, truth))
+        true_mm, true_deg = pose_rms(true)
+        out = {"calibrated": True, "true_translation_mm": true_mm,
+               "true_rotation_deg": true_deg, "verification_translation_mm": 0.0}
+        if verification:
+            ver = collect_serial(seen, truth, verification, scenario, self.measure, rng,
+                                 collision=self.collision)
+            gap = pose_error(seen.forward(ver.readings, fit.errors), ver.measured)
+            out["verification_translation_mm"] = pose_rms(gap[:, :3])[0]
+        return out
+
+
+class _SerialPools:
+    """A serial robot's episode pools, one at a time (every candidate visible)."""
+
+    def __init__(self, robot: SerialRobotSource, pool_size: int, scenario: Scenario,
+                 conventions: Conventions) -> None:
+        self.robot, self.pool_size = robot, int(pool_size)
+        self.scenario, self.conventions = scenario, conventions
+
+    def restart(self) -> None:
+        """Nothing is drawn ahead."""
+
+    def next(self, rng: np.random.Generator) -> EpisodePool:
+        """A new true robot and its pool."""
+        from sim.serial.measure import collect_serial
+
+        robot = self.robot
+        truth = robot.new_robot(self.scenario, rng)
+        got = collect_serial(robot.seen, truth, self.pool_size, self.scenario, robot.measure,
+                             rng, collision=robot.collision)
+        n = got.q.shape[0]
+        return EpisodePool(truth, got.q, got.readings, got.measured, np.ones(n, dtype=bool),
+                           robot.blocks(got.readings, self.conventions), None,
+                           robot.normalise(got.q))
