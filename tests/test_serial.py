@@ -399,6 +399,14 @@ def test_pose_selection_env_on_a_serial_robot(arm_files, capsys):
                  "16", "-k", "6", "--episodes", "2", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert set(out["policies"]) == {"random", "greedy"}
+    assert main(["env-eval", "--env", "posecal/ActivePose-v1", "--robot", robot, "--base",
+                 "base", "--tool", "tcp", "-k", "6", "--episodes", "2", "--json"]) == 0
+    active = json.loads(capsys.readouterr().out)
+    assert set(active["policies"]) == {"random", "greedy"}
+    assert active["policies"]["greedy"]["success_rate"] > 0
+    assert main(["env-eval", "--env", "posecal/ActivePose-v0", "--policy", "random",
+                 "--robot", robot, "--base", "base", "--tool", "tcp", "--episodes", "1"]) == 2
+    assert "--robot plays the v1 envs" in capsys.readouterr().err
 
 
 def test_simulate_and_calibrate_a_serial_data_set(arm_files, tmp_path, capsys):

@@ -65,8 +65,9 @@ def run(args: argparse.Namespace) -> int:
               **({} if active else {"pool_size": args.pool}),
               **({"k": args.k} if args.k is not None else {})}
     if args.robot:
-        if args.env != "posecal/PoseSelection-v1":
-            raise UsageError("--robot plays posecal/PoseSelection-v1 (its robot= kwarg)")
+        if not args.env.endswith("-v1"):
+            raise UsageError(f"--robot plays the v1 envs (their robot= kwarg), not {args.env}:"
+                             " use posecal/PoseSelection-v1 or posecal/ActivePose-v1")
         robot = robot_from_args(args)
         kwargs.update(robot=robot.chain.source, base=args.base, tool=args.tool,
                       measure=args.measure, tool_offset=args.tool_offset)
