@@ -21,7 +21,7 @@ import numpy as np
 from sim.errors import RankDeficientError
 from sim.serial.measure import ErrorBudget
 from study.choices import OBJECTIVES
-from study.experiments.trials import SWEEP_KS, trial_sequence
+from study.experiments.trials import SWEEP_KS, selection_rows, sweep_rows, trial_sequence
 from study.identification.conventions import Conventions, get_conventions
 from study.identification.serial_model import measured_setup
 from study.selection import check_search
@@ -220,6 +220,10 @@ class SerialWorld:
             if angles.any() else float("nan")}
         return self._cache[key]
 
+    def score_sweep(self, ids: Iterable[int]) -> dict[str, Any]:
+        """A k-sweep row's scores: every score of :meth:`evaluate`."""
+        return self.evaluate(ids)
+
 
 #: The scores of one calibrated subset (besides ``identifiable`` and ``converged``).
 SCORES: tuple[str, ...] = (
@@ -229,40 +233,21 @@ SCORES: tuple[str, ...] = (
 
 
 def run_serial_trial(trial: int, entropy: int, spec: SerialTrialSpec) -> list[dict[str, Any]]:
-    """One trial: the random baseline and every convention x criterion x search."""
-    from study.selection import Problem, SelectionResult, run_search
+    """One trial: the random baseline and every convention x criterion x search.
 
-    sequence = trial_sequence(entropy, trial)
-    data_seq, baseline_seq, search_seq = sequence.spawn(3)
+    The draws are the platform's (:func:`study.experiments.trials.run_trial`): child
+    ``trial`` of the root seed, spawned into the world's, the baseline's and the searches'
+    streams; the rows come from the same :func:`~study.experiments.trials.selection_rows`.
+    """
+    from study.selection.subsets import threads_limited_to
+
+    data_seq, baseline_seq, search_seq = trial_sequence(entropy, trial).spawn(3)
     data_seed = int(data_seq.generate_state(1)[0])
-    world = SerialWorld(spec, np.random.default_rng(data_seq))
-    evaluate = world.evaluate
-
-    def row(conv: str, method: str, criterion: str, value: float,
-            scores: dict[str, Any]) -> dict[str, Any]:
-        return {"trial": trial, "trial_seed": data_seed, "conventions": conv,
-                "method": method, "criterion": criterion, "criterion_value": value, **scores}
-
-    baseline = np.sort(np.random.default_rng(baseline_seq).choice(spec.pool, spec.k,
-                                                                   replace=False))
-    out = [row("-", "random selection", "-", float("nan"), evaluate(baseline))]
-    for conv in spec.conventions:
-        problem = Problem(world.blocks(conv), "O1", conv.spectrum)
-        search_rng = np.random.default_rng(search_seq)
-        for criterion in spec.criteria:
-            pc = problem.with_criterion(criterion)
-            results: dict[str, SelectionResult] = {}
-            for search in spec.searches:
-                options: dict[str, Any] = {}
-                if search == "exchange":
-                    options["start"] = (results["elimination"] if "elimination" in results
-                                        else run_search(pc, spec.k, "elimination")).selected
-                results[search] = run_search(pc, spec.k, search, rng=search_rng,
-                                             iterations=spec.random_iterations, **options)
-            for search, result in results.items():
-                out.append(row(conv.label, search, criterion.upper(), float(result.value),
-                               evaluate(result.selected)))
-    return out
+    with threads_limited_to(1):            # one trial per core: no nested threads
+        world = SerialWorld(spec, np.random.default_rng(data_seq))
+        return selection_rows(world, trial, data_seed, (baseline_seq, search_seq), spec.pool,
+                              spec.k, spec.conventions, spec.criteria, spec.searches,
+                              spec.random_iterations)
 
 
 @dataclass(frozen=True)
@@ -287,26 +272,11 @@ class SerialSweepSpec(SerialStudy):
 
     def run(self, trial: int, seed: int) -> list[dict[str, Any]]:
         """Rows (trial, k, method, criterion, errors) of one sweep trial."""
-        from study.selection import Problem, elimination
+        from study.selection.subsets import threads_limited_to
 
-        sequence = trial_sequence(seed, trial)
-        data_seq, order_seq = sequence.spawn(2)
+        data_seq, order_seq = trial_sequence(seed, trial).spawn(2)
         data_seed = int(data_seq.generate_state(1)[0])
-        world = SerialWorld(self, np.random.default_rng(data_seq))
-        orders = {("-", "random selection", "-"): np.random.default_rng(order_seq).permutation(
-            self.pool)}
-        kmin = min(self.ks)
-        for conv in self.conventions:
-            problem = Problem(world.blocks(conv), "O1", conv.spectrum)
-            for criterion in self.criteria:
-                result = elimination(problem.with_criterion(criterion), kmin)
-                orders[(conv.label, "elimination", criterion)] = np.concatenate(
-                    [result.selected, np.array(result.order[::-1], dtype=int)])
-        rows = []
-        for (conv_label, method, criterion), order in orders.items():
-            for k in self.ks:
-                score = world.evaluate(np.sort(order[:k]))
-                rows.append({"trial": trial, "trial_seed": data_seed, "k": int(k),
-                             "conventions": conv_label, "method": method,
-                             "criterion": criterion, **score})
-        return rows
+        with threads_limited_to(1):            # one trial per core: no nested threads
+            world = SerialWorld(self, np.random.default_rng(data_seq))
+            return sweep_rows(world, trial, data_seed, order_seq, self.pool, self.ks,
+                              self.conventions, self.criteria)

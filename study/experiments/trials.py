@@ -15,10 +15,9 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
-import pandas as pd
 
 from sim.errors import RankDeficientError
 from study.calibration import DEFAULT_OBJECTIVE
@@ -171,62 +170,179 @@ def run_trial(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]
         return _trial_rows(trial, entropy, spec)
 
 
-def _trial_rows(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]:
-    from sim.dataset import encoder_angles, measured_poses
-    from sim.simulate import simulate_pools
-    from study.calibration.accuracy import grid_for_record, truth_from_record
-    from study.calibration.outcome import calibration_outcome
-    from study.selection import Problem, SelectionResult, exhaustive_all, run_search
+class TrialWorld(Protocol):
+    """What a trial needs of one drawn robot (the platform's or a serial robot's world).
 
+    A world holds one true robot, its measured pool and verification poses and its truth
+    for scoring; it gives the pool's blocks under index conventions and scores the
+    calibration of any subset of pool positions (cached per subset).
+    """
+
+    def blocks(self, conventions: Conventions) -> np.ndarray:
+        """The pool's identification blocks ``(pool, rows, p)`` under ``conventions``."""
+
+    def evaluate(self, ids: Iterable[int]) -> dict[str, Any]:
+        """Calibrate on pool positions ``ids``; every score of a selection trial."""
+
+    def score_sweep(self, ids: Iterable[int]) -> dict[str, Any]:
+        """Calibrate on pool positions ``ids``; the scores of a k-sweep row."""
+
+
+class PlatformWorld:
+    """One trial's simulated platform: pools from :func:`sim.simulate.simulate_pools`.
+
+    Parameters
+    ----------
+    scenario : str
+        Error budget, tracker and encoders.
+    pool, verification : int
+        Pool and verification poses.
+    data_seed : int
+        Seed of the robot, the poses and the noise.
+    model, objective : str
+        Calibration model and objective.
+    grid_points : int
+        Accuracy grid points per joint.
+    """
+
+    def __init__(self, scenario: str, pool: int, verification: int, data_seed: int,
+                 model: str, objective: str, grid_points: int) -> None:
+        from sim.dataset import encoder_angles, measured_poses
+        from sim.simulate import simulate_pools
+        from study.calibration.accuracy import grid_for_record
+
+        (self.pool, ver), self.record = simulate_pools(scenario, [pool, verification],
+                                                       data_seed)
+        self.grid = grid_for_record(self.record, grid_points)
+        self.verification = (encoder_angles(ver), measured_poses(ver))
+        self.q_pool = encoder_angles(self.pool)
+        self.model, self.objective = model, objective
+        self._truth: Any = None
+        self._cache: dict[tuple[int, ...], dict[str, Any]] = {}
+        self._sweep_cache: dict[tuple[int, ...], dict[str, Any]] = {}
+
+    def blocks(self, conventions: Conventions) -> np.ndarray:
+        """The pool's blocks ``(pool, 6, p)`` of the calibration model."""
+        return conventions.blocks(self.q_pool, self.model).blocks
+
+    def _chosen(self, key: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+        from sim.dataset import encoder_angles, measured_poses
+
+        chosen = self.pool.iloc[list(key)]
+        return encoder_angles(chosen), measured_poses(chosen)
+
+    def evaluate(self, ids: Iterable[int]) -> dict[str, Any]:
+        """Fit, verification, true accuracy, recovery and model error of one subset."""
+        from study.calibration.accuracy import truth_from_record
+        from study.calibration.outcome import calibration_outcome
+
+        key = tuple(sorted(int(i) for i in ids))
+        if key not in self._cache:
+            if self._truth is None:
+                self._truth = truth_from_record(self.record)
+            out = calibration_outcome(*self._chosen(key), self.model, self.objective,
+                                      self.verification, self._truth, self.grid)
+            result, ver, acc, rec = out.result, out.verified(), out.accuracy(), \
+                out.recovered()
+            self._cache[key] = {
+                "converged": bool(result.converged),
+                "final_translation_mm": result.final.translation_mm,
+                "final_rotation_deg": result.final.rotation_deg,
+                "verification_translation_mm": ver.translation_mm,
+                "verification_rotation_deg": ver.rotation_deg,
+                "true_translation_mm": acc.translation_mm,
+                "true_rotation_deg": acc.rotation_deg,
+                "recovery_lengths_mm": rec["lengths_mm"],
+                "recovery_angles_deg": rec["angles_deg"],
+                "model_error_translation_mm": out.model_error.translation_mm
+                if out.model_error is not None else float("nan")}
+        return self._cache[key]
+
+    def score_sweep(self, ids: Iterable[int]) -> dict[str, Any]:
+        """Verification and true accuracy of one subset (accuracy only; rank recorded)."""
+        from study.calibration import accuracy_only
+        from study.calibration.outcome import calibration_outcome
+
+        key = tuple(sorted(int(i) for i in ids))
+        if key in self._sweep_cache:
+            return self._sweep_cache[key]
+        row = {"identifiable": True, "converged": False,
+               "verification_translation_mm": float("nan"),
+               "verification_rotation_deg": float("nan"),
+               "true_translation_mm": float("nan"), "true_rotation_deg": float("nan")}
+        try:
+            with accuracy_only():      # the sweep scores accuracy only
+                out = calibration_outcome(*self._chosen(key), self.model, self.objective,
+                                          self.verification, grid=self.grid)
+        except RankDeficientError:     # recorded, not hidden
+            row["identifiable"] = False
+            self._sweep_cache[key] = row
+            return row
+        row.update({"converged": bool(out.result.converged),
+                    "verification_translation_mm": out.verified().translation_mm,
+                    "verification_rotation_deg": out.verified().rotation_deg,
+                    "true_translation_mm": out.accuracy().translation_mm,
+                    "true_rotation_deg": out.accuracy().rotation_deg})
+        self._sweep_cache[key] = row
+        return row
+
+
+def _trial_rows(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]:
     sequence = trial_sequence(entropy, trial)
     data_seq, baseline_seq, search_seq, rule_seq = sequence.spawn(4)
     data_seed = int(data_seq.generate_state(1)[0])
-    (pool, verification), record = simulate_pools(spec.scenario,
-                                                  [spec.pool, spec.verification], data_seed)
-    grid = grid_for_record(record, spec.grid_points)
-    truth = truth_from_record(record)
-    q_ver, T_ver = encoder_angles(verification), measured_poses(verification)
-    q_pool = encoder_angles(pool)
-    cache: dict[tuple[int, ...], dict[str, float]] = {}
+    world = PlatformWorld(spec.scenario, spec.pool, spec.verification, data_seed, spec.model,
+                          spec.objective, spec.grid_points)
+    return selection_rows(world, trial, data_seed, (baseline_seq, search_seq, rule_seq),
+                          spec.pool, spec.k, spec.conventions, spec.criteria, spec.searches,
+                          spec.random_iterations, spec.rules)
 
-    def evaluate(ids: Iterable[int]) -> dict[str, float]:
-        key = tuple(sorted(int(i) for i in ids))
-        if key not in cache:
-            chosen = pool.iloc[list(key)]
-            out = calibration_outcome(encoder_angles(chosen), measured_poses(chosen),
-                                      spec.model, spec.objective, (q_ver, T_ver), truth, grid)
-            result, ver, acc, rec = out.result, out.verified(), out.accuracy(), \
-                out.recovered()
-            cache[key] = {"converged": bool(result.converged),
-                          "final_translation_mm": result.final.translation_mm,
-                          "final_rotation_deg": result.final.rotation_deg,
-                          "verification_translation_mm": ver.translation_mm,
-                          "verification_rotation_deg": ver.rotation_deg,
-                          "true_translation_mm": acc.translation_mm,
-                          "true_rotation_deg": acc.rotation_deg,
-                          "recovery_lengths_mm": rec["lengths_mm"],
-                          "recovery_angles_deg": rec["angles_deg"],
-                          "model_error_translation_mm": out.model_error.translation_mm
-                          if out.model_error is not None else float("nan")}
-        return cache[key]
 
+def selection_rows(world: TrialWorld, trial: int, data_seed: int,
+                   streams: tuple[np.random.SeedSequence, ...], pool: int, k: int,
+                   conventions: tuple[Conventions, ...], criteria: tuple[str, ...],
+                   searches: tuple[str, ...], random_iterations: int,
+                   rules: tuple[str, ...] = ()) -> list[dict[str, Any]]:
+    """The rows of one selection trial on any robot's world.
+
+    Parameters
+    ----------
+    world : TrialWorld
+        The trial's robot, pool and scoring.
+    trial, data_seed : int
+        The trial's index and the seed of its world (both in every row).
+    streams : tuple of SeedSequence
+        The random baseline's, the searches' and (with ``rules``) the rules' streams.
+    pool, k : int
+        Choose ``k`` of ``pool`` positions.
+    conventions, criteria, searches, random_iterations, rules
+        As :class:`TrialSpec`.
+
+    Returns
+    -------
+    list of dict
+        The random baseline first (``method="random selection"``, ``criterion="-"``),
+        then every convention x criterion x search, then the rules.
+    """
+    from study.selection import Problem, SelectionResult, exhaustive_all, run_search
+
+    baseline_seq, search_seq = streams[0], streams[1]
     rows = []
-    baseline = np.sort(np.random.default_rng(baseline_seq).choice(spec.pool, spec.k,
-                                                                   replace=False))
+    baseline = np.sort(np.random.default_rng(baseline_seq).choice(pool, k, replace=False))
     rows.append(_row(trial, data_seed, "-", "random selection", "-", float("nan"),
-                     evaluate(baseline)))
+                     world.evaluate(baseline)))
     first_blocks = None
-    for conv in spec.conventions:
-        problem = Problem(conv.blocks(q_pool, spec.model).blocks, "O1", conv.spectrum)
+    for conv in conventions:
+        problem = Problem(world.blocks(conv), "O1", conv.spectrum)
         first_blocks = problem.blocks if first_blocks is None else first_blocks
         # the same random draws under every convention: a fresh Generator of one stream
         search_rng = np.random.default_rng(search_seq)
-        exhaustive = (exhaustive_all(problem, spec.k, tuple(spec.criteria))
-                      if "exhaustive" in spec.searches else None)
-        for criterion in spec.criteria:
+        exhaustive = (exhaustive_all(problem, k, tuple(criteria))
+                      if "exhaustive" in searches else None)
+        for criterion in criteria:
             pc = problem.with_criterion(criterion)
             results: dict[str, SelectionResult] = {}
-            for search in spec.searches:
+            for search in searches:
                 if search == "exhaustive":          # one pass served every criterion
                     assert exhaustive is not None
                     results[search] = exhaustive[criterion.upper()]
@@ -234,24 +350,56 @@ def _trial_rows(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any
                 options: dict[str, Any] = {}
                 if search == "exchange":            # from elimination's subset
                     options["start"] = (results["elimination"] if "elimination" in results
-                                        else run_search(pc, spec.k, "elimination")).selected
-                results[search] = run_search(pc, spec.k, search, rng=search_rng,
-                                             iterations=spec.random_iterations, **options)
+                                        else run_search(pc, k, "elimination")).selected
+                results[search] = run_search(pc, k, search, rng=search_rng,
+                                             iterations=random_iterations, **options)
             for search, result in results.items():
                 rows.append(_row(trial, data_seed, conv.label, search, criterion.upper(),
-                                 float(result.value), evaluate(result.selected)))
-    rule_rng = np.random.default_rng(rule_seq)
-    first, blocks = spec.conventions[0], first_blocks     # rules see the first convention
+                                 float(result.value), world.evaluate(result.selected)))
+    if not rules:
+        return rows
+    rule_rng = np.random.default_rng(streams[2])
+    first, blocks = conventions[0], first_blocks     # rules see the first convention
     assert blocks is not None
-    for name in spec.rules:
-        ids = np.array([int(i) for i in RULES[name](blocks, spec.k, rule_rng)], dtype=np.int64)
-        if ids.size != spec.k or np.unique(ids).size != spec.k or ids.min() < 0 or \
-                ids.max() >= spec.pool:
-            raise ValueError(f"selection rule {name!r} must return {spec.k} distinct positions "
-                             f"in [0, {spec.pool}), got {ids.tolist()}")
+    for name in rules:
+        ids = np.array([int(i) for i in RULES[name](blocks, k, rule_rng)], dtype=np.int64)
+        if ids.size != k or np.unique(ids).size != k or ids.min() < 0 or ids.max() >= pool:
+            raise ValueError(f"selection rule {name!r} must return {k} distinct positions "
+                             f"in [0, {pool}), got {ids.tolist()}")
         value = Problem(blocks, "O1", first.spectrum).value_of(ids)[0]
         rows.append(_row(trial, data_seed, first.label, name, "O1", float(value),
-                         evaluate(ids)))
+                         world.evaluate(ids)))
+    return rows
+
+
+def sweep_rows(world: TrialWorld, trial: int, data_seed: int,
+               order_seq: np.random.SeedSequence, pool: int, ks: tuple[int, ...],
+               conventions: tuple[Conventions, ...], criteria: tuple[str, ...],
+               ) -> list[dict[str, Any]]:
+    """The rows of one k-sweep trial on any robot's world.
+
+    From the pool, nested subsets for every ``k`` in ``ks``: a random order (random
+    selection, from ``order_seq``) and each convention x criterion's elimination order (one
+    elimination run gives every k); each subset scored by ``world.score_sweep``.
+    """
+    from study.selection import Problem, elimination
+
+    orders = {("-", "random selection", "-"): np.random.default_rng(order_seq).permutation(
+        pool)}
+    kmin = min(ks)
+    for conv in conventions:
+        problem = Problem(world.blocks(conv), "O1", conv.spectrum)
+        for criterion in criteria:
+            result = elimination(problem.with_criterion(criterion), kmin)
+            # keep-order: the last removed is the most valuable among the removed
+            orders[(conv.label, "elimination", criterion)] = np.concatenate(
+                [result.selected, np.array(result.order[::-1], dtype=int)])
+    rows = []
+    for (conv_label, method, criterion), order in orders.items():
+        for k in ks:
+            rows.append({"trial": trial, "trial_seed": data_seed, "k": int(k),
+                         "conventions": conv_label, "method": method,
+                         "criterion": criterion, **world.score_sweep(np.sort(order[:k]))})
     return rows
 
 
@@ -292,69 +440,12 @@ class SweepSpec:
 
     def run(self, trial: int, seed: int) -> list[dict[str, Any]]:
         """Rows (trial, k, method, criterion, errors) of one sweep trial."""
-        from sim.dataset import encoder_angles, measured_poses
-        from sim.simulate import simulate_pools
-        from study.calibration.accuracy import grid_for_record
-        from study.selection import Problem, elimination
+        from study.selection.subsets import threads_limited_to
 
-        sequence = trial_sequence(seed, trial)
-        data_seq, order_seq = sequence.spawn(2)
+        data_seq, order_seq = trial_sequence(seed, trial).spawn(2)
         data_seed = int(data_seq.generate_state(1)[0])
-        (pool, verification), record = simulate_pools(self.scenario,
-                                                      [self.pool, self.verification],
-                                                      data_seed)
-        grid = grid_for_record(record, self.grid_points)
-        q_ver, T_ver = encoder_angles(verification), measured_poses(verification)
-        q_pool = encoder_angles(pool)
-        orders = {("-", "random selection", "-"): np.random.default_rng(order_seq).permutation(
-            self.pool)}
-        kmin = min(self.ks)
-        for conv in self.conventions:
-            problem = Problem(conv.blocks(q_pool, self.model).blocks, "O1", conv.spectrum)
-            for criterion in self.criteria:
-                result = elimination(problem.with_criterion(criterion), kmin)
-                # keep-order: the last removed is the most valuable among the removed
-                orders[(conv.label, "elimination", criterion)] = np.concatenate(
-                    [result.selected, np.array(result.order[::-1], dtype=int)])
-        rows = []
-        cache: dict[tuple[int, ...], dict[str, Any]] = {}
-        for (conv_label, method, criterion), order in orders.items():
-            for k in self.ks:
-                ids = np.sort(order[:k])
-                score = self._score(tuple(int(i) for i in ids), pool, q_ver, T_ver, grid,
-                                    cache)
-                rows.append({"trial": trial, "trial_seed": data_seed, "k": int(k),
-                             "conventions": conv_label, "method": method,
-                             "criterion": criterion, **score})
-        return rows
-
-    def _score(self, ids: tuple[int, ...], pool: pd.DataFrame, q_ver: np.ndarray,
-               T_ver: np.ndarray, grid: Any, cache: dict) -> dict[str, Any]:
-        """Calibrate one subset and score it (cached: conventions often pick the same)."""
-        from sim.dataset import encoder_angles, measured_poses
-        from study.calibration import accuracy_only
-        from study.calibration.outcome import calibration_outcome
-
-        if ids in cache:
-            return cache[ids]
-        chosen = pool.iloc[list(ids)]
-        row = {"identifiable": True, "converged": False,
-               "verification_translation_mm": float("nan"),
-               "verification_rotation_deg": float("nan"),
-               "true_translation_mm": float("nan"), "true_rotation_deg": float("nan")}
-        try:
-            with accuracy_only():      # the sweep scores accuracy only
-                out = calibration_outcome(encoder_angles(chosen), measured_poses(chosen),
-                                          self.model, self.objective, (q_ver, T_ver),
-                                          grid=grid)
-        except RankDeficientError:     # recorded, not hidden
-            row["identifiable"] = False
-            cache[ids] = row
-            return row
-        row.update({"converged": bool(out.result.converged),
-                    "verification_translation_mm": out.verified().translation_mm,
-                    "verification_rotation_deg": out.verified().rotation_deg,
-                    "true_translation_mm": out.accuracy().translation_mm,
-                    "true_rotation_deg": out.accuracy().rotation_deg})
-        cache[ids] = row
-        return row
+        with threads_limited_to(1):            # one trial per core: no nested threads
+            world = PlatformWorld(self.scenario, self.pool, self.verification, data_seed,
+                                  self.model, self.objective, self.grid_points)
+            return sweep_rows(world, trial, data_seed, order_seq, self.pool, self.ks,
+                              self.conventions, self.criteria)
