@@ -331,7 +331,7 @@ def test_default_sweep_ks_start_at_the_robots_minimum_and_end_at_the_pool() -> N
 def test_ur10_base_parameter_zscores_are_standard_normal(measure, offset):
     """100 true UR10s, 20 tracked poses each: mean z^2 in [0.9, 1.1], 95 % intervals cover."""
     pytest.importorskip("cmeel", reason="example-robot-data (the robots extra) is missing")
-    from study.experiments.serial_zscores import serial_zscore_check
+    from study.experiments.zscores import serial_zscore_check
 
     path, base, tool = example_robot("ur10")
     check = serial_zscore_check(str(path), base, tool, 20, range(1000, 1100), measure,

@@ -15,6 +15,7 @@ frame is the measuring frame (the tracker's), so its z axis is the depth axis.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.optimize import OptimizeResult
@@ -43,6 +44,38 @@ def pose_rms(errors: np.ndarray) -> tuple[float, float]:
     r = (float(np.degrees(np.sqrt(np.mean(np.sum(errors[:, 3:] ** 2, axis=1)))))
          if errors.shape[1] == 6 else float("nan"))
     return t, r
+
+
+#: Joint values, uniform inside the limits, over which a serial robot's true accuracy is
+#: scored, in every command (``calibrate``, Monte-Carlo trials, the envs). The platform's is
+#: a grid over its joint ranges (:class:`study.calibration.accuracy.AccuracyGrid`).
+SERIAL_ACCURACY_POSES = 256
+
+
+class SerialAccuracy:
+    """A serial robot's true-accuracy score: the true poses at random joint values.
+
+    Parameters
+    ----------
+    seen : SerialRobot
+        The measured chain.
+    truth : ndarray, shape (6 (J + 1),)
+        The true frame errors (m, rad).
+    rng : numpy.random.Generator
+        Draws the :data:`SERIAL_ACCURACY_POSES` joint values (once, at construction).
+    """
+
+    def __init__(self, seen: Any, truth: np.ndarray, rng: np.random.Generator,
+                 poses: int = SERIAL_ACCURACY_POSES) -> None:
+        self.seen = seen
+        self.joints = seen.sample_joints(poses, rng)
+        self.true_poses = seen.forward(self.joints, truth)
+
+    def of(self, errors: np.ndarray) -> tuple[float, float]:
+        """RMS translation (mm) and rotation (deg) of a model with frame ``errors``."""
+        from sim.transforms import pose_error
+
+        return pose_rms(pose_error(self.seen.forward(self.joints, errors), self.true_poses))
 
 
 @dataclass(frozen=True)

@@ -77,7 +77,7 @@ def calibrate_serial_dataset(args: argparse.Namespace) -> int:
     """Calibrate the base parameters on a serial data set; verify; compare with the truth."""
     from sim.serial.dataset import pose_arrays
     from sim.transforms import pose_error
-    from study.calibration.serial_fit import calibrate_serial, pose_rms
+    from study.calibration.serial_fit import SerialAccuracy, calibrate_serial, pose_rms
     from study.identification.dataset_blocks import (
         open_serial_dataset,
         parse_ids,
@@ -111,9 +111,8 @@ def calibrate_serial_dataset(args: argparse.Namespace) -> int:
         if truth.base_parameters != model.names:
             raise UsageError(f"{Path(args.dataset) / 'truth.json'}: its base parameters are "
                              "not the robot's base set; the truth belongs to another model")
-        grid = seen.sample_joints(256, np.random.default_rng(0))
-        gap = pose_error(seen.forward(grid, fit.errors), seen.forward(grid, truth.errors))
-        report["true_translation_mm"], true_deg = pose_rms(gap)
+        accuracy = SerialAccuracy(seen, truth.errors, np.random.default_rng(0))
+        report["true_translation_mm"], true_deg = accuracy.of(fit.errors)
         if rows == 6:
             report["true_rotation_deg"] = true_deg
         z = (fit.x - truth.base_values) / fit.std

@@ -8,7 +8,8 @@ poses scored against the episode's truth. :class:`PlatformRobot` draws the platf
 robots from the scenario (pools on the rigid fast path, or one pose at a time on the MuJoCo
 mechanism with its bearing clearance); :class:`SerialRobotSource` draws a serial robot's from
 its error budget (:class:`sim.serial.measure.ErrorBudget`), with self-collision and tracker
-visibility, and scores true accuracy on 128 random poses inside the joint limits.
+visibility, and scores true accuracy as every command does
+(:class:`study.calibration.serial_fit.SerialAccuracy`).
 
 Units: joint values rad (m for prismatic joints), tracker poses in the robot's native unit
 (platform mm, serial m), accuracy in mm and deg.
@@ -238,8 +239,6 @@ class SerialRobotSource:
         The measured point in the tool frame (m).
     """
 
-    #: Random poses inside the limits the true accuracy is scored on.
-    ACCURACY_POSES = 128
     #: Pools are drawn from the collision-free, visible workspace, never given.
     given_pools = False
 
@@ -317,16 +316,14 @@ class SerialRobotSource:
         from sim.errors import RankDeficientError
         from sim.serial.measure import collect_serial
         from sim.transforms import pose_error
-        from study.calibration.serial_fit import calibrate_serial, pose_rms
+        from study.calibration.serial_fit import SerialAccuracy, calibrate_serial, pose_rms
 
         try:
             fit = calibrate_serial(self.model, readings, poses)
         except RankDeficientError:
             return failed_outcome(failure_penalty)
         seen = self.seen
-        grid = seen.sample_joints(self.ACCURACY_POSES, rng)
-        true = pose_error(seen.forward(grid, fit.errors), seen.forward(grid, truth))
-        true_mm, true_deg = pose_rms(true)
+        true_mm, true_deg = SerialAccuracy(seen, truth, rng).of(fit.errors)
         out = {"calibrated": True, "true_translation_mm": true_mm,
                "true_rotation_deg": true_deg, "verification_translation_mm": 0.0}
         if verification:

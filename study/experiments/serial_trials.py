@@ -20,6 +20,7 @@ import numpy as np
 
 from sim.errors import RankDeficientError
 from sim.serial.measure import ErrorBudget
+from study.calibration.serial_fit import SERIAL_ACCURACY_POSES
 from study.choices import OBJECTIVES
 from study.experiments.trials import SWEEP_KS, selection_rows, sweep_rows, trial_sequence
 from study.identification.conventions import Conventions, get_conventions
@@ -67,7 +68,7 @@ class SerialStudy:
     verification: int = 50
     criteria: tuple[str, ...] = ("O1", "O2", "O3", "O4", "O5")
     conventions: tuple[Conventions, ...] = field(default_factory=lambda: (get_conventions(),))
-    accuracy_poses: int = 256
+    accuracy_poses: int = SERIAL_ACCURACY_POSES
     budget: ErrorBudget = field(default_factory=ErrorBudget)
     self_collision: bool = True
     objective: str = "weighted"
@@ -160,7 +161,7 @@ class SerialWorld:
     def __init__(self, spec: SerialStudy, rng: np.random.Generator) -> None:
         from sim.scenarios import get_scenario
         from sim.serial.measure import collect_serial
-        from study.calibration.serial_fit import calibrate_serial
+        from study.calibration.serial_fit import SerialAccuracy, calibrate_serial
 
         self.seen, self.model, checker = measured_setup(spec.robot, spec.base, spec.tool,
                                                         spec.tool_offset, spec.measure)
@@ -171,9 +172,9 @@ class SerialWorld:
                                    rng, collision=collision)
         self.verification = collect_serial(self.seen, self.truth, spec.verification, scenario,
                                            spec.measure, rng, collision=collision)
-        self.grid = self.seen.sample_joints(spec.accuracy_poses, rng)
-        self.true_grid = self.seen.forward(self.grid, self.truth)
-        self.true_base = calibrate_serial(self.model, self.grid, self.true_grid).x  # exact
+        self.accuracy = SerialAccuracy(self.seen, self.truth, rng, spec.accuracy_poses)
+        self.true_base = calibrate_serial(self.model, self.accuracy.joints,
+                                          self.accuracy.true_poses).x          # exact
         self.length = self.seen.is_length[self.model.kept]
         self.rows = 6 if spec.measure == "pose" else 3
         self.expected = spec.budget.std_of(self.length)
@@ -204,11 +205,10 @@ class SerialWorld:
                            self.pool.measured[idx])
         ver = pose_error(seen.forward(self.verification.readings, fit.errors),
                          self.verification.measured)
-        true = pose_error(seen.forward(self.grid, fit.errors), self.true_grid)
         recovery = fit.x - self.true_base
         f_t, f_r = pose_rms(final[:, :self.rows])
         v_t, v_r = pose_rms(ver[:, :self.rows])
-        t_t, t_r = pose_rms(true)
+        t_t, t_r = self.accuracy.of(fit.errors)
         angles = ~self.length
         self._cache[key] = {
             "identifiable": True, "converged": fit.converged, "final_translation_mm": f_t,

@@ -5,11 +5,13 @@ should have mean ``E[z^2] = 1``, and the 95 % intervals of
 :meth:`study.calibration.fit.CalibrationResult.interval` should cover the truth 95 % of the time.
 Each seed is another robot and another pose set; z-scores are pooled over seeds and
 parameters (parameters of one seed are correlated, so the KS p-value is a screen, not an
-exact test).
+exact test). One pooling (:func:`pooled_zscores`) for every robot: the platform's models
+(:func:`zscore_check`) and a serial robot's base set (:func:`serial_zscore_check`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,9 +54,35 @@ class ZScoreCheck:
                 and 0.93 <= self.coverage_95 <= 0.97)
 
 
+def pooled_zscores(n_poses: int, label: str,
+                   fits: Iterable[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]],
+                   ) -> ZScoreCheck:
+    """Pool the z-scores of calibrations of many robots (any robot kind).
+
+    Parameters
+    ----------
+    n_poses : int
+        Calibration poses per robot.
+    label : str
+        What was identified (a model name, a base set).
+    fits : iterable of (estimate, std, interval, true)
+        Per robot: the identified parameters ``(p,)``, their standard deviations ``(p,)``,
+        their 95 % intervals ``(p, 2)`` and the true values ``(p,)`` (the same units).
+    """
+    z, inside = [], []
+    for estimate, std, interval, true in fits:
+        z.append((estimate - true) / std)
+        lo, hi = interval.T
+        inside.append((lo <= true) & (true <= hi))
+    zz = np.array(z)
+    return ZScoreCheck(n_poses, label, len(z), float(np.mean(zz**2)),
+                       float(stats.kstest(zz.ravel(), "norm").pvalue),
+                       float(np.mean(inside)), zz)
+
+
 def zscore_check(n_poses: int, model: str, seeds: range, scenario: str = "clean",
                  progress: bool = False) -> ZScoreCheck:
-    """Calibrate ``n_poses`` poses of each seed's robot; pool the z-scores.
+    """Calibrate ``n_poses`` poses of each seed's platform; pool the z-scores.
 
     Parameters
     ----------
@@ -70,16 +98,62 @@ def zscore_check(n_poses: int, model: str, seeds: range, scenario: str = "clean"
     progress : bool
         Show a progress bar.
     """
-    z, inside = [], []
-    for seed in tqdm(seeds, desc=f"z-scores {model}, {n_poses} poses", disable=not progress,
-                     leave=False):
-        data = simulate(scenario, n_poses, 0, seed=seed)
-        result = calibrate(encoder_angles(data.poses), measured_poses(data.poses), model)
-        true = truth_from_record(data.require_truth()).params.to_vector(model)
-        z.append((result.x - true) / result.std)
-        lo, hi = result.interval(0.95).T
-        inside.append((lo <= true) & (true <= hi))
-    zz = np.array(z)
-    return ZScoreCheck(n_poses, model, len(seeds), float(np.mean(zz**2)),
-                       float(stats.kstest(zz.ravel(), "norm").pvalue),
-                       float(np.mean(inside)), zz)
+    def fits() -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+        for seed in tqdm(seeds, desc=f"z-scores {model}, {n_poses} poses",
+                         disable=not progress, leave=False):
+            data = simulate(scenario, n_poses, 0, seed=seed)
+            result = calibrate(encoder_angles(data.poses), measured_poses(data.poses), model)
+            true = truth_from_record(data.require_truth()).params.to_vector(model)
+            yield result.x, result.std, result.interval(0.95), true
+
+    return pooled_zscores(n_poses, model, fits())
+
+
+def serial_zscore_check(robot: str, base: str, tool: str, n_poses: int, seeds: range,
+                        measure: str = "pose", scenario: str = "clean",
+                        tool_offset: tuple[float, float, float] | None = None,
+                        progress: bool = False) -> ZScoreCheck:
+    """Calibrate ``n_poses`` measured poses of each seed's serial robot; pool the z-scores.
+
+    Each seed is a true robot (:class:`sim.serial.measure.ErrorBudget`) measured at poses
+    the tracker sees; its true base parameters come from a noise-free fit (exact: the base
+    set reproduces the true robot). On ``clean`` the model is exact, so ``E[z^2] = 1``
+    when the std is honest.
+
+    Parameters
+    ----------
+    robot, base, tool : str
+        URDF or MJCF file and the chain's frames.
+    n_poses : int
+        Calibration poses per robot.
+    seeds : range
+        Robot seeds.
+    measure : {"pose", "position"}
+        What the tracker measures.
+    scenario : str
+        Tracker and encoder models.
+    tool_offset : tuple of float, optional
+        The measured point in the tool frame (m).
+    progress : bool
+        Show a progress bar.
+    """
+    from sim.scenarios import get_scenario
+    from sim.serial.measure import ErrorBudget, collect_serial
+    from study.calibration.serial_fit import calibrate_serial
+    from study.identification.serial_model import measured_setup
+
+    seen, model, _ = measured_setup(robot, base, tool, tool_offset, measure)
+    sc = get_scenario(scenario)
+
+    def fits() -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+        for seed in tqdm(seeds, desc=f"z-scores {seen.chain.name}, {n_poses} poses",
+                         disable=not progress, leave=False):
+            rng = np.random.default_rng(seed)
+            truth = ErrorBudget().sample(seen, rng)
+            data = collect_serial(seen, truth, n_poses, sc, measure, rng)
+            fit = calibrate_serial(model, data.readings, data.measured)
+            grid = seen.sample_joints(4 * model.rank, rng)
+            true = calibrate_serial(model, grid, seen.forward(grid, truth)).x
+            yield fit.x, fit.std, fit.interval(0.95), true
+
+    return pooled_zscores(n_poses, f"{seen.chain.name} base set ({model.rank})", fits())
