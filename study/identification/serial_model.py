@@ -5,8 +5,10 @@ redundant. Stacking their Jacobian over random poses inside the joint limits (co
 scaled to unit norm, so metres and radians weigh alike), a preference-order selection keeps
 a column, in the model's order (joint 1 first, ``tx .. rz`` per frame, the tool last), when
 the kept set with it still has its smallest singular value above ``SVD_RANK_RTOL`` times the
-largest (the rank test's tolerance), until the SVD rank is reached. The kept columns are
-the base parameters; each dropped one is reported with the kept columns that reproduce it.
+largest (the rank test's tolerance), until the SVD rank is reached: the platform's
+selection (:func:`study.identification.identifiability.preference_base_set`), with the same
+:class:`~study.identification.identifiability.Dependency` for each dropped column. The kept
+columns are the base parameters.
 Expected counts for ``R`` revolute and ``P`` prismatic joints: ``4 R + 2 P + 6`` (pose) and
 ``4 R + 2 P + 3`` (position only).
 """
@@ -21,7 +23,12 @@ import numpy as np
 
 from sim.serial import SerialRobot
 from study.identification.conventions import Conventions
-from study.identification.identifiability import SVD_RANK_RTOL
+from study.identification.identifiability import (
+    SVD_RANK_RTOL,
+    Dependency,
+    explain_columns,
+    preference_base_set,
+)
 
 #: Measurement kinds: full pose (6 rows per pose) or tool position (3 rows).
 MEASURES: tuple[str, ...] = ("pose", "position")
@@ -40,14 +47,6 @@ def expected_count(robot: SerialRobot, measure: str) -> int:
     """``4 R + 2 P + 6`` (pose) or ``4 R + 2 P + 3`` (position)."""
     r, p = robot.chain.counts
     return 4 * r + 2 * p + (6 if measure == "pose" else 3)
-
-
-@dataclass(frozen=True)
-class Dependency:
-    """A dropped error parameter and the kept ones that reproduce its column."""
-
-    name: str
-    combination: dict[str, float]
 
 
 @dataclass(frozen=True)
@@ -119,42 +118,6 @@ class SerialModel:
         return blocks
 
 
-def _greedy_order(R: np.ndarray, threshold: float) -> list[int]:
-    """Columns kept in order while the kept set's smallest singular value > threshold."""
-    kept: list[int] = []
-    for i in range(R.shape[1]):
-        if np.linalg.svd(R[:, [*kept, i]], compute_uv=False)[-1] > threshold:
-            kept.append(i)
-    return kept
-
-
-def _preference_order(columns: np.ndarray, rank: int, rtol: float) -> list[int]:
-    """``rank`` column indices, preferring earlier columns, that are well conditioned.
-
-    A column is kept when the kept set with it has its smallest singular value above
-    ``rtol`` times the largest of all columns. An unpivoted QR's residuals are not enough:
-    columns that differ by a few micro-radians of a file's rounding pass a residual test one
-    by one while together their smallest singular value is far below the tolerance. The
-    test is not a matroid, so the greedy pass can also stop short of the rank (a set kept
-    early leaves no room): then it is repeated with a tolerance ten times smaller, and as a
-    last resort QR with column pivoting picks the set. The singular values of a column
-    subset are those of the same columns of ``R`` in ``columns = Q R``, so every test is on
-    a small matrix.
-    """
-    from scipy.linalg import qr
-
-    _, R = np.linalg.qr(columns)
-    largest = np.linalg.svd(R, compute_uv=False)[0]
-    tolerance = rtol
-    while tolerance >= 1e-13:
-        kept = _greedy_order(R, tolerance * largest)
-        if len(kept) == rank:
-            return kept
-        tolerance /= 10.0
-    _, _, pivots = qr(columns, mode="economic", pivoting=True)
-    return sorted(int(i) for i in pivots[:rank])
-
-
 def base_parameters(robot: SerialRobot, measure: str = "pose", n_poses: int = 200,
                     seed: int = 0) -> SerialModel:
     """The identifiable error parameters of ``robot`` from ``n_poses`` random poses.
@@ -186,22 +149,11 @@ def base_parameters(robot: SerialRobot, measure: str = "pose", n_poses: int = 20
     sv_all = np.linalg.svd(unit[:, live], compute_uv=False)
     full_rank = int(np.sum(sv_all > SVD_RANK_RTOL * sv_all[0]))
     live_ids = np.flatnonzero(live)
-    kept = [int(live_ids[i]) for i in _preference_order(unit[:, live], full_rank,
-                                                          SVD_RANK_RTOL)]
-    names = robot.error_names
+    kept = [int(live_ids[i]) for i in preference_base_set(unit[:, live], full_rank,
+                                                           SVD_RANK_RTOL)]
     basis = unit[:, kept]
-    dependencies = []
-    for i in range(robot.n_errors):
-        if i in kept:
-            continue
-        if not live[i]:
-            dependencies.append(Dependency(names[i], {}))
-            continue
-        coef, *_ = np.linalg.lstsq(basis, unit[:, i], rcond=None)
-        raw = coef * norms[i] / norms[kept]               # in the parameters' own units
-        order = np.argsort(-np.abs(raw))
-        dependencies.append(Dependency(names[i], {
-            names[kept[k]]: float(raw[k]) for k in order if abs(raw[k]) > 1e-9}))
+    # columns that move nothing measured are zero, so they explain as nothing
+    dependencies, _ = explain_columns(np.where(live, stacked, 0.0), robot.error_names, kept)
     sv = np.linalg.svd(basis, compute_uv=False)
     return SerialModel(robot, measure, np.array(kept, dtype=int), tuple(dependencies), sv,
                        full_rank, n_poses)
