@@ -30,7 +30,7 @@ _EXPORTS = {
     "ProtocolConfig": "study.experiments.protocol", "StudyResult": "study.experiments.protocol",
     "run_protocol": "study.experiments.protocol",
     "TrialSpec": "study.experiments.trials", "SweepSpec": "study.experiments.trials",
-    "register_rule": "study.experiments.trials",
+    "register_rule": "study.experiments.trials", "RobotSpec": "study.experiments.serial_trials",
     "run_study": "study.experiments.montecarlo", "RunReport": "study.experiments.montecarlo",
     "answer_table": "study.experiments.statistics",
     "write_report": "study.reporting.report",
@@ -51,6 +51,7 @@ if TYPE_CHECKING:
     )
     from study.experiments.montecarlo import RunReport, run_study
     from study.experiments.protocol import ProtocolConfig, StudyResult, run_protocol
+    from study.experiments.serial_trials import RobotSpec
     from study.experiments.statistics import answer_table
     from study.experiments.trials import SweepSpec, TrialSpec, register_rule
     from study.identification.conventions import Conventions, get_conventions

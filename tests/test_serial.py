@@ -316,7 +316,7 @@ def test_montecarlo_on_a_urdf_robot_gives_the_platform_tables_and_resumes(arm_fi
 
 
 def test_default_sweep_ks_start_at_the_robots_minimum_and_end_at_the_pool() -> None:
-    from study.experiments.serial_trials import default_sweep_ks
+    from study.experiments.trials import default_sweep_ks
 
     assert default_sweep_ks(200, 4) == (4, 5, 6, 8, 10, 15, 20, 30, 50, 75, 100)
     assert default_sweep_ks(100, 5) == (5, 6, 8, 10, 15, 20, 30, 50, 75, 100)
@@ -635,3 +635,49 @@ def test_mujoco_truth_falls_back_to_kinematics_when_mujoco_refuses_the_geometry(
     q = robot.sample_joints(5, np.random.default_rng(4))
     np.testing.assert_allclose(mujoco_tool_poses(true_mujoco_model(robot, errors), robot, q),
                                robot.forward(q, errors), atol=1e-9)
+
+
+def _pick_first(blocks, k, rng):
+    """A selection rule for the test below: the first k positions."""
+    return list(range(k))
+
+
+def test_one_trial_spec_for_both_robots_with_rules_and_exhaustive(arm_files):
+    """TrialSpec(robot=...) runs the platform's trial on a serial robot: rules, exhaustive."""
+    from study.experiments.serial_trials import RobotSpec
+    from study.experiments.trials import RULES, SweepSpec, TrialSpec, register_rule
+
+    register_rule("first", _pick_first)
+    try:
+        robot = RobotSpec(str(arm_files / "arm.urdf"), "base", "tcp")
+        spec = TrialSpec(scenario="clean", pool=12, k=6, verification=10,
+                         criteria=("O1", "O3"), searches=("elimination", "exhaustive"),
+                         rules=("first",), robot=robot)
+        spec.check()
+        rows = spec.run(0, 5)
+        assert pd.DataFrame(rows).equals(pd.DataFrame(spec.run(0, 5)))   # pure in the seed
+        methods = [(r["method"], r["criterion"]) for r in rows]
+        assert methods == [("random selection", "-"), ("elimination", "O1"),
+                           ("exhaustive", "O1"), ("elimination", "O3"), ("exhaustive", "O3"),
+                           ("first", "O1")]
+        assert all(r["identifiable"] and r["true_translation_mm"] > 0 for r in rows)
+        exhaustive = [r for r in rows if r["method"] == "exhaustive"]
+        elimination = [r for r in rows if r["method"] == "elimination"]
+        for ex, el in zip(exhaustive, elimination, strict=True):
+            assert ex["criterion_value"] >= el["criterion_value"] - 1e-12   # the optimum
+    finally:
+        RULES.pop("first", None)
+    with pytest.raises(ValueError, match="cannot identify the 20 base parameters"):
+        TrialSpec(scenario="clean", pool=12, k=3, robot=robot).check()
+    with pytest.raises(ValueError, match="exhaustive search is not feasible"):
+        TrialSpec(scenario="clean", pool=40, k=6, searches=("exhaustive",),
+                  robot=robot).check()
+    with pytest.raises(ValueError, match="cannot identify"):
+        SweepSpec(scenario="clean", pool=20, ks=(3, 10), robot=robot).check()
+    sweep = SweepSpec(scenario="clean", pool=15, ks=(4, 8), verification=10,
+                      criteria=("O1",), robot=robot)
+    sweep.check()
+    rows = sweep.run(1, 3)
+    assert {(r["method"], r["k"]) for r in rows} == {("random selection", 4),
+                                                     ("random selection", 8),
+                                                     ("elimination", 4), ("elimination", 8)}

@@ -30,14 +30,10 @@ from __future__ import annotations
 import enum
 import logging
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
-from contextvars import ContextVar
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy import stats
 from scipy.optimize import OptimizeResult
 
 from sim.errors import RankDeficientError
@@ -46,32 +42,20 @@ from sim.parameters import DEG, CalibrationModel, Parameters, expected_deviation
 from sim.threads import limit_blas_threads
 from study.calibration.lm import lm_solve
 from study.calibration.residuals import Rms, model_errors, residual_functions, rms_of
-from study.calibration.uncertainty import NOISE_GROUPS, component_noise, sandwich_covariance
+from study.calibration.uncertainty import (
+    NOISE_GROUPS,
+    component_noise,
+    parameter_uncertainty,
+    t_intervals,
+    uncertainty_wanted,
+)
+from study.calibration.uncertainty import accuracy_only as accuracy_only
 from study.choices import DEFAULT_OBJECTIVE as DEFAULT_OBJECTIVE
 from study.choices import OBJECTIVES as OBJECTIVES
 from study.choices import PAPER_OBJECTIVE as PAPER_OBJECTIVE
-from study.identification.identifiability import SVD_RANK_RTOL, normalise_columns
+from study.identification.identifiability import numerical_rank
 
 log = logging.getLogger(__name__)
-#: Whether calibrate computes standard deviations (see :func:`accuracy_only`).
-_UNCERTAINTY: ContextVar[bool] = ContextVar("uncertainty", default=True)
-
-
-@contextmanager
-def accuracy_only() -> Iterator[None]:
-    """Calibrations inside score accuracy only: no standard deviations, no warning about them.
-
-    Callers that use only the identified parameters (the k-sweep, the gym environments)
-    need neither the covariance (a sixth of a small calibration's time) nor, for small
-    subsets that leave too few degrees of freedom, a warning every episode. Inside,
-    ``std``, ``covariance``, ``dof``, ``noise``, the initial and final RMS and the
-    residuals of the result are NaN.
-    """
-    token = _UNCERTAINTY.set(False)
-    try:
-        yield
-    finally:
-        _UNCERTAINTY.reset(token)
 
 #: The solver's default ftol = xtol = gtol: converged to machine precision.
 TOLERANCE = 1e-15
@@ -172,15 +156,10 @@ class CalibrationResult:
     def interval(self, level: float = 0.95) -> np.ndarray:
         """Two-sided t-based confidence intervals, shape ``(p, 2)`` (mm, rad).
 
-        ``x -+ t_{(1+level)/2, dof} * sqrt(diag(covariance))``; NaN where the std is.
+        ``x -+ t_{(1+level)/2, dof} * sqrt(diag(covariance))``; NaN where the std is
+        (:func:`~study.calibration.uncertainty.t_intervals`).
         """
-        if not 0 < level < 1:
-            raise ValueError(f"confidence level must be in (0, 1), got {level}")
-        scale = np.sqrt(np.clip(np.diag(self.covariance), 0.0, None))
-        with np.errstate(invalid="ignore"):
-            half = stats.t.ppf(0.5 + level / 2, self.dof) * scale
-        half = np.where(np.isfinite(self.std), half, np.nan)
-        return np.stack([self.x - half, self.x + half], axis=1)
+        return t_intervals(self.x, self.covariance, self.dof, self.std, level)
 
 
 def _check_inputs(q: Any, measured: Any, model: CalibrationModel) -> tuple[np.ndarray,
@@ -239,20 +218,12 @@ def _solve(q: np.ndarray, measured: np.ndarray, model: CalibrationModel, start: 
 
 def _standard_deviations(J: np.ndarray, fun: np.ndarray, m: CalibrationModel,
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Sandwich covariance, t-corrected standard deviations and their degrees of freedom."""
-    try:
-        cov, dof = sandwich_covariance(J, fun)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            factor = np.where(dof > 2, dof / (dof - 2), np.nan)
-        std = np.sqrt(np.clip(np.diag(cov), 0.0, None) * factor)
-        if not np.all(np.isfinite(std)):
-            log.warning("too few poses for a finite standard deviation of %s (effective "
-                        "degrees of freedom <= 2); add poses",
-                        [m.parameter_names[i] for i in np.flatnonzero(~np.isfinite(std))])
-    except np.linalg.LinAlgError:
-        cov = np.full((m.n_parameters, m.n_parameters), np.nan)
-        std = np.full(m.n_parameters, np.nan)
-        dof = np.full(m.n_parameters, np.nan)
+    """:func:`parameter_uncertainty`, with a warning naming parameters without a std."""
+    cov, std, dof = parameter_uncertainty(J, fun)
+    if np.all(np.isfinite(cov)) and not np.all(np.isfinite(std)):
+        log.warning("too few poses for a finite standard deviation of %s (effective "
+                    "degrees of freedom <= 2); add poses",
+                    [m.parameter_names[i] for i in np.flatnonzero(~np.isfinite(std))])
     return cov, std, dof
 
 
@@ -316,8 +287,7 @@ def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel
         sigma = _sigma_rows(DEFAULT_SIGMA if isinstance(weights, str) else weights)
     _, jac0 = pose_and_jacobian(q, start)
     stacked = (jac0[:, :, m.indices] / sigma[None, :, None]).reshape(-1, m.n_parameters)
-    sv = np.linalg.svd(normalise_columns(stacked), compute_uv=False)
-    rank = int(np.sum(sv > SVD_RANK_RTOL * sv[0]))
+    rank, sv = numerical_rank(stacked)
     if rank < m.n_parameters:
         raise RankDeficientError(f"rank-deficient design: these {q.shape[0]} poses identify "
                                  f"only {rank} of the {m.n_parameters} parameters of "
@@ -341,7 +311,7 @@ def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel
     J = result.jac
     dof_total = J.shape[0] - m.n_parameters
     s2 = float(result.fun @ result.fun / dof_total) if dof_total > 0 else float("nan")
-    if _UNCERTAINTY.get():
+    if uncertainty_wanted():
         cov, std, dof = _standard_deviations(J, result.fun, m)
         noise = sigma * np.sqrt(component_noise(J, result.fun)[0][list(NOISE_GROUPS)])
     else:                                       # accuracy_only(): not needed
@@ -352,7 +322,7 @@ def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel
     if not reason.converged:
         log.warning("calibration did not converge: %s (%s)", reason.name, result.message)
     identified = Parameters.from_vector(result.x, m, base=start)
-    if _UNCERTAINTY.get():
+    if uncertainty_wanted():
         residuals = model_errors(q, measured, identified)
         initial, final = rms_of(model_errors(q, measured, start)), rms_of(residuals)
     else:                                       # accuracy_only(): not needed either

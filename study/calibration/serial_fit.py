@@ -14,6 +14,7 @@ frame is the measuring frame (the tracker's), so its z axis is the depth axis.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from typing import Any
 
@@ -22,17 +23,22 @@ from scipy.optimize import OptimizeResult
 
 from sim.errors import RankDeficientError
 from sim.transforms import rotation_log
+from study.calibration.fit import ILL_CONDITIONED, TOLERANCE, StopReason
 from study.calibration.lm import lm_solve
 from study.calibration.residuals import inverse_left_jacobian
 from study.calibration.uncertainty import (
     NOISE_GROUPS,
     POSITION_NOISE_GROUPS,
     component_noise,
-    sandwich_covariance,
+    parameter_uncertainty,
+    t_intervals,
+    uncertainty_wanted,
 )
 from study.choices import DEFAULT_OBJECTIVE, OBJECTIVES
-from study.identification.identifiability import SVD_RANK_RTOL
+from study.identification.identifiability import numerical_rank
 from study.identification.serial_model import SerialModel
+
+log = logging.getLogger(__name__)
 
 
 def pose_rms(errors: np.ndarray) -> tuple[float, float]:
@@ -80,17 +86,18 @@ class SerialAccuracy:
 
 @dataclass(frozen=True)
 class SerialCalibration:
-    """What :func:`calibrate_serial` found.
+    """What :func:`calibrate_serial` found (the platform's result fields, in SI units).
 
     Attributes
     ----------
     errors : ndarray, shape (6 (J + 1),)
-        Every error parameter (base ones identified, the others as started).
+        Every frame error at the solution (m, rad; those outside the base set at the start).
     x : ndarray, shape (rank,)
-        The base parameters (m, rad).
+        The identified base parameters (m, rad).
     std : ndarray, shape (rank,)
         Their standard deviations (m, rad): group-wise sandwich covariance with the
-        Student-t variance factor, as the platform's calibration (``E[z^2] = 1``).
+        Student-t variance factor, as the platform's calibration (``E[z^2] = 1``); NaN inside
+        :func:`~study.calibration.uncertainty.accuracy_only`.
     residual_rms : float
         RMS of the residual at the end: about 1 under the weighted objective (the weights
         are estimated), in m and rad under the unweighted one.
@@ -101,6 +108,13 @@ class SerialCalibration:
         The estimated noise of each residual row (m, rad).
     dof : ndarray, shape (rank,)
         Satterthwaite degrees of freedom of each parameter's variance estimate.
+    covariance : ndarray, shape (rank, rank)
+        Sandwich covariance without the t factor (m, rad).
+    reason : StopReason
+        Why the solver stopped.
+    objective : {"weighted", "unweighted"}
+    condition_number : float
+        Of the weighted Jacobian with unit-norm columns, at the start.
     """
 
     errors: np.ndarray
@@ -111,17 +125,17 @@ class SerialCalibration:
     nfev: int
     sigma: np.ndarray
     dof: np.ndarray
+    covariance: np.ndarray
+    reason: StopReason
+    objective: str
+    condition_number: float
 
     def interval(self, level: float = 0.95) -> np.ndarray:
-        """Two-sided t-based confidence intervals of the base parameters, ``(rank, 2)``."""
-        from scipy import stats
+        """Two-sided t-based confidence intervals of the base parameters, ``(rank, 2)``.
 
-        if not 0 < level < 1:
-            raise ValueError(f"confidence level must be in (0, 1), got {level}")
-        with np.errstate(invalid="ignore", divide="ignore"):
-            scale = self.std / np.sqrt(self.dof / (self.dof - 2))
-            half = stats.t.ppf(0.5 + level / 2, self.dof) * scale
-        return np.stack([self.x - half, self.x + half], axis=1)
+        The platform's (:func:`~study.calibration.uncertainty.t_intervals`), in m and rad.
+        """
+        return t_intervals(self.x, self.covariance, self.dof, self.std, level)
 
 
 def _residuals(model: SerialModel, q: np.ndarray, measured: np.ndarray, errors: np.ndarray,
@@ -141,7 +155,8 @@ def _residuals(model: SerialModel, q: np.ndarray, measured: np.ndarray, errors: 
 def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
                      sigma: tuple[float, float] = (1e-4, 1e-4),
                      start: np.ndarray | None = None, max_nfev: int = 200,
-                     objective: str = DEFAULT_OBJECTIVE) -> SerialCalibration:
+                     objective: str = DEFAULT_OBJECTIVE, tol: float = TOLERANCE,
+                     ) -> SerialCalibration:
     """Identify the base parameters from joint readings and measured tool poses.
 
     Parameters
@@ -159,6 +174,9 @@ def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
         Start of every error parameter (default zero).
     max_nfev : int
         Function-evaluation cap.
+    tol : float
+        The solver's ``ftol``, ``xtol`` and ``gtol`` (default: the platform's
+        :data:`~study.calibration.fit.TOLERANCE`, machine precision).
     objective : {"weighted", "unweighted"}
         ``"weighted"``: rows divided by their noise, the noise of each group re-estimated at
         the first solution and solved again (as the platform's weighted objective);
@@ -187,13 +205,18 @@ def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
                else np.ones(rows))
     base = np.zeros(model.robot.n_errors) if start is None else np.array(start, dtype=float)
     _, jac0 = _residuals(model, q, measured, base, weights)
-    norms = np.linalg.norm(jac0, axis=0)
-    sv = np.linalg.svd(jac0 / np.where(norms > 0, norms, 1.0), compute_uv=False)
-    rank = int(np.sum(sv > SVD_RANK_RTOL * sv[0]))
+    rank, sv = numerical_rank(jac0)
     if rank < model.rank:
         raise RankDeficientError(f"rank-deficient design: these {q.shape[0]} poses identify "
                                  f"only {rank} of the {model.rank} base parameters; add poses "
                                  "that move every joint")
+    condition = float(sv[0] / sv[-1])
+    if condition > ILL_CONDITIONED:
+        log.warning("identification Jacobian is ill-conditioned at the start (condition "
+                    "number %.3g > %.0e): some base parameters are barely identifiable from "
+                    "these poses", condition, ILL_CONDITIONED)
+    if not 2.2e-16 < tol < 1.0:
+        raise ValueError(f"tol must lie between the machine epsilon and 1, got {tol!r}")
     cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
     def evaluate(x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -214,7 +237,7 @@ def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
         def jac(x: np.ndarray) -> np.ndarray:
             return evaluate(x, w)[1]
         # typical errors: a millimetre, a milliradian
-        return lm_solve(fun, jac, start_x, 1e-3, 1e-15, max_nfev)
+        return lm_solve(fun, jac, start_x, 1e-3, tol, max_nfev)
 
     groups = NOISE_GROUPS if rows == 6 else POSITION_NOISE_GROUPS
     result = solve(base[model.kept], weights)
@@ -231,14 +254,15 @@ def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
         nfev += int(result.nfev)
     errors = base.copy()
     errors[model.kept] = result.x
-    try:
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cov, dof = sandwich_covariance(result.jac, result.fun, groups)
-            factor = np.where(dof > 2, dof / (dof - 2), np.nan)
-        std = np.sqrt(np.clip(np.diag(cov), 0.0, None) * factor)
-    except np.linalg.LinAlgError:
-        std = dof = np.full(model.rank, np.nan)
+    if uncertainty_wanted():
+        cov, std, dof = parameter_uncertainty(result.jac, result.fun, groups)
+    else:                                       # accuracy_only(): not needed
+        cov = np.full((model.rank, model.rank), np.nan)
+        std, dof = np.full(model.rank, np.nan), np.full(model.rank, np.nan)
+    reason = StopReason(int(result.status))
+    if not reason.converged:
+        log.warning("calibration did not converge: %s (%s)", reason.name, result.message)
     return SerialCalibration(errors, result.x.copy(), std,
-                             float(np.sqrt(np.mean(result.fun**2))), bool(result.status > 0),
+                             float(np.sqrt(np.mean(result.fun**2))), reason.converged,
                              nfev, 1.0 / weights if objective == "weighted" else sigma_rows,
-                             dof)
+                             dof, cov, reason, objective, condition)

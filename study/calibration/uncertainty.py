@@ -18,7 +18,38 @@ with ``s^2 (J^T W J)^-1`` made mean z^2 1.27 and 95 % intervals cover 92 %
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
+
 import numpy as np
+
+#: Whether calibrations compute standard deviations (see :func:`accuracy_only`).
+_UNCERTAINTY: ContextVar[bool] = ContextVar("uncertainty", default=True)
+
+
+@contextmanager
+def accuracy_only() -> Iterator[None]:
+    """Calibrations inside score accuracy only: no standard deviations, no warning about them.
+
+    For every robot's calibration (the platform's :func:`study.calibration.fit.calibrate`,
+    a serial robot's :func:`study.calibration.serial_fit.calibrate_serial`). Callers that
+    use only the identified parameters (the k-sweep, the gym environments) need neither the
+    covariance (a sixth of a small calibration's time) nor, for small subsets that leave too
+    few degrees of freedom, a warning every episode. Inside, ``std``, ``covariance``,
+    ``dof`` and ``noise`` of the result are NaN (and the platform's initial and final RMS
+    and residuals).
+    """
+    token = _UNCERTAINTY.set(False)
+    try:
+        yield
+    finally:
+        _UNCERTAINTY.reset(token)
+
+
+def uncertainty_wanted() -> bool:
+    """False inside :func:`accuracy_only`."""
+    return _UNCERTAINTY.get()
 
 #: Which residual components share a noise level: an optical tracker's noise is the same
 #: across its two lateral axes and larger along its depth axis (z of the camera frame), for
@@ -86,3 +117,55 @@ def sandwich_covariance(J: np.ndarray, r: np.ndarray,
     with np.errstate(divide="ignore", invalid="ignore"):
         dof = terms.sum(axis=0) ** 2 / np.sum(terms**2 / dof_g[:, None], axis=0)
     return A_inv @ meat @ A_inv, dof
+
+
+def parameter_uncertainty(J: np.ndarray, r: np.ndarray,
+                          groups_of_rows: tuple[int, ...] = NOISE_GROUPS,
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Covariance, t-corrected standard deviations and their degrees of freedom.
+
+    The one uncertainty of every robot's calibration: :func:`sandwich_covariance` and each
+    parameter's std with the Student-t variance factor ``nu / (nu - 2)`` (NaN where
+    ``nu <= 2``).
+
+    Parameters
+    ----------
+    J : ndarray, shape (m n, p)
+        Weighted Jacobian at the solution, pose-major rows.
+    r : ndarray, shape (m n,)
+        Weighted residuals at the solution.
+    groups_of_rows : tuple of int, length m
+        The noise group of each of a pose's rows.
+
+    Returns
+    -------
+    covariance : ndarray, shape (p, p)
+        Without the t factor (units of the columns of ``J``); NaN if ``J^T J`` is singular.
+    std : ndarray, shape (p,)
+    dof : ndarray, shape (p,)
+    """
+    p = J.shape[1]
+    try:
+        cov, dof = sandwich_covariance(J, r, groups_of_rows)
+    except np.linalg.LinAlgError:
+        return np.full((p, p), np.nan), np.full(p, np.nan), np.full(p, np.nan)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        factor = np.where(dof > 2, dof / (dof - 2), np.nan)
+    return cov, np.sqrt(np.clip(np.diag(cov), 0.0, None) * factor), dof
+
+
+def t_intervals(x: np.ndarray, covariance: np.ndarray, dof: np.ndarray, std: np.ndarray,
+                level: float = 0.95) -> np.ndarray:
+    """Two-sided t-based confidence intervals ``(p, 2)`` of every robot's calibration.
+
+    ``x -+ t_{(1+level)/2, dof} * sqrt(diag(covariance))``; NaN where ``std`` is NaN.
+    """
+    from scipy import stats
+
+    if not 0 < level < 1:
+        raise ValueError(f"confidence level must be in (0, 1), got {level}")
+    scale = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
+    with np.errstate(invalid="ignore"):
+        half = stats.t.ppf(0.5 + level / 2, dof) * scale
+    half = np.where(np.isfinite(std), half, np.nan)
+    return np.stack([x - half, x + half], axis=1)

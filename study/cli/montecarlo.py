@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 from pathlib import Path
 from typing import Any
@@ -71,13 +70,15 @@ def run(args: argparse.Namespace) -> int:
                          "(and no --k-sweep), got "
                          f"{args.replicate}")
     from study.cli.common import from_arguments
-    from study.experiments.serial_trials import (
-        SerialSweepSpec,
-        SerialTrialSpec,
+    from study.experiments.serial_trials import ROBOT_DEFAULTS, RobotSpec
+    from study.experiments.statistics import sweep_summary
+    from study.experiments.trials import (
+        CASES,
+        SWEEP_KS,
+        SweepSpec,
+        TrialSpec,
         default_sweep_ks,
     )
-    from study.experiments.statistics import sweep_summary
-    from study.experiments.trials import CASES, SWEEP_KS, SweepSpec, TrialSpec
     from study.reporting.montecarlo_report import (
         sweep_plot,
         write_summary,
@@ -90,59 +91,45 @@ def run(args: argparse.Namespace) -> int:
         if value is not None and value < 1:
             raise UsageError(f"--{name} must be a positive integer, got {value}")
     conventions = tuple(from_arguments(args))
-    spec: SweepSpec | TrialSpec | SerialTrialSpec | SerialSweepSpec
+    robot = None
+    defaults: dict[str, Any] = {}
+    if args.robot:                                  # a serial robot: its own defaults
+        chain = robot_from_args(args).chain           # resolves an example name
+        robot = RobotSpec(robot=str(Path(args.robot).resolve()), base=args.base,
+                          tool=args.tool, measure=args.measure,
+                          tool_offset=tuple(args.tool_offset) if args.tool_offset else None)
+        defaults = {"verification": ROBOT_DEFAULTS["verification"]}
     if args.scenario is None:
-        args.scenario = "clean" if args.robot else "paper"
-    label = args.scenario
-    if args.robot and args.k_sweep:
-        robot = robot_from_args(args)
-        spec = SerialSweepSpec(
-            robot=str(Path(args.robot).resolve()), base=args.base, tool=args.tool,
-            tool_offset=tuple(args.tool_offset) if args.tool_offset else None,
-            measure=args.measure, scenario=args.scenario, pool=args.sweep_pool,
-            conventions=conventions, objective=args.objective)
+        args.scenario = ROBOT_DEFAULTS["scenario"] if robot else "paper"
+    label = (args.scenario if robot is None else
+             f"{chain.name} ({args.measure} measurements), {args.scenario}")
+    spec: SweepSpec | TrialSpec
+    if args.k_sweep:
+        minimum = robot.minimum_k() if robot is not None else SWEEP_KS[0]
         try:
             ks = (tuple(args.sweep_ks) if args.sweep_ks is not None
-                  else default_sweep_ks(args.sweep_pool, spec.minimum_k()))
+                  else default_sweep_ks(args.sweep_pool, minimum))
         except ValueError as exc:
             raise UsageError(str(exc)) from None
-        spec = dataclasses.replace(spec, ks=ks)
-        label = f"{robot.chain.name} ({args.measure} measurements), {args.scenario}"
-    elif args.robot:
-        robot = robot_from_args(args)
-        text = args.searches or "elimination,random"
-        searches = tuple(s.strip() for s in text.split(","))
-        spec = SerialTrialSpec(
-            robot=str(Path(args.robot).resolve()), base=args.base, tool=args.tool,
-            tool_offset=tuple(args.tool_offset) if args.tool_offset else None,
-            measure=args.measure, scenario=args.scenario,
-            pool=100 if args.pool is None else args.pool, k=20 if args.k is None else args.k,
-            searches=searches, conventions=conventions, objective=args.objective)
-        label = f"{robot.chain.name} ({args.measure} measurements), {args.scenario}"
-    elif args.k_sweep:
-        try:
-            ks = (tuple(args.sweep_ks) if args.sweep_ks is not None
-                  else default_sweep_ks(args.sweep_pool, SWEEP_KS[0]))
-        except ValueError as exc:
-            raise UsageError(str(exc)) from None
-        spec = SweepSpec(scenario=args.scenario, pool=args.sweep_pool,
-                         ks=ks, conventions=conventions,
-                         objective=args.objective)
+        spec = SweepSpec(scenario=args.scenario, pool=args.sweep_pool, ks=ks,
+                         conventions=conventions, objective=args.objective, robot=robot,
+                         **defaults)
     else:
         pool, k = CASES[args.case]
+        if robot is not None:
+            pool, k = ROBOT_DEFAULTS["pool"], ROBOT_DEFAULTS["k"]
         pool = pool if args.pool is None else args.pool
         k = k if args.k is None else args.k
         text = args.searches if args.searches is not None else (
-            "elimination,random,exhaustive" if pool <= 20 else "elimination,random")
+            ",".join(ROBOT_DEFAULTS["searches"]) if robot is not None
+            else "elimination,random,exhaustive" if pool <= 20 else "elimination,random")
         searches = tuple(s.strip() for s in text.split(","))
         if not all(searches):
             raise UsageError(f"--searches {text!r} has an empty name; give a comma-separated "
                              "list such as elimination,random")
-        if pool > 30 and "exhaustive" in searches:
-            raise UsageError(f"exhaustive search is not feasible for a pool of {pool}; drop "
-                             "it from --searches")
         spec = TrialSpec(scenario=args.scenario, pool=pool, k=k, searches=searches,
-                         conventions=conventions, objective=args.objective)
+                         conventions=conventions, objective=args.objective, robot=robot,
+                         **defaults)
     report = run_study(spec, args.trials, args.seed, out, args.workers, args.dask,
                        progress=True)
     command = " ".join(["python -m study montecarlo", *sys.argv[2:]]) if sys.argv[1:2] == [

@@ -317,9 +317,11 @@ class SerialRobotSource:
         from sim.serial.measure import collect_serial
         from sim.transforms import pose_error
         from study.calibration.serial_fit import SerialAccuracy, calibrate_serial, pose_rms
+        from study.calibration.uncertainty import accuracy_only
 
         try:
-            fit = calibrate_serial(self.model, readings, poses)
+            with accuracy_only():            # the episode scores accuracy only
+                fit = calibrate_serial(self.model, readings, poses)
         except RankDeficientError:
             return failed_outcome(failure_penalty)
         seen = self.seen

@@ -22,6 +22,7 @@ import numpy as np
 from sim.errors import RankDeficientError
 from study.calibration import DEFAULT_OBJECTIVE
 from study.choices import CASES as CASES
+from study.experiments.serial_trials import RobotSpec, SerialWorld
 from study.identification.conventions import Conventions, get_conventions
 from study.selection import check_search
 
@@ -60,9 +61,13 @@ class TrialSpec:
         and makes the true accuracy about 7 times worse; on the paper scenario both give the
         same numbers) or ``unweighted``.
     grid_points : int
-        Accuracy grid points per joint (``grid_points**4`` poses).
+        Accuracy grid points per joint (``grid_points**4`` poses; the platform's).
     rules : tuple of str
         Names of extra selection rules registered with :func:`register_rule`.
+    robot : RobotSpec, optional
+        A URDF/MJCF serial robot instead of the platform (its calibration is on its base
+        set, so ``model`` and ``grid_points`` do not apply; defaults a serial study usually
+        takes are :data:`~study.experiments.serial_trials.ROBOT_DEFAULTS`).
     """
 
     scenario: str = "paper"
@@ -77,9 +82,10 @@ class TrialSpec:
     objective: str = DEFAULT_OBJECTIVE
     grid_points: int = 4
     rules: tuple[str, ...] = ()
+    robot: RobotSpec | None = None
 
     def check(self) -> None:
-        """Raise a one-line error for impossible settings."""
+        """Raise a one-line error for impossible settings (and load a robot file once)."""
         from sim.scenarios import get_scenario
         from study.calibration import OBJECTIVES
         from study.identification.indices import check_criterion
@@ -93,8 +99,13 @@ class TrialSpec:
             check_criterion(c)
         for search in self.searches:
             check_search(search)
+        if "exhaustive" in self.searches and self.pool > 30:
+            raise ValueError(f"exhaustive search is not feasible for a pool of {self.pool}; "
+                             "drop it from the searches")
         if not 1 <= self.k <= self.pool:
             raise ValueError(f"k={self.k} must be between 1 and the pool size {self.pool}")
+        if self.robot is not None:
+            self.robot.check_k(self.k)
         missing = [r for r in self.rules if r not in RULES]
         if missing:
             raise ValueError(f"selection rule(s) {missing} not registered; call "
@@ -287,12 +298,21 @@ class PlatformWorld:
         return row
 
 
+def make_world(spec: TrialSpec | SweepSpec, data_seq: np.random.SeedSequence) -> TrialWorld:
+    """The trial's world from its data stream: the platform's or ``spec.robot``'s."""
+    if spec.robot is not None:
+        return SerialWorld(spec.robot, spec.scenario, spec.pool, spec.verification,
+                           spec.objective, np.random.default_rng(data_seq))
+    return PlatformWorld(spec.scenario, spec.pool, spec.verification,
+                         int(data_seq.generate_state(1)[0]), spec.model, spec.objective,
+                         spec.grid_points)
+
+
 def _trial_rows(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]:
     sequence = trial_sequence(entropy, trial)
     data_seq, baseline_seq, search_seq, rule_seq = sequence.spawn(4)
     data_seed = int(data_seq.generate_state(1)[0])
-    world = PlatformWorld(spec.scenario, spec.pool, spec.verification, data_seed, spec.model,
-                          spec.objective, spec.grid_points)
+    world = make_world(spec, data_seq)
     return selection_rows(world, trial, data_seed, (baseline_seq, search_seq, rule_seq),
                           spec.pool, spec.k, spec.conventions, spec.criteria, spec.searches,
                           spec.random_iterations, spec.rules)
@@ -407,13 +427,32 @@ SWEEP_KS = (4, 5, 6, 8, 10, 15, 20, 30, 50, 75, 100)
 """The k values of a sweep when none are given (robots cut it to their own minimum)."""
 
 
+def default_sweep_ks(pool: int, minimum: int) -> tuple[int, ...]:
+    """The k values of a sweep when the user gives none.
+
+    :data:`SWEEP_KS` cut to ``minimum <= k <= pool``, with ``minimum`` itself first and
+    ``pool`` last when the list holds neither, so a robot of any rank gets a sweep that
+    starts where calibration becomes possible.
+    """
+    if not 1 <= minimum <= pool:
+        raise ValueError(f"a k-sweep needs a pool of at least {minimum} poses (the fewest "
+                         f"that identify the base set), got --sweep-pool {pool}")
+    ks = [k for k in SWEEP_KS if minimum <= k <= pool]
+    if not ks or ks[0] != minimum:
+        ks.insert(0, minimum)
+    if ks[-1] != pool and pool < SWEEP_KS[-1]:
+        ks.append(pool)
+    return tuple(ks)
+
+
 @dataclass(frozen=True)
 class SweepSpec:
     """A k-sweep trial: true accuracy against the number of poses.
 
     From one pool of ``pool`` poses, nested subsets for every ``k`` in ``ks``: a random
     order (random selection) and each criterion's elimination order (one elimination run
-    gives every k). Each subset is calibrated and scored.
+    gives every k). Each subset is calibrated and scored. ``robot``: a serial robot instead
+    of the platform, as :class:`TrialSpec`.
     """
 
     scenario: str = "paper"
@@ -425,18 +464,23 @@ class SweepSpec:
     conventions: tuple[Conventions, ...] = field(default_factory=lambda: (get_conventions(),))
     objective: str = DEFAULT_OBJECTIVE
     grid_points: int = 4
+    robot: RobotSpec | None = None
 
     def check(self) -> None:
         """Raise a one-line error for impossible settings."""
-        TrialSpec(self.scenario, self.pool, max(self.ks), self.verification, self.criteria,
+        if not self.ks or min(self.ks) < 1 or max(self.ks) > self.pool:
+            raise ValueError(f"every k must be between 1 and the pool size {self.pool}, got "
+                             f"{list(self.ks)}")
+        TrialSpec(self.scenario, self.pool, min(self.ks), self.verification, self.criteria,
                   ("elimination",), model=self.model, conventions=self.conventions,
-                  objective=self.objective).check()
-        from sim.parameters import get_model
+                  objective=self.objective, robot=self.robot).check()
+        if self.robot is None:
+            from sim.parameters import get_model
 
-        p = get_model(self.model).n_parameters
-        if min(self.ks) * 6 < p:
-            raise ValueError(f"smallest k {min(self.ks)} cannot identify {p} parameters; "
-                             f"start the sweep at k >= {-(-p // 6)}")
+            p = get_model(self.model).n_parameters
+            if min(self.ks) * 6 < p:
+                raise ValueError(f"smallest k {min(self.ks)} cannot identify {p} parameters; "
+                                 f"start the sweep at k >= {-(-p // 6)}")
 
     def run(self, trial: int, seed: int) -> list[dict[str, Any]]:
         """Rows (trial, k, method, criterion, errors) of one sweep trial."""
@@ -445,7 +489,6 @@ class SweepSpec:
         data_seq, order_seq = trial_sequence(seed, trial).spawn(2)
         data_seed = int(data_seq.generate_state(1)[0])
         with threads_limited_to(1):            # one trial per core: no nested threads
-            world = PlatformWorld(self.scenario, self.pool, self.verification, data_seed,
-                                  self.model, self.objective, self.grid_points)
+            world = make_world(self, data_seq)
             return sweep_rows(world, trial, data_seed, order_seq, self.pool, self.ks,
                               self.conventions, self.criteria)
