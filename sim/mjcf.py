@@ -20,9 +20,9 @@ from scipy.spatial.transform import Rotation
 
 from sim.kinematics import FIRST_JOINT_OP, JOINT_RANGES, R_BASE_FRAME0, chain_frames
 from sim.truth import TrueRobot
+from sim.units import M_PER_MM
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
-MM = 1e-3
 
 #: Encoder joints and the passive ones, in qpos order of the generated model.
 ENCODER_JOINT_NAMES = ("J1", "J2", "J4", "J5")
@@ -141,15 +141,16 @@ def platform_xml(truth: TrueRobot | None = None, options: ModelOptions | None = 
 
     def placement(parent: np.ndarray, child: np.ndarray) -> str:
         rel = _relative(parent, child)
-        return f'pos="{_fmt(rel[:3, 3] * MM)}" quat="{_quat(rel[:3, :3])}"'
+        return f'pos="{_fmt(rel[:3, 3] * M_PER_MM)}" quat="{_quat(rel[:3, :3])}"'
 
     def point_in(frame: np.ndarray, point_tracker: np.ndarray) -> np.ndarray:
         return (np.linalg.inv(frame) @ np.append(point_tracker, 1.0))[:3]
 
     def capsule(name: str, start: np.ndarray, end: np.ndarray, mass: float,
                 radius: float = 12.0, rgba: str = "0.55 0.6 0.7 1") -> str:
-        return (f'<geom name="{name}" type="capsule" fromto="{_fmt(start * MM)} '
-                f'{_fmt(end * MM)}" size="{radius * MM:.6g}" mass="{mass}" rgba="{rgba}"/>')
+        return (f'<geom name="{name}" type="capsule" fromto="{_fmt(start * M_PER_MM)} '
+                f'{_fmt(end * M_PER_MM)}" size="{radius * M_PER_MM:.6g}" mass="{mass}" '
+                f'rgba="{rgba}"/>')
 
     ranges = np.degrees(JOINT_RANGES)
     limit = {"J1": ranges[0], "J2": ranges[1], "J4": ranges[2], "J5": ranges[3]}
@@ -179,13 +180,13 @@ def platform_xml(truth: TrueRobot | None = None, options: ModelOptions | None = 
     zero = np.zeros(3)
 
     wires_sites = "\n".join(
-        f'      <site name="anchor{i + 1}" pos="{_fmt(c * MM)}" size="0.012" '
+        f'      <site name="anchor{i + 1}" pos="{_fmt(c * M_PER_MM)}" size="0.012" '
         f'rgba="0.9 0.7 0.1 1"/>' for i, c in enumerate(FRAME_CORNERS))
     platform_sites = "\n".join(
-        f'            <site name="wire_attach{i + 1}" pos="{_fmt(a * MM)}" size="0.006"/>'
+        f'            <site name="wire_attach{i + 1}" pos="{_fmt(a * M_PER_MM)}" size="0.006"/>'
         for i, a in enumerate(PLATFORM_ANCHORS))
     marker_sites = "\n".join(
-        f'            <site name="{name}" pos="{_fmt(m * MM)}" size="0.0055" '
+        f'            <site name="{name}" pos="{_fmt(m * M_PER_MM)}" size="0.0055" '
         f'rgba="0.95 0.95 0.95 1"/>' for name, m in zip(MARKER_SITES, markers, strict=True))
     tendons = "\n".join(
         f'    <spatial name="wire{i + 1}" width="0.0015" rgba="0.2 0.2 0.2 1">'
@@ -225,7 +226,7 @@ def platform_xml(truth: TrueRobot | None = None, options: ModelOptions | None = 
             {hinge("J3", f["axis_J3"])}
             {capsule("coupler_geom", j3b_in_coupler, j4_in_coupler, MASSES["coupler"], 9.0)}
             <!-- J3b: where the second bar meets the coupler (loop closure, see equality) -->
-            <site name="coupler_j3b" pos="{_fmt(j3b_in_coupler * MM)}" size="0.004"/>
+            <site name="coupler_j3b" pos="{_fmt(j3b_in_coupler * M_PER_MM)}" size="0.004"/>
             <body name="link4" {placement(coupler, link4)}>
               {hinge("J4", f["axis_J4"])}
               {capsule("link4_geom", zero, j5_in_link4, MASSES["link4"], 11.0)}
@@ -233,7 +234,7 @@ def platform_xml(truth: TrueRobot | None = None, options: ModelOptions | None = 
                 {hinge("J5", f["axis_J5"])}
                 {capsule("platform_geom", zero, tool_origin, MASSES["platform"], 14.0,
                          "0.8 0.3 0.2 1")}
-                <site name="tool_frame" pos="{_fmt(tool_origin * MM)}" size="0.003"/>
+                <site name="tool_frame" pos="{_fmt(tool_origin * M_PER_MM)}" size="0.003"/>
 {marker_sites}
 {platform_sites}
               </body>
@@ -243,7 +244,7 @@ def platform_xml(truth: TrueRobot | None = None, options: ModelOptions | None = 
         <body name="bar2" {placement(link1, bar2_frame)}>
           <joint name="J2b" type="hinge" axis="0 0 1" damping="{opt.joint_damping}"/>
           {capsule("bar2_geom", zero, np.array([bar2_length, 0.0, 0.0]), MASSES["bar2"], 8.0)}
-          <site name="bar2_tip" pos="{_fmt(np.array([bar2_length, 0.0, 0.0]) * MM)}"
+          <site name="bar2_tip" pos="{_fmt(np.array([bar2_length, 0.0, 0.0]) * M_PER_MM)}"
                 size="0.004"/>
         </body>
       </body>

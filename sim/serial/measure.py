@@ -28,8 +28,7 @@ from sim.serial.robot import SerialRobot
 from sim.serial.spec import REVOLUTE, transform
 from sim.tracker import in_volume, measure
 from sim.truth import TOOL_DEFINITION
-
-MM = 1000.0
+from sim.units import MM_PER_M
 
 
 @dataclass(frozen=True)
@@ -48,15 +47,15 @@ class ErrorBudget:
 
     def std_of(self, is_length: np.ndarray) -> np.ndarray:
         """The joint frames' std for parameters marked as lengths (m) or angles (rad)."""
-        return np.where(is_length, self.length_mm / MM, np.radians(self.angle_deg))
+        return np.where(is_length, self.length_mm / MM_PER_M, np.radians(self.angle_deg))
 
     def sample(self, robot: SerialRobot, rng: np.random.Generator) -> np.ndarray:
         """True frame errors ``(6 (J + 1),)`` (m, rad) for the measured chain ``robot``."""
         n = robot.n_errors
-        length = np.full(n, self.length_mm / MM)
+        length = np.full(n, self.length_mm / MM_PER_M)
         angle = np.full(n, np.radians(self.angle_deg))
         for first in (0, n - 6):                   # tracker placement, marker body
-            length[first:first + 6] = self.placement_length_mm / MM
+            length[first:first + 6] = self.placement_length_mm / MM_PER_M
             angle[first:first + 6] = np.radians(self.placement_angle_deg)
         return rng.standard_normal(n) * np.where(robot.is_length, length, angle)
 
@@ -188,7 +187,7 @@ def measure_serial(seen: SerialRobot, truth: np.ndarray, q: np.ndarray, scenario
     """
     poses = seen.forward(q, truth)
     poses_mm = poses.copy()
-    poses_mm[:, :3, 3] *= MM
+    poses_mm[:, :3, 3] *= MM_PER_M
     if measure_kind == "pose":
         markers = (np.einsum("nij,mj->nmi", poses_mm[:, :3, :3], TOOL_DEFINITION)
                    + poses_mm[:, None, :3, 3])
@@ -207,7 +206,7 @@ def measure_serial(seen: SerialRobot, truth: np.ndarray, q: np.ndarray, scenario
         measured = np.broadcast_to(np.eye(4), poses.shape).copy()
         measured[:, :3, 3] = point + noise_scale * noise
     measured = measured.copy()
-    measured[:, :3, 3] /= MM
+    measured[:, :3, 3] /= MM_PER_M
     revolute = np.array([j.kind == REVOLUTE for j in seen.chain.joints])
     readings = q.copy()
     readings[:, revolute] = scenario.encoder.read(q[:, revolute], np.zeros(revolute.sum()),

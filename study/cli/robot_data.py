@@ -9,10 +9,9 @@ from typing import Any
 
 import numpy as np
 
+from sim.units import MM_PER_M
 from study.cli.common import UsageError
 from study.cli.robot_args import robot_from_args
-
-MM = 1000.0
 
 
 def simulate_serial(args: argparse.Namespace) -> int:
@@ -123,7 +122,7 @@ def calibrate_serial_dataset(args: argparse.Namespace) -> int:
     print(f"{report['robot']}: {report['n_poses']} poses, {model.rank} base parameters, "
           f"{'converged' if fit.converged else 'NOT converged'}")
     for p in report["parameters"]:
-        scale, unit = (MM, "mm") if p["unit"] == "m" else (np.degrees(1.0), "deg")
+        scale, unit = (MM_PER_M, "mm") if p["unit"] == "m" else (np.degrees(1.0), "deg")
         print(f"  {p['name']:28s} {p['value'] * scale:+10.4f} +- {p['std'] * scale:.4f} {unit}")
     for key in ("final_translation_mm", "verification_translation_mm", "true_translation_mm",
                 "true_rotation_deg", "recovery_mean_z2"):

@@ -23,11 +23,11 @@ import numpy as np
 
 from sim.errors import RankDeficientError
 from sim.serial.measure import ErrorBudget
+from sim.units import MM_PER_M
 from study.calibration.serial_fit import SERIAL_ACCURACY_POSES
 from study.identification.conventions import Conventions
 from study.identification.serial_model import measured_setup
 
-MM = 1000.0
 #: What a study of a serial robot uses where the user does not say (the platform's are
 #: :class:`~study.experiments.trials.TrialSpec`'s defaults).
 ROBOT_DEFAULTS: dict[str, Any] = {"scenario": "clean", "pool": 100, "k": 20,
@@ -160,7 +160,7 @@ class SerialWorld:
             "final_rotation_deg": f_r, "verification_translation_mm": v_t,
             "verification_rotation_deg": v_r, "true_translation_mm": t_t,
             "true_rotation_deg": t_r,
-            "recovery_lengths_mm": float(np.sqrt(np.mean(recovery[self.length] ** 2))) * MM,
+            "recovery_lengths_mm": float(np.sqrt(np.mean(recovery[self.length] ** 2))) * MM_PER_M,
             "recovery_angles_deg": float(np.degrees(np.sqrt(np.mean(recovery[angles] ** 2))))
             if angles.any() else float("nan")}
         return self._cache[key]
