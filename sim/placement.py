@@ -28,12 +28,12 @@ from sim.kinematics import R_BASE_FRAME0, check_joint_angles
 from sim.mjcf import (
     ENCODER_JOINT_NAMES,
     MARKER_SITES,
-    MM,
     ModelOptions,
     body_frames,
     build_model,
 )
 from sim.truth import TrueRobot
+from sim.units import M_PER_MM
 
 log = logging.getLogger(__name__)
 
@@ -126,7 +126,7 @@ class Mechanism:
     def to_tracker(self, points_world_m: np.ndarray) -> np.ndarray:
         """World points (m, ``(..., 3)``) -> tracker frame (mm)."""
         R, t = self.world_in_tracker[:3, :3], self.world_in_tracker[:3, 3]
-        return points_world_m / MM @ R.T + t
+        return points_world_m / M_PER_MM @ R.T + t
 
     def _solve_loop(self, theta: np.ndarray) -> tuple[float, int]:
         m, d = self.model, self.data
@@ -138,7 +138,7 @@ class Mechanism:
         for it in range(MAX_ITERATIONS):
             mujoco.mj_kinematics(m, d)
             r = d.site_xpos[self.tip] - d.site_xpos[self.j3b]
-            residual = float(np.linalg.norm(r)) / MM
+            residual = float(np.linalg.norm(r)) / M_PER_MM
             if residual < LOOP_TOLERANCE_MM:
                 return residual, it
             mujoco.mj_comPos(m, d)
@@ -266,7 +266,7 @@ class Mechanism:
                 mujoco.mj_kinematics(m, d)
                 qpos[i] = d.qpos[self.qorder]
                 residuals[i] = float(np.linalg.norm(
-                    d.site_xpos[self.tip] - d.site_xpos[self.j3b])) / MM
+                    d.site_xpos[self.tip] - d.site_xpos[self.j3b])) / M_PER_MM
                 if np.max(np.abs(d.qvel)) > velocity_tolerance:
                     reasons[i] = "did not settle"
                 elif residuals[i] > 1e-3:
