@@ -419,14 +419,33 @@ def test_simulate_and_calibrate_a_serial_data_set(arm_files, tmp_path, capsys):
     capsys.readouterr()
     assert main(["calibrate", str(out), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
-    assert report["converged"] and report["rank"] == 20 and report["n_poses"] == 25
-    assert 0 < report["true_translation_mm"] < 1 and report["verification_translation_mm"] > 0
-    assert report["objective"] == "weighted"
+    assert report["converged"] and report["n_parameters"] == 20 and report["n_poses"] == 25
+    assert 0 < report["true_accuracy"]["translation_mm"] < 1
+    assert report["rms"]["verification"]["translation_mm"] > 0
+    assert report["objective"] == "weighted" and report["stop_reason"] != "MAX_EVALUATIONS"
+    # the platform's report schema: the same keys, one formatter
+    platform = tmp_path / "platform"
+    assert main(["simulate", "--poses", "12", "--verification", "5", "--out",
+                 str(platform)]) == 0
+    capsys.readouterr()
+    assert main(["calibrate", str(platform), "--json"]) == 0
+    platform_report = json.loads(capsys.readouterr().out)
+    assert set(report) == set(platform_report) | {"measure"}
+    assert set(report["parameters"][0]) == set(platform_report["parameters"][0])
+    truth = json.loads((out / "truth.json").read_text())
+    z = [(p["identified"] - p["true"]) / p["std"] for p in report["parameters"]]
+    assert report["recovery_mean_z2"] == pytest.approx(np.mean(np.square(z)), rel=1e-12)
+    assert report["parameters"][0]["true"] == pytest.approx(
+        truth["base_values"][0] * (1000.0 if report["parameters"][0]["unit"] == "mm"
+                                   else np.degrees(1.0)), rel=1e-12)
+    assert main(["calibrate", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "ill-conditioned" not in text and "true accuracy over 256 random joint values" in text
     assert main(["calibrate", str(out), "--json", "--objective", "unweighted"]) == 0
     plain = json.loads(capsys.readouterr().out)
     assert plain["objective"] == "unweighted" and plain["converged"]
-    assert 0 < plain["true_translation_mm"] < 1
-    assert plain["parameters"][0]["value"] != report["parameters"][0]["value"]
+    assert 0 < plain["true_accuracy"]["translation_mm"] < 1
+    assert plain["parameters"][0]["identified"] != report["parameters"][0]["identified"]
     assert main(["calibrate", str(out), "--model", "full"]) == 2
     err = capsys.readouterr().err
     assert "names a model of the platform" in err and "drop --model" in err
@@ -439,7 +458,8 @@ def test_simulate_and_calibrate_a_serial_data_set(arm_files, tmp_path, capsys):
     for objective in ("weighted", "unweighted"):
         assert main(["calibrate", str(exact), "--json", "--objective", objective]) == 0
         exact_report = json.loads(capsys.readouterr().out)
-        assert exact_report["true_translation_mm"] < 1e-6   # noise-free: the truth, exactly
+        # noise-free: the truth, exactly
+        assert exact_report["true_accuracy"]["translation_mm"] < 1e-6
     text = (out / "poses.csv").read_text().splitlines()
     (out / "poses.csv").write_text("\n".join([text[0], text[1].replace(text[1].split(",")[2],
                                                                       "abc"), *text[2:]]))
@@ -466,8 +486,8 @@ def test_calibrate_a_serial_data_set_on_pose_ids(arm_files, tmp_path, capsys):
     assert main(["calibrate", str(out), "--json"]) == 0
     first = json.loads(capsys.readouterr().out)
     assert by_id["n_poses"] == first["n_poses"] == 25
-    assert [p["value"] for p in by_id["parameters"]] == [p["value"]
-                                                         for p in first["parameters"]]
+    assert [p["identified"] for p in by_id["parameters"]] == [
+        p["identified"] for p in first["parameters"]]
     assert main(["calibrate", str(out), "--poses", "0,99"]) == 2
     assert "pose id(s) [99] not in" in capsys.readouterr().err
 

@@ -115,6 +115,13 @@ class SerialCalibration:
     objective : {"weighted", "unweighted"}
     condition_number : float
         Of the weighted Jacobian with unit-norm columns, at the start.
+    message : str
+        The solver's message.
+    iterations : int
+        Jacobian evaluations of the final solve.
+    noise : ndarray, shape (rows,)
+        Noise std of each residual row estimated at the solution (m, rad); NaN inside
+        :func:`~study.calibration.uncertainty.accuracy_only`.
     """
 
     errors: np.ndarray
@@ -129,6 +136,9 @@ class SerialCalibration:
     reason: StopReason
     objective: str
     condition_number: float
+    message: str
+    iterations: int
+    noise: np.ndarray
 
     def interval(self, level: float = 0.95) -> np.ndarray:
         """Two-sided t-based confidence intervals of the base parameters, ``(rank, 2)``.
@@ -256,13 +266,18 @@ def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
     errors[model.kept] = result.x
     if uncertainty_wanted():
         cov, std, dof = parameter_uncertainty(result.jac, result.fun, groups)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            noise = np.sqrt(component_noise(result.jac, result.fun, groups)[0])[
+                list(groups)] / weights
     else:                                       # accuracy_only(): not needed
         cov = np.full((model.rank, model.rank), np.nan)
         std, dof = np.full(model.rank, np.nan), np.full(model.rank, np.nan)
+        noise = np.full(rows, np.nan)
     reason = StopReason(int(result.status))
     if not reason.converged:
         log.warning("calibration did not converge: %s (%s)", reason.name, result.message)
     return SerialCalibration(errors, result.x.copy(), std,
                              float(np.sqrt(np.mean(result.fun**2))), reason.converged,
                              nfev, 1.0 / weights if objective == "weighted" else sigma_rows,
-                             dof, cov, reason, objective, condition)
+                             dof, cov, reason, objective, condition, str(result.message),
+                             int(result.njev or 0), noise)

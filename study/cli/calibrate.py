@@ -36,15 +36,13 @@ def add_parser(sub: Subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Calibrate on a data set; verify and compare with the truth when available."""
-    from sim.serial.dataset import is_serial_dataset
-    from study.cli.robot_data import calibrate_serial_dataset
+    from study.cli.robot_data import refuse_platform_model
     from study.identification.dataset_blocks import parse_ids
     from study.reporting.calibration_report import calibration_report, format_report
 
-    if is_serial_dataset(args.dataset):          # a serial robot's data set (robot.json)
-        return calibrate_serial_dataset(args)
+    refuse_platform_model(args)                   # a serial data set: one line, exit 2
     ids = parse_ids(args.poses) if args.poses else None
-    report = calibration_report(args.dataset, ids, args.model or DEFAULT_MODEL, args.objective)
+    report = calibration_report(args.dataset, ids, args.model, args.objective)
     if args.json:
         print(json.dumps(report, indent=2))
     else:

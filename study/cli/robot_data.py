@@ -1,15 +1,12 @@
-"""``simulate --robot`` and ``calibrate`` of a serial robot's data set (``robot.json``)."""
+"""``simulate --robot``: a serial robot's data set (``robot.json``); ``--model`` refused."""
 
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from sim.units import MM_PER_M
 from study.cli.common import UsageError
 from study.cli.robot_args import robot_from_args
 
@@ -70,62 +67,3 @@ def refuse_platform_model(args: argparse.Namespace) -> None:
         raise UsageError(f"--model {args.model} names a model of the platform; {args.dataset} "
                          "is a serial robot's data set, calibrated on its base set: drop "
                          "--model")
-
-
-def calibrate_serial_dataset(args: argparse.Namespace) -> int:
-    """Calibrate the base parameters on a serial data set; verify; compare with the truth."""
-    from sim.serial.dataset import pose_arrays
-    from sim.transforms import pose_error
-    from study.calibration.serial_fit import SerialAccuracy, calibrate_serial, pose_rms
-    from study.identification.dataset_blocks import (
-        open_serial_dataset,
-        parse_ids,
-        select_rows,
-    )
-
-    refuse_platform_model(args)
-    data, seen, model = open_serial_dataset(args.dataset)
-    table = data.poses
-    if args.poses:
-        table = select_rows(table, parse_ids(args.poses), str(Path(args.dataset) / "poses.csv"))
-    q, measured = pose_arrays(seen, table)
-    fit = calibrate_serial(model, q, measured, objective=args.objective)
-    rows = 6 if data.settings.measure == "pose" else 3
-    report: dict[str, Any] = {
-        "robot": seen.chain.name, "measure": data.settings.measure,
-        "objective": args.objective, "n_poses": int(q.shape[0]),
-        "rank": model.rank, "converged": fit.converged,
-        "parameters": [{"name": n, "value": float(v), "std": float(s),
-                        "unit": "m" if length else "rad"}
-                       for n, v, s, length in zip(model.names, fit.x, fit.std,
-                                                  seen.is_length[model.kept], strict=True)],
-        "final_translation_mm": pose_rms(pose_error(seen.forward(q, fit.errors),
-                                                   measured)[:, :3])[0]}
-    if data.verification is not None and len(data.verification):
-        q_ver, m_ver = pose_arrays(seen, data.verification)
-        report["verification_translation_mm"] = pose_rms(pose_error(
-            seen.forward(q_ver, fit.errors), m_ver)[:, :3])[0]
-    if data.truth is not None:
-        truth = data.truth
-        if truth.base_parameters != model.names:
-            raise UsageError(f"{Path(args.dataset) / 'truth.json'}: its base parameters are "
-                             "not the robot's base set; the truth belongs to another model")
-        accuracy = SerialAccuracy(seen, truth.errors, np.random.default_rng(0))
-        report["true_translation_mm"], true_deg = accuracy.of(fit.errors)
-        if rows == 6:
-            report["true_rotation_deg"] = true_deg
-        z = (fit.x - truth.base_values) / fit.std
-        report["recovery_mean_z2"] = float(np.mean(z**2))
-    if args.json:
-        print(json.dumps(report, indent=2))
-        return 0
-    print(f"{report['robot']}: {report['n_poses']} poses, {model.rank} base parameters, "
-          f"{'converged' if fit.converged else 'NOT converged'}")
-    for p in report["parameters"]:
-        scale, unit = (MM_PER_M, "mm") if p["unit"] == "m" else (np.degrees(1.0), "deg")
-        print(f"  {p['name']:28s} {p['value'] * scale:+10.4f} +- {p['std'] * scale:.4f} {unit}")
-    for key in ("final_translation_mm", "verification_translation_mm", "true_translation_mm",
-                "true_rotation_deg", "recovery_mean_z2"):
-        if key in report:
-            print(f"  {key}: {report[key]:.4g}")
-    return 0

@@ -1,7 +1,8 @@
-"""The ``calibrate`` command's report.
+"""The ``calibrate`` command's report, one schema for every robot.
 
 One calibration with verification and, when the truth is known, parameter recovery and true
-accuracy.
+accuracy: of the platform (its calibration model) or of a serial robot's data set
+(``robot.json``; its base set). Lengths in mm, angles in deg.
 """
 
 from __future__ import annotations
@@ -21,8 +22,36 @@ from study.identification.dataset_blocks import select_rows
 
 
 def calibration_report(directory: Path | str, ids: list[int] | None = None,
-                       model: str = "paper18", objective: str = "weighted") -> dict[str, Any]:
-    """Calibrate on a data set folder and collect everything the CLI shows (JSON-ready)."""
+                       model: str | None = None, objective: str = "weighted") -> dict[str, Any]:
+    """Calibrate on any data set folder and collect everything the CLI shows (JSON-ready).
+
+    Parameters
+    ----------
+    directory : path
+        A platform data set, or a serial robot's (``robot.json``).
+    ids : list of int, optional
+        Pose ids of ``poses.csv`` to calibrate on (default: all).
+    model : str, optional
+        The platform's calibration model (default ``paper18``); a serial robot is
+        calibrated on its base set, and naming a model for it is an error.
+    objective : {"weighted", "unweighted"}
+        The calibration objective.
+
+    Raises
+    ------
+    ValueError
+        ``model`` given for a serial data set; bad ids.
+    DataSetError
+        A malformed file.
+    """
+    from sim.serial.dataset import is_serial_dataset
+
+    if is_serial_dataset(directory):
+        if model is not None:
+            raise ValueError(f"model {model!r} is a model of the platform; {directory} is a "
+                             "serial robot's data set, calibrated on its base set")
+        return serial_calibration_report(directory, ids, objective)
+    model = model or "paper18"
     t0 = time.perf_counter()
     data = load_dataset(directory)
     pool = data.poses if ids is None else select_rows(data.poses, ids,
@@ -30,10 +59,10 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
     truth = data.truth
     verification = (None if data.verification is None else
                     (encoder_angles(data.verification), measured_poses(data.verification)))
+    grid = grid_for_record(truth) if truth is not None else None
     outcome = calibration_outcome(
         encoder_angles(pool), measured_poses(pool), model, objective, verification,
-        truth_from_record(truth) if truth is not None else None,
-        grid_for_record(truth) if truth is not None else None)
+        truth_from_record(truth) if truth is not None else None, grid)
     result, recovery = outcome.result, outcome.recovery
     rms = {"initial": result.initial.to_dict(), "final": result.final.to_dict()}
     if outcome.verification is not None:
@@ -53,7 +82,8 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
                         "z": float(recovery["z"][i])})
         parameters.append(row)
     out: dict[str, Any] = {
-        "dataset": str(directory), "model": result.model.name, "n_poses": len(pool),
+        "dataset": str(directory), "robot": "platform", "model": result.model.name,
+        "n_parameters": result.model.n_parameters, "n_poses": len(pool),
         "objective": result.objective,
         "converged": result.converged, "stop_reason": result.reason.name,
         "message": result.message, "iterations": result.iterations,
@@ -68,9 +98,96 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
     out["lack_of_fit"] = _lack_of_fit(result, pool, model)
     if truth is not None:
         out["true_accuracy"] = outcome.accuracy().to_dict()
+        assert grid is not None
+        out["accuracy_over"] = (f"the workspace grid ({grid.readings.shape[0]} poses over "
+                                "the joint ranges)")
+        out["recovery_mean_z2"] = float(np.mean(recovery["z"] ** 2)) if recovery else None
         out["model_error"] = outcome.model_error.to_dict() if outcome.model_error else None
         out["recovery_reference"] = "projected"
         out["scenario"] = truth.scenario
+    out["seconds"] = time.perf_counter() - t0
+    return out
+
+
+def serial_calibration_report(directory: Path | str, ids: list[int] | None = None,
+                              objective: str = "weighted") -> dict[str, Any]:
+    """:func:`calibration_report` of a serial robot's data set (the same keys).
+
+    The columns are the base set's; ``nominal`` is 0 (they are errors of the nominal
+    chain); ``true`` is the truth's base values (exact: the base set reproduces the true
+    robot, so there is no model error); true accuracy over
+    :data:`~study.calibration.serial_fit.SERIAL_ACCURACY_POSES` random joint values inside
+    the limits (seed 0). Rotations are None for position measurements.
+    """
+    from sim.serial.dataset import pose_arrays
+    from sim.transforms import pose_error
+    from sim.units import MM_PER_M
+    from study.calibration.fit import ILL_CONDITIONED
+    from study.calibration.serial_fit import (
+        SERIAL_ACCURACY_POSES,
+        SerialAccuracy,
+        calibrate_serial,
+        pose_rms,
+    )
+    from study.identification.dataset_blocks import open_serial_dataset
+
+    t0 = time.perf_counter()
+    data, seen, model = open_serial_dataset(directory)
+    table = data.poses if ids is None else select_rows(data.poses, ids,
+                                                       f"{directory}/poses.csv")
+    q, measured = pose_arrays(seen, table)
+    fit = calibrate_serial(model, q, measured, objective=objective)
+    rows = 6 if model.measure == "pose" else 3
+
+    def rms(q_: np.ndarray, measured_: np.ndarray, errors: np.ndarray) -> dict[str, Any]:
+        t, r = pose_rms(pose_error(seen.forward(q_, errors), measured_)[:, :rows])
+        return {"translation_mm": t, "rotation_deg": r if rows == 6 else None}
+
+    def shown(sigma: np.ndarray) -> dict[str, list[float]]:
+        return {"translation_mm": (sigma[:3] * MM_PER_M).tolist(),
+                "rotation_deg": np.degrees(sigma[3:]).tolist()}
+
+    errors0 = np.zeros(seen.n_errors)
+    report_rms = {"initial": rms(q, measured, errors0), "final": rms(q, measured, fit.errors)}
+    if data.verification is not None and len(data.verification):
+        report_rms["verification"] = rms(*pose_arrays(seen, data.verification), fit.errors)
+    truth = data.truth
+    if truth is not None and truth.base_parameters != model.names:
+        raise ValueError(f"{directory}/truth.json: its base parameters are not the robot's "
+                         "base set; the truth belongs to another model")
+    interval = fit.interval(0.95)
+    parameters = []
+    for i, (name, length) in enumerate(zip(model.names, seen.is_length[model.kept],
+                                           strict=True)):
+        f, unit = (MM_PER_M, "mm") if length else (float(np.degrees(1.0)), "deg")
+        row = {"name": name, "unit": unit, "nominal": 0.0, "identified": float(fit.x[i] * f),
+               "std": float(fit.std[i] * f), "ci95_low": float(interval[i, 0] * f),
+               "ci95_high": float(interval[i, 1] * f), "dof": float(fit.dof[i])}
+        if truth is not None:
+            true = truth.base_values[i]
+            row.update({"true": float(true * f), "error": float((fit.x[i] - true) * f),
+                        "z": float((fit.x[i] - true) / fit.std[i])})
+        parameters.append(row)
+    out: dict[str, Any] = {
+        "dataset": str(directory), "robot": seen.chain.name, "measure": model.measure,
+        "model": f"{seen.chain.name} base set", "n_parameters": model.rank,
+        "n_poses": int(q.shape[0]), "objective": fit.objective, "converged": fit.converged,
+        "stop_reason": fit.reason.name, "message": fit.message,
+        "iterations": fit.iterations, "condition_number": fit.condition_number,
+        "ill_conditioned": fit.condition_number > ILL_CONDITIONED,
+        "row_sigma": shown(fit.sigma), "noise_estimate": shown(fit.noise),
+        "rms": report_rms, "parameters": parameters,
+        "lack_of_fit": None}                  # no tracker fit errors in a serial data set
+    if truth is not None:
+        t, r = SerialAccuracy(seen, truth.errors, np.random.default_rng(0)).of(fit.errors)
+        out["true_accuracy"] = {"translation_mm": t, "rotation_deg": r if rows == 6 else None}
+        out["accuracy_over"] = (f"{SERIAL_ACCURACY_POSES} random joint values inside the "
+                                "limits")
+        out["model_error"] = None
+        out["recovery_reference"] = "exact"
+        z = (fit.x - truth.base_values) / fit.std
+        out["recovery_mean_z2"] = float(np.mean(z**2))
+        out["scenario"] = data.settings.extra.get("scenario")
     out["seconds"] = time.perf_counter() - t0
     return out
 
@@ -92,7 +209,8 @@ def _lack_of_fit(result: Any, pool: pd.DataFrame, model: str) -> dict[str, Any] 
 
 def format_report(report: dict[str, Any]) -> str:
     """Readable text of :func:`calibration_report`."""
-    lines = [f"calibration of {report['dataset']}: model {report['model']}, "
+    lines = [f"calibration of {report['dataset']}: model {report['model']} "
+             f"({report['n_parameters']} parameters), "
              f"{report['n_poses']} poses, objective {report['objective']}; converged: "
              f"{report['converged']} "
              f"({report['stop_reason']}, {report['iterations']} iterations)"]
@@ -122,8 +240,10 @@ def format_report(report: dict[str, Any]) -> str:
                      "independent noise and cover the noise part only")
     if "true_accuracy" in report:
         acc = report["true_accuracy"]
-        lines.append(f"true accuracy over the workspace grid: {acc['translation_mm']:.4f} mm, "
-                     f"{acc['rotation_deg']:.4f} deg")
+        rotation = ("" if acc["rotation_deg"] is None
+                    else f", {acc['rotation_deg']:.4f} deg")
+        lines.append(f"true accuracy over {report['accuracy_over']}: "
+                     f"{acc['translation_mm']:.4f} mm{rotation}")
         if report.get("model_error"):
             me = report["model_error"]
             lines.append(f"model error (the model's best fit to the true robot, over the "
