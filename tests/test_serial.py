@@ -701,3 +701,29 @@ def test_one_trial_spec_for_both_robots_with_rules_and_exhaustive(arm_files):
     assert {(r["method"], r["k"]) for r in rows} == {("random selection", 4),
                                                      ("random selection", 8),
                                                      ("elimination", 4), ("elimination", 8)}
+
+
+def test_lack_of_fit_on_a_serial_data_set(arm_files, tmp_path, capsys):
+    """The platform's lack-of-fit test reaches serial pose data: it passes on the model's
+    own data and fails when the tracker's fit errors claim a tenth of the real noise."""
+    out = tmp_path / "ds"
+    assert main(["simulate", "--robot", str(arm_files / "arm.urdf"), "--base", "base",
+                 "--tool", "tcp", "--poses", "40", "--seed", "3", "--out", str(out)]) == 0
+    frame = pd.read_csv(out / "poses.csv")
+    assert "error_mm" in frame and (frame["error_mm"] > 0).all()
+    capsys.readouterr()
+    assert main(["calibrate", str(out), "--json"]) == 0
+    honest = json.loads(capsys.readouterr().out)["lack_of_fit"]
+    assert honest is not None and honest["p_value"] > 1e-3 and 0.5 < honest["statistic"] < 2
+    frame.assign(error_mm=frame["error_mm"] / 10).to_csv(out / "poses.csv", index=False)
+    assert main(["calibrate", str(out), "--json", "--objective", "unweighted"]) == 0
+    claimed = json.loads(capsys.readouterr().out)["lack_of_fit"]
+    assert not claimed["adequate"] and claimed["statistic"] > 50       # about 100
+    position = tmp_path / "position"
+    assert main(["simulate", "--robot", str(arm_files / "arm.urdf"), "--base", "base",
+                 "--tool", "tcp", "--poses", "30", "--measure", "position",
+                 "--out", str(position)]) == 0
+    assert "error_mm" not in pd.read_csv(position / "poses.csv")
+    capsys.readouterr()
+    assert main(["calibrate", str(position), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["lack_of_fit"] is None

@@ -3,7 +3,8 @@
 One row per pose: ``id``, one reading per joint (``<joint>_deg`` for revolute joints,
 ``<joint>_mm`` for prismatic ones), the tracker's ``tx_mm ty_mm tz_mm`` and unit quaternion
 ``q0 qx qy qz`` (scalar first; identity for position measurements) in the tracker frame,
-optionally the tracker's fit error ``error_mm``. The tables are validated by the platform's
+and (pose measurements) the tracker's fit error ``error_mm``, which the lack-of-fit test
+reads. The tables are validated by the platform's
 validator (:func:`sim.dataset.validate_poses`, the same messages and row numbers) with the
 robot's reading columns. ``robot.json`` names the robot file, frames, tool offset and
 measurement kind; ``truth.json`` (simulated only) holds the true frame errors (m, rad) and
@@ -35,8 +36,13 @@ def reading_columns(robot: SerialRobot) -> list[str]:
     return [f"{j.name}_{'deg' if j.kind == REVOLUTE else 'mm'}" for j in robot.chain.joints]
 
 
-def poses_frame(robot: SerialRobot, readings: np.ndarray, measured: np.ndarray) -> pd.DataFrame:
-    """The table of readings ``(n, J)`` (rad, m) and tracker poses ``(n, 4, 4)`` (m)."""
+def poses_frame(robot: SerialRobot, readings: np.ndarray, measured: np.ndarray,
+                fit_error_mm: np.ndarray | None = None) -> pd.DataFrame:
+    """The table of readings ``(n, J)`` (rad, m) and tracker poses ``(n, 4, 4)`` (m).
+
+    ``fit_error_mm`` ``(n,)``: the tracker's fit errors, written as ``error_mm`` when they
+    are numbers (pose measurements).
+    """
     revolute = np.array([j.kind == REVOLUTE for j in robot.chain.joints])
     shown = np.where(revolute, np.degrees(readings), readings * 1000.0)
     frame = pd.DataFrame(shown, columns=reading_columns(robot))
@@ -46,6 +52,8 @@ def poses_frame(robot: SerialRobot, readings: np.ndarray, measured: np.ndarray) 
     quat = matrix_to_quaternion(measured[:, :3, :3])
     for i, name in enumerate(("q0", "qx", "qy", "qz")):
         frame[name] = quat[:, i]
+    if fit_error_mm is not None and np.all(np.isfinite(fit_error_mm)):
+        frame["error_mm"] = fit_error_mm
     return frame
 
 
@@ -255,15 +263,17 @@ def load_serial_dataset(folder: Path | str, robot: SerialRobot) -> SerialDataSet
 
 
 def write_serial_dataset(folder: Path, robot: SerialRobot, settings: dict[str, Any],
-                         pool: tuple[np.ndarray, np.ndarray],
-                         verification: tuple[np.ndarray, np.ndarray],
+                         pool: tuple[np.ndarray, ...], verification: tuple[np.ndarray, ...],
                          truth: SerialTruth | None = None) -> list[Path]:
-    """Write the tables, ``robot.json`` and (simulated) ``truth.json``; return the paths."""
+    """Write the tables, ``robot.json`` and (simulated) ``truth.json``; return the paths.
+
+    ``pool`` and ``verification`` are ``(readings, measured)`` or ``(readings, measured,
+    fit_error_mm)`` (see :func:`poses_frame`).
+    """
     written = []
-    for name, (readings, measured) in (("poses.csv", pool), ("verification.csv",
-                                                            verification)):
+    for name, table in (("poses.csv", pool), ("verification.csv", verification)):
         path = folder / name
-        poses_frame(robot, readings, measured).to_csv(path, index=False, float_format="%.10g")
+        poses_frame(robot, *table).to_csv(path, index=False, float_format="%.10g")
         written.append(path)
     for name, content in (("robot.json", settings),
                           ("truth.json", truth.to_dict() if truth is not None else None)):

@@ -156,11 +156,20 @@ class SerialMeasurements:
     measured : ndarray, shape (n, 4, 4)
         Tracker poses in the tracker frame (m); position measurements fill the translation
         and leave an identity rotation.
+    fit_error_mm : ndarray, shape (n,)
+        The tracker's fit error of each pose (RMS marker residual of its rigid fit, mm), as
+        the platform's; NaN for position measurements (one reflector, nothing to fit).
     """
 
     q: np.ndarray
     readings: np.ndarray
     measured: np.ndarray
+    fit_error_mm: np.ndarray
+
+    def subset(self, keep: np.ndarray) -> SerialMeasurements:
+        """The measurements at ``keep`` (a mask or indices)."""
+        return SerialMeasurements(self.q[keep], self.readings[keep], self.measured[keep],
+                                  self.fit_error_mm[keep])
 
 
 def measure_serial(seen: SerialRobot, truth: np.ndarray, q: np.ndarray, scenario: Scenario,
@@ -194,6 +203,7 @@ def measure_serial(seen: SerialRobot, truth: np.ndarray, q: np.ndarray, scenario
         tracked = measure(markers, poses_mm, rng, scenario.tracker, noise_scale)
         keep = tracked.passes_filter(scenario.tracker.cutoff_mm)
         measured = tracked.poses
+        fit_error = tracked.fit_error
     else:
         point = poses_mm[:, :3, 3]
         model = scenario.tracker
@@ -203,6 +213,7 @@ def measure_serial(seen: SerialRobot, truth: np.ndarray, q: np.ndarray, scenario
         noise = rng.standard_normal((q.shape[0], 3)) * sigma * (distance / model.reference_mm
                                                                )[:, None]
         keep = in_volume(point, model)
+        fit_error = np.full(q.shape[0], np.nan)
         measured = np.broadcast_to(np.eye(4), poses.shape).copy()
         measured[:, :3, 3] = point + noise_scale * noise
     measured = measured.copy()
@@ -211,7 +222,7 @@ def measure_serial(seen: SerialRobot, truth: np.ndarray, q: np.ndarray, scenario
     readings = q.copy()
     readings[:, revolute] = scenario.encoder.read(q[:, revolute], np.zeros(revolute.sum()),
                                                   rng, noise_scale)
-    return SerialMeasurements(q[keep], readings[keep], measured[keep])
+    return SerialMeasurements(q[keep], readings[keep], measured[keep], fit_error[keep])
 
 
 def collect_serial(seen: SerialRobot, truth: np.ndarray, count: int, scenario: Scenario,
@@ -236,13 +247,14 @@ def collect_serial(seen: SerialRobot, truth: np.ndarray, count: int, scenario: S
                               measure_kind, rng, noise_scale)
         if collision is not None and part.q.shape[0]:
             free = ~collision.colliding(part.q)
-            part = SerialMeasurements(part.q[free], part.readings[free], part.measured[free])
+            part = part.subset(free)
         parts.append(part)
         got += part.q.shape[0]
         drawn += batch
         if got >= count:
             return SerialMeasurements(*(np.concatenate([getattr(p, f) for p in parts])[:count]
-                                        for f in ("q", "readings", "measured")))
+                                        for f in ("q", "readings", "measured",
+                                                  "fit_error_mm")))
     raise RuntimeError(f"only {got} of {drawn} random poses were free of self-collision and "
                        f"visible to the tracker (needed {count}); the workspace may not face "
                        "it")

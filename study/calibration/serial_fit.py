@@ -122,6 +122,11 @@ class SerialCalibration:
     noise : ndarray, shape (rows,)
         Noise std of each residual row estimated at the solution (m, rad); NaN inside
         :func:`~study.calibration.uncertainty.accuracy_only`.
+    residuals : ndarray, shape (n, rows)
+        ``model - measured`` at the solution (m, rad).
+    jacobian : ndarray, shape (n rows, rank)
+        The Jacobian of the weighted residuals at the solution (rows divided by
+        :attr:`sigma`).
     """
 
     errors: np.ndarray
@@ -139,6 +144,8 @@ class SerialCalibration:
     message: str
     iterations: int
     noise: np.ndarray
+    residuals: np.ndarray
+    jacobian: np.ndarray
 
     def interval(self, level: float = 0.95) -> np.ndarray:
         """Two-sided t-based confidence intervals of the base parameters, ``(rank, 2)``.
@@ -280,4 +287,5 @@ def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
                              float(np.sqrt(np.mean(result.fun**2))), reason.converged,
                              nfev, 1.0 / weights if objective == "weighted" else sigma_rows,
                              dof, cov, reason, objective, condition, str(result.message),
-                             int(result.njev or 0), noise)
+                             int(result.njev or 0), noise,
+                             result.fun.reshape(-1, rows) / weights, result.jac)

@@ -45,11 +45,12 @@ def simulate_serial(args: argparse.Namespace) -> int:
     truth_doc = SerialTruth(seen.error_names, truth, model.names, true_base,
                             vars(ErrorBudget()))
     inputs = {k: v for k, v in settings.items() if k != "units"}
-    empty = (np.zeros((0, seen.chain.n_joints)), np.zeros((0, 4, 4)))
+    empty = (np.zeros((0, seen.chain.n_joints)), np.zeros((0, 4, 4)), np.zeros(0))
     with output_folder(args.out, "simulate", inputs, args.force) as staging:
         written = write_serial_dataset(staging, seen, settings,
-                                       (pool.readings, pool.measured),
-                                       (ver.readings, ver.measured) if ver else empty,
+                                       (pool.readings, pool.measured, pool.fit_error_mm),
+                                       (ver.readings, ver.measured, ver.fit_error_mm)
+                                       if ver else empty,
                                        truth_doc)
     print(f"{seen.chain.name} ({args.measure} measurements, {scenario.name} scenario, seed "
           f"{args.seed}): {pool.q.shape[0]} calibration + {args.verification} verification "

@@ -177,7 +177,7 @@ def serial_calibration_report(directory: Path | str, ids: list[int] | None = Non
         "ill_conditioned": fit.condition_number > ILL_CONDITIONED,
         "row_sigma": shown(fit.sigma), "noise_estimate": shown(fit.noise),
         "rms": report_rms, "parameters": parameters,
-        "lack_of_fit": None}                  # no tracker fit errors in a serial data set
+        "lack_of_fit": _serial_lack_of_fit(fit, model, table, q, measured)}
     if truth is not None:
         t, r = SerialAccuracy(seen, truth.errors, np.random.default_rng(0)).of(fit.errors)
         out["true_accuracy"] = {"translation_mm": t, "rotation_deg": r if rows == 6 else None}
@@ -190,6 +190,32 @@ def serial_calibration_report(directory: Path | str, ids: list[int] | None = Non
         out["scenario"] = data.settings.extra.get("scenario")
     out["seconds"] = time.perf_counter() - t0
     return out
+
+
+def _serial_lack_of_fit(fit: Any, model: Any, table: pd.DataFrame, q: np.ndarray,
+                        measured: np.ndarray) -> dict[str, Any] | None:
+    """The platform's lack-of-fit test on a serial robot's noise-weighted fit (pose data).
+
+    The test works in mm and rad (:func:`study.calibration.lack_of_fit.lack_of_fit`); the
+    serial fit's residuals, row sigmas and poses are in m, so their translations are
+    converted; the weighted Jacobian is the same in either unit.
+    """
+    from sim.units import MM_PER_M
+    from study.calibration.lack_of_fit import lack_of_fit
+    from study.calibration.serial_fit import calibrate_serial
+
+    if model.measure != "pose" or "error_mm" not in table:
+        return None
+    fit_error = table["error_mm"].to_numpy(float)
+    if not np.any(fit_error > 0):
+        return None
+    weighted = fit if fit.objective == "weighted" else calibrate_serial(
+        model, q, measured, objective="weighted")
+    to_mm = np.array([MM_PER_M] * 3 + [1.0] * 3)
+    measured_mm = measured.copy()
+    measured_mm[:, :3, 3] *= MM_PER_M
+    return lack_of_fit(weighted.residuals * to_mm, weighted.jacobian, weighted.sigma * to_mm,
+                       measured_mm, fit_error).to_dict()
 
 
 def _lack_of_fit(result: Any, pool: pd.DataFrame, model: str) -> dict[str, Any] | None:
