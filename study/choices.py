@@ -34,5 +34,6 @@ SEARCHES: tuple[str, ...] = ("elimination", "random", "exhaustive", "greedy", "e
 ALGORITHMS: tuple[str, ...] = ("maskable-ppo", "ppo", "sac")
 #: Benchmarks of ``bench`` (registered in :mod:`study.bench`).
 BENCHMARK_NAMES: tuple[str, ...] = ("kinematics", "select", "calibrate", "sim", "montecarlo",
-                                    "env", "zscores", "exact", "multistart", "threads")
+                                    "env", "zscores", "exact", "multistart", "threads",
+                                    "adequacy")
 

@@ -727,3 +727,17 @@ def test_lack_of_fit_on_a_serial_data_set(arm_files, tmp_path, capsys):
     capsys.readouterr()
     assert main(["calibrate", str(position), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["lack_of_fit"] is None
+
+
+def test_adequacy_check_on_both_robots(arm_files):
+    """The lack-of-fit calibration check runs on the platform and a serial robot alike."""
+    from study.experiments.adequacy import adequacy_check
+    from study.experiments.serial_trials import RobotSpec
+
+    platform = adequacy_check(30, range(12))
+    arm = adequacy_check(30, range(12), RobotSpec(str(arm_files / "arm.urdf"), "base", "tcp"))
+    for check in (platform, arm):
+        assert check.robots == 12 and check.statistics.shape == (12,)
+        assert np.all(np.isfinite(check.statistics)) and 0.6 < check.median_f < 1.6
+    assert platform.adequate >= 10 / 12 and platform.label == "platform"
+    assert arm.label == "arm.urdf"

@@ -11,6 +11,7 @@ from collections.abc import Callable
 
 from study.bench.kernels import bench_kinematics, bench_select
 from study.bench.pipeline import (
+    bench_adequacy,
     bench_calibrate,
     bench_env,
     bench_montecarlo,
@@ -25,6 +26,7 @@ BENCHMARKS: dict[str, Callable[..., BenchResult]] = {
     "kinematics": bench_kinematics, "select": bench_select, "calibrate": bench_calibrate,
     "sim": bench_sim, "montecarlo": bench_montecarlo, "env": bench_env, "zscores": bench_zscores,
     "exact": bench_exact, "multistart": bench_multistart, "threads": bench_threads,
+    "adequacy": bench_adequacy,
 }
 
 __all__ = ["BENCHMARKS", "BenchResult", "median_time"]

@@ -243,3 +243,33 @@ def bench_zscores(repeats: int = 1, seeds: int = 200, first_seed: int = 1000) ->
     result.notes.append("std: group-wise sandwich covariance with the Student-t variance "
                         "factor of Satterthwaite's degrees of freedom (study.calibration.fit)")
     return result
+
+
+def bench_adequacy(repeats: int = 1, seeds: int = 100, first_seed: int = 0) -> BenchResult:
+    """Is the lack-of-fit test calibrated? Its verdicts where the model is exact (clean).
+
+    The platform and a UR10 (pose measurements, and without the tracker's fit-error
+    cut-off), 40 poses, ``seeds`` robots each. ``repeats`` is unused (a statistical check).
+    """
+    from sim.serial.examples import example_robot
+    from study.calibration.lack_of_fit import ALPHA
+    from study.experiments.adequacy import adequacy_check
+    from study.experiments.serial_trials import RobotSpec
+
+    result = BenchResult("adequacy")
+    path, base, tool = example_robot("ur10")
+    ur10 = RobotSpec(str(path), base, tool)
+    for label, robot, cutoff in (("platform", None, None), ("UR10", ur10, None),
+                                 ("UR10, no fit-error cut-off", ur10, 10.0)):
+        check = adequacy_check(40, range(first_seed, first_seed + seeds), robot,
+                               cutoff_mm=cutoff, progress=True)
+        result.rows.append({
+            "case": f"clean scenario, {label}, 40 poses, {seeds} robots: adequate "
+                    f"{100 * check.adequate:.0f} %, mean F {check.mean_f:.3f}, median F "
+                    f"{check.median_f:.3f}",
+            "adequate": check.adequate, "mean_f": check.mean_f, "median_f": check.median_f,
+            "target": f"adequate about {100 * (1 - ALPHA):.0f} %, mean F about 1",
+            "meets_target": bool(check.adequate >= 1 - 3 * ALPHA)})
+    result.notes.append("F: residual variance over what the tracker's reported fit errors "
+                        "explain (study.calibration.lack_of_fit)")
+    return result

@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     for row in result.rows:
         print(f"  {row['case']}")
         verdict = f"target {row['target']}: {'met' if row['meets_target'] else 'NOT met'}"
-        if "mean_z2" in row:
+        if "median_s" not in row:                 # a statistical check, not a timing
             print(f"    {verdict}")
             continue
         if "peak_mb" in row:
