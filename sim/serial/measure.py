@@ -258,3 +258,61 @@ def collect_serial(seen: SerialRobot, truth: np.ndarray, count: int, scenario: S
     raise RuntimeError(f"only {got} of {drawn} random poses were free of self-collision and "
                        f"visible to the tracker (needed {count}); the workspace may not face "
                        "it")
+
+
+@dataclass(frozen=True)
+class TrackedArm:
+    """A serial robot as the harness simulates it: its true robots, measured by the tracker.
+
+    The one place that draws a serial robot's truth and measures it, for every command
+    (``simulate``, Monte-Carlo worlds, the envs, the z-score and lack-of-fit checks).
+
+    Attributes
+    ----------
+    seen : SerialRobot
+        The chain from the tracker frame to the marker body or point.
+    collision : SelfCollision or None
+        Self-collision checker (None: not checked).
+    measure_kind : {"pose", "position"}
+    budget : ErrorBudget
+        The true robots' frame errors.
+    """
+
+    seen: SerialRobot
+    collision: SelfCollision | None
+    measure_kind: str = "pose"
+    budget: ErrorBudget = dataclasses.field(default_factory=ErrorBudget)
+
+    @classmethod
+    def load(cls, robot: str, base: str, tool: str,
+             tool_offset: tuple[float, float, float] | None = None, measure_kind: str = "pose",
+             budget: ErrorBudget | None = None, self_collision: bool = True) -> TrackedArm:
+        """The robot file as the tracker sees it (:func:`measured_robot`, cached)."""
+        seen, collision = measured_robot(robot, base, tool, tool_offset, measure_kind)
+        return cls(seen, collision if self_collision else None, measure_kind,
+                   budget or ErrorBudget())
+
+    def sample_truth(self, rng: np.random.Generator) -> np.ndarray:
+        """True frame errors ``(6 (J + 1),)`` (m, rad) from the error budget."""
+        return self.budget.sample(self.seen, rng)
+
+    def measure(self, truth: np.ndarray, q: np.ndarray, scenario: Scenario,
+                rng: np.random.Generator, noise_scale: float = 1.0) -> SerialMeasurements:
+        """Measure commanded joint values ``(n, J)``; keep what the tracker saw.
+
+        No self-collision check (see :meth:`colliding`).
+        """
+        return measure_serial(self.seen, truth, q, scenario, self.measure_kind, rng,
+                              noise_scale)
+
+    def colliding(self, q: np.ndarray) -> np.ndarray:
+        """Which joint values ``(n, J)`` self-collide (all False without a checker)."""
+        if self.collision is None:
+            return np.zeros(q.shape[0], dtype=bool)
+        return self.collision.colliding(q)
+
+    def collect(self, truth: np.ndarray, count: int, scenario: Scenario,
+                rng: np.random.Generator, noise_scale: float = 1.0) -> SerialMeasurements:
+        """``count`` random poses inside the limits, seen and free of self-collision."""
+        return collect_serial(self.seen, truth, count, scenario, self.measure_kind, rng,
+                              collision=self.collision, noise_scale=noise_scale)

@@ -16,7 +16,6 @@ def simulate_serial(args: argparse.Namespace) -> int:
     from sim.outputs import output_folder
     from sim.scenarios import get_scenario
     from sim.serial.dataset import SerialTruth, write_serial_dataset
-    from sim.serial.measure import ErrorBudget, collect_serial
     from study.calibration.serial_fit import calibrate_serial
     from study.identification.serial_model import measured_setup
 
@@ -28,13 +27,12 @@ def simulate_serial(args: argparse.Namespace) -> int:
     scenario = get_scenario("clean" if args.scenario is None else args.scenario)
     offset = tuple(args.tool_offset) if args.tool_offset else None
     source = str(Path(robot.chain.source).resolve())
-    seen, model, collision = measured_setup(source, args.base, args.tool, offset, args.measure)
+    arm, model = measured_setup(source, args.base, args.tool, offset, args.measure)
+    seen = arm.seen
     rng = np.random.default_rng(args.seed)
-    truth = ErrorBudget().sample(seen, rng)
-    pool = collect_serial(seen, truth, args.poses, scenario, args.measure, rng,
-                          collision=collision, noise_scale=args.noise_scale)
-    ver = (collect_serial(seen, truth, args.verification, scenario, args.measure, rng,
-                          collision=collision, noise_scale=args.noise_scale)
+    truth = arm.sample_truth(rng)
+    pool = arm.collect(truth, args.poses, scenario, rng, args.noise_scale)
+    ver = (arm.collect(truth, args.verification, scenario, rng, args.noise_scale)
            if args.verification else None)
     grid = seen.sample_joints(4 * model.rank, rng)
     true_base = calibrate_serial(model, grid, seen.forward(grid, truth)).x
@@ -43,7 +41,7 @@ def simulate_serial(args: argparse.Namespace) -> int:
                 "scenario": scenario.name, "seed": args.seed, "noise_scale": args.noise_scale,
                 "units": "readings in deg (revolute) or mm (prismatic); tracker in mm"}
     truth_doc = SerialTruth(seen.error_names, truth, model.names, true_base,
-                            vars(ErrorBudget()))
+                            vars(arm.budget))
     inputs = {k: v for k, v in settings.items() if k != "units"}
     empty = (np.zeros((0, seen.chain.n_joints)), np.zeros((0, 4, 4)), np.zeros(0))
     with output_folder(args.out, "simulate", inputs, args.force) as staging:

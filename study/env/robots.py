@@ -244,11 +244,11 @@ class SerialRobotSource:
 
     def __init__(self, robot: str, base: str, tool: str, measure: str = "pose",
                  tool_offset: Any = None) -> None:
-        from sim.serial.measure import ErrorBudget
         from study.identification.serial_model import measured_setup
 
         offset = None if tool_offset is None else tuple(float(v) for v in tool_offset)
-        self.seen, self.model, self.collision = measured_setup(robot, base, tool, offset, measure)
+        self.arm, self.model = measured_setup(robot, base, tool, offset, measure)
+        self.seen = self.arm.seen
         self.name = self.seen.chain.name
         self.measure = measure
         self.rows = 6 if measure == "pose" else 3
@@ -256,8 +256,7 @@ class SerialRobotSource:
         self.n_joints = self.seen.chain.n_joints
         limits = self.seen.chain.limits
         self.lower, self.upper = limits[:, 0].copy(), limits[:, 1].copy()
-        self.budget = ErrorBudget()
-        self.expected = self.budget.std_of(self.seen.is_length[self.model.kept])
+        self.expected = self.arm.budget.std_of(self.seen.is_length[self.model.kept])
 
     def check_render_mode(self, render_mode: str | None) -> None:
         """Only ``ansi``: ``rgb_array`` draws the platform."""
@@ -271,11 +270,8 @@ class SerialRobotSource:
 
     def spread(self, n: int, seed: int, scenario: Scenario) -> np.ndarray:
         """``n`` random joint values free of self-collision and seen on the nominal robot."""
-        from sim.serial.measure import collect_serial
-
-        rng = np.random.default_rng(seed)
-        return collect_serial(self.seen, np.zeros(self.seen.n_errors), n, scenario,
-                              self.measure, rng, collision=self.collision).q
+        return self.arm.collect(np.zeros(self.seen.n_errors), n, scenario,
+                                np.random.default_rng(seed)).q
 
     def blocks(self, q: np.ndarray, conventions: Conventions) -> np.ndarray:
         """Blocks ``(n, rows, rank)`` of the base parameters at readings ``(n, J)``."""
@@ -294,17 +290,15 @@ class SerialRobotSource:
 
     def new_robot(self, scenario: Scenario, rng: np.random.Generator) -> Any:
         """True frame errors ``(6 (J + 1),)`` (m, rad) from the error budget."""
-        return self.budget.sample(self.seen, rng)
+        return self.arm.sample_truth(rng)
 
     def measure_one(self, truth: Any, theta: np.ndarray, scenario: Scenario,
                     conventions: Conventions, rng: np.random.Generator
                     ) -> tuple[str, Any, Any, Any]:
         """Refuse a self-colliding or unseen pose; else measure it (tracker m)."""
-        from sim.serial.measure import measure_serial
-
-        if self.collision is not None and self.collision.colliding(theta[None])[0]:
+        if self.arm.colliding(theta[None])[0]:
             return "self-collision", None, None, None
-        got = measure_serial(self.seen, truth, theta[None], scenario, self.measure, rng)
+        got = self.arm.measure(truth, theta[None], scenario, rng)
         if got.q.shape[0] == 0:
             return "not visible to the tracker", None, None, None
         return "", got.readings[0], got.measured[0], self.blocks(got.readings, conventions)[0]
@@ -314,7 +308,6 @@ class SerialRobotSource:
               ) -> dict[str, Any]:
         """Calibrate the base set; true accuracy on random poses; verification RMS."""
         from sim.errors import RankDeficientError
-        from sim.serial.measure import collect_serial
         from sim.transforms import pose_error
         from study.calibration.serial_fit import SerialAccuracy, calibrate_serial, pose_rms
         from study.calibration.uncertainty import accuracy_only
@@ -329,8 +322,7 @@ class SerialRobotSource:
         out = {"calibrated": True, "true_translation_mm": true_mm,
                "true_rotation_deg": true_deg, "verification_translation_mm": 0.0}
         if verification:
-            ver = collect_serial(seen, truth, verification, scenario, self.measure, rng,
-                                 collision=self.collision)
+            ver = self.arm.collect(truth, verification, scenario, rng)
             gap = pose_error(seen.forward(ver.readings, fit.errors), ver.measured)
             out["verification_translation_mm"] = pose_rms(gap[:, :3])[0]
         return out
@@ -349,12 +341,9 @@ class _SerialPools:
 
     def next(self, rng: np.random.Generator) -> EpisodePool:
         """A new true robot and its pool."""
-        from sim.serial.measure import collect_serial
-
         robot = self.robot
         truth = robot.new_robot(self.scenario, rng)
-        got = collect_serial(robot.seen, truth, self.pool_size, self.scenario, robot.measure,
-                             rng, collision=robot.collision)
+        got = robot.arm.collect(truth, self.pool_size, self.scenario, rng)
         n = got.q.shape[0]
         return EpisodePool(truth, got.q, got.readings, got.measured, np.ones(n, dtype=bool),
                            robot.blocks(got.readings, self.conventions), None,

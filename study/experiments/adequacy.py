@@ -84,16 +84,12 @@ def adequacy_check(n_poses: int, seeds: range, robot: RobotSpec | None = None,
             test = lack_of_fit(result.residuals, result.scipy_result.jac, result.sigma, poses,
                                data.poses["error_mm"].to_numpy(float))
         else:
-            from sim.serial.measure import collect_serial
             from sim.units import MM_PER_M
             from study.calibration.serial_fit import calibrate_serial
-            from study.identification.serial_model import measured_setup
 
-            seen, model, collision = measured_setup(robot.robot, robot.base, robot.tool,
-                                                    robot.tool_offset, "pose")
+            arm, model = robot.arm("pose")
             rng = np.random.default_rng(seed)
-            got = collect_serial(seen, robot.budget.sample(seen, rng), n_poses, sc, "pose",
-                                 rng, collision=collision)
+            got = arm.collect(arm.sample_truth(rng), n_poses, sc, rng)
             fit = calibrate_serial(model, got.readings, got.measured)
             to_mm = np.array([MM_PER_M] * 3 + [1.0] * 3)
             poses = got.measured.copy()

@@ -15,6 +15,7 @@ angles deg.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
@@ -22,11 +23,11 @@ from typing import Any
 import numpy as np
 
 from sim.errors import RankDeficientError
-from sim.serial.measure import ErrorBudget
+from sim.serial.measure import ErrorBudget, TrackedArm
 from sim.units import MM_PER_M
 from study.calibration.serial_fit import SERIAL_ACCURACY_POSES
 from study.identification.conventions import Conventions
-from study.identification.serial_model import measured_setup
+from study.identification.serial_model import SerialModel, measured_setup
 
 #: What a study of a serial robot uses where the user does not say (the platform's are
 #: :class:`~study.experiments.trials.TrialSpec`'s defaults).
@@ -68,11 +69,19 @@ class RobotSpec:
         """Rows per measured pose: 6 (pose) or 3 (position)."""
         return 6 if self.measure == "pose" else 3
 
+    def arm(self, measure: str | None = None) -> tuple[TrackedArm, SerialModel]:
+        """The robot as the tracker measures it, and its base set (loaded once per process).
+
+        The arm has this spec's error budget and self-collision setting.
+        """
+        arm, model = measured_setup(self.robot, self.base, self.tool, self.tool_offset,
+                                    measure or self.measure)
+        return dataclasses.replace(arm, collision=arm.collision if self.self_collision
+                                   else None, budget=self.budget), model
+
     def rank(self) -> int:
         """The number of base parameters (the robot is loaded once per process)."""
-        _, model, _ = measured_setup(self.robot, self.base, self.tool, self.tool_offset,
-                                     self.measure)
-        return int(model.rank)
+        return int(self.arm()[1].rank)
 
     def minimum_k(self) -> int:
         """The fewest poses whose rows can identify the base set: ``ceil(rank / rows)``."""
@@ -105,18 +114,14 @@ class SerialWorld:
     def __init__(self, spec: RobotSpec, scenario_name: str, pool: int, verification: int,
                  objective: str, rng: np.random.Generator) -> None:
         from sim.scenarios import get_scenario
-        from sim.serial.measure import collect_serial
         from study.calibration.serial_fit import SerialAccuracy, calibrate_serial
 
-        self.seen, self.model, checker = measured_setup(spec.robot, spec.base, spec.tool,
-                                                        spec.tool_offset, spec.measure)
-        collision = checker if spec.self_collision else None
+        arm, self.model = spec.arm()
+        self.seen = arm.seen
         scenario = get_scenario(scenario_name)
-        self.truth = spec.budget.sample(self.seen, rng)
-        self.pool = collect_serial(self.seen, self.truth, pool, scenario, spec.measure,
-                                   rng, collision=collision)
-        self.verification = collect_serial(self.seen, self.truth, verification, scenario,
-                                           spec.measure, rng, collision=collision)
+        self.truth = arm.sample_truth(rng)
+        self.pool = arm.collect(self.truth, pool, scenario, rng)
+        self.verification = arm.collect(self.truth, verification, scenario, rng)
         self.accuracy = SerialAccuracy(self.seen, self.truth, rng, spec.accuracy_poses)
         self.true_base = calibrate_serial(self.model, self.accuracy.joints,
                                           self.accuracy.true_poses).x          # exact

@@ -137,20 +137,22 @@ def serial_zscore_check(robot: str, base: str, tool: str, n_poses: int, seeds: r
     progress : bool
         Show a progress bar.
     """
+    import dataclasses
+
     from sim.scenarios import get_scenario
-    from sim.serial.measure import ErrorBudget, collect_serial
     from study.calibration.serial_fit import calibrate_serial
     from study.identification.serial_model import measured_setup
 
-    seen, model, _ = measured_setup(robot, base, tool, tool_offset, measure)
-    sc = get_scenario(scenario)
+    arm, model = measured_setup(robot, base, tool, tool_offset, measure)
+    arm = dataclasses.replace(arm, collision=None)      # as measured: no collision check
+    seen, sc = arm.seen, get_scenario(scenario)
 
     def fits() -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
         for seed in tqdm(seeds, desc=f"z-scores {seen.chain.name}, {n_poses} poses",
                          disable=not progress, leave=False):
             rng = np.random.default_rng(seed)
-            truth = ErrorBudget().sample(seen, rng)
-            data = collect_serial(seen, truth, n_poses, sc, measure, rng)
+            truth = arm.sample_truth(rng)
+            data = arm.collect(truth, n_poses, sc, rng)
             fit = calibrate_serial(model, data.readings, data.measured)
             grid = seen.sample_joints(4 * model.rank, rng)
             true = calibrate_serial(model, grid, seen.forward(grid, truth)).x

@@ -56,12 +56,12 @@ def open_serial_dataset(directory: Path | str
 
     settings = read_settings(directory)
     try:
-        seen, model, _ = measured_setup(settings.robot, settings.base, settings.tool,
-                                        settings.tool_offset_m, settings.measure)
+        arm, model = measured_setup(settings.robot, settings.base, settings.tool,
+                                    settings.tool_offset_m, settings.measure)
     except (OSError, ValueError, KeyError) as exc:
         raise DataSetError(f"{Path(directory) / 'robot.json'}: cannot load the robot "
                            f"({exc})") from None
-    return load_serial_dataset(directory, seen), seen, model
+    return load_serial_dataset(directory, arm.seen), arm.seen, model
 
 
 def dataset_blocks(directory: Path | str, model: str | None = None,

@@ -17,11 +17,11 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from sim.serial import SerialRobot
+from sim.serial.measure import TrackedArm
 from study.identification.conventions import Conventions
 from study.identification.identifiability import (
     SVD_RANK_RTOL,
@@ -162,22 +162,19 @@ def base_parameters(robot: SerialRobot, measure: str = "pose", n_poses: int = 20
 @functools.lru_cache(maxsize=8)
 def measured_setup(robot: str, base: str, tool: str,
                    tool_offset: tuple[float, float, float] | None, measure: str,
-                   ) -> tuple[SerialRobot, SerialModel, Any]:
-    """The measured chain, its base set and its self-collision checker (once per process).
+                   ) -> tuple[TrackedArm, SerialModel]:
+    """The robot as the tracker measures it and its base set (once per process).
 
-    :func:`sim.serial.measure.measured_robot` plus :func:`base_parameters` for ``measure``;
-    the arguments are the same.
+    :meth:`sim.serial.measure.TrackedArm.load` plus :func:`base_parameters` for
+    ``measure``; the arguments are the same.
 
     Returns
     -------
-    seen : SerialRobot
-        The chain from the tracker frame to the marker body or point.
+    arm : TrackedArm
+        The chain from the tracker frame to the marker body or point, its self-collision
+        checker, the measurement kind and the default error budget.
     model : SerialModel
         Its base parameters for ``measure``.
-    collision : SelfCollision or None
-        Self-collision checker (None without collision geometry).
     """
-    from sim.serial.measure import measured_robot
-
-    seen, collision = measured_robot(robot, base, tool, tool_offset, measure)
-    return seen, base_parameters(seen, measure), collision
+    arm = TrackedArm.load(robot, base, tool, tool_offset, measure)
+    return arm, base_parameters(arm.seen, measure)
