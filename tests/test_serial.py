@@ -206,6 +206,15 @@ def test_model_and_blocks_commands(arm_files, tmp_path, capsys):
     assert main(["model", "--robot", robot, "--base", "base", "--tool", "tcp", "--measure",
                  "position"]) == 0
     assert "rank 17" in capsys.readouterr().out
+    assert main(["model", "--robot", robot, "--base", "base", "--tool", "tcp", "--model",
+                 "full"]) == 2                         # the platform's models: refused
+    assert "drop --model" in capsys.readouterr().err
+    assert main(["model", "--json"]) == 0              # the same keys where they mean the same
+    platform = json.loads(capsys.readouterr().out)
+    shared = {"robot", "model", "n_parameters", "rank", "n_poses", "identifiable_set",
+              "condition_number", "dropped"}
+    assert shared <= set(platform) and shared - {"model"} <= set(out)
+    assert set(platform["dropped"][0]) == set(out["dropped"][0])
     npy = tmp_path / "b.npy"
     assert main(["blocks", "--robot", robot, "--base", "base", "--tool", "tcp", "--poses",
                  "30", "--seed", "1", "--out", str(npy)]) == 0

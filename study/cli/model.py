@@ -10,7 +10,7 @@ import json
 from typing import TYPE_CHECKING
 
 from sim.parameters import DEFAULT_MODEL, MODELS, Parameters, get_model
-from study.cli.common import Subparsers
+from study.cli.common import Subparsers, UsageError
 from study.cli.robot_args import add_robot_arguments
 
 if TYPE_CHECKING:
@@ -24,8 +24,9 @@ def add_parser(sub: Subparsers) -> None:
                                    "nominal) and its identifiability over random poses; "
                                    "with --robot, the identifiable (base) error parameters "
                                    "of a serial robot from URDF or MJCF.")
-    p.add_argument("--model", choices=sorted(MODELS), default=DEFAULT_MODEL,
-                   help="calibration model (default: %(default)s)")
+    p.add_argument("--model", choices=sorted(MODELS),
+                   help=f"the platform's calibration model (default: {DEFAULT_MODEL}); a "
+                        "serial robot (--robot) has its base set and refuses it")
     p.add_argument("--poses", type=int, default=200,
                    help="random poses stacked for the rank test (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random poses")
@@ -55,13 +56,17 @@ def run(args: argparse.Namespace) -> int:
     if args.robot:
         from study.cli.robot_model import run_serial_model
 
+        if args.model is not None:
+            raise UsageError(f"--model {args.model} names a model of the platform; --robot "
+                             f"{args.robot} is described by its base set: drop --model")
         return run_serial_model(args)
-
+    args.model = args.model or DEFAULT_MODEL
     report = analyse(args.model, n_poses=args.poses, seed=args.seed)
     table = _model_table(args.model)
     if args.json:
+        sv = report.model_singular_values
         out = {
-            "model": report.model.name,
+            "robot": "platform", "model": report.model.name,
             "n_parameters": report.model.n_parameters,
             "rank": report.rank,
             "full_column_rank": report.full_column_rank,
@@ -69,8 +74,9 @@ def run(args: argparse.Namespace) -> int:
             "n_chain_parameters": len(Parameters.nominal().vector),
             "n_poses": report.n_poses,
             "identifiable_set": list(report.identifiable_set),
-            "dropped": [{"name": d.name, "equivalent_to": d.combination}
-                        for d in report.dropped],
+            "condition_number": float(sv[0] / sv[-1]),
+            "dropped": [{"name": d.name, "equivalent_to": d.combination,
+                         "residual": d.residual} for d in report.dropped],
             "parameters": table[["name", "unit", "nominal"]].to_dict(orient="records"),
         }
         print(json.dumps(out, indent=2))

@@ -24,8 +24,8 @@ def run_serial_model(args: argparse.Namespace) -> int:
             "n_parameters": robot.n_errors, "rank": model.rank, "expected": expected,
             "n_poses": model.n_poses, "identifiable_set": model.names,
             "condition_number": float(model.singular_values[0] / model.singular_values[-1]),
-            "dropped": [{"name": d.name, "equivalent_to": d.combination}
-                        for d in model.dependencies],
+            "dropped": [{"name": d.name, "equivalent_to": d.combination,
+                         "residual": d.residual} for d in model.dependencies],
             "joints": [{"name": j.name, "kind": j.kind, "lower": j.lower, "upper": j.upper}
                        for j in chain.joints]}, indent=2))
         return 0
