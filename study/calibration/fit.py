@@ -227,6 +227,52 @@ def _standard_deviations(J: np.ndarray, fun: np.ndarray, m: CalibrationModel,
     return cov, std, dof
 
 
+def check_design(stacked: np.ndarray, n_parameters: int, n_poses: int, what: str,
+                 advice: str, tol: float) -> float:
+    """Refuse a rank-deficient design or a bad tolerance; warn when ill-conditioned.
+
+    The start's checks of every robot's calibration.
+
+    Parameters
+    ----------
+    stacked : ndarray, shape (rows, n_parameters)
+        The weighted Jacobian at the start.
+    n_parameters : int
+        Parameters the design must identify.
+    n_poses : int
+        Poses stacked (for the message).
+    what : str
+        The parameters, for the messages (``"parameters of 'paper18'"``, ``"base
+        parameters"``).
+    advice : str
+        Appended to the rank-deficiency message after "add poses that move every joint".
+    tol : float
+        The solver's tolerance (between the machine epsilon and 1).
+
+    Returns
+    -------
+    float
+        The condition number of ``stacked`` with unit-norm columns.
+
+    Raises
+    ------
+    RankDeficientError, ValueError
+    """
+    rank, sv = numerical_rank(stacked)
+    if rank < n_parameters:
+        raise RankDeficientError(f"rank-deficient design: these {n_poses} poses identify "
+                                 f"only {rank} of the {n_parameters} {what}; add poses that "
+                                 f"move every joint{advice}")
+    condition = float(sv[0] / sv[-1])
+    if condition > ILL_CONDITIONED:
+        log.warning("identification Jacobian is ill-conditioned at the start (condition "
+                    "number %.3g > %.0e): some %s are barely identifiable from these poses",
+                    condition, ILL_CONDITIONED, what)
+    if not 2.2e-16 < tol < 1.0:
+        raise ValueError(f"tol must lie between the machine epsilon and 1, got {tol!r}")
+    return condition
+
+
 def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel = "paper18",
               start: Parameters | None = None, weights: Any = "estimated",
               max_nfev: int = 200, objective: str = DEFAULT_OBJECTIVE,
@@ -287,19 +333,8 @@ def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel
         sigma = _sigma_rows(DEFAULT_SIGMA if isinstance(weights, str) else weights)
     _, jac0 = pose_and_jacobian(q, start)
     stacked = (jac0[:, :, m.indices] / sigma[None, :, None]).reshape(-1, m.n_parameters)
-    rank, sv = numerical_rank(stacked)
-    if rank < m.n_parameters:
-        raise RankDeficientError(f"rank-deficient design: these {q.shape[0]} poses identify "
-                                 f"only {rank} of the {m.n_parameters} parameters of "
-                                 f"{m.name!r}; add poses that move every joint, or use a "
-                                 "smaller model")
-    condition = float(sv[0] / sv[-1])
-    if condition > ILL_CONDITIONED:
-        log.warning("identification Jacobian is ill-conditioned at the start (condition "
-                    "number %.3g > %.0e): some parameters are barely identifiable from these "
-                    "poses", condition, ILL_CONDITIONED)
-    if not 2.2e-16 < tol < 1.0:
-        raise ValueError(f"tol must lie between the machine epsilon and 1, got {tol!r}")
+    condition = check_design(stacked, m.n_parameters, q.shape[0],
+                             f"parameters of {m.name!r}", ", or use a smaller model", tol)
     result = _solve(q, measured, m, start, sigma, max_nfev, tol)
     if objective == "weighted" and isinstance(weights, str):
         variance, _ = component_noise(result.jac, result.fun)

@@ -21,9 +21,8 @@ from typing import Any
 import numpy as np
 from scipy.optimize import OptimizeResult
 
-from sim.errors import RankDeficientError
 from sim.transforms import rotation_log
-from study.calibration.fit import ILL_CONDITIONED, TOLERANCE, StopReason
+from study.calibration.fit import TOLERANCE, StopReason, check_design
 from study.calibration.lm import lm_solve
 from study.calibration.residuals import inverse_left_jacobian
 from study.calibration.uncertainty import (
@@ -35,7 +34,6 @@ from study.calibration.uncertainty import (
     uncertainty_wanted,
 )
 from study.choices import DEFAULT_OBJECTIVE, OBJECTIVES
-from study.identification.identifiability import numerical_rank
 from study.identification.serial_model import SerialModel
 
 log = logging.getLogger(__name__)
@@ -222,18 +220,7 @@ def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
                else np.ones(rows))
     base = np.zeros(model.robot.n_errors) if start is None else np.array(start, dtype=float)
     _, jac0 = _residuals(model, q, measured, base, weights)
-    rank, sv = numerical_rank(jac0)
-    if rank < model.rank:
-        raise RankDeficientError(f"rank-deficient design: these {q.shape[0]} poses identify "
-                                 f"only {rank} of the {model.rank} base parameters; add poses "
-                                 "that move every joint")
-    condition = float(sv[0] / sv[-1])
-    if condition > ILL_CONDITIONED:
-        log.warning("identification Jacobian is ill-conditioned at the start (condition "
-                    "number %.3g > %.0e): some base parameters are barely identifiable from "
-                    "these poses", condition, ILL_CONDITIONED)
-    if not 2.2e-16 < tol < 1.0:
-        raise ValueError(f"tol must lie between the machine epsilon and 1, got {tol!r}")
+    condition = check_design(jac0, model.rank, q.shape[0], "base parameters", "", tol)
     cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
     def evaluate(x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
