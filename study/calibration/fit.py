@@ -27,7 +27,6 @@ Uncertainty: see :mod:`study.calibration.uncertainty`.
 
 from __future__ import annotations
 
-import enum
 import logging
 import time
 from dataclasses import dataclass, field
@@ -42,11 +41,12 @@ from sim.parameters import DEG, CalibrationModel, Parameters, expected_deviation
 from sim.threads import limit_blas_threads
 from study.calibration.lm import lm_solve
 from study.calibration.residuals import Rms, model_errors, residual_functions, rms_of
+from study.calibration.result import FitResult
+from study.calibration.result import StopReason as StopReason
 from study.calibration.uncertainty import (
     NOISE_GROUPS,
     component_noise,
     parameter_uncertainty,
-    t_intervals,
     uncertainty_wanted,
 )
 from study.calibration.uncertainty import accuracy_only as accuracy_only
@@ -70,96 +70,35 @@ UNWEIGHTED_SIGMA = (1000.0, float(np.degrees(1.0)))
 ILL_CONDITIONED = 1e8
 
 
-class StopReason(enum.Enum):
-    """Why the solver stopped (scipy's ``status``)."""
-
-    IMPROPER_INPUT = -1
-    MAX_EVALUATIONS = 0
-    GTOL = 1
-    FTOL = 2
-    XTOL = 3
-    FTOL_AND_XTOL = 4
-
-    @property
-    def converged(self) -> bool:
-        """Whether this reason means convergence."""
-        return self.value > 0
-
-
 @dataclass
-class CalibrationResult:
-    """What :func:`calibrate` found.
+class CalibrationResult(FitResult):
+    """What :func:`calibrate` found: every robot's fields, and the platform's own.
+
+    The :class:`~study.calibration.result.FitResult` fields are in mm and rad (``sigma`` and
+    ``noise`` of the six rows, mm x3 and rad x3; ``residuals`` ``(n, 6)``).
 
     Attributes
     ----------
     model : CalibrationModel
     parameters : Parameters
         Identified chain parameters (parameters outside the model at their start values).
-    x : ndarray, shape (p,)
-        Identified model parameters (mm, rad).
-    std : ndarray, shape (p,)
-        Standard deviations (mm, rad), including the Student-t variance factor of the
-        estimated noise levels; NaN if the covariance is singular or ``dof <= 2``.
-    covariance : ndarray, shape (p, p)
-        Component-wise sandwich covariance (mm, rad), without the t factor.
-    dof : ndarray, shape (p,)
-        Effective (Satterthwaite) degrees of freedom of each parameter's std.
-    converged : bool
-    reason : StopReason
-    message : str
-        scipy's message.
-    iterations : int
-        Jacobian evaluations of the final solve.
-    function_evaluations : int
-    sigma : ndarray, shape (6,)
-        Row sigmas of the final solve (mm x3, rad x3).
-    noise : ndarray, shape (6,)
-        Noise std of each residual component estimated at the solution (mm x3, rad x3).
-    objective : str
-        ``"weighted"`` or ``"unweighted"``.
     residual_variance : float
         ``s^2`` of the weighted residuals.
-    condition_number : float
-        Of the weighted Jacobian with unit-norm columns, at the start.
     ill_conditioned : bool
     initial, final : Rms
         Nominal and identified parameters on the calibration poses.
-    residuals : ndarray, shape (n, 6)
-        ``model - measured`` at the solution (mm, rad).
     seconds : float
     scipy_result : OptimizeResult
     """
 
-    model: CalibrationModel
-    parameters: Parameters
-    x: np.ndarray
-    std: np.ndarray
-    covariance: np.ndarray
-    dof: np.ndarray
-    converged: bool
-    reason: StopReason
-    message: str
-    iterations: int
-    function_evaluations: int
-    sigma: np.ndarray
-    noise: np.ndarray
-    objective: str
-    residual_variance: float
-    condition_number: float
-    ill_conditioned: bool
-    initial: Rms
-    final: Rms
-    residuals: np.ndarray
-    seconds: float
-    scipy_result: OptimizeResult = field(repr=False)
-
-    def interval(self, level: float = 0.95) -> np.ndarray:
-        """Two-sided t-based confidence intervals, shape ``(p, 2)`` (mm, rad).
-
-        ``x -+ t_{(1+level)/2, dof} * sqrt(diag(covariance))``; NaN where the std is
-        (:func:`~study.calibration.uncertainty.t_intervals`).
-        """
-        return t_intervals(self.x, self.covariance, self.dof, self.std, level)
+    model: CalibrationModel = field(kw_only=True)
+    parameters: Parameters = field(kw_only=True)
+    residual_variance: float = field(kw_only=True)
+    ill_conditioned: bool = field(kw_only=True)
+    initial: Rms = field(kw_only=True)
+    final: Rms = field(kw_only=True)
+    seconds: float = field(kw_only=True)
+    scipy_result: OptimizeResult = field(kw_only=True, repr=False)
 
 
 def _check_inputs(q: Any, measured: Any, model: CalibrationModel) -> tuple[np.ndarray,
@@ -364,7 +303,8 @@ def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel
         residuals = np.full((q.shape[0], 6), np.nan)
         initial = final = Rms(float("nan"), float("nan"))
     return CalibrationResult(
-        m, identified, result.x.copy(), std, cov, dof, reason.converged, reason,
-        str(result.message), int(result.njev or 0), int(result.nfev), sigma, noise, objective,
-        s2, condition, condition > ILL_CONDITIONED, initial, final, residuals,
-        time.perf_counter() - t0, result)
+        result.x.copy(), std, cov, dof, reason.converged, reason, str(result.message),
+        int(result.njev or 0), int(result.nfev), sigma, noise, objective, condition,
+        residuals, model=m, parameters=identified, residual_variance=s2,
+        ill_conditioned=condition > ILL_CONDITIONED, initial=initial, final=final,
+        seconds=time.perf_counter() - t0, scipy_result=result)

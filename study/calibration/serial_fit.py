@@ -15,7 +15,7 @@ frame is the measuring frame (the tracker's), so its z axis is the depth axis.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -25,12 +25,12 @@ from sim.transforms import rotation_log
 from study.calibration.fit import TOLERANCE, StopReason, check_design
 from study.calibration.lm import lm_solve
 from study.calibration.residuals import inverse_left_jacobian
+from study.calibration.result import FitResult
 from study.calibration.uncertainty import (
     NOISE_GROUPS,
     POSITION_NOISE_GROUPS,
     component_noise,
     parameter_uncertainty,
-    t_intervals,
     uncertainty_wanted,
 )
 from study.choices import DEFAULT_OBJECTIVE, OBJECTIVES
@@ -82,75 +82,35 @@ class SerialAccuracy:
         return pose_rms(pose_error(self.seen.forward(self.joints, errors), self.true_poses))
 
 
-@dataclass(frozen=True)
-class SerialCalibration:
-    """What :func:`calibrate_serial` found (the platform's result fields, in SI units).
+@dataclass
+class SerialCalibration(FitResult):
+    """What :func:`calibrate_serial` found: every robot's fields, and the serial robot's own.
+
+    The :class:`~study.calibration.result.FitResult` fields are in m and rad, over the base
+    set (``x``, ``std``, ...) and the measured rows (``sigma``, ``noise``: 6 rows for pose
+    measurements, 3 for positions; ``residuals`` ``(n, rows)``); ``std`` is the platform's
+    group-wise sandwich with the Student-t factor (``E[z^2] = 1``).
 
     Attributes
     ----------
     errors : ndarray, shape (6 (J + 1),)
         Every frame error at the solution (m, rad; those outside the base set at the start).
-    x : ndarray, shape (rank,)
-        The identified base parameters (m, rad).
-    std : ndarray, shape (rank,)
-        Their standard deviations (m, rad): group-wise sandwich covariance with the
-        Student-t variance factor, as the platform's calibration (``E[z^2] = 1``); NaN inside
-        :func:`~study.calibration.uncertainty.accuracy_only`.
     residual_rms : float
         RMS of the residual at the end: about 1 under the weighted objective (the weights
         are estimated), in m and rad under the unweighted one.
-    converged : bool
-    nfev : int
-        Residual evaluations of both solves.
-    sigma : ndarray, shape (rows,)
-        The estimated noise of each residual row (m, rad).
-    dof : ndarray, shape (rank,)
-        Satterthwaite degrees of freedom of each parameter's variance estimate.
-    covariance : ndarray, shape (rank, rank)
-        Sandwich covariance without the t factor (m, rad).
-    reason : StopReason
-        Why the solver stopped.
-    objective : {"weighted", "unweighted"}
-    condition_number : float
-        Of the weighted Jacobian with unit-norm columns, at the start.
-    message : str
-        The solver's message.
-    iterations : int
-        Jacobian evaluations of the final solve.
-    noise : ndarray, shape (rows,)
-        Noise std of each residual row estimated at the solution (m, rad); NaN inside
-        :func:`~study.calibration.uncertainty.accuracy_only`.
-    residuals : ndarray, shape (n, rows)
-        ``model - measured`` at the solution (m, rad).
     jacobian : ndarray, shape (n rows, rank)
         The Jacobian of the weighted residuals at the solution (rows divided by
         :attr:`sigma`).
     """
 
-    errors: np.ndarray
-    x: np.ndarray
-    std: np.ndarray
-    residual_rms: float
-    converged: bool
-    nfev: int
-    sigma: np.ndarray
-    dof: np.ndarray
-    covariance: np.ndarray
-    reason: StopReason
-    objective: str
-    condition_number: float
-    message: str
-    iterations: int
-    noise: np.ndarray
-    residuals: np.ndarray
-    jacobian: np.ndarray
+    errors: np.ndarray = field(kw_only=True)
+    residual_rms: float = field(kw_only=True)
+    jacobian: np.ndarray = field(kw_only=True)
 
-    def interval(self, level: float = 0.95) -> np.ndarray:
-        """Two-sided t-based confidence intervals of the base parameters, ``(rank, 2)``.
-
-        The platform's (:func:`~study.calibration.uncertainty.t_intervals`), in m and rad.
-        """
-        return t_intervals(self.x, self.covariance, self.dof, self.std, level)
+    @property
+    def nfev(self) -> int:
+        """Residual evaluations of every solve (:attr:`function_evaluations`)."""
+        return self.function_evaluations
 
 
 def _residuals(model: SerialModel, q: np.ndarray, measured: np.ndarray, errors: np.ndarray,
@@ -270,9 +230,9 @@ def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
     reason = StopReason(int(result.status))
     if not reason.converged:
         log.warning("calibration did not converge: %s (%s)", reason.name, result.message)
-    return SerialCalibration(errors, result.x.copy(), std,
-                             float(np.sqrt(np.mean(result.fun**2))), reason.converged,
-                             nfev, 1.0 / weights if objective == "weighted" else sigma_rows,
-                             dof, cov, reason, objective, condition, str(result.message),
-                             int(result.njev or 0), noise,
-                             result.fun.reshape(-1, rows) / weights, result.jac)
+    return SerialCalibration(
+        result.x.copy(), std, cov, dof, reason.converged, reason, str(result.message),
+        int(result.njev or 0), nfev, 1.0 / weights if objective == "weighted" else sigma_rows,
+        noise, objective, condition, result.fun.reshape(-1, rows) / weights,
+        errors=errors, residual_rms=float(np.sqrt(np.mean(result.fun**2))),
+        jacobian=result.jac)
