@@ -6,8 +6,15 @@
   beside it and renamed into place only when complete, replacing the old folder whole: a
   failed run leaves the old folder as it was, and no stale file of an earlier run stays
   beside new ones.
+- Replacing removes only what the guard wrote: the marker lists the entries a run wrote,
+  and every other entry of the folder (a user's notes beside the output) is moved into the
+  new folder untouched; one that the new output would overwrite makes the run fail in one
+  line naming it, with ``force`` too.
 - A file output (:func:`output_file`) is refused when it exists, unless ``force``; it is
   written under a temporary name and renamed into place.
+- An existing path that is not a regular file (file outputs) or a folder (folder outputs),
+  such as a device node, a FIFO or a socket, and a symlink, are refused, with ``force`` too:
+  the guard never replaces what it cannot vouch for.
 - Both check, before any computing, that the path is usable (not empty, not the other kind,
   the parent writable), so a run fails in milliseconds, not after its work.
 
@@ -38,7 +45,30 @@ class OutputError(InputError):
 def _check_path(path: Path | str, what: str) -> Path:
     if not str(path).strip():
         raise OutputError(f"{what} is empty; give a folder or file name")
-    return Path(path)
+    out = Path(path)
+    if out.is_symlink():
+        raise OutputError(f"{what} {out} is a symbolic link (to {os.readlink(out)}); give the "
+                          "real path, the guard does not replace what a link points at")
+    return out
+
+
+def _kind(path: Path) -> str | None:
+    """``"file"``, ``"folder"``, another kind's name, or None if ``path`` does not exist."""
+    import stat
+
+    try:
+        mode = path.lstat().st_mode
+    except FileNotFoundError:
+        return None
+    if stat.S_ISREG(mode):
+        return "file"
+    if stat.S_ISDIR(mode):
+        return "folder"
+    for test, name in ((stat.S_ISCHR, "character device"), (stat.S_ISBLK, "block device"),
+                       (stat.S_ISFIFO, "FIFO"), (stat.S_ISSOCK, "socket")):
+        if test(mode):
+            return name
+    return "special file"
 
 
 def _check_writable(parent: Path, what: str) -> None:
@@ -96,8 +126,9 @@ def check_output_folder(path: Path | str, command: str, inputs: dict[str, Any],
     OutputError
     """
     folder = _check_path(path, "the output folder")
-    if folder.exists() and not folder.is_dir():
-        raise OutputError(f"output folder {folder} is a file; choose a folder name")
+    kind = _kind(folder)
+    if kind not in (None, "folder"):
+        raise OutputError(f"output folder {folder} is a {kind}; choose a folder name")
     _check_writable(_existing_parent(folder), f"the output folder {folder}")
     if force or not folder.exists() or not any(folder.iterdir()):
         return folder
@@ -108,8 +139,9 @@ def check_output_folder(path: Path | str, command: str, inputs: dict[str, Any],
             own = json.loads(marker.read_text())
         except (OSError, ValueError):
             own = None
-    if own is not None and own.get("command") == command:
-        if own == folder_signature(command, inputs):
+    if isinstance(own, dict) and own.get("command") == command:
+        if {key: own.get(key) for key in ("command", "inputs")} == folder_signature(
+                command, inputs):
             return folder
         raise OutputError(f"{folder} holds {command} output of other inputs; use another "
                           "folder, or --force to replace it")
@@ -139,25 +171,87 @@ def output_folder(path: Path | str, command: str, inputs: dict[str, Any],
                           "choose another location") from None
     try:
         yield staging
-        (staging / MARKER).write_text(json.dumps(folder_signature(command, inputs),
-                                                 indent=2, sort_keys=True) + "\n")
-        old = None
-        if folder.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".old", dir=parent))
-            os.replace(folder, old / folder.name)
-        os.replace(staging, folder)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+        written = sorted(entry.name for entry in staging.iterdir())
+        foreign = _foreign_entries(folder, written, recognise)
+        (staging / MARKER).write_text(json.dumps(
+            {**folder_signature(command, inputs), "written": written}, indent=2,
+            sort_keys=True) + "\n")
+        if _kind(folder) != "folder":
+            os.replace(staging, folder)
+        else:
+            _swap_keeping(folder, staging, foreign, parent)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
 
 
+def _own_entries(folder: Path, recognise: Callable[[Path], bool] | None,
+                 written: list[str]) -> set[str]:
+    """The entries of an existing output folder that an earlier run of the guard wrote."""
+    try:
+        record = json.loads((folder / MARKER).read_text())
+    except (OSError, ValueError):
+        record = None
+    if isinstance(record, dict) and isinstance(record.get("written"), list):
+        return {str(name) for name in record["written"]} | {MARKER}
+    if record is not None or (recognise is not None and recognise(folder)):
+        # a marker from before the list, or an output from before markers: what this run
+        # writes again is taken as the earlier run's own
+        return set(written) | {MARKER}
+    return {MARKER}
+
+
+def _foreign_entries(folder: Path, written: list[str],
+                     recognise: Callable[[Path], bool] | None) -> list[str]:
+    """The entries of an existing ``folder`` the guard did not write (they are kept).
+
+    Raises
+    ------
+    OutputError
+        One of them has the name of an entry the new output writes.
+    """
+    if _kind(folder) != "folder":
+        return []
+    own = _own_entries(folder, recognise, written)
+    foreign = sorted(entry.name for entry in folder.iterdir() if entry.name not in own)
+    clash = [name for name in foreign if name in written]
+    if clash:
+        raise OutputError(f"{folder} holds {clash[:3]}, which this command did not write and "
+                          "would overwrite; move them away or choose another folder (nothing "
+                          "was written)")
+    return foreign
+
+
+def _swap_keeping(folder: Path, staging: Path, foreign: list[str], parent: Path) -> None:
+    """Put ``staging`` in ``folder``'s place; the ``foreign`` entries move along untouched.
+
+    The old folder is set aside first; if anything fails, every moved entry goes back and
+    the old folder is restored as it was.
+    """
+    old = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".old", dir=parent))
+    aside = old / folder.name
+    os.replace(folder, aside)
+    moved: list[str] = []
+    try:
+        for name in foreign:
+            os.replace(aside / name, staging / name)
+            moved.append(name)
+        os.replace(staging, folder)
+    except BaseException:
+        for name in moved:
+            os.replace(staging / name, aside / name)
+        os.replace(aside, folder)
+        shutil.rmtree(old, ignore_errors=True)
+        raise
+    shutil.rmtree(old, ignore_errors=True)      # only what the guard wrote is left there
+
+
 def check_output_file(path: Path | str, force: bool = False) -> Path:
     """Refuse an output file that exists (unless ``force``) or cannot be written."""
     file = _check_path(path, "the output file")
-    if file.is_dir():
-        raise OutputError(f"output file {file} is a folder; give a file name")
+    kind = _kind(file)
+    if kind not in (None, "file"):
+        raise OutputError(f"output file {file} is a {kind}; give a file name")
     if file.exists() and not force:
         raise OutputError(f"{file} exists; use another name, or --force to replace it")
     _check_writable(_existing_parent(file), f"the output file {file}")

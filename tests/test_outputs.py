@@ -33,7 +33,8 @@ def test_folder_is_written_whole_and_replaced_whole(tmp_path):
     with output_folder(out, "cmd", {"a": 1}) as staging:
         (staging / "x.txt").write_text("1")
         (staging / "stale.txt").write_text("old")
-    assert json.loads((out / MARKER).read_text()) == {"command": "cmd", "inputs": {"a": 1}}
+    assert json.loads((out / MARKER).read_text()) == {"command": "cmd", "inputs": {"a": 1},
+                                                      "written": ["stale.txt", "x.txt"]}
     with output_folder(out, "cmd", {"a": 1}) as staging:      # same inputs: replaced whole
         (staging / "x.txt").write_text("2")
     assert (out / "x.txt").read_text() == "2" and not (out / "stale.txt").exists()
@@ -370,3 +371,90 @@ def test_truth_record_round_trips_exactly_and_rebuilds_the_mechanism(tmp_path):
         np.random.default_rng(np.random.SeedSequence(3).spawn(3)[0]))
     assert loaded.model_options() == get_scenario("paper").model_options
     assert loaded.with_extra(study_seed=3).to_dict()["study_seed"] == 3
+
+
+def _special_files(folder):
+    """A character device (as root), a FIFO and a socket in ``folder``, by name."""
+    import socket
+    import stat
+
+    made = {}
+    if os.geteuid() == 0:
+        os.mknod(folder / "null", stat.S_IFCHR | 0o666, os.makedev(1, 3))
+        made["null"] = "character device"
+    os.mkfifo(folder / "fifo")
+    made["fifo"] = "FIFO"
+    sock = socket.socket(socket.AF_UNIX)
+    sock.bind(str(folder / "sock"))
+    made["sock"] = "socket"
+    return made, sock
+
+
+def test_the_guard_never_replaces_what_is_not_a_regular_file_or_folder(tmp_path):
+    """A device node, a FIFO, a socket and a symlink survive --force untouched."""
+    from sim.outputs import check_output_file, check_output_folder
+
+    made, sock = _special_files(tmp_path)
+    try:
+        for name, kind in made.items():
+            target = tmp_path / name
+            before = target.lstat()
+            for check in (lambda t: check_output_file(t, force=True),
+                          lambda t: check_output_folder(t, "cmd", {}, force=True)):
+                with pytest.raises(OutputError, match=f"is a {kind}"):
+                    check(target)
+            with pytest.raises(OutputError, match=f"is a {kind}"), output_file(target, True):
+                pass
+            after = target.lstat()
+            assert (after.st_mode, after.st_ino, after.st_rdev) == (
+                before.st_mode, before.st_ino, before.st_rdev)
+    finally:
+        sock.close()
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    (outside / "theirs.txt").write_text("keep")
+    link = tmp_path / "link"
+    link.symlink_to(outside)
+    with pytest.raises(OutputError, match="symbolic link"), output_folder(link, "cmd", {},
+                                                                          force=True):
+        pass
+    file_link = tmp_path / "file_link"
+    file_link.symlink_to(outside / "theirs.txt")
+    with pytest.raises(OutputError, match="symbolic link"), output_file(file_link, True):
+        pass
+    assert (outside / "theirs.txt").read_text() == "keep" and link.is_symlink()
+
+
+@pytest.mark.parametrize("force", [False, True])
+def test_a_users_file_in_an_output_folder_survives_a_rerun(tmp_path, force):
+    out = tmp_path / "out"
+    with output_folder(out, "cmd", {"a": 1}) as staging:
+        (staging / "x.txt").write_text("1")
+    (out / "my_notes.txt").write_text("mine")
+    (out / "sub").mkdir()
+    (out / "sub" / "chapter.tex").write_text("mine too")
+    with output_folder(out, "cmd", {"a": 1 if not force else 2}, force=force) as staging:
+        (staging / "x.txt").write_text("2")
+    assert (out / "x.txt").read_text() == "2"
+    assert (out / "my_notes.txt").read_text() == "mine"
+    assert (out / "sub" / "chapter.tex").read_text() == "mine too"
+    assert json.loads((out / MARKER).read_text())["written"] == ["x.txt"]
+    # a user's file with the name of an output: refused, nothing changed
+    (out / "y.txt").write_text("mine")
+    before = checksums(out)
+    with pytest.raises(OutputError, match=r"holds \['y.txt'\], which this command did not"):
+        with output_folder(out, "cmd", {"a": 3}, force=True) as staging:
+            (staging / "x.txt").write_text("3")
+            (staging / "y.txt").write_text("ours")
+    assert checksums(out) == before
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]   # no leftovers
+
+
+def test_a_foreign_folder_with_force_keeps_its_files(tmp_path):
+    out = tmp_path / "theirs"
+    out.mkdir()
+    (out / "thesis_chapter.tex").write_text("mine")
+    with output_folder(out, "cmd", {}, force=True) as staging:
+        (staging / "report.md").write_text("ours")
+    assert (out / "thesis_chapter.tex").read_text() == "mine"
+    assert (out / "report.md").read_text() == "ours"
