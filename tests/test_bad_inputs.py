@@ -297,3 +297,16 @@ def test_bad_python_api_call_is_a_clear_one_line_error(name, call):
         call()
     message = str(info.value)
     assert message and "\n" not in message and len(message) < 400, (name, message)
+
+
+@pytest.mark.parametrize("ids", ["", " ", "1,", ",", "1,,2"])
+def test_an_empty_or_malformed_pose_id_list_is_refused(tmp_path, capsys, ids):
+    """--poses "" or "1," was read as "all poses" or silently shortened."""
+    from study.cli import main
+
+    out = tmp_path / "ds"
+    assert main(["simulate", "--poses", "12", "--verification", "0", "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["calibrate", str(out), "--poses", ids]) == 2
+    err = capsys.readouterr().err
+    assert "cannot read pose ids" in err and len(err.strip().splitlines()) == 1

@@ -442,10 +442,10 @@ def test_a_users_file_in_an_output_folder_survives_a_rerun(tmp_path, force):
     # a user's file with the name of an output: refused, nothing changed
     (out / "y.txt").write_text("mine")
     before = checksums(out)
-    with pytest.raises(OutputError, match=r"holds \['y.txt'\], which this command did not"):
-        with output_folder(out, "cmd", {"a": 3}, force=True) as staging:
-            (staging / "x.txt").write_text("3")
-            (staging / "y.txt").write_text("ours")
+    with (pytest.raises(OutputError, match=r"holds \['y.txt'\], which this command did not"),
+          output_folder(out, "cmd", {"a": 3}, force=True) as staging):
+        (staging / "x.txt").write_text("3")
+        (staging / "y.txt").write_text("ours")
     assert checksums(out) == before
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]   # no leftovers
 

@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     from study.reporting.calibration_report import calibration_report, format_report
 
     refuse_platform_model(args)                   # a serial data set: one line, exit 2
-    ids = parse_ids(args.poses) if args.poses else None
+    ids = parse_ids(args.poses) if args.poses is not None else None
     report = calibration_report(args.dataset, ids, args.model, args.objective)
     if args.json:
         print(json.dumps(report, indent=2))

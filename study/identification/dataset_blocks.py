@@ -111,12 +111,19 @@ MAX_IDS = 1_000_000
 
 
 def parse_ids(text: str) -> list[int]:
-    """Pose ids from ``"0,3,5-9"`` (ranges inclusive)."""
+    """Pose ids from ``"0,3,5-9"`` (ranges inclusive).
+
+    Raises
+    ------
+    ValueError
+        An empty list, an empty item (``"1,"``, ``"1,,2"``), a non-id, a reversed or huge
+        range (one line saying how to write it).
+    """
     ids: list[int] = []
     for part in text.split(","):
         part = part.strip()
         if not part:
-            continue
+            break
         try:
             if "-" in part[1:]:
                 first, last = part.split("-", 1) if not part.startswith("-") else (part, part)
@@ -132,6 +139,9 @@ def parse_ids(text: str) -> list[int]:
             raise ValueError(f"pose ids {text!r} name more than {MAX_IDS:,} poses; a data set "
                              "that large is not a calibration pool")
         ids.extend(range(lo, hi + 1))
+    if not ids or any(not part.strip() for part in text.split(",")):
+        raise ValueError(f"cannot read pose ids {text!r}: give ids and ranges separated by "
+                         "commas, such as 0,3,5-9 (leave out --poses for all poses)")
     return ids
 
 
