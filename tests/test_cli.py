@@ -149,3 +149,18 @@ def test_every_command_has_a_working_success_path(tmp_path, capsys):
     sub = next(a for a in build_parser()._actions if a.dest == "command")
     assert set(sub.choices) == commands
     assert commands - ran == {"import-ndi"}
+
+
+def test_a_closed_stdout_ends_quietly(tmp_path):
+    """`python -m study model --json | head -0`: no error message, exit 141 (SIGPIPE)."""
+    import os
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "study", "model", "--json"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env={**os.environ, "MUJOCO_GL": "egl"})
+    proc.stdout.close()                         # the reader is gone before anything is written
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 141, err
+    assert err.decode().strip() == ""

@@ -78,6 +78,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         # scipy and argparse-level checks raise for input a user can fix
         print(f"error: {one_line(exc)}", file=sys.stderr)
         return 2
+    except BrokenPipeError:                      # `... | head` closed stdout: not an error
+        _silence_stdout()
+        return 141                               # 128 + SIGPIPE, as Unix tools end
     except OSError as exc:                       # permissions, full disk, path is a file ...
         where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
         print(f"error: {exc.strerror or exc}{where}; check the path and its permissions",
@@ -93,3 +96,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: internal error ({type(exc).__name__}: {one_line(exc)}); run with "
               "--debug for the traceback and please report it", file=sys.stderr)
         return 1
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so the interpreter's final flush does not fail again."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):               # no real stdout (captured): nothing to do
+        pass
