@@ -164,3 +164,23 @@ def test_a_closed_stdout_ends_quietly(tmp_path):
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 141, err
     assert err.decode().strip() == ""
+
+
+def test_json_output_is_strict_json(tmp_path, capsys):
+    """--json never prints bare NaN or Infinity (a greedy selection's bound, a missing std)."""
+    import json
+
+    from study.cli import main
+
+    def strict(text):
+        def refuse(constant):
+            raise AssertionError(f"{constant} in JSON output")
+        return json.loads(text, parse_constant=refuse)
+
+    out = tmp_path / "ds"
+    assert main(["simulate", "--poses", "12", "--verification", "0", "--out", str(out)]) == 0
+    capsys.readouterr()
+    for command in (["select", str(out), "-k", "10", "--search", "greedy", "--json"],
+                    ["calibrate", str(out), "--json"], ["model", "--json"]):
+        assert main(command) == 0, command
+        strict(capsys.readouterr().out)

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 
 import numpy as np
 
-from study.cli.common import Subparsers
+from study.cli.common import Subparsers, print_json
 
 
 def add_parser(sub: Subparsers) -> None:
@@ -29,8 +28,7 @@ def run(args: argparse.Namespace) -> int:
 
     result = BENCHMARKS[args.target](repeats=args.repeats)
     if args.json:
-        print(json.dumps({"name": result.name, "rows": result.rows, "notes": result.notes},
-                         indent=2, default=float))
+        print_json({"name": result.name, "rows": result.rows, "notes": result.notes})
         return 0
     print(f"benchmark: {result.name}")
     for row in result.rows:

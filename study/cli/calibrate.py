@@ -6,12 +6,12 @@ Calibrate on a data set; verify and compare with the truth when available.
 from __future__ import annotations
 
 import argparse
-import json
 
 from sim.parameters import DEFAULT_MODEL, MODELS
 from study.cli.common import (
     Subparsers,
     add_objective_argument,
+    print_json,
 )
 
 
@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
     ids = parse_ids(args.poses) if args.poses is not None else None
     report = calibration_report(args.dataset, ids, args.model, args.objective)
     if args.json:
-        print(json.dumps(report, indent=2))
+        print_json(report)
     else:
         print(format_report(report))
     return 0

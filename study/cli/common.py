@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import argparse
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from sim.errors import InputError
 from study import choices
@@ -124,3 +124,31 @@ def from_arguments(args: argparse.Namespace) -> list[Conventions]:
 
     overrides = {f: getattr(args, f, None) for f in FIELDS}
     return [get_conventions(c, **overrides) for c in parse_presets(args.conventions)]
+
+
+def strict_json(value: Any) -> Any:
+    """``value`` with every NaN or infinite number replaced by None (JSON's ``null``)."""
+    import math
+
+    import numpy as np
+
+    if isinstance(value, dict):
+        return {str(k): strict_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [strict_json(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return strict_json(value.tolist())
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    if isinstance(value, int | np.integer):
+        return int(value)
+    if isinstance(value, float | np.floating):
+        return float(value) if math.isfinite(value) else None
+    return value
+
+
+def print_json(value: Any) -> None:
+    """Print one strict JSON object: NaN and infinities are ``null`` (valid JSON, RFC 8259)."""
+    import json
+
+    print(json.dumps(strict_json(value), indent=2, allow_nan=False, default=str))

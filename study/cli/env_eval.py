@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import json
 
 from study.cli.common import (
     ENV_IDS,
     Subparsers,
     UsageError,
     one_convention,
+    print_json,
 )
 from study.cli.robot_args import add_robot_arguments, robot_from_args
 
@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
                       measure=args.measure, tool_offset=args.tool_offset)
     result = evaluate(args.env, policies, args.episodes, args.seed, **kwargs)
     if args.json:
-        print(json.dumps(result, indent=2))
+        print_json(result)
         return 0
     pool = "continuous poses" if active else f"{args.pool} candidates"
     print(f"{args.env}, {pool}, {args.scenario} scenario, criterion "

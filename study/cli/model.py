@@ -6,11 +6,10 @@ Print the parameter table and the identifiability result of a calibration model.
 from __future__ import annotations
 
 import argparse
-import json
 from typing import TYPE_CHECKING
 
 from sim.parameters import DEFAULT_MODEL, MODELS, Parameters, get_model
-from study.cli.common import Subparsers, UsageError
+from study.cli.common import Subparsers, UsageError, print_json
 from study.cli.robot_args import add_robot_arguments
 
 if TYPE_CHECKING:
@@ -79,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
                          "residual": d.residual} for d in report.dropped],
             "parameters": table[["name", "unit", "nominal"]].to_dict(orient="records"),
         }
-        print(json.dumps(out, indent=2))
+        print_json(out)
         return 0
     m = report.model
     print(f"Calibration model '{m.name}': {m.description}")

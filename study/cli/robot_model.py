@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import json
 
+from study.cli.common import print_json
 from study.cli.robot_args import robot_from_args
 
 
@@ -18,7 +18,7 @@ def run_serial_model(args: argparse.Namespace) -> int:
     expected = expected_count(robot, args.measure)
     r, p = chain.counts
     if args.json:
-        print(json.dumps({
+        print_json({
             "robot": chain.name, "source": chain.source, "base": chain.base,
             "tool": chain.tool, "measure": args.measure, "revolute": r, "prismatic": p,
             "n_parameters": robot.n_errors, "rank": model.rank, "expected": expected,
@@ -27,7 +27,7 @@ def run_serial_model(args: argparse.Namespace) -> int:
             "dropped": [{"name": d.name, "equivalent_to": d.combination,
                          "residual": d.residual} for d in model.dependencies],
             "joints": [{"name": j.name, "kind": j.kind, "lower": j.lower, "upper": j.upper}
-                       for j in chain.joints]}, indent=2))
+                       for j in chain.joints]})
         return 0
     print(f"Robot {chain.name!r} from {chain.source}: {chain.base} -> {chain.tool}, "
           f"{r} revolute + {p} prismatic joints")

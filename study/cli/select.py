@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -15,6 +14,7 @@ from study.cli.common import (
     add_force,
     one_convention,
     one_line,
+    print_json,
 )
 
 if TYPE_CHECKING:
@@ -139,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
             only = results[criterion]
             assert not isinstance(only, str)
             body = {**only.to_dict(), **extra}
-        print(json.dumps(body, indent=2))
+        print_json(body)
         return 0
     print(f"{args.search} search, {args.k} of {len(blocks)} poses from {source}; "
           + ", ".join(f"{k} {v}" for k, v in conventions.items()))
