@@ -310,3 +310,21 @@ def test_an_empty_or_malformed_pose_id_list_is_refused(tmp_path, capsys, ids):
     assert main(["calibrate", str(out), "--poses", ids]) == 2
     err = capsys.readouterr().err
     assert "cannot read pose ids" in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize(("option", "value", "message"), [
+    ("--starts", "1000000000", "--starts must be between 1 and 10,000"),
+    ("--max-subsets", "nan", "--max-subsets must be a finite number"),
+    ("--max-subsets", "inf", "--max-subsets must be a finite number"),
+])
+def test_select_refuses_unbounded_search_options_at_once(tmp_path, capsys, option, value,
+                                                         message):
+    """These ran until killed or were accepted as meaningless; now refused before work."""
+    from study.cli import main
+
+    npy = tmp_path / "b.npy"
+    np.save(npy, np.random.default_rng(0).normal(size=(12, 6, 4)))
+    search = ["--search", "greedy"] if option == "--starts" else ["--search", "exhaustive"]
+    assert main(["select", "--blocks", str(npy), "-k", "5", *search, option, value]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1

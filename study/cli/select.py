@@ -21,6 +21,10 @@ if TYPE_CHECKING:
     from study.selection.core import SelectionResult
 
 
+#: Most independent starts of greedy or exchange one command may ask for.
+MAX_STARTS = 10_000
+
+
 def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
     from study.choices import CRITERIA, SEARCHES
@@ -155,8 +159,11 @@ def run(args: argparse.Namespace) -> int:
 
 def _search_options(args: argparse.Namespace) -> dict[str, Any]:
     """The options of ``args.search``; options given to another search are refused."""
-    if args.starts < 1:
-        raise UsageError(f"--starts must be >= 1, got {args.starts}")
+    if not 1 <= args.starts <= MAX_STARTS:
+        raise UsageError(f"--starts must be between 1 and {MAX_STARTS:,} (each start is a "
+                         f"whole search), got {args.starts}")
+    if not (np.isfinite(args.max_subsets) and args.max_subsets >= 1):
+        raise UsageError(f"--max-subsets must be a finite number >= 1, got {args.max_subsets}")
     if args.starts > 1 and args.search not in ("greedy", "exchange"):
         raise UsageError(f"--starts applies to greedy and exchange, not {args.search}")
     if not args.time_limit > 0:
