@@ -27,6 +27,7 @@ import numpy as np
 import pandas as pd
 
 from sim.errors import InputError
+from sim.inputs import MAX_JSON_BYTES, MAX_TABLE_BYTES, input_file
 from sim.transforms import homogeneous, quaternion_to_matrix
 from sim.truth_record import TruthRecord
 
@@ -155,9 +156,7 @@ def validate_poses(frame: pd.DataFrame, source: str,
 
 def read_csv_checked(path: Path | str) -> pd.DataFrame:
     """Read a CSV file, or raise a one-line error naming it (missing, empty, not CSV)."""
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"{path} not found")
+    path = input_file(path, "data file", MAX_TABLE_BYTES)
     try:
         frame = pd.read_csv(path)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
@@ -210,7 +209,7 @@ def load_dataset(directory: Path | str, require_verification: bool = False) -> D
     truth = None
     if truth_path.exists():
         try:
-            truth = json.loads(truth_path.read_text())
+            truth = json.loads(input_file(truth_path, "truth file", MAX_JSON_BYTES).read_text())
         except json.JSONDecodeError as exc:
             raise DataSetError(f"{truth_path}: not valid JSON ({exc})") from None
         check_truth(truth, truth_path)

@@ -31,6 +31,7 @@ from sim.dataset import (
     read_csv_checked,
     validate_poses,
 )
+from sim.inputs import MAX_TABLE_BYTES, input_file
 
 BLOCK = ("Q0", "Qx", "Qy", "Qz", "Tx", "Ty", "Tz", "Error")
 FRAME_NAMES = ("frame", "frame#", "frame number", "frame no")
@@ -73,9 +74,7 @@ def read_ndi(path: Path | str, tool: int = 1) -> tuple[pd.DataFrame, ImportRepor
         valid transform.
     report : ImportReport
     """
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"{path} not found")
+    path = input_file(path, "tracker export", MAX_TABLE_BYTES)
     with path.open(newline="") as handle:
         rows = list(csv.reader(handle))
     if not rows:

@@ -328,3 +328,33 @@ def test_select_refuses_unbounded_search_options_at_once(tmp_path, capsys, optio
     assert main(["select", "--blocks", str(npy), "-k", "5", *search, option, value]) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_inputs_that_are_not_regular_files_or_too_large_are_refused(tmp_path, capsys):
+    """A FIFO as --blocks or --robot blocked forever; poses.csv linked to /dev/zero was read
+    until memory ran out; a huge file was read whole. Now: one line, before reading."""
+    import os
+
+    from study.cli import main
+
+    fifo = tmp_path / "blocks.npy"
+    os.mkfifo(fifo)
+    assert main(["select", "--blocks", str(fifo), "-k", "3"]) == 2
+    assert "is a FIFO, not a regular file" in capsys.readouterr().err
+    robot = tmp_path / "arm.urdf"
+    os.mkfifo(robot)
+    assert main(["model", "--robot", str(robot), "--base", "a", "--tool", "b"]) == 2
+    assert "robot file" in capsys.readouterr().err
+    data = tmp_path / "ds"
+    assert main(["simulate", "--poses", "12", "--verification", "0", "--out", str(data)]) == 0
+    (data / "poses.csv").unlink()
+    (data / "poses.csv").symlink_to("/dev/zero")
+    capsys.readouterr()
+    assert main(["calibrate", str(data)]) == 2
+    err = capsys.readouterr().err
+    assert "is a character device, not a regular file" in err and len(err.splitlines()) == 1
+    (data / "poses.csv").unlink()
+    with (data / "poses.csv").open("wb") as handle:   # sparse: no disk used
+        handle.truncate(600 * 2**20)
+    assert main(["calibrate", str(data)]) == 2
+    assert "600 MB, more than the 500 MB" in capsys.readouterr().err

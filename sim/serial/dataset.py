@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 from sim.dataset import DataSetError, read_csv_checked, validate_poses
+from sim.inputs import MAX_JSON_BYTES, input_file
 from sim.serial.robot import SerialRobot
 from sim.serial.spec import REVOLUTE
 from sim.transforms import homogeneous, matrix_to_quaternion, quaternion_to_matrix
@@ -217,7 +218,7 @@ def read_settings(folder: Path | str) -> RobotSettings:
     """The validated ``robot.json`` of a serial data set folder."""
     path = Path(folder) / "robot.json"
     try:
-        doc = json.loads(path.read_text())
+        doc = json.loads(input_file(path, "robot settings", MAX_JSON_BYTES).read_text())
     except OSError as exc:
         raise DataSetError(f"{path}: cannot be read ({exc.strerror})") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
@@ -255,7 +256,7 @@ def load_serial_dataset(folder: Path | str, robot: SerialRobot) -> SerialDataSet
     truth = None
     if truth_path.exists():
         try:
-            doc = json.loads(truth_path.read_text())
+            doc = json.loads(input_file(truth_path, "truth file", MAX_JSON_BYTES).read_text())
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise DataSetError(f"{truth_path}: not valid JSON ({exc})") from None
         truth = SerialTruth.from_dict(doc, str(truth_path), robot)

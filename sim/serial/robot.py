@@ -118,9 +118,9 @@ def load_robot(path: str | Path, base: str, tool: str,
     ValueError
         An unknown extension, or a chain the loaders refuse (the message says why).
     """
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"robot file {str(path)!r} not found")
+    from sim.inputs import MAX_ROBOT_BYTES, input_file
+
+    path = input_file(path, "robot file", MAX_ROBOT_BYTES)
     suffix = path.suffix.lower()
     if suffix == ".urdf":
         from sim.serial.urdf import load_urdf

@@ -73,8 +73,10 @@ def add_parser(sub: Subparsers) -> None:
 
 
 def _load_blocks(path: str) -> np.ndarray:
+    from sim.inputs import MAX_BLOCKS_BYTES, input_file
+
     try:
-        arr = np.load(path, allow_pickle=False)
+        arr = np.load(input_file(path, "blocks file", MAX_BLOCKS_BYTES), allow_pickle=False)
     except FileNotFoundError:
         raise UsageError(f"blocks file {path!r} not found") from None
     except (ValueError, OSError, EOFError) as exc:
