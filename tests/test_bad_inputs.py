@@ -358,3 +358,46 @@ def test_inputs_that_are_not_regular_files_or_too_large_are_refused(tmp_path, ca
         handle.truncate(600 * 2**20)
     assert main(["calibrate", str(data)]) == 2
     assert "600 MB, more than the 500 MB" in capsys.readouterr().err
+
+
+def _urdf(joints: str, links: int) -> str:
+    names = "".join(f'<link name="l{i}"/>' for i in range(links))
+    return f'<robot name="bad">{names}{joints}</robot>'
+
+
+def _joint(name, parent, child, xyz="0 0 0.1", axis="0 0 1"):
+    return (f'<joint name="{name}" type="revolute"><parent link="{parent}"/>'
+            f'<child link="{child}"/><origin xyz="{xyz}"/><axis xyz="{axis}"/>'
+            '<limit lower="-1" upper="1"/></joint>')
+
+
+@pytest.mark.parametrize(("text", "tool", "message"), [
+    (_urdf(_joint("j1", "l0", "l1") + _joint("j2", "l3", "l2") + _joint("j3", "l2", "l3"),
+           4), "l3", "form a cycle"),
+    (_urdf(_joint("j1", "l0", "l1") + _joint("j2", "l0", "l1"), 2), "l1",
+     "is the child of two joints"),
+    (_urdf("".join(_joint(f"j{i}", f"l{i}", f"l{i + 1}") for i in range(500)), 501), "l500",
+     "at most 64"),
+    (_urdf(_joint("j1", "l0", "l1", xyz="1e200 0 0"), 2), "l1", "more than 100 m"),
+    (_urdf(_joint("j1", "l0", "l1", axis="0 0 0"), 2), "l1", "has no direction"),
+])
+def test_hostile_urdf_files_are_refused_in_one_line(tmp_path, capsys, text, tool, message):
+    """These hung (a loop, 500 joints) or ended in an internal error (1e200, a zero axis)."""
+    from study.cli import main
+
+    robot = tmp_path / "bad.urdf"
+    robot.write_text(text)
+    assert main(["model", "--robot", str(robot), "--base", "l0", "--tool", tool]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_a_huge_tool_offset_is_refused(tmp_path, capsys):
+    from study.cli import main
+
+    robot = tmp_path / "arm.urdf"
+    robot.write_text(_urdf(_joint("j1", "l0", "l1") + _joint("j2", "l1", "l2", axis="0 1 0"),
+                           3))
+    assert main(["model", "--robot", str(robot), "--base", "l0", "--tool", "l2",
+                 "--tool-offset", "1e200", "0", "0"]) == 2
+    assert "more than 10 m from the tool frame" in capsys.readouterr().err

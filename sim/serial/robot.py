@@ -132,10 +132,19 @@ def load_robot(path: str | Path, base: str, tool: str,
         chain = load_mjcf(path, base, tool)
     else:
         raise ValueError(f"robot file {str(path)!r}: use a .urdf or an MJCF .xml file")
+    from sim.serial.urdf import MAX_CHAIN_JOINTS
+
+    if chain.n_joints > MAX_CHAIN_JOINTS:
+        raise ValueError(f"robot file {str(path)!r}: {chain.n_joints} joints between "
+                         f"{base!r} and {tool!r}; a serial chain here has at most "
+                         f"{MAX_CHAIN_JOINTS}")
     if tool_offset is not None:
         offset = np.asarray(tool_offset, dtype=float)
         if offset.shape != (3,) or not np.all(np.isfinite(offset)):
             raise ValueError(f"tool offset must be three finite numbers (m), got {offset}")
+        if np.linalg.norm(offset) > 10.0:
+            raise ValueError(f"tool offset {offset.tolist()} is more than 10 m from the tool "
+                             "frame; it is in metres")
         shift = np.eye(4)
         shift[:3, 3] = offset
         chain = dataclasses.replace(chain, tool_transform=chain.tool_transform @ shift)

@@ -20,6 +20,11 @@ from sim.serial.spec import (
 
 log = logging.getLogger(__name__)
 
+#: Most joints (moving or fixed) between the base and the tool a chain may have.
+MAX_CHAIN_JOINTS = 64
+#: Largest distance of a joint's origin from its parent frame (m).
+MAX_ORIGIN_M = 100.0
+
 _KINDS = {"revolute": REVOLUTE, "continuous": REVOLUTE, "prismatic": PRISMATIC, "fixed": None}
 
 
@@ -72,15 +77,30 @@ def load_urdf(path: str | Path, base: str, tool: str) -> SerialChain:
     for element in root.findall("joint"):             # top level only: not <transmission>
         child = element.find("child")
         if child is not None:
-            by_child[child.get("link")] = element
+            name = child.get("link")
+            if name in by_child:
+                raise ValueError(f"{path}: link {name!r} is the child of two joints "
+                                 f"({by_child[name].get('name')!r} and "
+                                 f"{element.get('name')!r}): a closed loop; a URDF must be a "
+                                 "tree")
+            by_child[name] = element
     path_joints: list[ET.Element] = []
     link: str | None = tool
+    seen: set[str | None] = set()
     while link != base:
+        if link in seen:
+            raise ValueError(f"{path}: the joints above link {tool!r} form a cycle through "
+                             f"{link!r}: a URDF must be a tree")
+        seen.add(link)
         found = by_child.get(link)
         if found is None:
             raise ValueError(f"{path}: link {tool!r} does not descend from {base!r} (reached "
                              f"the root at {link!r}); check --base and --tool")
         path_joints.append(found)
+        if len(path_joints) > MAX_CHAIN_JOINTS:
+            raise ValueError(f"{path}: more than {MAX_CHAIN_JOINTS} joints between {base!r} "
+                             f"and {tool!r}; a serial chain here has at most "
+                             f"{MAX_CHAIN_JOINTS}")
         parent = found.find("parent")
         link = parent.get("link") if parent is not None else None
     steps: list[Step] = []
@@ -95,9 +115,16 @@ def load_urdf(path: str | Path, base: str, tool: str) -> SerialChain:
                         "reading (choose a tool frame before it for the arm alone)", path.name,
                         name, mimic.get("joint"))
         origin = joint.find("origin")
-        before = transform(_vector(origin, "xyz", "0 0 0"),
-                           rpy_matrix(_vector(origin, "rpy", "0 0 0")))
+        xyz = _vector(origin, "xyz", "0 0 0")
+        if np.linalg.norm(xyz) > MAX_ORIGIN_M:
+            raise ValueError(f"{path}: joint {name!r} origin xyz={xyz.tolist()} is more than "
+                             f"{MAX_ORIGIN_M:g} m from its parent; lengths in a URDF are "
+                             "metres")
+        before = transform(xyz, rpy_matrix(_vector(origin, "rpy", "0 0 0")))
         axis = _vector(joint.find("axis"), "xyz", "1 0 0")
+        if _KINDS[jtype] is not None and not np.linalg.norm(axis) > 1e-9:
+            raise ValueError(f"{path}: joint {name!r} axis xyz={axis.tolist()} has no "
+                             "direction")
         limit = joint.find("limit")
         if jtype == "continuous":
             lower, upper = -np.pi, np.pi
