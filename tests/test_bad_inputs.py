@@ -401,3 +401,19 @@ def test_a_huge_tool_offset_is_refused(tmp_path, capsys):
     assert main(["model", "--robot", str(robot), "--base", "l0", "--tool", "l2",
                  "--tool-offset", "1e200", "0", "0"]) == 2
     assert "more than 10 m from the tool frame" in capsys.readouterr().err
+
+
+def test_an_mjcf_with_nan_is_one_line_and_leaves_no_mujoco_log(tmp_path, capsys, monkeypatch):
+    """It was an IndexError (exit 1) and MuJoCo wrote MUJOCO_LOG.TXT into the working folder."""
+    from study.cli import main
+
+    (tmp_path / "nan.xml").write_text(
+        '<mujoco><worldbody><body name="b0" pos="0 0 nan"><joint name="j0" type="hinge" '
+        'axis="0 0 1" range="-1 1"/><geom size="0.01" mass="0.1"/><body name="b1" '
+        'pos="0 0 0.1"><joint name="j1" type="hinge" axis="0 1 0" range="-1 1"/>'
+        '<geom size="0.01" mass="0.1"/></body></body></worldbody></mujoco>')
+    monkeypatch.chdir(tmp_path)
+    assert main(["model", "--robot", "nan.xml", "--base", "world", "--tool", "b1"]) == 2
+    err = capsys.readouterr().err
+    assert "body 'b0' has position" in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()

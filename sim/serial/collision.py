@@ -91,6 +91,9 @@ class SelfCollision:
 
 def self_collision(path: str | Path, chain: SerialChain) -> SelfCollision | None:
     """A checker for the robot file, or None when it has no usable collision geometry."""
+    from sim.mujoco_log import route_mujoco_warnings
+
+    route_mujoco_warnings()
     path = Path(path)
     try:
         if path.suffix.lower() == ".urdf":

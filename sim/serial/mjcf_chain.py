@@ -43,6 +43,13 @@ def chain_from_model(model: mujoco.MjModel, base: str, tool: str, source: str = 
                              "and --tool")
         bodies.append(b)
         b = int(model.body_parentid[b])
+    for b in bodies:
+        numbers = np.concatenate([model.body_pos[b], model.body_quat[b]])
+        if not np.all(np.isfinite(numbers)) or np.linalg.norm(model.body_pos[b]) > 100.0:
+            name = mujoco.mj_id2name(model, obj.mjOBJ_BODY, b) or f"body{b}"
+            raise ValueError(f"{source}: body {name!r} has position {model.body_pos[b].tolist()}"
+                             " (NaN, infinite or more than 100 m from its parent); lengths "
+                             "in MJCF are metres")
     steps: list[Step] = []
     for b in reversed(bodies):
         steps.append(("", None, transform(model.body_pos[b], quat_matrix(model.body_quat[b])),
@@ -71,6 +78,9 @@ def chain_from_model(model: mujoco.MjModel, base: str, tool: str, source: str = 
 
 def load_mjcf(path: str | Path, base: str, tool: str) -> SerialChain:
     """The chain from body ``base`` to body or site ``tool`` of an MJCF file."""
+    from sim.mujoco_log import route_mujoco_warnings
+
+    route_mujoco_warnings()
     try:
         model = mujoco.MjModel.from_xml_path(str(path))
     except ValueError as exc:
