@@ -124,7 +124,7 @@ def test_cli_exact_and_criterion_all(tmp_path, capsys):
 @pytest.mark.parametrize("extra, message", [
     (["--search", "exact", "--time-limit", "0"], "--time-limit must be > 0"),
     (["--search", "exact", "--node-limit", "0"], "--node-limit must be >= 1"),
-    (["--search", "exchange", "--starts", "0"], "--starts must be >= 1"),
+    (["--search", "exchange", "--starts", "0"], "--starts must be between 1 and 10,000"),
     (["--search", "exact", "--criterion", "O2"], "concave criterion"),
     (["--search", "exact", "-k", "40"], "larger than the pool"),
 ])
