@@ -246,9 +246,19 @@ def _swap_keeping(folder: Path, staging: Path, foreign: list[str], parent: Path)
     shutil.rmtree(old, ignore_errors=True)      # only what the guard wrote is left there
 
 
-def check_output_file(path: Path | str, force: bool = False) -> Path:
-    """Refuse an output file that exists (unless ``force``) or cannot be written."""
+def check_output_file(path: Path | str, force: bool = False,
+                      inputs: tuple[Path | str, ...] = ()) -> Path:
+    """Refuse an output file that exists (unless ``force``) or cannot be written.
+
+    ``inputs``: the files the command reads; writing over one of them is refused, with
+    ``force`` too.
+    """
     file = _check_path(path, "the output file")
+    target = file.absolute().resolve()
+    for given in inputs:
+        if Path(given).absolute().resolve() == target:
+            raise OutputError(f"output file {file} is one of this command's inputs; write it "
+                              "elsewhere")
     kind = _kind(file)
     if kind not in (None, "file"):
         raise OutputError(f"output file {file} is a {kind}; give a file name")
@@ -259,13 +269,14 @@ def check_output_file(path: Path | str, force: bool = False) -> Path:
 
 
 @contextlib.contextmanager
-def output_file(path: Path | str, force: bool = False) -> Iterator[Path]:
+def output_file(path: Path | str, force: bool = False,
+                inputs: tuple[Path | str, ...] = ()) -> Iterator[Path]:
     """Write a file output safely: yields a temporary path, renamed into place on success.
 
     The temporary name keeps the file's suffix (writers that choose a format by suffix
-    still work).
+    still work). ``inputs`` as in :func:`check_output_file`.
     """
-    file = check_output_file(path, force)
+    file = check_output_file(path, force, inputs)
     parent = file.absolute().parent
     try:
         parent.mkdir(parents=True, exist_ok=True)

@@ -417,3 +417,29 @@ def test_an_mjcf_with_nan_is_one_line_and_leaves_no_mujoco_log(tmp_path, capsys,
     err = capsys.readouterr().err
     assert "body 'b0' has position" in err and len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_outputs_never_overwrite_the_commands_inputs_or_an_unnamed_sidecar(tmp_path, capsys):
+    """select --export-blocks DIR/poses.csv --force overwrote the data set it read; blocks
+    --out DIR/truth.npy --force replaced DIR/truth.json, a file the user never named."""
+    from study.cli import main
+
+    data = tmp_path / "ds"
+    assert main(["simulate", "--poses", "12", "--verification", "0", "--out", str(data)]) == 0
+    poses = (data / "poses.csv").read_bytes()
+    capsys.readouterr()
+    assert main(["select", str(data), "-k", "10", "--export-blocks", str(data / "poses.csv"),
+                 "--force"]) == 2
+    assert "is one of this command's inputs" in capsys.readouterr().err
+    assert (data / "poses.csv").read_bytes() == poses
+    robot = tmp_path / "arm.urdf"
+    robot.write_text(_urdf(_joint("j1", "l0", "l1") + _joint("j2", "l1", "l2", axis="0 1 0"),
+                           3))
+    truth = (data / "truth.json").read_bytes()
+    command = ["blocks", "--robot", str(robot), "--base", "l0", "--tool", "l2", "--poses",
+               "20", "--out", str(data / "truth.npy"), "--force"]
+    assert main(command) == 2
+    assert "is not a blocks description" in capsys.readouterr().err
+    assert (data / "truth.json").read_bytes() == truth and not (data / "truth.npy").exists()
+    own = [*command[:-3], "--out", str(tmp_path / "b.npy")]
+    assert main(own) == 0 and main([*own, "--force"]) == 0    # its own description: replaced

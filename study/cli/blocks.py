@@ -48,6 +48,10 @@ def run_blocks(args: argparse.Namespace) -> int:
     side = Path(args.out).with_suffix(".json")
     for path in (args.out, side):             # both refused before either is written
         check_output_file(path, args.force)
+    if side.exists() and not _is_blocks_description(side):
+        raise UsageError(f"{side} exists and is not a blocks description; --out {args.out} "
+                         f"writes its description there: move {side.name} or choose another "
+                         "--out")
     with output_file(args.out, args.force) as staging:
         np.save(staging, blocks)
     with output_file(str(side), args.force) as staging:
@@ -62,6 +66,15 @@ def run_blocks(args: argparse.Namespace) -> int:
           f"{blocks.shape[2]} base parameters) and {side}")
     print(f"select from them: python -m study select --blocks {args.out} -k K")
     return 0
+
+
+def _is_blocks_description(path: Path) -> bool:
+    """Whether ``path`` is a description an earlier ``blocks`` run wrote."""
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError, UnicodeDecodeError):
+        return False
+    return isinstance(doc, dict) and {"columns", "joints", "shape"} <= set(doc)
 
 
 def _free_poses(robot: Any, checker: Any, n: int, rng: np.random.Generator) -> np.ndarray:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -121,8 +122,9 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("no input: give --blocks FILE.npy or a data set folder")
     if args.iterations < 1:
         raise UsageError(f"--iterations must be >= 1, got {args.iterations}")
+    read = _inputs_of(args)
     if args.export_blocks is not None:
-        check_output_file(args.export_blocks, args.force)
+        check_output_file(args.export_blocks, args.force, read)
     rng = np.random.default_rng(args.seed)
     options = _search_options(args)
     results: dict[str, SelectionResult | str]
@@ -134,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
                                      with_bound=not args.no_bound, progress=not args.json,
                                      **options)}
     if args.export_blocks is not None:
-        with output_file(args.export_blocks, args.force) as staging:
+        with output_file(args.export_blocks, args.force, read) as staging:
             np.save(staging, blocks)
     extra = {"source": source, "conventions": conventions, "seed": args.seed}
     if args.json:
@@ -157,6 +159,15 @@ def run(args: argparse.Namespace) -> int:
     if args.export_blocks:
         print(f"  blocks written to {args.export_blocks} (shape {blocks.shape})")
     return 0
+
+
+def _inputs_of(args: argparse.Namespace) -> tuple[Path, ...]:
+    """The files this run reads (``--export-blocks`` must not write over one of them)."""
+    if args.blocks:
+        return (Path(args.blocks),)
+    folder = Path(args.dataset)
+    return tuple(folder / name for name in ("poses.csv", "verification.csv", "robot.json",
+                                            "truth.json"))
 
 
 def _search_options(args: argparse.Namespace) -> dict[str, Any]:
