@@ -78,3 +78,13 @@ def test_wrong_column_count_and_bad_values_are_named(files, tmp_path):
     with pytest.raises(DataSetError, match=r"missing column\(s\) \['j5_deg'\]"):
         import_ndi(tracker, enc_bad)
     assert main(["import-ndi", str(bad), str(encoders), "--out", str(tmp_path / "x")]) == 2
+
+
+def test_import_into_the_folder_of_its_inputs_keeps_them(files, tmp_path, capsys):
+    """import-ndi --out the folder holding its own inputs deleted them (with --force)."""
+    tracker, encoders = files
+    before = {p.name: p.read_bytes() for p in (tracker, encoders)}
+    assert main(["import-ndi", str(tracker), str(encoders), "--out", str(tmp_path),
+                 "--force"]) == 0
+    assert {p.name: p.read_bytes() for p in (tracker, encoders)} == before
+    assert load_dataset(tmp_path).poses.shape[0] == 7
