@@ -443,3 +443,22 @@ def test_outputs_never_overwrite_the_commands_inputs_or_an_unnamed_sidecar(tmp_p
     assert (data / "truth.json").read_bytes() == truth and not (data / "truth.npy").exists()
     own = [*command[:-3], "--out", str(tmp_path / "b.npy")]
     assert main(own) == 0 and main([*own, "--force"]) == 0    # its own description: replaced
+
+
+@pytest.mark.parametrize("search", ["elimination", "exact", "exhaustive", "exchange", "greedy",
+                                    "random"])
+def test_k_equal_to_the_pool_is_the_whole_pool(tmp_path, capsys, search):
+    """select DIR -k 20 on a 20-pose pool failed with numpy's "array must not contain infs
+    or NaNs" (the relaxation's barrier at w = 1)."""
+    import json
+
+    from study.cli import main
+
+    npy = tmp_path / "b.npy"
+    np.save(npy, np.random.default_rng(1).normal(size=(9, 6, 5)))
+    for criterion in ("O1", "O3", "O5"):
+        assert main(["select", "--blocks", str(npy), "-k", "9", "--search", search,
+                     "--criterion", criterion, "--json"]) == 0
+        out = json.loads(capsys.readouterr().out)
+        assert out["selected"] == list(range(9))
+        assert out["bound"] == pytest.approx(out["value"], rel=1e-12)

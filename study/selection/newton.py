@@ -58,6 +58,15 @@ def log_det_newton(base: np.ndarray, info: np.ndarray, blocks: np.ndarray, w: np
         Newton steps taken.
     """
     n, p = w.size, base.shape[0]
+    if r >= n:                        # every pose is chosen: nothing to relax (w = 1)
+        w = np.ones(n)
+        try:
+            L = np.linalg.cholesky(base + info.sum(axis=0))
+        except np.linalg.LinAlgError:
+            return -np.inf, np.zeros(n), w, 0
+        U = solve_triangular(L, blocks.reshape(-1, p).T, lower=True).T.reshape(n, -1, p)
+        return (2.0 * float(np.sum(np.log(np.diag(L)))), np.einsum("nrp,nrp->n", U, U), w,
+                0)
     mu = 1.0
     phi, g = -np.inf, np.zeros(n)
     steps = 0

@@ -118,6 +118,12 @@ def relaxation_bound(problem: Problem, k: int, iterations: int = 300, rtol: floa
     start_time = time.perf_counter()
     k = problem.check_k(k)
     n = problem.n_poses
+    if k == n:                          # the whole pool is the only subset: its value
+        value = float(problem.value_of(np.arange(n))[0])
+        return value, np.ones(n), {
+            "iterations": 0, "relaxed_value": value,
+            "seconds": time.perf_counter() - start_time,
+            "certificate": "k equals the pool: the whole pool is the only subset"}
     if problem.criterion == "O1" and n <= NEWTON_MAX_POSES:
         p = problem.n_params
         phi_all, _ = phi_and_gradient("O1", problem.spectrum, problem.info.sum(axis=0),
