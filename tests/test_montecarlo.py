@@ -297,3 +297,19 @@ def test_two_concurrent_runs_into_one_folder_give_the_uninterrupted_table(tmp_pa
     run_study(TrialSpec(**settings), 6, seed=9, out=tmp_path / "alone", workers=1)
     assert digest(out) == digest(tmp_path / "alone")
     assert not [p for p in (out / "trials").iterdir() if p.suffix != ".json"]
+
+
+def test_damaged_or_foreign_trial_files_are_recomputed(reference, tmp_path):
+    """[{"trial": 2}] counted as finished (an empty row entered the statistics); 5 or another
+    trial's rows were internal errors. Each is now recomputed, and the table is the same."""
+    ref_out, _ = reference
+    out = tmp_path / "mc"
+    run_study(SPEC, 4, seed=5, out=out, workers=1)
+    trials = out / "trials"
+    other = (trials / "trial_000001.json").read_text()
+    (trials / "trial_000002.json").write_text('[{"trial": 2}]')
+    (trials / "trial_000003.json").write_text("5")
+    (trials / "trial_000000.json").write_text(other)          # trial 1's rows
+    report = run_study(SPEC, 4, seed=5, out=out, workers=1)
+    assert sorted(report.computed) == [0, 2, 3]
+    assert digest(out) == digest(ref_out)

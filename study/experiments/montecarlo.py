@@ -96,11 +96,32 @@ def finished_trials(out: Path) -> set[int]:
         return done
     for path in folder.glob("trial_*.json"):
         try:
+            trial = int(path.stem.removeprefix("trial_"))
             rows = json.loads(path.read_text())
-            done.add(int(rows[0]["trial"]))
-        except (json.JSONDecodeError, IndexError, KeyError, ValueError):
+        except (OSError, ValueError, UnicodeDecodeError):
+            rows, trial = None, -1
+        if trial >= 0 and _complete_rows(rows, trial):
+            done.add(trial)
+        else:
             log.warning("ignoring damaged trial file %s (it will be recomputed)", path)
     return done
+
+
+#: Every row of a finished trial names these.
+ROW_KEYS = ("trial", "trial_seed", "method", "criterion")
+
+
+def _complete_rows(rows: Any, trial: int) -> bool:
+    """Whether ``rows`` are a finished trial's rows.
+
+    A non-empty list of rows of this trial, each with :data:`ROW_KEYS` and the same keys as
+    the first.
+    """
+    if not isinstance(rows, list) or not rows or not all(isinstance(r, dict) for r in rows):
+        return False
+    keys = set(rows[0])
+    return all(set(r) == keys and all(k in r for k in ROW_KEYS) and r["trial"] == trial
+               and not isinstance(r["trial"], bool) for r in rows)
 
 
 def _save_trial(out: Path, trial: int, rows: list[dict[str, Any]]) -> None:
