@@ -164,11 +164,70 @@ def output_folder(path: Path | str, command: str, inputs: dict[str, Any],
     parent = folder.absolute().parent
     try:
         parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".partial",
-                                        dir=parent))
     except OSError as exc:
         raise OutputError(f"cannot write the output folder {folder}: {exc.strerror or exc}; "
                           "choose another location") from None
+    with _folder_lock(folder, parent):
+        try:
+            staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".partial",
+                                            dir=parent))
+        except OSError as exc:
+            raise OutputError(f"cannot write the output folder {folder}: "
+                              f"{exc.strerror or exc}; choose another location") from None
+        yield from _write_folder(folder, parent, staging, command, inputs, recognise)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:                     # someone else's live process
+        return True
+    return True
+
+
+@contextlib.contextmanager
+def _folder_lock(folder: Path, parent: Path) -> Iterator[None]:
+    """One writer per output folder: a lock file beside it, holding the writer's pid.
+
+    A second run into the same folder fails in one line while the first is writing; a lock
+    whose process is gone (a killed run) is taken over, and that run's staging folders are
+    removed.
+    """
+    lock = parent / f".{folder.name}.lock"
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                holder = int(lock.read_text().strip() or "0")
+            except (OSError, ValueError):
+                holder = 0
+            if holder > 0 and _pid_alive(holder):
+                raise OutputError(f"{folder} is being written by another run (process "
+                                  f"{holder}); wait for it, or choose another folder") from None
+            lock.unlink(missing_ok=True)            # a killed run's lock: take it over
+            continue
+        with os.fdopen(fd, "w") as handle:
+            handle.write(str(os.getpid()))
+        break
+    else:
+        raise OutputError(f"cannot lock {folder} for writing ({lock}); remove it if no run "
+                          "is writing there")
+    try:
+        for stale in parent.glob(f".{folder.name}.*"):   # staging of killed runs
+            if stale.is_dir() and stale.suffix in (".partial", ".old"):
+                shutil.rmtree(stale, ignore_errors=True)
+        yield
+    finally:
+        lock.unlink(missing_ok=True)
+
+
+def _write_folder(folder: Path, parent: Path, staging: Path, command: str,
+                  inputs: dict[str, Any], recognise: Callable[[Path], bool] | None
+                  ) -> Iterator[Path]:
+    """The body of :func:`output_folder` once the folder is locked."""
     try:
         yield staging
         written = sorted(entry.name for entry in staging.iterdir())

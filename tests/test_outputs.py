@@ -458,3 +458,26 @@ def test_a_foreign_folder_with_force_keeps_its_files(tmp_path):
         (staging / "report.md").write_text("ours")
     assert (out / "thesis_chapter.tex").read_text() == "mine"
     assert (out / "report.md").read_text() == "ours"
+
+
+def test_one_writer_per_output_folder_and_killed_runs_are_cleaned(tmp_path):
+    """Two runs into one folder both reported success; a killed run's staging stayed forever."""
+    out = tmp_path / "out"
+    lock = tmp_path / ".out.lock"
+    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        lock.write_text(str(holder.pid))
+        with pytest.raises(OutputError, match=f"being written by another run .process "
+                                              f"{holder.pid}"), output_folder(out, "cmd", {}):
+            pass
+        assert not out.exists() and lock.read_text() == str(holder.pid)
+    finally:
+        holder.kill()
+        holder.wait()
+    stale = tmp_path / ".out.abc123.partial"                  # a killed run's staging
+    stale.mkdir()
+    (stale / "half.txt").write_text("half")
+    with output_folder(out, "cmd", {}) as staging:           # the dead holder's lock: taken
+        (staging / "x.txt").write_text("1")
+    assert (out / "x.txt").read_text() == "1"
+    assert not stale.exists() and not lock.exists()
