@@ -38,6 +38,9 @@ def render_image(theta_deg: np.ndarray | None = None, truth: TrueRobot | None = 
         data.qpos[model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT,
                                                        name)]] = value
     mujoco.mj_forward(model, data)
+    # the offscreen framebuffer must hold the image (the scene file's is 960 x 720)
+    model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), int(width))
+    model.vis.global_.offheight = max(int(model.vis.global_.offheight), int(height))
     try:
         with mujoco.Renderer(model, height, width) as renderer:
             renderer.update_scene(data, camera=camera)

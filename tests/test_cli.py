@@ -184,3 +184,15 @@ def test_json_output_is_strict_json(tmp_path, capsys):
                     ["calibrate", str(out), "--json"], ["model", "--json"]):
         assert main(command) == 0, command
         strict(capsys.readouterr().out)
+
+
+def test_render_larger_than_the_scene_framebuffer(tmp_path):
+    """--width 961 --height 721 said "install EGL" although EGL works: the framebuffer was
+    the scene file's 960 x 720."""
+    from sim.render import render_image
+
+    try:
+        render_image(width=16, height=16)
+    except Exception as exc:  # no OpenGL context on this machine
+        pytest.skip(f"headless OpenGL (MUJOCO_GL=egl) unavailable: {exc}")
+    assert render_image(width=961, height=721).shape == (721, 961, 3)
