@@ -177,6 +177,13 @@ def output_folder(path: Path | str, command: str, inputs: dict[str, Any],
         yield from _write_folder(folder, parent, staging, command, inputs, recognise)
 
 
+def _umask() -> int:
+    """The process's umask (read by setting it and putting it back)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def _pid_alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -235,6 +242,7 @@ def _write_folder(folder: Path, parent: Path, staging: Path, command: str,
         (staging / MARKER).write_text(json.dumps(
             {**folder_signature(command, inputs), "written": written}, indent=2,
             sort_keys=True) + "\n")
+        os.chmod(staging, 0o777 & ~_umask())       # mkdtemp's 0700, as a new folder would be
         if _kind(folder) != "folder":
             os.replace(staging, folder)
         else:
@@ -348,6 +356,7 @@ def output_file(path: Path | str, force: bool = False,
     staging = Path(name)
     try:
         yield staging
+        os.chmod(staging, 0o666 & ~_umask())       # mkstemp's 0600, as a new file would be
         os.replace(staging, file)
     except BaseException:
         staging.unlink(missing_ok=True)

@@ -481,3 +481,17 @@ def test_one_writer_per_output_folder_and_killed_runs_are_cleaned(tmp_path):
         (staging / "x.txt").write_text("1")
     assert (out / "x.txt").read_text() == "1"
     assert not stale.exists() and not lock.exists()
+
+
+def test_outputs_get_the_modes_the_umask_gives(tmp_path):
+    """Output files were 0600 and folders 0700 whatever the umask (mkstemp's and mkdtemp's)."""
+    old = os.umask(0o022)
+    try:
+        with output_file(tmp_path / "a.txt") as staging:
+            staging.write_text("1")
+        with output_folder(tmp_path / "out", "cmd", {}) as staging:
+            (staging / "x.txt").write_text("1")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "a.txt").stat().st_mode & 0o777 == 0o644
+    assert (tmp_path / "out").stat().st_mode & 0o777 == 0o755
