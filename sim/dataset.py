@@ -237,6 +237,11 @@ def _numbers(value: Any, shape: tuple[int, ...], where: str) -> None:
         _numbers(item, shape[1:], f"{where}[{i}]")
 
 
+#: Largest magnitude of a chain parameter in ``truth.json`` (mm or rad): 10 m, far beyond the
+#: platform's size.
+MAX_PARAMETER = 10_000.0
+
+
 def check_truth(truth: Any, path: Path | str) -> None:
     """Validate a ``truth.json`` record whole (one-line :class:`DataSetError` otherwise).
 
@@ -250,8 +255,16 @@ def check_truth(truth: Any, path: Path | str) -> None:
     for key in ("scenario", "seed", "true", "nominal"):
         if key not in truth:
             raise DataSetError(f"{path}: missing key {key!r}")
-    if isinstance(truth["seed"], bool) or not isinstance(truth["seed"], int):
-        raise DataSetError(f"{path}: seed must be an integer, got {truth['seed']!r}")
+    if isinstance(truth["seed"], bool) or not isinstance(truth["seed"], int) or \
+            truth["seed"] < 0:
+        raise DataSetError(f"{path}: seed must be an integer >= 0, got {truth['seed']!r}")
+    if not isinstance(truth["scenario"], str) or not truth["scenario"]:
+        raise DataSetError(f"{path}: scenario must be a scenario's name, got "
+                           f"{truth['scenario']!r}")
+    noise = truth.get("noise_scale", 1.0)
+    if isinstance(noise, bool) or not isinstance(noise, int | float) or \
+            not 0 <= noise < float("inf"):
+        raise DataSetError(f"{path}: noise_scale must be a finite number >= 0, got {noise!r}")
     for key in ("true", "nominal"):
         values = truth[key]
         if not isinstance(values, dict):
@@ -263,6 +276,10 @@ def check_truth(truth: Any, path: Path | str) -> None:
                                                        f"has unknown parameters {unknown}"))
         for name in CHAIN_NAMES:
             _numbers(values[name], (), f"{path}: {key}.{name}")
+            if abs(values[name]) > MAX_PARAMETER:
+                raise DataSetError(f"{path}: {key}.{name} = {values[name]:g} is not a "
+                                   f"parameter of this robot (more than {MAX_PARAMETER:g} mm "
+                                   "or rad)")
     extra = truth.get("extra_errors", {})
     if not isinstance(extra, dict):
         raise DataSetError(f"{path}: 'extra_errors' must be an object")
