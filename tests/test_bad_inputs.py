@@ -380,6 +380,10 @@ def _joint(name, parent, child, xyz="0 0 0.1", axis="0 0 1"):
      "at most 64"),
     (_urdf(_joint("j1", "l0", "l1", xyz="1e200 0 0"), 2), "l1", "more than 100 m"),
     (_urdf(_joint("j1", "l0", "l1", axis="0 0 0"), 2), "l1", "has no direction"),
+    (_urdf(_joint("j1", "l0", "l1") + _joint("j1", "l1", "l2"), 3), "l2", "appear twice"),
+    (_urdf(_joint("j1", "l0", "l1").replace('lower="-1" upper="1"',
+                                            'lower="-1e300" upper="1e300"'), 2), "l1",
+     "go beyond 1000"),
 ])
 def test_hostile_urdf_files_are_refused_in_one_line(tmp_path, capsys, text, tool, message):
     """These hung (a loop, 500 joints) or ended in an internal error (1e200, a zero axis)."""
@@ -462,3 +466,16 @@ def test_k_equal_to_the_pool_is_the_whole_pool(tmp_path, capsys, search):
         out = json.loads(capsys.readouterr().out)
         assert out["selected"] == list(range(9))
         assert out["bound"] == pytest.approx(out["value"], rel=1e-12)
+
+
+def test_a_zero_range_mjcf_joint_is_refused(tmp_path, capsys):
+    from study.cli import main
+
+    (tmp_path / "z.xml").write_text(
+        '<mujoco><worldbody><body name="b0"><joint name="j0" type="hinge" axis="0 0 1" '
+        'limited="true" range="0 0"/><geom size="0.01" mass="0.1"/></body></worldbody>'
+        '</mujoco>')
+    assert main(["model", "--robot", str(tmp_path / "z.xml"), "--base", "world",
+                 "--tool", "b0"]) == 2
+    err = capsys.readouterr().err
+    assert "range" in err and len(err.strip().splitlines()) == 1, err     # MuJoCo's or ours

@@ -66,6 +66,10 @@ def chain_from_model(model: mujoco.MjModel, base: str, tool: str, source: str = 
                                  "chains take hinge and slide joints")
             lower, upper = ((float(model.jnt_range[j, 0]), float(model.jnt_range[j, 1]))
                             if model.jnt_limited[j] else (-np.pi, np.pi))
+            if not lower < upper or max(abs(lower), abs(upper)) > 1000.0:
+                raise ValueError(f"{source}: joint {name!r} range [{lower:g}, {upper:g}] is "
+                                 "empty or beyond 1000 (rad or m); give the joint's real "
+                                 "range")
             anchor = transform(model.jnt_pos[j], np.eye(3))
             steps.append((name, kind, anchor, model.jnt_axis[j].copy(), lower, upper))
             steps.append(("", None, transform(-model.jnt_pos[j], np.eye(3)), np.zeros(3),

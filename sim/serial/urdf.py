@@ -24,6 +24,8 @@ log = logging.getLogger(__name__)
 MAX_CHAIN_JOINTS = 64
 #: Largest distance of a joint's origin from its parent frame (m).
 MAX_ORIGIN_M = 100.0
+#: Largest magnitude of a joint limit (rad for revolute, m for prismatic joints).
+MAX_LIMIT = 1000.0
 
 _KINDS = {"revolute": REVOLUTE, "continuous": REVOLUTE, "prismatic": PRISMATIC, "fixed": None}
 
@@ -103,6 +105,11 @@ def load_urdf(path: str | Path, base: str, tool: str) -> SerialChain:
                              f"{MAX_CHAIN_JOINTS}")
         parent = found.find("parent")
         link = parent.get("link") if parent is not None else None
+    names = [joint.get("name", "?") for joint in path_joints]
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise ValueError(f"{path}: joint name(s) {repeated} appear twice between {base!r} and "
+                         f"{tool!r}; joint names must be unique")
     steps: list[Step] = []
     for joint in reversed(path_joints):
         name, jtype = joint.get("name", "?"), joint.get("type", "")
@@ -141,5 +148,9 @@ def load_urdf(path: str | Path, base: str, tool: str) -> SerialChain:
                 lower, upper = float(limit.get("lower", "0")), float(limit.get("upper", "0"))
             if not lower < upper:
                 raise ValueError(f"{path}: joint {name!r} limits [{lower}, {upper}] are empty")
+            if max(abs(lower), abs(upper)) > MAX_LIMIT:
+                raise ValueError(f"{path}: joint {name!r} limits [{lower:g}, {upper:g}] go "
+                                 f"beyond {MAX_LIMIT:g} (rad or m); give the joint's real "
+                                 "range, or make it continuous")
         steps.append((name, _KINDS[jtype], before, axis, lower, upper))
     return aligned_chain(root.get("name", path.stem), base, tool, steps, np.eye(4), str(path))
