@@ -87,6 +87,8 @@ def measured_poses(frame: pd.DataFrame) -> np.ndarray:
     return homogeneous(quaternion_to_matrix(quat), t)
 
 
+#: Ids run from 0 to below this (2^53: every id is exact as a float, as CSV readers hold them).
+MAX_ID = 2**53
 #: Largest coordinate (mm) a tracker measurement can have: 10 m, beyond any optical volume.
 MAX_COORDINATE_MM = 10_000.0
 
@@ -120,6 +122,11 @@ def validate_poses(frame: pd.DataFrame, source: str,
         row = int(np.flatnonzero(ids != np.round(ids))[0])
         raise DataSetError(f"{source}, row {row + 2}, column id: {ids.iloc[row]!r} is not an "
                            "integer")
+    outside = (ids < 0) | (ids >= MAX_ID)
+    if outside.any():
+        row = int(np.flatnonzero(outside.to_numpy())[0])
+        raise DataSetError(f"{source}, row {row + 2}, column id: {ids.iloc[row]:.0f} is not a "
+                           f"pose id (ids are integers from 0 to {MAX_ID:,})")
     out["id"] = ids.astype(np.int64)
     duplicated = out["id"].duplicated()
     if duplicated.any():
@@ -155,8 +162,22 @@ def validate_poses(frame: pd.DataFrame, source: str,
 
 
 def read_csv_checked(path: Path | str) -> pd.DataFrame:
-    """Read a CSV file, or raise a one-line error naming it (missing, empty, not CSV)."""
+    """Read a CSV file, or raise a one-line error naming it.
+
+    Refused: a missing, empty or non-CSV file, and a header naming a column twice.
+    """
+    import csv
+
     path = input_file(path, "data file", MAX_TABLE_BYTES)
+    try:
+        with path.open(newline="") as handle:
+            header = [name.strip() for name in next(csv.reader(handle), [])]
+    except (OSError, UnicodeDecodeError, csv.Error):
+        header = []
+    repeated = sorted({name for name in header if header.count(name) > 1})
+    if repeated:
+        raise DataSetError(f"{path}: column(s) {repeated} appear twice in the header; each "
+                           "column must be named once")
     try:
         frame = pd.read_csv(path)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:

@@ -479,3 +479,36 @@ def test_a_zero_range_mjcf_joint_is_refused(tmp_path, capsys):
                  "--tool", "b0"]) == 2
     err = capsys.readouterr().err
     assert "range" in err and len(err.strip().splitlines()) == 1, err     # MuJoCo's or ours
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda text: text.replace("tx_mm", "ty_mm", 1), "appear twice in the header"),
+    (lambda text: text.replace("\n0,", "\n-4,", 1), "-4 is not a pose id"),
+    (lambda text: text.replace("\n0,", "\n12345678901234567890,", 1), "is not a pose id"),
+])
+def test_poses_tables_with_repeated_columns_or_impossible_ids_are_refused(tmp_path, capsys,
+                                                                           edit, message):
+    """They were accepted (pandas renames a repeated column; ids were any integer)."""
+    from study.cli import main
+
+    out = tmp_path / "ds"
+    assert main(["simulate", "--poses", "12", "--verification", "0", "--out", str(out)]) == 0
+    path = out / "poses.csv"
+    path.write_text(edit(path.read_text()))
+    capsys.readouterr()
+    assert main(["calibrate", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_huge_seeds_and_a_nan_cutoff_are_refused(tmp_path, capsys):
+    from study.cli import main
+
+    assert main(["simulate", "--poses", "12", "--seed", str(10**23), "--out",
+                 str(tmp_path / "x")]) == 2
+    assert "--seed must be between 0 and 2^63 - 1" in capsys.readouterr().err
+    for cutoff in ("nan", "inf", "-1"):
+        assert main(["import-ndi", "a.csv", "b.csv", "--cutoff", cutoff, "--out",
+                     str(tmp_path / "y")]) == 2
+        assert "--cutoff must be a finite fit error > 0" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()

@@ -185,7 +185,7 @@ def _with(parser, command, func):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["simulate", "--out", "x", "--seed", "-1"], "--seed must be >= 0"),
+    (["simulate", "--out", "x", "--seed", "-1"], "--seed must be between 0 and 2^63 - 1"),
     (["simulate", "--out", "x", "--poses", "10000000"], "more than the 1,000,000 poses"),
     (["montecarlo", "--trials", "2", "--out", "x", "--workers", "99999999999"],
      "--workers must be between 1 and 256"),

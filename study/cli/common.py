@@ -72,6 +72,10 @@ MAX_POSES = 1_000_000
 MAX_WORKERS = 256
 
 
+#: Largest seed (numpy's SeedSequence takes more, but a seed this size is a typo).
+MAX_SEED = 2**63 - 1
+
+
 def check_common(args: argparse.Namespace) -> None:
     """Checks every command shares: counts, seeds, workers, sizes (before any work)."""
     for name in ("poses", "repeats", "trials", "episodes"):
@@ -83,9 +87,10 @@ def check_common(args: argparse.Namespace) -> None:
         if isinstance(value, int) and value > MAX_POSES:
             raise UsageError(f"--{name.replace('_', '-')} {value:,} is more than the "
                              f"{MAX_POSES:,} poses this machine can hold; use fewer")
-    seed = getattr(args, "seed", None)
-    if isinstance(seed, int) and seed < 0:
-        raise UsageError(f"--seed must be >= 0, got {seed}")
+    for name in ("seed", "replicate"):
+        seed = getattr(args, name, None)
+        if isinstance(seed, int) and not 0 <= seed <= MAX_SEED:
+            raise UsageError(f"--{name} must be between 0 and 2^63 - 1, got {seed}")
     workers = getattr(args, "workers", None)
     if workers is not None and not 1 <= workers <= MAX_WORKERS:
         raise UsageError(f"--workers must be between 1 and {MAX_WORKERS}, got {workers}")

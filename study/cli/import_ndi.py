@@ -8,8 +8,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import numpy as np
+
 from study.cli.common import (
     Subparsers,
+    UsageError,
     add_force,
 )
 
@@ -36,6 +39,8 @@ def run(args: argparse.Namespace) -> int:
     from sim.ndi import import_ndi
     from sim.outputs import output_folder
 
+    if args.cutoff is not None and not (np.isfinite(args.cutoff) and args.cutoff > 0):
+        raise UsageError(f"--cutoff must be a finite fit error > 0 (mm), got {args.cutoff}")
     inputs = {"tracker": str(Path(args.tracker).absolute()),
               "encoders": str(Path(args.encoders).absolute()), "tool": args.tool,
               "cutoff": args.cutoff}
