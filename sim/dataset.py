@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 
 from sim.errors import InputError
-from sim.inputs import MAX_JSON_BYTES, MAX_TABLE_BYTES, input_file
+from sim.inputs import MAX_JSON_BYTES, MAX_SEED, MAX_TABLE_BYTES, input_file
 from sim.transforms import homogeneous, quaternion_to_matrix
 from sim.truth_record import TruthRecord
 
@@ -89,6 +89,8 @@ def measured_poses(frame: pd.DataFrame) -> np.ndarray:
 
 #: Ids run from 0 to below this (2^53: every id is exact as a float, as CSV readers hold them).
 MAX_ID = 2**53
+#: Largest joint reading in degrees: one turn either way.
+MAX_READING_DEG = 360.0
 #: Largest coordinate (mm) a tracker measurement can have: 10 m, beyond any optical volume.
 MAX_COORDINATE_MM = 10_000.0
 
@@ -112,16 +114,22 @@ def validate_poses(frame: pd.DataFrame, source: str,
                            f"{list(required)}")
     if len(frame) == 0 and not allow_empty:
         raise DataSetError(f"{source}: no poses (the file has a header only)")
+    markers = [c for c in MARKER_COLUMNS if c in frame.columns]
+    if markers and len(markers) != len(MARKER_COLUMNS):
+        absent = [c for c in MARKER_COLUMNS if c not in frame.columns]
+        raise DataSetError(f"{source}: marker column(s) {absent} missing beside {markers}; "
+                           "give all nine m1x_mm..m3z_mm or none")
     out = frame.copy()
-    optional = (*MARKER_COLUMNS, *(() if require_fit_error else ("error_mm",)))
-    numeric = [c for c in frame.columns if c in required or c in optional]
+    optional = () if require_fit_error else ("error_mm",)
+    numeric = [c for c in frame.columns if c in required or c in optional or c in markers]
     for column in numeric:
-        out[column] = numeric_column(frame, column, source, column in required)
+        out[column] = numeric_column(frame, column, source,
+                                     column in required or column in markers)
     ids = out["id"]
     if not np.all(ids == np.round(ids)):
         row = int(np.flatnonzero(ids != np.round(ids))[0])
-        raise DataSetError(f"{source}, row {row + 2}, column id: {ids.iloc[row]!r} is not an "
-                           "integer")
+        raise DataSetError(f"{source}, row {row + 2}, column id: {cell_text(ids.iloc[row])} "
+                           "is not an integer")
     outside = (ids < 0) | (ids >= MAX_ID)
     if outside.any():
         row = int(np.flatnonzero(outside.to_numpy())[0])
@@ -148,17 +156,46 @@ def validate_poses(frame: pd.DataFrame, source: str,
             raise DataSetError(f"{source}, row {row + 2}, column {column}: "
                                f"{out[column].iloc[row]:g} mm is not a measurement (more than "
                                f"{MAX_COORDINATE_MM:g} mm, the size of any tracker's volume)")
+    if markers:
+        fit_error = float(out["error_mm"].median()) if "error_mm" in out.columns else 0.0
+        _check_rigid_markers(out[list(MARKER_COLUMNS)].to_numpy().reshape(-1, 3, 3),
+                             fit_error if np.isfinite(fit_error) else 0.0, source)
     if "error_mm" in out.columns and (out["error_mm"] < 0).any():
         row = int(np.flatnonzero((out["error_mm"] < 0).to_numpy())[0])
         raise DataSetError(f"{source}, row {row + 2}, column error_mm: "
                            f"{out['error_mm'].iloc[row]:g} mm; a fit error cannot be negative")
     for column in (c for c in reading_columns if c.endswith("_deg")):
-        big = np.abs(out[column]) > 360.0
+        big = np.abs(out[column]) > MAX_READING_DEG
         if big.any():
             row = int(np.flatnonzero(big.to_numpy())[0])
             raise DataSetError(f"{source}, row {row + 2}, column {column}: "
-                               f"{out[column].iloc[row]} deg is outside [-360, 360]")
+                               f"{out[column].iloc[row]:g} deg is outside [-360, 360]")
     return out
+
+
+#: How far (mm) a distance between two markers of one body may stray from its median over
+#: the table, on top of six times the median fit error: trackers resolve 0.1-0.3 mm, so more
+#: is a marker that moved on the body (or columns mixed up), not noise.
+MARKER_RIGIDITY_MM = 1.0
+
+
+def _check_rigid_markers(markers: np.ndarray, fit_error: float, source: str) -> None:
+    """Refuse marker positions ``(n, 3, 3)`` (mm) whose pair distances change over the rows.
+
+    ``fit_error`` is the table's median fit error (mm; 0 without one).
+    """
+    pairs = ((0, 1), (0, 2), (1, 2))
+    distances = np.stack([np.linalg.norm(markers[:, a] - markers[:, b], axis=1)
+                          for a, b in pairs], axis=1)
+    stray = np.abs(distances - np.median(distances, axis=0))
+    tolerance = MARKER_RIGIDITY_MM + 6.0 * fit_error
+    if np.any(stray > tolerance):
+        row, pair = np.unravel_index(int(np.argmax(stray)), stray.shape)
+        a, b = pairs[pair]
+        raise DataSetError(f"{source}, row {row + 2}, columns m{a + 1}*_mm/m{b + 1}*_mm: markers "
+                           f"{a + 1} and {b + 1} are {distances[row, pair]:.4g} mm apart, "
+                           f"{stray[row, pair]:.3g} mm from their usual distance (more than "
+                           f"{tolerance:.3g} mm): the marker body is not rigid")
 
 
 def read_csv_checked(path: Path | str) -> pd.DataFrame:
@@ -195,9 +232,20 @@ def numeric_column(frame: pd.DataFrame, column: str, source: str,
         bad |= frame[column].isna()
     if bad.any():
         row = int(np.flatnonzero(bad.to_numpy())[0])
-        raise DataSetError(f"{source}, row {row + 2}, column {column}: "
-                           f"{frame[column].iloc[row]!r} is not a finite number")
+        cell = frame[column].iloc[row]
+        what = ("is empty or NaN; a finite number is needed" if pd.isna(cell) else
+                f"{cell_text(cell)} is not a finite number")
+        raise DataSetError(f"{source}, row {row + 2}, column {column}: {what}")
     return values.astype(float)
+
+
+def cell_text(value: Any) -> str:
+    """A table cell as an error message shows it: ``'abc'``, ``1.5``, or "empty or NaN"."""
+    if isinstance(value, str):
+        return repr(value)
+    if isinstance(value, float | np.floating) and np.isnan(value):
+        return "empty or NaN"
+    return f"{value:g}" if isinstance(value, float | np.floating) else str(value)
 
 
 def read_poses(path: Path | str) -> pd.DataFrame:
@@ -258,6 +306,25 @@ def _numbers(value: Any, shape: tuple[int, ...], where: str) -> None:
         _numbers(item, shape[1:], f"{where}[{i}]")
 
 
+def check_run_fields(doc: dict[str, Any], path: Path | str) -> None:
+    """Check the run's ``seed``, ``scenario`` and ``noise_scale`` where ``doc`` has them.
+
+    The seed an integer in 0..2^63 - 1, the scenario a name, the noise scale finite >= 0
+    (one-line :class:`DataSetError` otherwise).
+    """
+    seed = doc.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+        raise DataSetError(f"{path}: seed must be an integer from 0 to 2^63 - 1, got "
+                           f"{seed!r}")
+    scenario = doc.get("scenario", "clean")
+    if not isinstance(scenario, str) or not scenario:
+        raise DataSetError(f"{path}: scenario must be a scenario's name, got {scenario!r}")
+    noise = doc.get("noise_scale", 1.0)
+    if isinstance(noise, bool) or not isinstance(noise, int | float) or \
+            not 0 <= noise < float("inf"):
+        raise DataSetError(f"{path}: noise_scale must be a finite number >= 0, got {noise!r}")
+
+
 #: Largest magnitude of a chain parameter in ``truth.json`` (mm or rad): 10 m, far beyond the
 #: platform's size.
 MAX_PARAMETER = 10_000.0
@@ -276,16 +343,7 @@ def check_truth(truth: Any, path: Path | str) -> None:
     for key in ("scenario", "seed", "true", "nominal"):
         if key not in truth:
             raise DataSetError(f"{path}: missing key {key!r}")
-    if isinstance(truth["seed"], bool) or not isinstance(truth["seed"], int) or \
-            truth["seed"] < 0:
-        raise DataSetError(f"{path}: seed must be an integer >= 0, got {truth['seed']!r}")
-    if not isinstance(truth["scenario"], str) or not truth["scenario"]:
-        raise DataSetError(f"{path}: scenario must be a scenario's name, got "
-                           f"{truth['scenario']!r}")
-    noise = truth.get("noise_scale", 1.0)
-    if isinstance(noise, bool) or not isinstance(noise, int | float) or \
-            not 0 <= noise < float("inf"):
-        raise DataSetError(f"{path}: noise_scale must be a finite number >= 0, got {noise!r}")
+    check_run_fields(truth, path)
     for key in ("true", "nominal"):
         values = truth[key]
         if not isinstance(values, dict):

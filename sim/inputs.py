@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import stat
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from sim.errors import InputError
 
@@ -17,6 +20,8 @@ MAX_TABLE_BYTES = 500 * 2**20          # a CSV table: a million poses is about 1
 MAX_JSON_BYTES = 16 * 2**20            # robot.json, truth.json
 MAX_ROBOT_BYTES = 64 * 2**20           # a URDF or MJCF file (meshes are separate files)
 MAX_BLOCKS_BYTES = 4 * 2**30           # a blocks .npy
+#: Largest seed, in a file or on the command line (numpy takes more; this size is a typo).
+MAX_SEED = 2**63 - 1
 
 
 def input_file(path: Path | str, what: str, max_bytes: int) -> Path:
@@ -47,3 +52,13 @@ def input_file(path: Path | str, what: str, max_bytes: int) -> Path:
         raise InputError(f"{what} {path} is {info.st_size / 2**20:,.0f} MB, more than the "
                          f"{max_bytes / 2**20:,.0f} MB such a file can be; check the path")
     return path
+
+
+def farther_than(vector: Any, limit: float) -> bool:
+    """Whether a finite ``vector`` (any shape) is longer than ``limit``, without overflow.
+
+    ``numpy.linalg.norm`` of ``[1e200, 0, 0]`` overflows with a RuntimeWarning on stderr; the
+    largest component decides first.
+    """
+    values = np.abs(np.asarray(vector, dtype=float))
+    return bool(values.max(initial=0.0) > limit or np.sqrt(np.sum(values ** 2)) > limit)

@@ -25,6 +25,8 @@ import pandas as pd
 
 from sim.dataset import (
     ENCODER_COLUMNS,
+    MAX_ID,
+    MAX_READING_DEG,
     DataSet,
     DataSetError,
     numeric_column,
@@ -57,6 +59,18 @@ def _blocks(header: list[str]) -> list[int]:
     return [i for i in range(len(names) - 7) if names[i:i + 8] == block]
 
 
+def _frame_number(text: str, where: str) -> int:
+    """A frame number: an integer from 0 to 2^53 written as text (``"12"`` or ``"12.0"``)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (np.isfinite(value) and value == round(value) and 0 <= value < MAX_ID):
+        raise DataSetError(f"{where}: {text!r} is not a frame number (an integer from 0 to "
+                           f"{MAX_ID:,})")
+    return int(value)
+
+
 def read_ndi(path: Path | str, tool: int = 1) -> tuple[pd.DataFrame, ImportReport]:
     """Read one tool's transforms from an NDI Track CSV export.
 
@@ -75,8 +89,12 @@ def read_ndi(path: Path | str, tool: int = 1) -> tuple[pd.DataFrame, ImportRepor
     report : ImportReport
     """
     path = input_file(path, "tracker export", MAX_TABLE_BYTES)
-    with path.open(newline="") as handle:
-        rows = list(csv.reader(handle))
+    try:
+        with path.open(newline="") as handle:
+            rows = list(csv.reader(handle))
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise DataSetError(f"{path}: not a text CSV export ({exc}); export it from NDI Track "
+                           "as CSV") from None
     if not rows:
         raise DataSetError(f"{path}: empty file")
     header = rows[0]
@@ -99,11 +117,8 @@ def read_ndi(path: Path | str, tool: int = 1) -> tuple[pd.DataFrame, ImportRepor
         if len(row) != len(header):
             raise DataSetError(f"{path}, row {number}: {len(row)} columns, the header has "
                                f"{len(header)}")
-        try:
-            frame = int(float(row[frame_col]))
-        except ValueError:
-            raise DataSetError(f"{path}, row {number}, column {header[frame_col]}: "
-                               f"{row[frame_col]!r} is not a frame number") from None
+        frame = _frame_number(row[frame_col], f"{path}, row {number}, column "
+                                              f"{header[frame_col]}")
         values = []
         missing = False
         for offset in range(len(BLOCK)):
@@ -141,7 +156,20 @@ def read_encoder_log(path: Path | str) -> pd.DataFrame:
         raise DataSetError(f"{path}: missing column(s) {missing}; expected {list(needed)}")
     for column in needed:
         frame[column] = numeric_column(frame, column, str(path))
+    for row, value in enumerate(frame["frame"]):
+        _frame_number(repr(value), f"{path}, row {row + 2}, column frame")
+    for column in ENCODER_COLUMNS:
+        outside = np.abs(frame[column]) > MAX_READING_DEG
+        if outside.any():
+            row = int(np.flatnonzero(outside.to_numpy())[0])
+            raise DataSetError(f"{path}, row {row + 2}, column {column}: "
+                               f"{frame[column].iloc[row]:g} deg is outside [-360, 360]")
     frame["frame"] = frame["frame"].astype(np.int64)
+    repeated = frame["frame"].duplicated()
+    if repeated.any():
+        row = int(np.flatnonzero(repeated.to_numpy())[0])
+        raise DataSetError(f"{path}, row {row + 2}, column frame: frame "
+                           f"{frame['frame'].iloc[row]} appears twice; one reading per frame")
     return frame[list(needed)]
 
 

@@ -238,7 +238,7 @@ def test_envs_refuse_a_step_after_the_episode_ended():
      "marker_errors_mm[0][2]"),
     (lambda t: t["extra_errors"].update(gravity=9.81), "unknown extra error(s) ['gravity']"),
     (lambda t: t.update(seed="zero"), "seed must be an integer"),
-    (lambda t: t.update(seed=-3), "seed must be an integer >= 0"),
+    (lambda t: t.update(seed=-3), "seed must be an integer from 0 to 2^63 - 1"),
     (lambda t: t.update(scenario=7), "scenario must be a scenario's name"),
     (lambda t: t.update(noise_scale=-1.0), "noise_scale must be a finite number >= 0"),
     (lambda t: t["true"].update(a1=1e200), "true.a1 = 1e+200 is not a parameter"),

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from sim.dataset import DataSetError, read_csv_checked, validate_poses
+from sim.dataset import DataSetError, check_run_fields, read_csv_checked, validate_poses
 from sim.inputs import MAX_JSON_BYTES, input_file
 from sim.serial.robot import SerialRobot
 from sim.serial.spec import REVOLUTE
@@ -30,6 +30,9 @@ from sim.transforms import homogeneous, matrix_to_quaternion, quaternion_to_matr
 POSE_COLUMNS = ("tx_mm", "ty_mm", "tz_mm", "q0", "qx", "qy", "qz")
 #: What a tracker can measure of the tool: its pose or its position.
 MEASURE_KINDS = ("pose", "position")
+#: Largest true frame error or base parameter in ``truth.json`` (m or rad): 10 m is beyond
+#: any arm's size, 10 rad beyond any angle's meaning.
+MAX_TRUE_ERROR = 10.0
 
 
 def reading_columns(robot: SerialRobot) -> list[str]:
@@ -131,8 +134,10 @@ class SerialTruth:
         for key, value in (("error_names", names), ("base_parameters", base_names)):
             if not isinstance(value, list) or not all(isinstance(n, str) for n in value):
                 raise DataSetError(f"{source}: {key!r} must be a list of names")
-        errors = _finite_vector(doc["errors"], len(names), f"{source}: errors")
-        base = _finite_vector(doc["base_values"], len(base_names), f"{source}: base_values")
+        errors = _finite_vector(doc["errors"], len(names), f"{source}: errors",
+                                MAX_TRUE_ERROR, "m or rad")
+        base = _finite_vector(doc["base_values"], len(base_names), f"{source}: base_values",
+                              MAX_TRUE_ERROR, "m or rad")
         if robot is not None and names != robot.error_names:
             raise DataSetError(f"{source}: its {len(names)} error parameters are not those of "
                                f"the robot in robot.json ({robot.n_errors}); the truth belongs "
@@ -147,14 +152,19 @@ class SerialTruth:
         return cls(list(names), errors, list(base_names), base, dict(budget))
 
 
-def _finite_vector(value: Any, n: int, where: str) -> np.ndarray:
-    """``value`` as ``n`` finite floats, or a one-line :class:`DataSetError`."""
+def _finite_vector(value: Any, n: int, where: str, limit: float | None = None,
+                   units: str = "") -> np.ndarray:
+    """``value`` as ``n`` finite floats (each within ``limit``), or a one-line error."""
     if (not isinstance(value, list) or len(value) != n
             or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)):
         raise DataSetError(f"{where} must be a list of {n} numbers")
     out = np.array(value, dtype=float)
     if not np.all(np.isfinite(out)):
         raise DataSetError(f"{where} holds NaN or inf")
+    if limit is not None and np.any(np.abs(out) > limit):
+        k = int(np.argmax(np.abs(out)))
+        raise DataSetError(f"{where}[{k}] = {out[k]:g} is beyond {limit:g} {units}; no "
+                           "robot's error is that large")
     return out
 
 
@@ -184,6 +194,7 @@ class RobotSettings:
         offset = doc.get("tool_offset_m")
         if offset is not None:
             offset = tuple(_finite_vector(offset, 3, f"{source}: tool_offset_m").tolist())
+        check_run_fields(doc, source)
         extra = {k: v for k, v in doc.items()
                  if k not in ("robot", "base", "tool", "measure", "tool_offset_m")}
         return cls(doc["robot"], doc["base"], doc["tool"], offset, doc["measure"], extra)

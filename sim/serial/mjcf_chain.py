@@ -7,6 +7,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from sim.inputs import farther_than
 from sim.serial.spec import PRISMATIC, REVOLUTE, SerialChain, Step, aligned_chain, transform
 
 
@@ -45,7 +46,7 @@ def chain_from_model(model: mujoco.MjModel, base: str, tool: str, source: str = 
         b = int(model.body_parentid[b])
     for b in bodies:
         numbers = np.concatenate([model.body_pos[b], model.body_quat[b]])
-        if not np.all(np.isfinite(numbers)) or np.linalg.norm(model.body_pos[b]) > 100.0:
+        if not np.all(np.isfinite(numbers)) or farther_than(model.body_pos[b], 100.0):
             name = mujoco.mj_id2name(model, obj.mjOBJ_BODY, b) or f"body{b}"
             raise ValueError(f"{source}: body {name!r} has position {model.body_pos[b].tolist()}"
                              " (NaN, infinite or more than 100 m from its parent); lengths "
@@ -70,6 +71,12 @@ def chain_from_model(model: mujoco.MjModel, base: str, tool: str, source: str = 
                 raise ValueError(f"{source}: joint {name!r} range [{lower:g}, {upper:g}] is "
                                  "empty or beyond 1000 (rad or m); give the joint's real "
                                  "range")
+            numbers = np.concatenate([model.jnt_pos[j], model.jnt_axis[j]])
+            if not np.all(np.isfinite(numbers)) or farther_than(model.jnt_pos[j], 100.0):
+                raise ValueError(f"{source}: joint {name!r} has position "
+                                 f"{model.jnt_pos[j].tolist()} and axis "
+                                 f"{model.jnt_axis[j].tolist()} (NaN, infinite or more than "
+                                 "100 m from its body)")
             anchor = transform(model.jnt_pos[j], np.eye(3))
             steps.append((name, kind, anchor, model.jnt_axis[j].copy(), lower, upper))
             steps.append(("", None, transform(-model.jnt_pos[j], np.eye(3)), np.zeros(3),

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from sim.chain import FIXED, ROT, TRANS, CompiledChain, Op
+from sim.inputs import farther_than
 from sim.serial.spec import PRISMATIC, SerialChain
 
 #: Error components of each frame, in order.
@@ -142,7 +143,7 @@ def load_robot(path: str | Path, base: str, tool: str,
         offset = np.asarray(tool_offset, dtype=float)
         if offset.shape != (3,) or not np.all(np.isfinite(offset)):
             raise ValueError(f"tool offset must be three finite numbers (m), got {offset}")
-        if np.linalg.norm(offset) > 10.0:
+        if farther_than(offset, 10.0):
             raise ValueError(f"tool offset {offset.tolist()} is more than 10 m from the tool "
                              "frame; it is in metres")
         shift = np.eye(4)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sim.inputs import farther_than
 from sim.serial.spec import (
     PRISMATIC,
     REVOLUTE,
@@ -30,15 +31,27 @@ MAX_LIMIT = 1000.0
 _KINDS = {"revolute": REVOLUTE, "continuous": REVOLUTE, "prismatic": PRISMATIC, "fixed": None}
 
 
-def _vector(element: ET.Element | None, attribute: str, default: str) -> np.ndarray:
+def _vector(element: ET.Element | None, attribute: str, default: str, where: str) -> np.ndarray:
+    """Three finite numbers from ``element``'s ``attribute``; ``where`` names it in errors."""
     text = default if element is None else element.get(attribute, default)
     try:
         values = np.array([float(v) for v in text.split()])
     except ValueError:
-        raise ValueError(f"URDF {attribute}={text!r} is not three numbers") from None
+        values = np.array([])
     if values.shape != (3,) or not np.all(np.isfinite(values)):
-        raise ValueError(f"URDF {attribute}={text!r} is not three finite numbers")
+        raise ValueError(f"{where} {attribute}={text!r} is not three finite numbers")
     return values
+
+
+def _limit(limit: ET.Element, side: str, where: str) -> float:
+    text = limit.get(side, "0")
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not np.isfinite(value):
+        raise ValueError(f"{where} limit {side}={text!r} is not a finite number")
+    return value
 
 
 def load_urdf(path: str | Path, base: str, tool: str) -> SerialChain:
@@ -105,7 +118,12 @@ def load_urdf(path: str | Path, base: str, tool: str) -> SerialChain:
                              f"{MAX_CHAIN_JOINTS}")
         parent = found.find("parent")
         link = parent.get("link") if parent is not None else None
-    names = [joint.get("name", "?") for joint in path_joints]
+    names = [joint.get("name", "").strip() for joint in path_joints]
+    if "" in names:
+        child = path_joints[names.index("")].find("child")
+        raise ValueError(f"{path}: the joint above link "
+                         f"{child.get('link') if child is not None else '?'!r} has no name; "
+                         "every joint on the chain needs one (its readings' column)")
     repeated = sorted({n for n in names if names.count(n) > 1})
     if repeated:
         raise ValueError(f"{path}: joint name(s) {repeated} appear twice between {base!r} and "
@@ -121,14 +139,14 @@ def load_urdf(path: str | Path, base: str, tool: str) -> SerialChain:
             log.warning("%s: joint %r mimics %r; here it is an independent joint with its own "
                         "reading (choose a tool frame before it for the arm alone)", path.name,
                         name, mimic.get("joint"))
-        origin = joint.find("origin")
-        xyz = _vector(origin, "xyz", "0 0 0")
-        if np.linalg.norm(xyz) > MAX_ORIGIN_M:
+        origin, where = joint.find("origin"), f"{path}: joint {name!r}"
+        xyz = _vector(origin, "xyz", "0 0 0", f"{where} origin")
+        if farther_than(xyz, MAX_ORIGIN_M):
             raise ValueError(f"{path}: joint {name!r} origin xyz={xyz.tolist()} is more than "
                              f"{MAX_ORIGIN_M:g} m from its parent; lengths in a URDF are "
                              "metres")
-        before = transform(xyz, rpy_matrix(_vector(origin, "rpy", "0 0 0")))
-        axis = _vector(joint.find("axis"), "xyz", "1 0 0")
+        before = transform(xyz, rpy_matrix(_vector(origin, "rpy", "0 0 0", f"{where} origin")))
+        axis = _vector(joint.find("axis"), "xyz", "1 0 0", f"{where} axis")
         if _KINDS[jtype] is not None and not np.linalg.norm(axis) > 1e-9:
             raise ValueError(f"{path}: joint {name!r} axis xyz={axis.tolist()} has no "
                              "direction")
@@ -145,7 +163,7 @@ def load_urdf(path: str | Path, base: str, tool: str) -> SerialChain:
                             path.name, name, "(rad)" if jtype == "revolute" else "(m)")
                 lower, upper = -np.pi, np.pi
             else:
-                lower, upper = float(limit.get("lower", "0")), float(limit.get("upper", "0"))
+                lower, upper = _limit(limit, "lower", where), _limit(limit, "upper", where)
             if not lower < upper:
                 raise ValueError(f"{path}: joint {name!r} limits [{lower}, {upper}] are empty")
             if max(abs(lower), abs(upper)) > MAX_LIMIT:

@@ -6,6 +6,7 @@ import argparse
 from typing import TYPE_CHECKING, Any
 
 from sim.errors import InputError
+from sim.inputs import MAX_SEED
 from study import choices
 
 if TYPE_CHECKING:
@@ -70,10 +71,6 @@ ENV_IDS: tuple[str, ...] = ("posecal/PoseSelection-v0", "posecal/PoseSelection-v
 MAX_POSES = 1_000_000
 #: Largest worker count (processes beyond this only add start-up time on one machine).
 MAX_WORKERS = 256
-
-
-#: Largest seed (numpy's SeedSequence takes more, but a seed this size is a typo).
-MAX_SEED = 2**63 - 1
 
 
 def check_common(args: argparse.Namespace) -> None:

@@ -87,9 +87,12 @@ def _load_blocks(path: str) -> np.ndarray:
         shape = getattr(arr, "shape", None)
         raise UsageError(f"blocks file {path!r} must hold an array of shape (n_poses, "
                          f"rows_per_pose, n_params), got shape {shape}")
-    if not np.issubdtype(arr.dtype, np.floating) and not np.issubdtype(arr.dtype, np.integer):
-        raise UsageError(f"blocks file {path!r} must hold numbers, got dtype {arr.dtype}")
-    return arr.astype(float)
+    from study.selection import check_blocks
+
+    try:
+        return check_blocks(arr)
+    except ValueError as exc:
+        raise UsageError(f"blocks file {path!r}: {exc}") from None
 
 
 def run(args: argparse.Namespace) -> int:

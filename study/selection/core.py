@@ -43,8 +43,23 @@ log = logging.getLogger(__name__)
 BOUND_MARGIN = 1e-8
 
 
+#: Largest magnitude of a block entry: beyond it the information matrix (sums of squares
+#: over the pool) would overflow float64; a unit mix-up, not a design.
+MAX_BLOCK_ENTRY = 1e100
+
+
 def check_blocks(blocks: Any) -> np.ndarray:
-    """Validate blocks: a finite float array of shape ``(n_poses, rows_per_pose, n_params)``."""
+    """Validate blocks: a finite float array of shape ``(n_poses, rows_per_pose, n_params)``.
+
+    Arrays must hold real numbers of at most 64 bits (long double, complex, boolean, text,
+    object or structured arrays are refused rather than rounded or cast) with magnitudes up
+    to :data:`MAX_BLOCK_ENTRY`.
+    """
+    dtype = getattr(blocks, "dtype", None)
+    if isinstance(dtype, np.dtype) and (dtype.kind not in "fiu" or
+                                        (dtype.kind == "f" and dtype.itemsize > 8)):
+        raise ValueError(f"blocks have dtype {dtype}; give real numbers as float64 "
+                         "(array.astype(numpy.float64)): the searches compute in float64")
     try:
         arr = np.asarray(blocks, dtype=float)
     except (TypeError, ValueError):
@@ -59,6 +74,12 @@ def check_blocks(blocks: Any) -> np.ndarray:
     if bad.any():
         raise ValueError(f"blocks contain NaN or inf at pose(s) {np.flatnonzero(bad)[:10].tolist()}"
                          " (0-based); remove or re-measure those poses")
+    largest = float(np.max(np.abs(arr)))
+    if largest > MAX_BLOCK_ENTRY:
+        pose = int(np.argmax(np.max(np.abs(arr), axis=(1, 2))))
+        raise ValueError(f"blocks reach {largest:.3g} (pose {pose}, 0-based), beyond "
+                         f"{MAX_BLOCK_ENTRY:g}, where their information matrix overflows "
+                         "float64; rescale them (lengths in m or mm, angles in rad)")
     return arr
 
 
