@@ -93,7 +93,9 @@ def _cases() -> list[tuple[str, list[str]]]:
     add("montecarlo", [*mc, "--case", "50of100"], "--searches", ["exhaustive"])
     add("montecarlo", mc, "--conventions", ["metric", "paper,paper"])
     add("montecarlo", mc, "--objective", ["l1"])
-    add("montecarlo", mc, "--dask", ["tcp://127.0.0.1:9", "tcp://nohost:x"])
+    add("montecarlo", mc, "--dask", ["tcp://127.0.0.1:9", "tcp://nohost:x", "junk",
+                                     "tls://127.0.0.1:8786", "inproc://x", "ucx://1.2.3.4:1",
+                                     "tcp://127.0.0.1:0", "tcp://:8786"])
     add("montecarlo", [*mc, "--k-sweep"], "--sweep-pool", NOT_INT + NOT_POSITIVE + HUGE)
     add("montecarlo", [*mc, "--k-sweep"], "--sweep-ks", ["0", "2", "abc", "999"])
     add("montecarlo", ["montecarlo", "--trials", "2"], "--out", ["", folder, txt])

@@ -1,5 +1,6 @@
 import hashlib
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -247,7 +248,8 @@ def test_workers_exit_when_the_parent_is_killed(tmp_path):
     assert not [w for w in workers if _alive(w)]
 
 
-@pytest.mark.parametrize("reply", [None, b"HTTP/1.1 400 Bad Request\r\n\r\n"])
+@pytest.mark.parametrize("reply", [None, b"HTTP/1.1 400 Bad Request\r\n\r\n",
+                                   (100).to_bytes(8, "little") + b"half a greeting"])
 def test_dask_address_that_is_not_a_scheduler_fails_fast(tmp_path, reply):
     import socket
     import threading
@@ -313,3 +315,44 @@ def test_damaged_or_foreign_trial_files_are_recomputed(reference, tmp_path):
     report = run_study(SPEC, 4, seed=5, out=out, workers=1)
     assert sorted(report.computed) == [0, 2, 3]
     assert digest(out) == digest(ref_out)
+
+
+def test_a_server_that_stalls_mid_handshake_is_refused_in_bounded_time():
+    """A length word a scheduler could send, then silence: Client(timeout=5) waited forever."""
+    import socket
+    import threading
+
+    from study.experiments.runner import dask_client
+
+    pytest.importorskip("distributed")
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+    held = []
+
+    def serve() -> None:
+        conn, _ = server.accept()
+        conn.sendall((100).to_bytes(8, "little"))
+        held.append(conn)                      # kept open and silent
+
+    threading.Thread(target=serve, daemon=True).start()
+    start = time.time()
+    with pytest.raises(ValueError, match="did not finish a Dask handshake within 1 s"):
+        dask_client(f"tcp://127.0.0.1:{server.getsockname()[1]}", connect_seconds=1)
+    assert time.time() - start < 4
+    server.close()
+
+
+def test_a_scheduler_without_workers_is_refused_before_anything_is_written(tmp_path,
+                                                                          monkeypatch):
+    """It waited forever for a worker."""
+    from study.experiments import runner
+
+    distributed = pytest.importorskip("distributed")
+    monkeypatch.setattr(runner, "DASK_WORKER_WAIT_SECONDS", 1.0)
+    expected = re.escape("has no workers (waited 1 s); start some with `dask worker")
+    with distributed.LocalCluster(n_workers=0, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster, \
+            pytest.raises(ValueError, match=expected):
+        run_study(SPEC, 2, seed=5, out=tmp_path / "mc", dask=cluster.scheduler_address)
+    assert not (tmp_path / "mc").exists()

@@ -27,54 +27,123 @@ class StudySpec(Protocol):
 
 #: Seconds a Dask address may take to greet us before it is refused.
 DASK_PROBE_SECONDS = 3.0
+#: Seconds a Dask ``Client`` may take to connect (its own timeout does not bound a server
+#: that starts the handshake and then goes silent).
+DASK_CONNECT_SECONDS = 10.0
+#: Seconds to wait for a scheduler's first worker.
+DASK_WORKER_WAIT_SECONDS = 10.0
 
 
-def dask_client(address: str) -> Any:
-    """A ``distributed.Client`` for ``address`` (one-line errors if it cannot be had)."""
+def check_dask_address(address: str) -> tuple[str, int]:
+    """``(host, port)`` of a ``tcp://HOST:PORT`` address, or a one-line ``ValueError``.
+
+    ``tls://`` needs certificates the command line cannot pass, and other protocols
+    (``ucx://``, ``inproc://``) are not used here: both are refused with the fix.
+    """
+    scheme, separator, rest = address.partition("://")
+    if not separator:
+        raise ValueError(f"--dask {address!r} is not an address; give tcp://HOST:PORT (a "
+                         "`dask scheduler` prints it)")
+    if scheme == "tls":
+        raise ValueError("--dask tls://... needs TLS certificates, which this command cannot "
+                         "pass; give the scheduler's tcp:// address (an SSH tunnel keeps it "
+                         "private)")
+    if scheme != "tcp":
+        raise ValueError(f"--dask: protocol {scheme!r} is not supported; give tcp://HOST:PORT")
+    host, _, port = rest.rpartition(":")
+    if not host.strip("[]") or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"--dask {address!r}: give tcp://HOST:PORT with a host and a port "
+                         "from 1 to 65535")
+    return host.strip("[]"), int(port)
+
+
+def dask_client(address: str, connect_seconds: float | None = None,
+                worker_seconds: float | None = None) -> Any:
+    """A ``distributed.Client`` for ``address`` with at least one worker.
+
+    One-line ``ValueError`` if dask is not installed, nothing answers, the handshake does not
+    finish within ``connect_seconds`` (default :data:`DASK_CONNECT_SECONDS`), or no worker
+    joins within ``worker_seconds`` (default :data:`DASK_WORKER_WAIT_SECONDS`).
+    """
+    import threading
+
+    check_dask_address(address)
+    connect_seconds = DASK_CONNECT_SECONDS if connect_seconds is None else connect_seconds
+    worker_seconds = DASK_WORKER_WAIT_SECONDS if worker_seconds is None else worker_seconds
     try:
         from distributed import Client
     except ImportError:
         raise ValueError("--dask needs dask.distributed: pip install 'posecal[dask]'") from None
-    try:
-        return Client(address, timeout=5)
-    except (OSError, TimeoutError) as exc:
-        raise ValueError(f"cannot reach the Dask scheduler at {address!r} ({exc}); start one "
+    outcome: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            outcome["client"] = Client(address, timeout=5)
+        except BaseException as exc:            # handed to the caller's thread
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=connect, daemon=True, name="posecal-dask-connect")
+    thread.start()
+    thread.join(connect_seconds)
+    if thread.is_alive():                       # abandoned: a daemon thread, gone at exit
+        raise ValueError(f"the server at {address!r} did not finish a Dask handshake within "
+                         f"{connect_seconds:g} s; is it a Dask scheduler?")
+    error = outcome.get("error")
+    if isinstance(error, OSError | TimeoutError):
+        raise ValueError(f"cannot reach the Dask scheduler at {address!r} ({error}); start one "
                          "with `dask scheduler` and point --dask at its address") from None
+    if error is not None:
+        raise error
+    client = outcome["client"]
+    try:
+        client.wait_for_workers(1, timeout=worker_seconds)
+    except TimeoutError:
+        client.close()
+        raise ValueError(f"the Dask scheduler at {address!r} has no workers (waited "
+                         f"{worker_seconds:g} s); start some with `dask worker {address}`"
+                         ) from None
+    return client
 
 
 def probe_scheduler(address: str, timeout: float = DASK_PROBE_SECONDS) -> None:
-    """Fail fast unless a Dask scheduler answers at a ``tcp://`` address.
+    """Fail fast unless a Dask scheduler with a worker answers at a ``tcp://`` address.
 
-    A scheduler greets every new connection with a short framed handshake: an 8-byte
-    little-endian message length, then the message. A silent server, an HTTP server or any
-    other service either sends nothing within ``timeout`` seconds or a first word that is no
-    plausible length, so it is refused before ``Client`` waits on it (or allocates what its
-    bytes claim). Other protocols (``tls://``, ``ucx://``) are left to ``Client``.
+    A scheduler greets every new connection with a framed message: an 8-byte little-endian
+    length, then that many bytes. A silent server, an HTTP server or any other service
+    either sends nothing within ``timeout`` seconds, a first word that is no plausible
+    length, or less than it announced, so it is refused before ``Client`` waits on it (or
+    allocates what its bytes claim). Then a client connects (bounded by
+    :data:`DASK_CONNECT_SECONDS`) and waits for a worker.
     """
     import socket
     import struct
 
-    if not address.startswith("tcp://"):
-        return
-    host, _, port = address[len("tcp://"):].rpartition(":")
+    host, port = check_dask_address(address)
     fail = (f"no Dask scheduler answered at {address!r} within {timeout:g} s; start one with "
             "`dask scheduler` and point --dask at its address")
+
+    def receive(sock: socket.socket, n: int) -> bytes:
+        data = b""
+        while len(data) < n:
+            chunk = sock.recv(min(n - len(data), 1 << 16))
+            if not chunk:
+                break
+            data += chunk
+        return data
+
     try:
-        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout) as sock:
+        with socket.create_connection((host, port), timeout=timeout) as sock:
             sock.settimeout(timeout)
-            head = b""
-            while len(head) < 8:
-                chunk = sock.recv(8 - len(head))
-                if not chunk:
-                    break
-                head += chunk
+            head = receive(sock, 8)
+            length = struct.unpack("<Q", head)[0] if len(head) == 8 else 0
+            if not 0 < length < 1 << 20 or len(receive(sock, length)) < length:
+                raise ValueError(fail)
     except TimeoutError:
         raise ValueError(fail) from None
-    except (OSError, ValueError) as exc:
+    except OSError as exc:
         raise ValueError(f"cannot reach the Dask scheduler at {address!r} ({exc}); start one "
                          "with `dask scheduler` and point --dask at its address") from None
-    if len(head) < 8 or not 0 < struct.unpack("<Q", head)[0] < 1 << 20:
-        raise ValueError(fail)
+    dask_client(address).close()
 
 
 def run_on_dask(spec: StudySpec, todo: list[int], seed: int, address: str,
