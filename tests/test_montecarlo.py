@@ -206,26 +206,34 @@ def _alive(pid: int) -> bool:
     return not (stat.exists() and stat.read_text().split()[2] == "Z")
 
 
-def _start_study(out: Path) -> subprocess.Popen:
+def _start_study(out: Path, own_group: bool = False) -> subprocess.Popen:
     cmd = [sys.executable, "-m", "study", "montecarlo", "--scenario", "clean", "--trials", "40",
-           "--seed", "3", "--workers", "2", "--searches", "elimination", "--out", str(out)]
+           "--seed", "3", "--workers", "2", "--searches", "elimination,exhaustive", "--out",
+           str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "MUJOCO_GL": "egl"})
+                            env={**os.environ, "MUJOCO_GL": "egl"}, start_new_session=own_group)
     deadline = time.time() + 120
     while time.time() < deadline and not list(out.glob("trials/trial_*.json")):
         time.sleep(0.05)
     return proc
 
 
-def test_ctrl_c_stops_at_once_keeps_finished_trials(tmp_path):
+@pytest.mark.parametrize("to_group", [False, True], ids=["parent", "terminal"])
+def test_ctrl_c_stops_at_once_keeps_finished_trials(tmp_path, to_group):
+    """A terminal's Ctrl-C signals the whole group (workers too): that printed a two-line
+    resource_tracker warning about leaked semaphores (tqdm's lock in each worker)."""
     out = tmp_path / "mc"
-    proc = _start_study(out)
+    proc = _start_study(out, own_group=to_group)
     workers = _children(proc.pid)
     start = time.time()
-    proc.send_signal(signal.SIGINT)
+    if to_group:
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)
     assert time.time() - start < 5
     assert proc.returncode == 130 and "interrupted" in err.splitlines(), err
+    assert "resource_tracker" not in err and "Traceback" not in err, err
     kept = len(list(out.glob("trials/trial_*.json")))
     assert 1 <= kept < 40
     time.sleep(0.5)

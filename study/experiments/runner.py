@@ -188,6 +188,11 @@ def _watch_parent(parent: int, interval: float = 0.5) -> None:
     from sim.threads import limit_blas_threads
 
     limit_blas_threads(force=True)       # workers, one per core: never oversubscribe
+    # tqdm's first bar (even a disabled one) creates a multiprocessing lock, a named semaphore
+    # the resource tracker reports as "leaked" when Ctrl-C or the parent stops this worker
+    from tqdm import tqdm
+
+    tqdm.set_lock(threading.RLock())
 
     def watch() -> None:
         while True:
