@@ -4,6 +4,8 @@
   purpose.
 - :class:`InputError` (also a ``ValueError``): bad input a user can fix (a file, an option,
   an array, an output path).
+- :class:`DataSetError` (an :class:`InputError`): a data file that cannot be used; the
+  message names the file, row and column.
 - :class:`RankDeficientError` (an :class:`InputError`): a design that cannot identify every
   parameter (too few or too similar poses).
 
@@ -20,6 +22,10 @@ class PosecalError(Exception):
 
 class InputError(PosecalError, ValueError):
     """Bad input the user can fix; the message names the thing and the fix."""
+
+
+class DataSetError(InputError):
+    """A data file that cannot be used; the message names file, row and column."""
 
 
 class RankDeficientError(InputError):

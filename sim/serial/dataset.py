@@ -21,11 +21,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from sim.dataset import DataSetError, check_run_fields, read_csv_checked, validate_poses
+from sim.dataset import DataSetError, read_csv_checked, validate_poses
 from sim.inputs import MAX_JSON_BYTES, input_file
 from sim.serial.robot import SerialRobot
 from sim.serial.spec import REVOLUTE
 from sim.transforms import homogeneous, matrix_to_quaternion, quaternion_to_matrix
+from sim.truth_check import check_run_fields
 
 POSE_COLUMNS = ("tx_mm", "ty_mm", "tz_mm", "q0", "qx", "qy", "qz")
 #: What a tracker can measure of the tool: its pose or its position.

@@ -19,8 +19,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from study.env.numba_cache import CACHE
 
-@numba.njit(cache=True)
+
+@numba.njit(cache=CACHE)
 def _cholesky(a: np.ndarray, out: np.ndarray) -> bool:  # pragma: no cover (compiled)
     """Lower Cholesky factor of the symmetric ``a`` into ``out``; False if not positive."""
     n = a.shape[0]
@@ -42,7 +44,7 @@ def _cholesky(a: np.ndarray, out: np.ndarray) -> bool:  # pragma: no cover (comp
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def _inverse_from_cholesky(chol: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
     """``(L Lᵀ)⁻¹`` into ``out`` from the lower factor ``L`` (lower triangle used)."""
     p = chol.shape[0]
@@ -62,7 +64,7 @@ def _inverse_from_cholesky(chol: np.ndarray, out: np.ndarray) -> None:  # pragma
                 out[i, j] += f * li[m, j]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def candidate_gains(matrix: np.ndarray, blocks: np.ndarray, open_: np.ndarray,
                     logdet: np.ndarray, leverage: np.ndarray) -> float:  # pragma: no cover
     """Log-det gains and leverages of the open candidates; ``log det matrix``.
@@ -139,7 +141,7 @@ def candidate_gains(matrix: np.ndarray, blocks: np.ndarray, open_: np.ndarray,
     return total
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def squashed_features(logdet: np.ndarray, leverage: np.ndarray, crit: np.ndarray,
                       open_: np.ndarray, p: int, out: np.ndarray) -> None:  # pragma: no cover
     """The observation's four gain rows from the gains, as float32 (one pass each).
@@ -161,7 +163,7 @@ def squashed_features(logdet: np.ndarray, leverage: np.ndarray, crit: np.ndarray
         out[3, i] = min(max(crit[i] / best, 0.0), 1.0) if best > 0 else 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def spectrum_summary(matrix: np.ndarray, rtol: float, low: float, high: float,
                      log_sv: np.ndarray) -> tuple[np.ndarray, int]:  # pragma: no cover
     """Eigenvalues (ascending), rank and observed log10 singular values of ``matrix``.
@@ -185,7 +187,7 @@ def spectrum_summary(matrix: np.ndarray, rtol: float, low: float, high: float,
     return lam, rank
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def o1_observation(measured: np.ndarray, ridge: np.ndarray, blocks: np.ndarray,
                    open_: np.ndarray, scale: float, crit: np.ndarray,
                    rows: np.ndarray) -> float:  # pragma: no cover
