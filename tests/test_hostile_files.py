@@ -187,9 +187,10 @@ MJCF_COMMANDS = (["model", "--robot", "{root}/arm.xml", "--base", "world", "--to
                  ["simulate", "--robot", "{root}/arm.xml", "--base", "world", "--tool",
                   "b2", "--poses", "12", "--out", "{root}/new"])
 NDI_COMMAND = ["import-ndi", "{root}/ndi.csv", "{root}/enc.csv", "--out", "{root}/new"]
-BLOCKS_COMMANDS = (["select", "--blocks", "{root}/blocks.npy", "-k", "6"],
-                   ["select", "--blocks", "{root}/blocks.npy", "-k", "6", "--search",
-                    "exact"])
+BLOCKS_COMMANDS = tuple(["select", "--blocks", "{root}/blocks.npy", "-k", "6", "--search",
+                         search, "--criterion", criterion]
+                        for search, criterion in (("greedy", "O1"), ("exact", "O3"),
+                                                  ("exchange", "O5")))
 
 PLATFORM_NUMERIC = ("id", "j1_deg", "j2_deg", "j4_deg", "j5_deg", "tx_mm", "ty_mm", "tz_mm",
                     "q0", "qx", "qy", "qz", "error_mm")
@@ -386,6 +387,9 @@ def _cases() -> list[tuple[str, Edit, list[str]]]:
         ("1e150", save_array(blocks, lambda b: b * 1e150)),
         ("1e300 in one", save_array(blocks, lambda b: np.where(b == b.flat[7], 1e300, b))),
         ("1e-300", save_array(blocks, lambda b: b * 1e-300)),
+        ("1e-90", save_array(blocks, lambda b: b * 1e-90)),
+        ("1e60", save_array(blocks, lambda b: b * 1e60)),
+        ("one column 1e-12", save_array(blocks, lambda b: b * [1, 1, 1, 1, 1e-12])),
         ("float128", save_array(blocks, lambda b: b.astype(np.longdouble))),
         ("complex", save_array(blocks, lambda b: b.astype(complex))),
         ("text", save_array(blocks, lambda b: b.astype(str))),

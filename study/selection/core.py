@@ -43,9 +43,14 @@ log = logging.getLogger(__name__)
 BOUND_MARGIN = 1e-8
 
 
-#: Largest magnitude of a block entry: beyond it the information matrix (sums of squares
-#: over the pool) would overflow float64; a unit mix-up, not a design.
-MAX_BLOCK_ENTRY = 1e100
+#: Largest magnitude of a block entry. The criteria take up to the fourth power of the
+#: entries (O4 = s_min^2 / s_max on the eigenvalues of JᵀJ), which overflows float64 near
+#: 1e77; beyond 1e50 is a unit mix-up, not a design.
+MAX_BLOCK_ENTRY = 1e50
+#: Smallest largest-magnitude of non-zero blocks: below it the inverse powers O5 and the
+#: searches' gradients take of the information matrix (``lam ** -2`` of eigenvalues near
+#: ``1e-12`` times the largest, entries to the power -4) overflow float64 near 1e-71.
+MIN_BLOCK_SCALE = 1e-50
 
 
 def check_blocks(blocks: Any) -> np.ndarray:
@@ -53,7 +58,7 @@ def check_blocks(blocks: Any) -> np.ndarray:
 
     Arrays must hold real numbers of at most 64 bits (long double, complex, boolean, text,
     object or structured arrays are refused rather than rounded or cast) with magnitudes up
-    to :data:`MAX_BLOCK_ENTRY`.
+    to :data:`MAX_BLOCK_ENTRY` (and, unless all zero, reaching :data:`MIN_BLOCK_SCALE`).
     """
     dtype = getattr(blocks, "dtype", None)
     if isinstance(dtype, np.dtype) and (dtype.kind not in "fiu" or
@@ -80,6 +85,10 @@ def check_blocks(blocks: Any) -> np.ndarray:
         raise ValueError(f"blocks reach {largest:.3g} (pose {pose}, 0-based), beyond "
                          f"{MAX_BLOCK_ENTRY:g}, where their information matrix overflows "
                          "float64; rescale them (lengths in m or mm, angles in rad)")
+    if 0 < largest < MIN_BLOCK_SCALE:
+        raise ValueError(f"blocks are at most {largest:.3g} in magnitude, below "
+                         f"{MIN_BLOCK_SCALE:g}, where the inverse of their information matrix "
+                         "overflows float64; rescale them (lengths in m or mm, angles in rad)")
     return arr
 
 
