@@ -514,3 +514,26 @@ def test_huge_seeds_and_a_nan_cutoff_are_refused(tmp_path, capsys):
                      str(tmp_path / "y")]) == 2
         assert "--cutoff must be a finite fit error > 0" in capsys.readouterr().err
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+
+
+def test_blocks_refuses_an_existing_output_before_any_work(tmp_path, capsys, monkeypatch):
+    """`blocks --poses 200000` onto an existing file was refused only after all the work."""
+    import study.identification.serial_model as serial_model
+    from study.cli import blocks as blocks_command
+    from study.cli import main
+
+    out = tmp_path / "b.npy"
+    assert main(["blocks", "--robot", "ur10", "--poses", "30", "--out", str(out)]) == 0
+    reference = out.read_bytes()
+    monkeypatch.setattr(blocks_command, "CHUNK_ROWS", 7)      # chunks and a bar: same bytes
+    assert main(["blocks", "--robot", "ur10", "--poses", "30", "--out", str(out),
+                 "--force"]) == 0
+    assert out.read_bytes() == reference
+
+    def no_work(*_args, **_kwargs):
+        raise AssertionError("the blocks were computed before the output was checked")
+
+    monkeypatch.setattr(serial_model, "base_parameters", no_work)
+    capsys.readouterr()
+    assert main(["blocks", "--robot", "ur10", "--poses", "200000", "--out", str(out)]) == 2
+    assert "exists; use another name, or --force" in capsys.readouterr().err

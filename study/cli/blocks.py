@@ -41,17 +41,17 @@ def run_blocks(args: argparse.Namespace) -> int:
     from sim.serial.collision import self_collision
 
     robot = robot_from_args(args)
-    model = base_parameters(robot, args.measure)
-    checker = self_collision(robot.chain.source, robot.chain)
-    q = _free_poses(robot, checker, args.poses, np.random.default_rng(args.seed))
-    blocks = model.blocks(q)
     side = Path(args.out).with_suffix(".json")
-    for path in (args.out, side):             # both refused before either is written
+    for path in (args.out, side):             # both refused before any work or writing
         check_output_file(path, args.force)
     if side.exists() and not _is_blocks_description(side):
         raise UsageError(f"{side} exists and is not a blocks description; --out {args.out} "
                          f"writes its description there: move {side.name} or choose another "
                          "--out")
+    model = base_parameters(robot, args.measure)
+    checker = self_collision(robot.chain.source, robot.chain)
+    q = _free_poses(robot, checker, args.poses, np.random.default_rng(args.seed))
+    blocks = _in_chunks(model.blocks, q, "blocks")
     with output_file(args.out, args.force) as staging:
         np.save(staging, blocks)
     with output_file(str(side), args.force) as staging:
@@ -77,6 +77,24 @@ def _is_blocks_description(path: Path) -> bool:
     return isinstance(doc, dict) and {"columns", "joints", "shape"} <= set(doc)
 
 
+#: Rows per call when a bar shows progress; smaller requests run in one call, without a bar.
+CHUNK_ROWS = 20_000
+
+
+def _in_chunks(function: Any, q: np.ndarray, what: str) -> np.ndarray:
+    """``function(q)`` row by row in chunks, with a progress bar for large ``q`` (n, dof)."""
+    if q.shape[0] <= CHUNK_ROWS:
+        return function(q)
+    from tqdm import tqdm
+
+    parts = []
+    with tqdm(total=q.shape[0], desc=what, unit="pose", leave=False) as bar:
+        for start in range(0, q.shape[0], CHUNK_ROWS):
+            parts.append(function(q[start:start + CHUNK_ROWS]))
+            bar.update(parts[-1].shape[0])
+    return np.concatenate(parts)
+
+
 def _free_poses(robot: Any, checker: Any, n: int, rng: np.random.Generator) -> np.ndarray:
     """``n`` random joint values inside the limits that do not self-collide."""
     if checker is None:
@@ -84,7 +102,7 @@ def _free_poses(robot: Any, checker: Any, n: int, rng: np.random.Generator) -> n
     parts, got = [], 0
     for _ in range(100):
         q = robot.sample_joints(max(2 * (n - got), 16), rng)
-        q = q[~checker.colliding(q)]
+        q = q[~_in_chunks(checker.colliding, q, "self-collision check")]
         parts.append(q)
         got += q.shape[0]
         if got >= n:
