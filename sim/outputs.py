@@ -167,7 +167,7 @@ def output_folder(path: Path | str, command: str, inputs: dict[str, Any],
     except OSError as exc:
         raise OutputError(f"cannot write the output folder {folder}: {exc.strerror or exc}; "
                           "choose another location") from None
-    with _folder_lock(folder, parent):
+    with folder_lock(folder):
         try:
             staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".partial",
                                             dir=parent))
@@ -195,13 +195,15 @@ def _pid_alive(pid: int) -> bool:
 
 
 @contextlib.contextmanager
-def _folder_lock(folder: Path, parent: Path) -> Iterator[None]:
+def folder_lock(folder: Path | str) -> Iterator[None]:
     """One writer per output folder: a lock file beside it, holding the writer's pid.
 
-    A second run into the same folder fails in one line while the first is writing; a lock
-    whose process is gone (a killed run) is taken over, and that run's staging folders are
-    removed.
+    A second run into the same folder fails in one line (:class:`OutputError`) while the
+    first is writing; a lock whose process is gone (a killed run) is taken over, and that
+    run's staging folders are removed. The folder's parent must exist.
     """
+    folder = Path(folder)
+    parent = folder.absolute().parent
     lock = parent / f".{folder.name}.lock"
     for _ in range(2):
         try:

@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from sim.errors import InputError
 from study.cli import main
 from study.experiments.montecarlo import StudyFolderError, run_study
 from study.experiments.statistics import answer_table, bootstrap_ci, describe, paired_vs_random
@@ -297,16 +298,31 @@ def test_a_killed_worker_is_a_one_line_error_and_the_study_resumes(tmp_path):
     assert list(out.glob("trials/trial_*.json"))
 
 
-def test_two_concurrent_runs_into_one_folder_give_the_uninterrupted_table(tmp_path):
+def test_a_second_run_into_a_busy_study_folder_fails_in_one_line(tmp_path, capsys):
+    """One writer per folder: while a run writes, a second one is refused (a lock beside the
+    folder naming the writer); the first one's table is the uninterrupted one, and the
+    second command, run again afterwards, resumes and finds everything done."""
     out = tmp_path / "shared"
+    first = _study_process(out, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not list(out.glob("trials/trial_*.json")):
+        time.sleep(0.05)
+    assert first.poll() is None, "the first run ended before the second could start"
+    second = ["montecarlo", "--scenario", "clean", "--pool", "10", "-k", "6", "--trials", "6",
+              "--seed", "9", "--out", str(out)]
     settings = SMALL_STUDY
-    procs = [_study_process(out, stderr=subprocess.PIPE, text=True) for _ in range(2)]
-    for proc in procs:
-        _, err = proc.communicate(timeout=300)
-        assert proc.returncode == 0, err
+    with pytest.raises(InputError, match="is being written by another run .process "
+                                         f"{first.pid}."):
+        run_study(TrialSpec(**settings), 6, seed=9, out=out, workers=1)
+    assert main(second) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is being written by another run" in err[0], err
+    _, first_err = first.communicate(timeout=300)
+    assert first.returncode == 0, first_err
     run_study(TrialSpec(**settings), 6, seed=9, out=tmp_path / "alone", workers=1)
     assert digest(out) == digest(tmp_path / "alone")
-    assert not [p for p in (out / "trials").iterdir() if p.suffix != ".json"]
+    assert not run_study(TrialSpec(**settings), 6, seed=9, out=out, workers=1).computed
+    assert not list(tmp_path.glob(".shared.lock"))
 
 
 def test_damaged_or_foreign_trial_files_are_recomputed(reference, tmp_path):

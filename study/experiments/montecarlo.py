@@ -27,7 +27,7 @@ import pandas as pd
 from tqdm.auto import tqdm
 
 from sim.errors import InputError
-from sim.outputs import replaced_atomically
+from sim.outputs import folder_lock, replaced_atomically
 from study.experiments.runner import (
     StudySpec,
     probe_scheduler,
@@ -191,35 +191,37 @@ def run_study(spec: StudySpec, trials: int, seed: int, out: Path | str, workers:
     if dask:
         probe_scheduler(dask)                   # before anything is written
     out = Path(out)
-    prepare_folder(out, spec, seed)
-    done = finished_trials(out)
-    todo = [t for t in range(trials) if t not in done]
-    if stop_after is not None:
-        todo = todo[:stop_after]
-    bar = tqdm(total=len(todo), desc="trials", unit="trial", disable=not progress)
-    computed: list[int] = []
+    out.absolute().parent.mkdir(parents=True, exist_ok=True)
+    with folder_lock(out):                  # one run writes a study folder at a time
+        prepare_folder(out, spec, seed)
+        done = finished_trials(out)
+        todo = [t for t in range(trials) if t not in done]
+        if stop_after is not None:
+            todo = todo[:stop_after]
+        bar = tqdm(total=len(todo), desc="trials", unit="trial", disable=not progress)
+        computed: list[int] = []
 
-    def finish(trial: int, rows: list[dict[str, Any]]) -> None:
-        _save_trial(out, trial, rows)
-        computed.append(trial)
-        bar.update(1)
+        def finish(trial: int, rows: list[dict[str, Any]]) -> None:
+            _save_trial(out, trial, rows)
+            computed.append(trial)
+            bar.update(1)
 
-    try:
-        if dask:
-            run_on_dask(spec, todo, seed, dask, finish)
-        elif (workers or os.cpu_count() or 1) <= 1 or len(todo) <= 1:
-            for t in todo:
-                finish(t, spec.run(t, seed))
-        else:
-            try:
-                run_in_processes(spec, todo, seed, workers or os.cpu_count() or 1, finish)
-            except BrokenProcessPool:
-                raise RuntimeError(f"a worker process died (killed, or out of memory); "
-                                   f"{len(computed)} finished trial(s) are kept in {out}; run "
-                                   "the same command again to resume") from None
-    finally:
-        bar.close()
-    missing = set(range(trials)) - finished_trials(out)
-    if missing:
-        return RunReport(pd.DataFrame(), computed, sorted(done))
-    return RunReport(assemble(out, trials), computed, sorted(done))
+        try:
+            if dask:
+                run_on_dask(spec, todo, seed, dask, finish)
+            elif (workers or os.cpu_count() or 1) <= 1 or len(todo) <= 1:
+                for t in todo:
+                    finish(t, spec.run(t, seed))
+            else:
+                try:
+                    run_in_processes(spec, todo, seed, workers or os.cpu_count() or 1, finish)
+                except BrokenProcessPool:
+                    raise RuntimeError(f"a worker process died (killed, or out of memory); "
+                                       f"{len(computed)} finished trial(s) are kept in {out}; run "
+                                       "the same command again to resume") from None
+        finally:
+            bar.close()
+        missing = set(range(trials)) - finished_trials(out)
+        if missing:
+            return RunReport(pd.DataFrame(), computed, sorted(done))
+        return RunReport(assemble(out, trials), computed, sorted(done))
