@@ -175,3 +175,56 @@ def test_bad_environment_settings(kwargs, message):
     if "pool_size" not in message:
         with pytest.raises(ValueError, match=message):
             ActivePoseEnv(**kwargs)
+
+
+ALL_ENVS = ("posecal/PoseSelection-v0", "posecal/PoseSelection-v1", "posecal/ActivePose-v0",
+            "posecal/ActivePose-v1")
+
+
+def _act(env, rng):
+    if isinstance(env.action_space, gym.spaces.Discrete):
+        return int(rng.choice(np.flatnonzero(env.unwrapped.action_masks())))
+    return rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32)
+
+
+@pytest.mark.parametrize("env_id", ALL_ENVS)
+@pytest.mark.parametrize("mode", ["index", "accuracy"])
+def test_the_reward_is_the_sum_of_the_terms_in_info(env_id, mode):
+    """Reward terms were folded into one number; now each is in info, as gymnasium's MuJoCo
+    v5 envs report theirs, and they add up to the reward."""
+    from study.env.rewards import REWARD_TERMS
+
+    env = gym.make(env_id, k=6, reward_mode=mode, disable_env_checker=True)
+    rng = np.random.default_rng(0)
+    env.reset(seed=11)
+    seen = set()
+    for _ in range(30):
+        _, reward, terminated, truncated, info = env.step(_act(env, rng))
+        assert set(REWARD_TERMS) <= set(info)
+        assert sum(info[name] for name in REWARD_TERMS) == pytest.approx(reward, abs=1e-12)
+        seen |= {name for name in REWARD_TERMS if info[name] != 0.0}
+        if terminated or truncated:
+            break
+    assert terminated
+    if mode == "index":
+        assert "reward_gain" in seen and "reward_accuracy" not in seen, seen
+    else:
+        assert "reward_accuracy" in seen and seen <= {"reward_accuracy", "reward_invalid"}
+
+
+@pytest.mark.parametrize("env_id", ALL_ENVS)
+def test_an_env_pickles_mid_episode_and_continues_the_same(env_id):
+    """PoseSelection-v0 did not pickle (a lambda in __init__)."""
+    import pickle
+
+    env = gym.make(env_id, k=6, disable_env_checker=True)
+    rng = np.random.default_rng(1)
+    env.reset(seed=5)
+    env.step(_act(env, rng))
+    copy = pickle.loads(pickle.dumps(env))
+    for _ in range(3):
+        action = _act(env, rng)
+        one, two = env.step(action), copy.step(action)
+        assert one[1] == two[1] and one[2:4] == two[2:4]
+        for key in one[0]:
+            assert np.array_equal(one[0][key], two[0][key]), key

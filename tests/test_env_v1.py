@@ -72,15 +72,26 @@ def test_first_step_already_rewards_and_gains_predict_it():
 
 
 def test_pool_seed_separates_the_pool_from_the_robot():
+    """pool_seed varies the pools with the robots held (and the reverse); a seeded reset
+    repeats its episode (it did not: the pool stream moved on, and gymnasium's checker
+    failed)."""
+    from gymnasium.utils.env_checker import check_env
+
     one = gym.make(ID, pool_seed=7).unwrapped
-    two = gym.make(ID, pool_seed=7).unwrapped
+    two = gym.make(ID, pool_seed=8).unwrapped
     one.reset(seed=1)
+    two.reset(seed=1)
+    assert np.array_equal(one.truth.params.vector, two.truth.params.vector)   # same robot
+    assert not np.array_equal(one.theta, two.theta)                           # other pool
+    first, robot = one.theta.copy(), one.truth.params.vector.copy()
     two.reset(seed=2)
-    assert np.array_equal(one.theta, two.theta)            # the same first pool
-    assert not np.array_equal(one.truth.params.vector, two.truth.params.vector)
-    first = one.theta.copy()
     one.reset(seed=1)
-    assert not np.array_equal(first, one.theta)            # the pool stream moves on
+    assert np.array_equal(first, one.theta)                  # the same episode again
+    assert np.array_equal(robot, one.truth.params.vector)
+    assert not np.array_equal(robot, two.truth.params.vector)
+    one.reset()
+    assert not np.array_equal(first, one.theta)              # unseeded: the stream moves on
+    check_env(gym.make(ID, pool_seed=7).unwrapped, skip_render_check=True)
 
 
 def test_fixed_pool_and_given_candidates():

@@ -22,6 +22,9 @@ six sigmas fixes them. ``objective="unweighted"`` is the paper's eq. (7): the pl
 squared pose errors, translation in metres and rotation in radians (the units its index
 tables are in), with no weighting.
 
+The two solves, the noise estimate between them and the uncertainty are
+:mod:`study.calibration.two_stage`, shared with every serial robot's calibration
+(:mod:`study.calibration.serial_fit`); this module supplies the platform's residuals.
 Uncertainty: see :mod:`study.calibration.uncertainty`.
 """
 
@@ -39,14 +42,12 @@ from sim.errors import RankDeficientError
 from sim.kinematics import JOINT_RANGES, check_joint_angles, pose_and_jacobian
 from sim.parameters import DEG, CalibrationModel, Parameters, expected_deviations, get_model
 from sim.threads import limit_blas_threads
-from study.calibration.lm import lm_solve
 from study.calibration.residuals import Rms, model_errors, residual_functions, rms_of
 from study.calibration.result import FitResult
 from study.calibration.result import StopReason as StopReason
+from study.calibration.two_stage import fit_two_stage, uncertainty_of
 from study.calibration.uncertainty import (
     NOISE_GROUPS,
-    component_noise,
-    parameter_uncertainty,
     uncertainty_wanted,
 )
 from study.calibration.uncertainty import accuracy_only as accuracy_only
@@ -145,25 +146,6 @@ def _sigma_rows(weights: Any) -> np.ndarray:
     return arr
 
 
-
-
-def _solve(q: np.ndarray, measured: np.ndarray, model: CalibrationModel, start: Parameters,
-           sigma: np.ndarray, max_nfev: int, tol: float) -> OptimizeResult:
-    fun, jac, x0 = residual_functions(q, measured, model, start, sigma)
-    return lm_solve(fun, jac, x0, expected_deviations(model), tol, max_nfev)
-
-
-
-
-def _standard_deviations(J: np.ndarray, fun: np.ndarray, m: CalibrationModel,
-                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`parameter_uncertainty`, with a warning naming parameters without a std."""
-    cov, std, dof = parameter_uncertainty(J, fun)
-    if np.all(np.isfinite(cov)) and not np.all(np.isfinite(std)):
-        log.warning("too few poses for a finite standard deviation of %s (effective "
-                    "degrees of freedom <= 2); add poses",
-                    [m.parameter_names[i] for i in np.flatnonzero(~np.isfinite(std))])
-    return cov, std, dof
 
 
 def check_design(stacked: np.ndarray, n_parameters: int, n_poses: int, what: str,
@@ -274,24 +256,18 @@ def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel
     stacked = (jac0[:, :, m.indices] / sigma[None, :, None]).reshape(-1, m.n_parameters)
     condition = check_design(stacked, m.n_parameters, q.shape[0],
                              f"parameters of {m.name!r}", ", or use a smaller model", tol)
-    result = _solve(q, measured, m, start, sigma, max_nfev, tol)
-    if objective == "weighted" and isinstance(weights, str):
-        variance, _ = component_noise(result.jac, result.fun)
-        estimated = sigma * np.sqrt(variance[list(NOISE_GROUPS)])
-        if np.all(estimated > 1e-12 * np.maximum(sigma, 1.0)):
-            sigma = estimated
-            result = _solve(q, measured, m, Parameters.from_vector(result.x, m, base=start),
-                            sigma, max_nfev, tol)
+    def problem(row_sigma: np.ndarray, x: np.ndarray | None) -> tuple[Any, Any, np.ndarray]:
+        begin = start if x is None else Parameters.from_vector(x, m, base=start)
+        return residual_functions(q, measured, m, begin, row_sigma)
+
+    fit = fit_two_stage(problem, sigma, expected_deviations(m), NOISE_GROUPS,
+                        objective == "weighted" and isinstance(weights, str),
+                        1e-12 * np.maximum(sigma, 1.0), tol, max_nfev)
+    result, sigma = fit.result, fit.sigma
     J = result.jac
     dof_total = J.shape[0] - m.n_parameters
     s2 = float(result.fun @ result.fun / dof_total) if dof_total > 0 else float("nan")
-    if uncertainty_wanted():
-        cov, std, dof = _standard_deviations(J, result.fun, m)
-        noise = sigma * np.sqrt(component_noise(J, result.fun)[0][list(NOISE_GROUPS)])
-    else:                                       # accuracy_only(): not needed
-        cov = np.full((m.n_parameters, m.n_parameters), np.nan)
-        std, dof, noise = np.full(m.n_parameters, np.nan), np.full(m.n_parameters, np.nan), \
-            np.full(6, np.nan)
+    cov, std, dof, noise = uncertainty_of(fit, NOISE_GROUPS, m.parameter_names)
     reason = StopReason(int(result.status))
     if not reason.converged:
         log.warning("calibration did not converge: %s (%s)", reason.name, result.message)
@@ -304,7 +280,7 @@ def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel
         initial = final = Rms(float("nan"), float("nan"))
     return CalibrationResult(
         result.x.copy(), std, cov, dof, reason.converged, reason, str(result.message),
-        int(result.njev or 0), int(result.nfev), sigma, noise, objective, condition,
+        int(result.njev or 0), fit.nfev, sigma, noise, objective, condition,
         residuals, model=m, parameters=identified, residual_variance=s2,
         ill_conditioned=condition > ILL_CONDITIONED, initial=initial, final=final,
         seconds=time.perf_counter() - t0, scipy_result=result)

@@ -5,11 +5,12 @@ Levenberg-Marquardt (scipy) on the base parameters of a
 at the start's values, zero by default), with the analytic Jacobian of the compiled chain
 and the SO(3) factor of the rotation residual. Residual rows per pose: ``dx, dy, dz`` (m)
 and, for pose measurements, the rotation vector of ``R R_measured^T`` (rad), each divided
-by its noise. As the platform's calibration (:mod:`study.calibration.uncertainty`): a first
-solve with the prior ``sigma``, the noise of each group of rows (lateral and depth axes of
-the measuring frame) estimated at its solution, a second solve with those weights, and a
-group-wise sandwich covariance with Satterthwaite degrees of freedom. The chain's first
-frame is the measuring frame (the tracker's), so its z axis is the depth axis.
+by its noise. The procedure is the platform's, in one place
+(:mod:`study.calibration.two_stage`): a first solve with the prior ``sigma``, the noise of
+each group of rows (lateral and depth axes of the measuring frame) estimated at its
+solution, a second solve with those weights, and a group-wise sandwich covariance with
+Satterthwaite degrees of freedom. The chain's first frame is the measuring frame (the
+tracker's), so its z axis is the depth axis.
 """
 
 from __future__ import annotations
@@ -19,20 +20,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.optimize import OptimizeResult
 
 from sim.transforms import rotation_log
 from study.calibration.fit import TOLERANCE, StopReason, check_design
-from study.calibration.lm import lm_solve
 from study.calibration.residuals import inverse_left_jacobian
 from study.calibration.result import FitResult
-from study.calibration.uncertainty import (
-    NOISE_GROUPS,
-    POSITION_NOISE_GROUPS,
-    component_noise,
-    parameter_uncertainty,
-    uncertainty_wanted,
-)
+from study.calibration.two_stage import fit_two_stage, uncertainty_of
+from study.calibration.uncertainty import NOISE_GROUPS, POSITION_NOISE_GROUPS
 from study.choices import DEFAULT_OBJECTIVE, OBJECTIVES
 from study.identification.serial_model import SerialModel
 
@@ -176,63 +170,43 @@ def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
     if not np.all(np.isfinite(measured)):
         raise ValueError("measured poses contain NaN or inf")
     rows = 6 if model.measure == "pose" else 3
-    weights = (1.0 / np.array([sigma[0]] * 3 + [sigma[1]] * 3)[:rows] if objective == "weighted"
-               else np.ones(rows))
+    sigma_rows = (np.array([sigma[0]] * 3 + [sigma[1]] * 3)[:rows] if objective == "weighted"
+                  else np.ones(rows))
     base = np.zeros(model.robot.n_errors) if start is None else np.array(start, dtype=float)
-    _, jac0 = _residuals(model, q, measured, base, weights)
+    _, jac0 = _residuals(model, q, measured, base, 1.0 / sigma_rows)
     condition = check_design(jac0, model.rank, q.shape[0], "base parameters", "", tol)
     cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
-    def evaluate(x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        key = x.tobytes()
-        if key not in cache:
-            cache.clear()
-            errors = base.copy()
-            errors[model.kept] = x
-            cache[key] = _residuals(model, q, measured, errors, w)
-        return cache[key]
-
-    def solve(start_x: np.ndarray, w: np.ndarray) -> OptimizeResult:
+    def problem(row_sigma: np.ndarray, x: np.ndarray | None) -> tuple[Any, Any, np.ndarray]:
         cache.clear()
+        weights = 1.0 / row_sigma
 
-        def fun(x: np.ndarray) -> np.ndarray:
-            return evaluate(x, w)[0]
+        def evaluate(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            key = x.tobytes()
+            if key not in cache:
+                cache.clear()
+                errors = base.copy()
+                errors[model.kept] = x
+                cache[key] = _residuals(model, q, measured, errors, weights)
+            return cache[key]
 
-        def jac(x: np.ndarray) -> np.ndarray:
-            return evaluate(x, w)[1]
-        # typical errors: a millimetre, a milliradian
-        return lm_solve(fun, jac, start_x, 1e-3, tol, max_nfev)
+        return (lambda x: evaluate(x)[0], lambda x: evaluate(x)[1],
+                base[model.kept] if x is None else x)
 
     groups = NOISE_GROUPS if rows == 6 else POSITION_NOISE_GROUPS
-    result = solve(base[model.kept], weights)
-    nfev = int(result.nfev)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        variance, _ = component_noise(result.jac, result.fun, groups)
-        estimated = np.sqrt(variance)[list(groups)] / weights
-    # noise-free data (or a group without degrees of freedom): keep the prior weights
-    usable = np.all(np.isfinite(estimated)) and np.all(estimated > 1e-12 / weights)
-    sigma_rows = estimated if usable else 1.0 / weights
-    if objective == "weighted" and usable:
-        weights = 1.0 / estimated
-        result = solve(result.x, weights)
-        nfev += int(result.nfev)
+    # typical errors: a millimetre, a milliradian
+    fit = fit_two_stage(problem, sigma_rows, 1e-3, groups, objective == "weighted",
+                        1e-12 * sigma_rows, tol, max_nfev)
+    result = fit.result
     errors = base.copy()
     errors[model.kept] = result.x
-    if uncertainty_wanted():
-        cov, std, dof = parameter_uncertainty(result.jac, result.fun, groups)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            noise = np.sqrt(component_noise(result.jac, result.fun, groups)[0])[
-                list(groups)] / weights
-    else:                                       # accuracy_only(): not needed
-        cov = np.full((model.rank, model.rank), np.nan)
-        std, dof = np.full(model.rank, np.nan), np.full(model.rank, np.nan)
-        noise = np.full(rows, np.nan)
+    cov, std, dof, noise = uncertainty_of(fit, groups)
     reason = StopReason(int(result.status))
     if not reason.converged:
         log.warning("calibration did not converge: %s (%s)", reason.name, result.message)
     return SerialCalibration(
         result.x.copy(), std, cov, dof, reason.converged, reason, str(result.message),
-        int(result.njev or 0), nfev, 1.0 / weights if objective == "weighted" else sigma_rows,
-        noise, objective, condition, result.fun.reshape(-1, rows) / weights,
+        int(result.njev or 0), fit.nfev, fit.sigma, noise, objective, condition,
+        result.fun.reshape(-1, rows) * fit.sigma,
         errors=errors, residual_rms=float(np.sqrt(np.mean(result.fun**2))),
         jacobian=result.jac)

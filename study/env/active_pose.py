@@ -17,6 +17,7 @@ from study.env.base import (
     episode_outcome,
     normalise_angles,
 )
+from study.env.rewards import final_terms, reward_info
 from study.identification.conventions import DEFAULT_PRESET, Conventions
 
 
@@ -104,9 +105,11 @@ class ActivePoseEnv(CalibrationEnv):
         self.steps += 1
         reason, reading, pose = self._measure(theta)
         reward = 0.0
+        terms = reward_info()
         if reading is None or pose is None:
             self.rejected[reason] = self.rejected.get(reason, 0) + 1
             reward = self.invalid_action_penalty
+            terms = reward_info(reward_invalid=reward)
         else:
             self.theta.append(theta)
             self.readings.append(reading)
@@ -115,9 +118,11 @@ class ActivePoseEnv(CalibrationEnv):
             gain = self.state.add(block.T @ block)
             if self.reward_mode == "index":
                 reward = gain
+                terms = reward_info(reward_gain=gain)
         info = self._info()
         info["rejected_reason"] = reason
         reward, terminated, truncated = self._end_of_step(len(self.theta), reward, info)
+        info.update(final_terms(terms, reward, terminated and self.reward_mode == "accuracy"))
         return self._observation(), reward, terminated, truncated, info
 
     def _calibrate(self) -> dict[str, Any]:

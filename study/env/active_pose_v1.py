@@ -14,6 +14,7 @@ from study.env.base import (
     check_k_reaches_full_rank,
 )
 from study.env.features import CandidateFeatures
+from study.env.rewards import final_terms, reward_info
 from study.env.robots import failed_outcome
 from study.identification.conventions import DEFAULT_PRESET, Conventions
 
@@ -173,6 +174,8 @@ class ActivePoseV1Env(CalibrationEnv):
             self.rejected[reason] = self.rejected.get(reason, 0) + 1
             self._last_rejected = 1.0
             reward += self.invalid_action_penalty
+            terms = reward_info(reward_cost=-self.measurement_cost,
+                                reward_invalid=self.invalid_action_penalty)
         else:
             self._last_rejected = 0.0
             self.theta.append(theta)
@@ -181,8 +184,11 @@ class ActivePoseV1Env(CalibrationEnv):
             gain, bonus = self._add_information(block.T @ block)
             reward += gain
             reward += bonus
+            terms = reward_info(reward_gain=gain, reward_cost=-self.measurement_cost,
+                                reward_bonus=bonus)
         if self.reward_mode != "index":
             reward = 0.0
+            terms = reward_info()
         info = self._info()
         info["rejected_reason"] = reason
         terminated = len(self.theta) >= self.k
@@ -192,6 +198,8 @@ class ActivePoseV1Env(CalibrationEnv):
             self._finish_info(info)
             if self.reward_mode == "accuracy":
                 reward = -float(info["true_translation_mm"])
+        info.update(final_terms(terms, float(reward), self._done and
+                                self.reward_mode == "accuracy"))
         return self._observation(), float(reward), terminated, truncated, info
 
     def _measure(self, theta: np.ndarray) -> tuple[str, Any, Any, Any]:

@@ -15,6 +15,7 @@ from study.env.base import (
     PoolEnv,
 )
 from study.env.platform_pools import PoolStream
+from study.env.rewards import final_terms, reward_info
 from study.identification.conventions import DEFAULT_PRESET, Conventions
 
 
@@ -101,9 +102,14 @@ class PoseSelectionEnv(PoolEnv):
         })
         self._problem = None
         self._pool_blocks = None
-        self._stream = PoolStream(self.scenario, self.conventions,
-                                  lambda: spread_joint_angles(self.pool_size, self.np_random),
-                                  self.k)
+        self._stream = PoolStream(self.scenario, self.conventions, self._pool_theta, self.k)
+
+    def _pool_theta(self) -> np.ndarray:
+        """A pool's joint angles ``(pool_size, 4)`` (rad) from the episode's generator.
+
+        A method, not a lambda: the env pickles (for vectorised envs and checkpoints).
+        """
+        return spread_joint_angles(self.pool_size, self.np_random)
 
     # --- episode --------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None,
@@ -135,16 +141,20 @@ class PoseSelectionEnv(PoolEnv):
         assert blocks is not None
         action = int(action)
         reward = 0.0
+        terms = reward_info()
         if not self._count_step(action):
             reward = self.invalid_action_penalty
+            terms = reward_info(reward_invalid=reward)
         else:
             self.chosen_mask[action] = True
             self.order.append(action)
             gain = self.state.add(blocks[action].T @ blocks[action])
             if self.reward_mode == "index":
                 reward = gain
+                terms = reward_info(reward_gain=gain)
         info = self._info()
         reward, terminated, truncated = self._end_of_step(len(self.order), reward, info)
+        info.update(final_terms(terms, reward, terminated and self.reward_mode == "accuracy"))
         return self._observation(), reward, terminated, truncated, info
 
     # --- helpers --------------------------------------------------------------------------

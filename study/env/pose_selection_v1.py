@@ -15,6 +15,7 @@ from study.env.base import (
     check_k_reaches_full_rank,
 )
 from study.env.features import CandidateFeatures
+from study.env.rewards import final_terms, reward_info
 from study.env.robots import failed_outcome
 from study.identification.conventions import DEFAULT_PRESET, Conventions
 
@@ -76,7 +77,9 @@ class PoseSelectionV1Env(PoolEnv):
     ``criterion`` ("O1"), ``conventions`` ("paper"), ``spectrum`` (None), ``reward_mode``
     ("index"), ``invalid_action_penalty`` (-1), ``full_rank_bonus`` (1), ``measurement_cost``
     (0), ``failure_penalty`` (100), ``max_steps`` (None: 3 k), ``verification`` (30),
-    ``pool_seed`` (None: the pool comes from the reset seed), ``fixed_pool`` (False),
+    ``pool_seed`` (None: the pool comes from the reset seed; an int: pools from their own
+    generator, seeded by ``(pool_seed, seed)`` at ``reset(seed=seed)`` and continued by
+    unseeded resets, so robots and pools vary separately), ``fixed_pool`` (False),
     ``candidates`` (None), ``blocks`` (None), ``render_mode`` (None, "ansi", "rgb_array"),
     ``score_episode`` (None: in accuracy mode), ``reward_baseline`` ("none" or "mean"),
     ``robot``, ``base``, ``tool`` (None: the platform; a URDF or MJCF serial robot and its
@@ -193,6 +196,9 @@ class PoseSelectionV1Env(PoolEnv):
         a seeded reset draws exactly one, as an unbatched reset would.
         """
         super().reset(seed=seed)
+        if seed is not None and self.pool_seed is not None:
+            # a seeded episode is a function of (pool_seed, seed): reset(seed=s) repeats it
+            self._pool_rng = np.random.default_rng([self.pool_seed, seed])
         rng = self.np_random
         ridge = None
         if self._given_blocks is not None:
@@ -228,8 +234,10 @@ class PoseSelectionV1Env(PoolEnv):
         assert features is not None
         action = int(action)
         reward = 0.0
+        terms = reward_info()
         if not self._count_step(action):
             reward = self.invalid_action_penalty
+            terms = reward_info(reward_invalid=reward)
         else:
             baseline = (float(self._gains[self._open].mean())
                         if self.reward_baseline == "mean" else 0.0)
@@ -238,10 +246,14 @@ class PoseSelectionV1Env(PoolEnv):
             self.order.append(action)
             gain, bonus = self._add_information(features.info_of(action))
             reward = gain - baseline - self.measurement_cost + bonus
+            terms = reward_info(reward_gain=gain, reward_baseline=-baseline,
+                                reward_cost=-self.measurement_cost, reward_bonus=bonus)
             if self.reward_mode != "index":
                 reward = 0.0
+                terms = reward_info()
         info = self._info()
         reward, terminated, truncated = self._end_of_step(len(self.order), reward, info)
+        info.update(final_terms(terms, reward, terminated and self.reward_mode == "accuracy"))
         if terminated or truncated:
             self._finish_info(info, terminated)
         return self._observation(), reward, terminated, truncated, info
