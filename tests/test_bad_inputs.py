@@ -107,6 +107,8 @@ def _cases() -> list[tuple[str, list[str]]]:
     add("env-eval", ["env-eval"], "--scenario", ["dirty"])
     add("env-eval", ["env-eval"], "--criterion", ["O7"])
     add("env-eval", ["env-eval"], "--conventions", ["metric"])
+    add("env-eval", ["env-eval", "--env", "posecal/ActivePose-v1"], "--policy",
+        ["observed-gain"])
     # import-ndi
     ndi = ["import-ndi", txt, txt, "--out", out]
     cases += [("import-ndi missing", ["import-ndi", "{missing}.csv", txt, "--out", out]),

@@ -214,3 +214,25 @@ def test_candidate_network_trains_and_plays_masked_actions(tmp_path):
     assert info["action_mask"][action] == 1
     with pytest.raises(ValueError, match="candidate network"):
         train(ID, "ppo", 64, 0, tmp_path / "x.zip", network="candidate")
+
+
+def test_the_observed_gain_baseline_reads_the_observation_and_nothing_else():
+    """The no-learning baseline a learned agent must beat: argmax of criterion_gain."""
+    from study.env.policies import ObservedGainPolicy, run_episode
+
+    env = gym.make(ID)
+    policy = ObservedGainPolicy()
+    obs, info = env.reset(seed=3)
+    for _ in range(env.unwrapped.k):
+        action = policy(env, obs, info)
+        open_ = info["action_mask"].astype(bool)
+        assert open_[action]
+        assert obs["criterion_gain"][action] == obs["criterion_gain"][open_].max()
+        obs, _, terminated, _, info = env.step(action)
+        if terminated:
+            break
+    assert terminated
+    out = run_episode(gym.make(ID, score_episode=True), policy, 10000)
+    assert out["true_translation_mm"] > 0
+    with pytest.raises(ValueError, match="needs an observation with 'criterion_gain'"):
+        policy(gym.make("posecal/PoseSelection-v0"), np.zeros(3), {"action_mask": np.ones(3)})

@@ -30,7 +30,9 @@ def add_parser(sub: Subparsers) -> None:
     p.add_argument("--env", default="posecal/PoseSelection-v1", choices=ENV_IDS,
                    help="environment id (default: %(default)s)")
     p.add_argument("--policy", action="append", default=None, metavar="NAME|FILE.zip",
-                   help="random, greedy, exchange or a model file; repeat for several "
+                   help="random, greedy, observed-gain (PoseSelection-v1: the argmax of "
+                        "the observed criterion_gain), exchange or a model file; repeat for "
+                        "several "
                         "(default: random and greedy)")
     p.add_argument("--episodes", type=int, default=10, help="episodes per policy")
     p.add_argument("--seed", type=int, default=0, help="first episode seed")
@@ -58,6 +60,9 @@ def run(args: argparse.Namespace) -> int:
     if active and "exchange" in policies:
         raise UsageError("--policy exchange needs a candidate pool; the ActivePose envs "
                          "choose continuous joint angles (use random, greedy or FILE.zip)")
+    if args.env != "posecal/PoseSelection-v1" and "observed-gain" in policies:
+        raise UsageError("--policy observed-gain reads PoseSelection-v1's criterion_gain "
+                         "observation; use --env posecal/PoseSelection-v1")
     if args.env == "posecal/ActivePose-v0" and "greedy" in policies:
         raise UsageError("--policy greedy needs ActivePose-v1's probe poses; use "
                          "--env posecal/ActivePose-v1")

@@ -25,7 +25,7 @@ from study.selection.core import Problem
 from study.selection.greedy import next_pose
 
 #: The baseline policies ``env-eval --policy`` knows by name.
-BASELINES: tuple[str, ...] = ("random", "greedy", "exchange")
+BASELINES: tuple[str, ...] = ("random", "greedy", "observed-gain", "exchange")
 
 
 class Policy(Protocol):
@@ -85,6 +85,27 @@ class GreedyIndexPolicy:
         chosen = [int(np.searchsorted(index, c)) for c in base.order]
         rank = problem.value_of(np.array(chosen))[1] if chosen else 0
         return int(index[next_pose(problem, chosen, base.state.matrix, rank)])
+
+
+class ObservedGainPolicy:
+    """The open candidate with the largest observed ``criterion_gain``; no learning.
+
+    ``PoseSelection-v1``'s observation carries each candidate's one-step gain of the
+    criterion (with the env's prior): this baseline reads it off, so it is what an agent
+    gets for free from its own input. A learned policy has learnt something only if it beats
+    this one.
+    """
+
+    name = "observed-gain"
+
+    def __call__(self, env: gym.Env, observation: Any, info: dict) -> int:
+        """Pick an action for the current state."""
+        if not isinstance(observation, dict) or "criterion_gain" not in observation:
+            raise ValueError(f"--policy {self.name} needs an observation with "
+                             "'criterion_gain' (posecal/PoseSelection-v1)")
+        gains = np.where(info["action_mask"].astype(bool), observation["criterion_gain"],
+                         -np.inf)
+        return int(np.argmax(gains))
 
 
 class ExchangePolicy:
@@ -168,6 +189,8 @@ def make_policy(name: str, env: gym.Env, seed: int) -> Policy:
         return GreedyIndexPolicy()
     if name == "exchange":
         return ExchangePolicy()
+    if name == "observed-gain":
+        return ObservedGainPolicy()
     if name.endswith(".zip"):
         return SavedPolicy(name, env)
     raise ValueError(f"unknown policy {name!r}; use {', '.join(BASELINES)} or a FILE.zip")
