@@ -135,3 +135,14 @@ def test_cli_exact_options_refuse_bad_values_in_one_line(tmp_path, capsys, extra
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err
+
+
+def test_a_search_stopped_at_once_still_reports_the_root_bound():
+    """--time-limit shorter than the start returned no bound ("bound": Infinity)."""
+    rng = np.random.default_rng(4)
+    problem = Problem(rng.standard_normal((40, 6, 8)), "O1")
+    found = exact(problem, 12, time_limit=1e-9)
+    assert found.info["stopped_by"] == "time limit" and found.info["nodes"] == 1
+    assert np.isfinite(found.bound) and found.bound >= found.value
+    assert found.gap == pytest.approx(found.info["gap"], rel=1e-12)   # one definition
+    assert found.gap == pytest.approx(found.bound / found.value - 1, rel=1e-9)

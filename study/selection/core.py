@@ -153,10 +153,14 @@ class SelectionResult:
 
     @property
     def gap(self) -> float | None:
-        """Relative optimality gap ``(bound - value) / bound``, if a bound is known."""
-        if self.bound is None or not np.isfinite(self.bound) or self.bound == 0:
+        """Relative optimality gap ``bound / value - 1``, if a bound is known.
+
+        How much better than the returned subset the best one can be, relative to it: the
+        one definition everywhere (``info["gap"]`` of the exact search is the same number).
+        """
+        if self.bound is None or not np.isfinite(self.bound) or self.value <= 0:
             return None
-        return float((self.bound - self.value) / self.bound)
+        return float(max(self.bound / self.value - 1.0, 0.0))
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dictionary (0-based positions)."""

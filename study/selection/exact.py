@@ -206,9 +206,12 @@ def exact(problem: Problem, k: int, time_limit: float | None = 60.0,
     k : int
         Subset size.
     time_limit : float, optional
-        Seconds before the search stops with the incumbent and its certified gap.
+        Seconds before the search stops with the incumbent and its certified gap. The root
+        node (the relaxation over the whole pool) is always bounded first, so a stopped
+        search reports a finite bound; the start (greedy, exchange) and the root count
+        towards the limit and may overrun it.
     node_limit : int, optional
-        Nodes before the search stops likewise.
+        Nodes before the search stops likewise (at least the root).
     rtol : float
         Relative tolerance of the proof (see the module docstring).
     start : array_like of int, optional
@@ -249,8 +252,9 @@ def exact(problem: Problem, k: int, time_limit: float | None = 60.0,
             node = stack.pop()
             if bb.closes(node.bound):
                 continue
-            if (time_limit is not None and time.perf_counter() - t0 > time_limit) or (
-                    node_limit is not None and bb.nodes >= node_limit):
+            # the root is always bounded, so a stopped search still certifies a gap
+            if bb.nodes and ((time_limit is not None and time.perf_counter() - t0 > time_limit)
+                             or (node_limit is not None and bb.nodes >= node_limit)):
                 stack.append(node)
                 stopped = True
                 break
