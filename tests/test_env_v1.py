@@ -236,3 +236,20 @@ def test_the_observed_gain_baseline_reads_the_observation_and_nothing_else():
     assert out["true_translation_mm"] > 0
     with pytest.raises(ValueError, match="needs an observation with 'criterion_gain'"):
         policy(gym.make("posecal/PoseSelection-v0"), np.zeros(3), {"action_mask": np.ones(3)})
+
+
+def test_env_eval_json_carries_every_episode_for_paired_tests(capsys):
+    import json
+
+    from study.cli import main
+
+    assert main(["env-eval", "--env", ID, "--policy", "observed-gain", "--policy", "greedy",
+                 "--episodes", "4", "--seed", "10000", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for name in ("observed-gain", "greedy"):
+        row = out["policies"][name]
+        per = row["per_episode"]
+        assert len(per["index"]) == len(per["true_translation_mm"]) == 4
+        assert np.mean(per["index"]) == pytest.approx(row["index_mean"], rel=1e-12)
+        assert np.mean(per["true_translation_mm"]) == pytest.approx(
+            row["true_translation_mm_mean"], rel=1e-12)

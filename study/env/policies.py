@@ -210,7 +210,8 @@ def evaluate(env_id: str, policies: list[str], episodes: int, seed: int = 0,
     dict
         ``{"env", "seeds", "policies": {name: {"index_mean", "index_std",
         "true_translation_mm_mean", "true_rotation_deg_mean", "return_mean",
-        "success_rate", "episodes"}}}``.
+        "success_rate", "episodes", "per_episode": {"index", "true_translation_mm",
+        "true_rotation_deg", "return": [one value per seed]}}}}`` (for paired tests).
     """
     import study.env  # noqa: F401 (registers the environments)
 
@@ -229,5 +230,8 @@ def evaluate(env_id: str, policies: list[str], episodes: int, seed: int = 0,
             "true_rotation_deg_mean": float(frame["true_rotation_deg"].mean()),
             "return_mean": float(frame["return"].mean()),
             "success_rate": float(success.mean()) if success is not None else float("nan"),
-            "episodes": episodes}
+            "episodes": episodes,
+            "per_episode": {column: frame[column].astype(float).tolist()   # paired tests
+                            for column in ("index", "true_translation_mm",
+                                           "true_rotation_deg", "return")}}
     return out
