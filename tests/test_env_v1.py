@@ -253,3 +253,23 @@ def test_env_eval_json_carries_every_episode_for_paired_tests(capsys):
         assert np.mean(per["index"]) == pytest.approx(row["index_mean"], rel=1e-12)
         assert np.mean(per["true_translation_mm"]) == pytest.approx(
             row["true_translation_mm_mean"], rel=1e-12)
+
+
+def test_training_after_an_egl_render_does_not_crash(tmp_path):
+    """torch probed triton when the optimizer was built; triton's LLVM crashed (SIGSEGV) a
+    process that had rendered with EGL (Mesa's LLVM): the rl tests after the render tests."""
+    import os
+    import subprocess
+    import sys
+
+    pytest.importorskip("sb3_contrib", reason="the optional rl extra is not installed")
+    code = ("import gymnasium as gym, study.env\n"
+            "env = gym.make('posecal/PoseSelection-v1', render_mode='rgb_array')\n"
+            "env.reset(seed=0); env.step(0); env.render()\n"
+            "from study.env.training import train\n"
+            f"train('posecal/PoseSelection-v1', 'maskable-ppo', 64, 0, {str(tmp_path / 'a.zip')!r},"
+            " network='candidate')\n"
+            "print('trained')\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300, env={**os.environ, "MUJOCO_GL": "egl"})
+    assert out.returncode == 0 and "trained" in out.stdout, out.stderr[-800:]

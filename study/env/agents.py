@@ -12,10 +12,15 @@ from __future__ import annotations
 from typing import Any
 
 import gymnasium as gym
-import torch
-from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy
-from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
-from torch import nn
+
+from study.env.torch_guard import keep_triton_out
+
+keep_triton_out()                       # before torch: see study.env.torch_guard
+
+import torch  # noqa: E402
+from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy  # noqa: E402
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor  # noqa: E402
+from torch import nn  # noqa: E402
 
 #: Observation keys with one row per candidate, and the pool-wide ones, in this order.
 PER_CANDIDATE = ("candidates", "logdet_gain", "criterion_gain", "relative_gain", "leverage",

@@ -141,6 +141,9 @@ class SavedPolicy:
         from study.env.training import require_rl
 
         require_rl("a saved policy")
+        from study.env.torch_guard import keep_triton_out
+
+        keep_triton_out()
         import sb3_contrib
         import stable_baselines3
 

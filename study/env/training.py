@@ -24,6 +24,9 @@ class MissingExtraError(PosecalError, ImportError):
 def require_rl(what: str) -> None:
     """Raise :class:`MissingExtraError` unless the ``rl`` extra is installed."""
     try:
+        from study.env.torch_guard import keep_triton_out
+
+        keep_triton_out()
         import sb3_contrib  # noqa: F401
         import stable_baselines3  # noqa: F401
     except ImportError:
