@@ -9,7 +9,7 @@ function is an MLP over everything.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 
@@ -94,11 +94,13 @@ class CandidatePolicy(MaskableActorCriticPolicy):
         super().__init__(*args, **kwargs)
 
     def _build_mlp_extractor(self) -> None:
-        extractor = self.features_extractor
-        self.mlp_extractor = CandidateScorer(extractor.n, extractor.f, extractor.g)
+        extractor = cast(CandidateExtractor, self.features_extractor)
+        # sb3 types the slot as its MlpExtractor; any module with latent_dim_pi/vf serves
+        self.mlp_extractor = CandidateScorer(  # type: ignore[assignment]
+            extractor.n, extractor.f, extractor.g)
 
     def _build(self, lr_schedule: Any) -> None:
         super()._build(lr_schedule)
         self.action_net = nn.Identity()                  # the scores are the logits
-        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1),
-                                              **self.optimizer_kwargs)
+        self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
+            self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)

@@ -150,7 +150,7 @@ class SavedPolicy:
         self.discrete = isinstance(env.action_space, gym.spaces.Discrete)
         if self.discrete:
             import study.env.agents  # noqa: F401 (so a candidate-network model unpickles)
-        loaders = ([sb3_contrib.MaskablePPO] if self.discrete else []) + [
+        loaders: list[Any] = ([sb3_contrib.MaskablePPO] if self.discrete else []) + [
             stable_baselines3.PPO, stable_baselines3.SAC]
         for loader in loaders:
             try:

@@ -45,7 +45,7 @@ def make_training_env(env_id: str, algo: str, **env_kwargs: Any) -> gym.Env:
         if not isinstance(env.action_space, gym.spaces.Discrete):
             raise ValueError(f"maskable-ppo needs a discrete action space; {env_id} is "
                              "continuous (use --algo ppo or sac)")
-        env = ActionMasker(env, lambda e: e.unwrapped.action_masks())
+        env = ActionMasker(env, lambda e: e.unwrapped.action_masks())  # type: ignore[attr-defined]
     return env
 
 
