@@ -145,6 +145,14 @@ def _cases() -> list[tuple[str, list[str]]]:
     add("montecarlo", mcr, "--pool", ["0", "abc"])
     cases += [("montecarlo robot sweep pool below its minimum k",
                [*mcr, "--k-sweep", "--sweep-pool", "2"])]
+    # export
+    cases += [("export missing", ["export", "{missing}", "--format", "yaml", "--out",
+                                  "{new}.yaml"]),
+              ("export platform urdf", ["export", ds, "--format", "urdf", "--out",
+                                        "{new}.urdf"]),
+              ("export suffix", ["export", ds, "--format", "yaml", "--out", "{new}.txt"]),
+              ("export onto a folder", ["export", ds, "--format", "yaml", "--out", folder])]
+    add("export", ["export", ds, "--out", "{new}.yaml"], "--format", ["mjcf", ""])
     # bench
     cases += [("bench unknown", ["bench", "everything"])]
     add("bench", ["bench", "kinematics"], "--repeats", [*NOT_POSITIVE, "abc"])

@@ -25,6 +25,7 @@ from study.cli import (
     calibrate,
     env_eval,
     env_train,
+    export,
     import_ndi,
     model,
     montecarlo,
@@ -36,8 +37,8 @@ from study.cli import (
 from study.cli.common import Parser, check_common, one_line
 
 #: The commands in the order ``--help`` lists them.
-COMMANDS = (model, blocks, select, simulate, calibrate, reproduce, montecarlo, env_eval,
-            env_train, import_ndi, render, bench)
+COMMANDS = (model, blocks, select, simulate, calibrate, export, reproduce, montecarlo,
+            env_eval, env_train, import_ndi, render, bench)
 
 
 def build_parser() -> argparse.ArgumentParser:

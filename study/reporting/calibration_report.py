@@ -109,6 +109,26 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
     return out
 
 
+def serial_fit(directory: Path | str, ids: list[int] | None = None,
+               objective: str = "weighted") -> tuple[Any, ...]:
+    """A serial data set's calibration, as ``calibrate`` (and ``export``) run it.
+
+    Returns ``(data, seen, model, table, q, measured, fit)``: the data set, the measured
+    robot, its base-parameter model, the poses table used, its readings ``(n, J)`` and
+    measured poses ``(n, 4, 4)`` (m), and the :class:`SerialCalibration`.
+    """
+    from sim.serial.dataset import pose_arrays
+    from study.calibration.serial_fit import calibrate_serial
+    from study.identification.dataset_blocks import open_serial_dataset
+
+    data, seen, model = open_serial_dataset(directory)
+    table = data.poses if ids is None else select_rows(data.poses, ids,
+                                                       f"{directory}/poses.csv")
+    q, measured = pose_arrays(seen, table)
+    return data, seen, model, table, q, measured, calibrate_serial(model, q, measured,
+                                                                   objective=objective)
+
+
 def serial_calibration_report(directory: Path | str, ids: list[int] | None = None,
                               objective: str = "weighted") -> dict[str, Any]:
     """:func:`calibration_report` of a serial robot's data set (the same keys).
@@ -126,17 +146,11 @@ def serial_calibration_report(directory: Path | str, ids: list[int] | None = Non
     from study.calibration.serial_fit import (
         SERIAL_ACCURACY_POSES,
         SerialAccuracy,
-        calibrate_serial,
         pose_rms,
     )
-    from study.identification.dataset_blocks import open_serial_dataset
 
     t0 = time.perf_counter()
-    data, seen, model = open_serial_dataset(directory)
-    table = data.poses if ids is None else select_rows(data.poses, ids,
-                                                       f"{directory}/poses.csv")
-    q, measured = pose_arrays(seen, table)
-    fit = calibrate_serial(model, q, measured, objective=objective)
+    data, seen, model, table, q, measured, fit = serial_fit(directory, ids, objective)
     rows = 6 if model.measure == "pose" else 3
 
     def rms(q_: np.ndarray, measured_: np.ndarray, errors: np.ndarray) -> dict[str, Any]:
