@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sim.serial.export import _origin_of, error_transform, matrix_rpy
+from sim.serial.export import error_transform, matrix_rpy, origin_of
 from sim.serial.robot import load_robot
 from sim.serial.spec import rpy_matrix
 from study.cli import main
@@ -48,7 +48,7 @@ def test_the_exported_urdf_reproduces_the_calibrated_poses(exported):
     root, out = exported
     seen, fit = _calibrated(root)
     tree = ET.parse(out).getroot()
-    to_tracker = _origin_of(_joint_to(tree, "tracker"))          # base -> tracker
+    to_tracker = origin_of(_joint_to(tree, "tracker"))          # base -> tracker
     back = load_robot(out, "base_link", "tool0_measured")
     q = seen.sample_joints(300, np.random.default_rng(2))
     expected = seen.forward(q, fit.errors)                       # tracker frame, m
@@ -162,3 +162,36 @@ def test_yaml_export_and_refusals(exported, tmp_path, capsys):
     assert main(["export", str(platform), "--format", "yaml", "--out",
                  str(tmp_path / "p.yaml")]) == 0
     assert "  - name: " in (tmp_path / "p.yaml").read_text()
+
+
+def test_verify_scores_the_export_as_calibrate_does_and_registers_the_nominal(exported,
+                                                                               capsys):
+    """The exported file, scored as written, gives calibrate's own verification RMS; the
+    nominal file is registered on the pool (12 or 9 parameters) and scores worse."""
+    import json
+
+    root, _ = exported
+    assert main(["simulate", "--robot", "ur10", "--poses", "40", "--verification", "25",
+                 "--seed", "8", "--out", str(root / "held")]) == 0
+    assert main(["export", str(root / "held"), "--format", "urdf", "--out",
+                 str(root / "held.urdf")]) == 0
+    capsys.readouterr()
+    assert main(["calibrate", str(root / "held"), "--json"]) == 0
+    calibrated = json.loads(capsys.readouterr().out)["rms"]["verification"]
+    assert main(["verify", str(root / "held"), "--model", str(root / "held.urdf"),
+                 "--json"]) == 0
+    scored = json.loads(capsys.readouterr().out)
+    assert scored["mode"].startswith("as written") and scored["n_poses"] == 25
+    assert scored["rms"]["translation_mm"] == pytest.approx(calibrated["translation_mm"],
+                                                            rel=1e-9)
+    assert scored["rms"]["rotation_deg"] == pytest.approx(calibrated["rotation_deg"], rel=1e-9)
+    assert len(scored["poses"]) == 25 and len(scored["worst"]) == 5
+    from sim.serial.dataset import read_settings
+
+    source = read_settings(root / "held").robot
+    assert main(["verify", str(root / "held"), "--model", source, "--json"]) == 0
+    registered = json.loads(capsys.readouterr().out)
+    assert registered["mode"].startswith("registered on 40 pool poses")
+    assert registered["rms"]["translation_mm"] > 3 * scored["rms"]["translation_mm"]
+    assert main(["verify", str(root / "held"), "--model", str(root / "held.urdf")]) == 0
+    assert "RMS" in capsys.readouterr().out

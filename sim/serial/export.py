@@ -55,7 +55,8 @@ def matrix_rpy(r: np.ndarray) -> np.ndarray:
     return np.array([np.arctan2(r[2, 1], r[2, 2]), pitch, np.arctan2(r[1, 0], r[0, 0])])
 
 
-def _origin_of(joint: ET.Element) -> np.ndarray:
+def origin_of(joint: ET.Element) -> np.ndarray:
+    """A URDF ``<joint>``'s origin as a 4 x 4 transform (m); identity without one."""
     origin = joint.find("origin")
     xyz = [float(v) for v in (origin.get("xyz", "0 0 0") if origin is not None
                               else "0 0 0").split()]
@@ -135,7 +136,7 @@ def calibrated_urdf(nominal: SerialRobot, seen: SerialRobot, errors: np.ndarray,
         align = transform(np.zeros(3), z_to(axis))
         correction = align @ error_transform(errors[6 * index:6 * index + 6]) @ np.linalg.inv(
             align)
-        _set_origin(element, _origin_of(element) @ correction)
+        _set_origin(element, origin_of(element) @ correction)
     links = {link.get("name", "") for link in root.findall("link")}
     tracker_link = _free_name(links, TRACKER_LINK)
     measured_link = _free_name(links | {tracker_link}, chain.tool + MEASURED_SUFFIX)

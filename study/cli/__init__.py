@@ -33,12 +33,13 @@ from study.cli import (
     reproduce,
     select,
     simulate,
+    verify,
 )
 from study.cli.common import Parser, check_common, one_line
 
 #: The commands in the order ``--help`` lists them.
-COMMANDS = (model, blocks, select, simulate, calibrate, export, reproduce, montecarlo,
-            env_eval, env_train, import_ndi, render, bench)
+COMMANDS = (model, blocks, select, simulate, calibrate, export, verify, reproduce,
+            montecarlo, env_eval, env_train, import_ndi, render, bench)
 
 
 def build_parser() -> argparse.ArgumentParser:
