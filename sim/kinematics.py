@@ -24,6 +24,7 @@ import numpy as np
 
 from sim.chain import FIXED, ROT, TRANS, CompiledChain, Op, compiled, cross_rows
 from sim.parameters import CHAIN_INDEX, DEG, N_CHAIN, Parameters
+from sim.transforms import axis_rotation
 
 #: Joint order of the encoder vector.
 ENCODER_JOINTS: tuple[str, ...] = ("J1", "J2", "J4", "J5")
@@ -32,22 +33,14 @@ ENCODER_JOINTS: tuple[str, ...] = ("J1", "J2", "J4", "J5")
 JOINT_RANGES = np.array([[-45.0, 45.0], [-45.0, 45.0], [-60.0, 60.0], [-30.0, 30.0]]) * DEG
 
 
-def _rot(axis: int, angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    i, j = [(1, 2), (2, 0), (0, 1)][axis]
-    m = np.eye(4)
-    m[i, i], m[i, j], m[j, i], m[j, j] = c, -s, s, c
-    return m
-
-
 #: Orientation of the robot base frame W (z up, y = pitch axis) in the tracker frame at
 #: nominal: the camera looks along +y_W from 1.5 m, its z axis points back at the camera.
-R_TRACKER_BASE = _rot(0, -90.0 * DEG)
+R_TRACKER_BASE = axis_rotation(0, -90.0 * DEG)
 #: Frame 0 of the DH chain (z0 = J1 axis = y_W) relative to W.
-R_BASE_FRAME0 = _rot(0, -90.0 * DEG)
+R_BASE_FRAME0 = axis_rotation(0, -90.0 * DEG)
 #: Marker-body frame relative to the J5 frame at nominal, so that the platform
 #: orientation in W is a pure pitch (rotation about y_W).
-R_FRAME5_TOOL = _rot(0, 90.0 * DEG)
+R_FRAME5_TOOL = axis_rotation(0, 90.0 * DEG)
 #: Constant DH/Hayati joint angles added to the encoder joints (rad).
 THETA_CONST = {"J1": -90.0 * DEG, "J2": 0.0, "J4": 90.0 * DEG, "J5": 0.0}
 
@@ -65,7 +58,7 @@ def _p(name: str, coef: float = 1.0) -> tuple[int, float]:
 
 def tilt_matrix(axis_tilt: tuple[float, float]) -> np.ndarray:
     """``Rx(tx) Ry(ty)`` (4 x 4): the frame a tilted joint axis turns in (rad)."""
-    return _rot(0, axis_tilt[0]) @ _rot(1, axis_tilt[1])
+    return axis_rotation(0, axis_tilt[0]) @ axis_rotation(1, axis_tilt[1])
 
 
 def tilted_fixed_matrices(j1_tilts: np.ndarray, j4_tilts: np.ndarray) -> np.ndarray:

@@ -96,6 +96,15 @@ def matrix_to_quaternion(R: np.ndarray) -> np.ndarray:
     return q
 
 
+def axis_rotation(axis: int, angle: float) -> np.ndarray:
+    """The 4 x 4 rotation by ``angle`` (rad) about the frame's ``axis`` (0 x, 1 y, 2 z)."""
+    c, s = np.cos(angle), np.sin(angle)
+    i, j = [(1, 2), (2, 0), (0, 1)][axis]
+    m = np.eye(4)
+    m[i, i], m[i, j], m[j, i], m[j, j] = c, -s, s, c
+    return m
+
+
 def homogeneous(R: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Stack rotations (n, 3, 3) and translations (n, 3) into transforms (n, 4, 4)."""
     n = R.shape[0]

@@ -28,6 +28,7 @@ import numpy as np
 
 from sim.serial.robot import SerialRobot
 from sim.serial.spec import rpy_matrix, transform, z_to
+from sim.transforms import axis_rotation
 
 #: Names of the two frames the export adds (a suffix is appended if the file has them).
 TRACKER_LINK = "tracker"
@@ -36,15 +37,8 @@ MEASURED_SUFFIX = "_measured"
 
 def error_transform(e: np.ndarray) -> np.ndarray:
     """``T(tx, ty, tz) Rx(rx) Ry(ry) Rz(rz)`` of one frame's six errors (m, rad), (4, 4)."""
-    def rotation(axis: int, angle: float) -> np.ndarray:
-        c, s = np.cos(angle), np.sin(angle)
-        i, j = [(1, 2), (2, 0), (0, 1)][axis]
-        m = np.eye(3)
-        m[i, i], m[i, j], m[j, i], m[j, j] = c, -s, s, c
-        return m
-
-    r = rotation(0, e[3]) @ rotation(1, e[4]) @ rotation(2, e[5])
-    return transform(np.asarray(e[:3], dtype=float), r)
+    r = axis_rotation(0, e[3]) @ axis_rotation(1, e[4]) @ axis_rotation(2, e[5])
+    return transform(np.asarray(e[:3], dtype=float), r[:3, :3])
 
 
 def matrix_rpy(r: np.ndarray) -> np.ndarray:
