@@ -119,6 +119,16 @@ def test_every_command_has_a_working_success_path(tmp_path, capsys):
     assert (tmp_path / "sw" / "sweep.csv").exists() and (tmp_path / "sw" / "summary.md").exists()
     assert main(["model", "--poses", "30"]) == 0
     assert "rank of 'paper18': 18 of 18" in capsys.readouterr().out
+    assert main(["export", str(ds), "--format", "yaml", "--out", str(tmp_path / "c.yaml")]) == 0
+    assert "parameters:" in (tmp_path / "c.yaml").read_text()
+    ur10 = tmp_path / "ur10"
+    assert main(["simulate", "--robot", "ur10", "--poses", "30", "--verification", "5",
+                 "--out", str(ur10)]) == 0
+    assert main(["export", str(ur10), "--format", "urdf", "--out",
+                 str(tmp_path / "ur10.urdf")]) == 0
+    capsys.readouterr()
+    assert main(["verify", str(ur10), "--model", str(tmp_path / "ur10.urdf")]) == 0
+    assert "as written" in capsys.readouterr().out
     arm = tmp_path / "arm.xml"
     arm.write_text('<mujoco><worldbody><body name="b"><body name="l1"><joint name="j1" '
                    'axis="0 0 1" range="-2 2"/><geom size="0.1"/><body name="l2" pos="0.4 0 '
@@ -135,8 +145,8 @@ def test_every_command_has_a_working_success_path(tmp_path, capsys):
         assert status != 0 and capsys.readouterr().err.count("\n") == 1
         assert not png.exists()
     agent = tmp_path / "agent.zip"
-    # its own process: with the rl extra, importing torch late in this long test process
-    # crashed once inside triton's import (a torch packaging matter, not reproduced alone)
+    # its own process: with the rl extra, torch's triton probe crashed a process that had
+    # rendered with EGL (study/env/torch_guard.py now keeps triton out; tested there)
     ran.add("env-train")
     done = subprocess.run([sys.executable, "-m", "study", "env-train", "--steps", "64",
                            "--out", str(agent)], capture_output=True, text=True)

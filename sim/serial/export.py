@@ -104,20 +104,19 @@ def calibrated_urdf(nominal: SerialRobot, seen: SerialRobot, errors: np.ndarray,
         The robot is not a URDF, the two chains differ, or the errors are not
         ``6 (J + 1)`` finite numbers.
     """
-    robot = nominal
-    if [j.name for j in seen.chain.joints] != [j.name for j in robot.chain.joints]:
+    if [j.name for j in seen.chain.joints] != [j.name for j in nominal.chain.joints]:
         raise ValueError("the measured chain's joints are not the URDF chain's")
-    source = Path(robot.chain.source)
+    source = Path(nominal.chain.source)
     if source.suffix.lower() != ".urdf":
         raise ValueError(f"export --format urdf needs a URDF robot; {source.name} is not one")
     errors = np.asarray(errors, dtype=float)
-    if errors.shape != (robot.n_errors,) or not np.all(np.isfinite(errors)):
-        raise ValueError(f"errors must be {robot.n_errors} finite numbers")
+    if errors.shape != (nominal.n_errors,) or not np.all(np.isfinite(errors)):
+        raise ValueError(f"errors must be {nominal.n_errors} finite numbers")
     tree: ET.ElementTree[ET.Element] = ET.parse(
         source, parser=ET.XMLParser(target=ET.TreeBuilder(insert_comments=True)))
     root = tree.getroot()
     joints = {j.get("name", ""): j for j in root.findall("joint")}
-    chain = robot.chain
+    chain = nominal.chain
     for index, joint in enumerate(chain.joints):
         element = joints[joint.name]
         axis_element = element.find("axis")
