@@ -153,6 +153,8 @@ def _cases() -> list[tuple[str, list[str]]]:
               ("export suffix", ["export", ds, "--format", "yaml", "--out", "{new}.txt"]),
               ("export onto a folder", ["export", ds, "--format", "yaml", "--out", folder])]
     add("export", ["export", ds, "--out", "{new}.yaml"], "--format", ["mjcf", ""])
+    cases += [("verify platform", ["verify", ds, "--model", txt]),
+              ("verify missing", ["verify", "{missing}", "--model", txt])]
     # bench
     cases += [("bench unknown", ["bench", "everything"])]
     add("bench", ["bench", "kinematics"], "--repeats", [*NOT_POSITIVE, "abc"])

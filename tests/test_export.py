@@ -195,3 +195,23 @@ def test_verify_scores_the_export_as_calibrate_does_and_registers_the_nominal(ex
     assert registered["rms"]["translation_mm"] > 3 * scored["rms"]["translation_mm"]
     assert main(["verify", str(root / "held"), "--model", str(root / "held.urdf")]) == 0
     assert "RMS" in capsys.readouterr().out
+
+
+def test_verify_refuses_bad_models_in_one_line(tmp_path, capsys):
+    held = tmp_path / "held"
+    assert main(["simulate", "--robot", "ur10", "--poses", "20", "--verification", "5",
+                 "--out", str(held)]) == 0
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot><link")
+    other = tmp_path / "other.urdf"
+    other.write_text('<robot name="o"><link name="base_link"/><link name="tool0"/><joint '
+                     'name="j" type="revolute"><parent link="base_link"/><child '
+                     'link="tool0"/><axis xyz="0 0 1"/><limit lower="-1" upper="1"/></joint>'
+                     '</robot>')
+    for model, message in ((tmp_path / "nothere.urdf", "robot file"),
+                           (bad, "not readable XML"), (other, "are not the data set's"),
+                           (tmp_path, "is a folder")):
+        capsys.readouterr()
+        assert main(["verify", str(held), "--model", str(model)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0], (model, err)

@@ -36,7 +36,10 @@ def _measuring_frames(path: Path, base: str, tool: str) -> np.ndarray | None:
 
     if path.suffix.lower() != ".urdf":
         return None
-    root = ET.parse(path).getroot()
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError:
+        return None                              # the robot loader says what is wrong
     links = {link.get("name") for link in root.findall("link")}
     if TRACKER_LINK not in links or tool + MEASURED_SUFFIX not in links:
         return None
@@ -72,13 +75,15 @@ def verify_model(directory: Path | str, model_file: Path | str) -> dict[str, Any
     DataSetError
         No verification poses, or the description's joints are not the data set's.
     """
+    from sim.inputs import MAX_ROBOT_BYTES, input_file
     from sim.serial.dataset import pose_arrays, read_pose_table
     from sim.serial.measure import measured_chain
     from sim.serial.robot import load_robot
     from study.calibration.serial_fit import calibrate_serial
     from study.identification.dataset_blocks import open_serial_dataset
 
-    directory, model_file = Path(directory), Path(model_file)
+    directory = Path(directory)
+    model_file = input_file(model_file, "robot file", MAX_ROBOT_BYTES)
     data, seen, model = open_serial_dataset(directory)
     if data.verification is None or len(data.verification) == 0:
         raise DataSetError(f"{directory}: no verification poses (verification.csv) to score "
