@@ -750,3 +750,38 @@ def test_adequacy_check_on_both_robots(arm_files):
         assert np.all(np.isfinite(check.statistics)) and 0.6 < check.median_f < 1.6
     assert platform.adequate >= 10 / 12 and platform.label == "platform"
     assert arm.label == "arm.urdf"
+
+
+def test_a_tracker_anywhere_is_registered_before_the_solve(tmp_path):
+    """Real trackers stand anywhere and marker bodies sit at any angle: from the nominal
+    start LM lands far from the data on most placements; a rigid registration (Kabsch) first
+    lets it reach the noise on all. Simulated data (nominal within millimetres) are not
+    registered: their results are unchanged."""
+    import warnings
+
+    from scipy.spatial.transform import Rotation
+
+    from study.calibration.serial_fit import calibrate_serial, pose_rms, registration_start
+    from study.cli import main
+    from study.reporting.calibration_report import serial_fit
+
+    assert main(["simulate", "--robot", "ur10", "--poses", "30", "--verification", "0",
+                 "--out", str(tmp_path / "ds")]) == 0
+    _, seen, model, _, q, measured, fit = serial_fit(tmp_path / "ds")
+    assert not registration_start(seen, q, measured, "pose").any()     # near: untouched
+    noise = pose_rms(fit.residuals)
+    rng = np.random.default_rng(0)
+    plain_failed = 0
+    for _ in range(6):
+        tracker, marker = np.eye(4), np.eye(4)
+        tracker[:3, :3] = Rotation.from_rotvec(rng.normal(size=3) * 1.5).as_matrix()
+        tracker[:3, 3] = rng.uniform(-3.0, 3.0, 3)
+        marker[:3, :3] = Rotation.from_rotvec(rng.normal(size=3) * 1.5).as_matrix()
+        moved = tracker @ measured @ marker
+        registered = pose_rms(calibrate_serial(model, q, moved).residuals)
+        assert registered[0] < 1.5 * noise[0] and registered[1] < 1.5 * noise[1]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            plain = calibrate_serial(model, q, moved, start=np.zeros(seen.n_errors))
+        plain_failed += pose_rms(plain.residuals)[0] > 100 * noise[0]
+    assert plain_failed >= 2                                          # why it is needed

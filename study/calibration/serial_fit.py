@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from sim.transforms import rotation_log
+from sim.units import MM_PER_M
 from study.calibration.fit import TOLERANCE, StopReason, check_design
 from study.calibration.residuals import inverse_left_jacobian
 from study.calibration.result import FitResult
@@ -121,6 +122,59 @@ def _residuals(model: SerialModel, q: np.ndarray, measured: np.ndarray, errors: 
             (rows * weights[None, :, None]).reshape(-1, model.rank))
 
 
+#: A nominal start further than this from the data (RMS, mm or deg) is registered first.
+REGISTER_ABOVE_MM = 20.0
+REGISTER_ABOVE_DEG = 10.0
+
+
+def _xyz_angles(r: np.ndarray) -> np.ndarray:
+    """``(a, b, c)`` with ``r = Rx(a) Ry(b) Rz(c)`` (rad): the error model's rotation order."""
+    b = np.arcsin(np.clip(r[0, 2], -1.0, 1.0))
+    return np.array([np.arctan2(-r[1, 2], r[2, 2]), b, np.arctan2(-r[0, 1], r[0, 0])])
+
+
+def _nearest_rotation(m: np.ndarray) -> np.ndarray:
+    u, _, vt = np.linalg.svd(m)
+    return u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
+
+
+def registration_start(robot: Any, q: np.ndarray, measured: np.ndarray, measure: str,
+                       ) -> np.ndarray:
+    """Start errors ``(6 (J + 1),)``: zero, or a rigid registration when nominal is far.
+
+    Levenberg-Marquardt needs a start inside its basin. Simulated data start there (the
+    nominal tracker placement is the truth's within millimetres), but a real tracker stands
+    anywhere and a marker body sits at any angle: when the nominal model misses the data by
+    more than :data:`REGISTER_ABOVE_MM` or :data:`REGISTER_ABOVE_DEG` (RMS), the first
+    frame's errors are set by the least-squares rigid fit (Kabsch) of the nominal tool
+    points onto the measured ones and, for pose data, the tool frame's rotation by the mean
+    rotation left between them. Then the solve starts there.
+    """
+    errors = np.zeros(robot.n_errors)
+    nominal = robot.forward(q)
+    p, m = nominal[:, :3, 3], measured[:, :3, 3]
+    far = np.sqrt(np.mean(np.sum((p - m) ** 2, axis=1))) * MM_PER_M > REGISTER_ABOVE_MM
+    if measure == "pose":
+        left = np.swapaxes(nominal[:, :3, :3], 1, 2) @ measured[:, :3, :3]
+        angles = np.degrees(np.linalg.norm(rotation_log(left), axis=1))
+        far = far or float(np.sqrt(np.mean(angles ** 2))) > REGISTER_ABOVE_DEG
+    if not far or q.shape[0] < 3:
+        return errors
+    pc, mc = p.mean(axis=0), m.mean(axis=0)
+    rotation = _nearest_rotation((m - mc).T @ (p - pc))
+    shift = np.eye(4)
+    shift[:3, :3], shift[:3, 3] = rotation, mc - rotation @ pc
+    first = robot.chain.joints[0].origin
+    e0 = np.linalg.inv(first) @ shift @ first
+    errors[:3], errors[3:6] = e0[:3, 3], _xyz_angles(e0[:3, :3])
+    if measure == "pose":
+        registered = robot.forward(q, errors)
+        left = np.swapaxes(registered[:, :3, :3], 1, 2) @ measured[:, :3, :3]
+        errors[-3:] = _xyz_angles(_nearest_rotation(left.mean(axis=0)))
+    log.info("nominal model far from the data: start registered (Kabsch) before LM")
+    return errors
+
+
 def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
                      sigma: tuple[float, float] = (1e-4, 1e-4),
                      start: np.ndarray | None = None, max_nfev: int = 200,
@@ -172,7 +226,8 @@ def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
     rows = 6 if model.measure == "pose" else 3
     sigma_rows = (np.array([sigma[0]] * 3 + [sigma[1]] * 3)[:rows] if objective == "weighted"
                   else np.ones(rows))
-    base = np.zeros(model.robot.n_errors) if start is None else np.array(start, dtype=float)
+    base = (registration_start(model.robot, q, measured, model.measure) if start is None
+            else np.array(start, dtype=float))
     _, jac0 = _residuals(model, q, measured, base, 1.0 / sigma_rows)
     condition = check_design(jac0, model.rank, q.shape[0], "base parameters", "", tol)
     cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
