@@ -53,7 +53,8 @@ class ImportReport:
         self.skipped[reason] = self.skipped.get(reason, 0) + 1
 
 
-def _blocks(header: list[str]) -> list[int]:
+def tool_blocks(header: list[str]) -> list[int]:
+    """Column indices where a tool block ``Q0 .. Error`` starts in an NDI header row."""
     names = [h.strip().lower() for h in header]
     block = [b.lower() for b in BLOCK]
     return [i for i in range(len(names) - 7) if names[i:i + 8] == block]
@@ -98,7 +99,7 @@ def read_ndi(path: Path | str, tool: int = 1) -> tuple[pd.DataFrame, ImportRepor
     if not rows:
         raise DataSetError(f"{path}: empty file")
     header = rows[0]
-    starts = _blocks(header)
+    starts = tool_blocks(header)
     if not starts:
         raise DataSetError(f"{path}, row 1: no tool block {','.join(BLOCK)} in the header")
     if not 1 <= tool <= len(starts):

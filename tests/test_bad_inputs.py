@@ -153,6 +153,14 @@ def _cases() -> list[tuple[str, list[str]]]:
               ("export suffix", ["export", ds, "--format", "yaml", "--out", "{new}.txt"]),
               ("export onto a folder", ["export", ds, "--format", "yaml", "--out", folder])]
     add("export", ["export", ds, "--out", "{new}.yaml"], "--format", ["mjcf", ""])
+    imp = ["import-logs", *rob, "--joints", txt, "--tracker", txt, "--out", out]
+    cases += [("import-logs not logs", imp),
+              ("import-logs missing", ["import-logs", *rob, "--joints", "{missing}.csv",
+                                       "--tracker", txt, "--out", out])]
+    add("import-logs", imp, "--tolerance", ["0", "-1", "nan", "inf"])
+    add("import-logs", imp, "--cutoff", ["0", "nan"])
+    add("import-logs", imp, "--verification", ["-1"])
+    add("import-logs", imp, "--match", ["nearest"])
     cases += [("verify platform", ["verify", ds, "--model", txt]),
               ("verify missing", ["verify", "{missing}", "--model", txt])]
     # bench

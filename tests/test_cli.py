@@ -3,6 +3,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from study.cli import main
@@ -129,6 +130,14 @@ def test_every_command_has_a_working_success_path(tmp_path, capsys):
     capsys.readouterr()
     assert main(["verify", str(ur10), "--model", str(tmp_path / "ur10.urdf")]) == 0
     assert "as written" in capsys.readouterr().out
+    table = pd.read_csv(ur10 / "poses.csv").rename(columns={"id": "frame"})
+    table.to_csv(tmp_path / "joints.csv", index=False)
+    table.rename(columns={"tx_mm": "x_mm", "ty_mm": "y_mm", "tz_mm": "z_mm", "q0": "qw"}
+                 ).to_csv(tmp_path / "tracker.csv", index=False)
+    assert main(["import-logs", "--robot", "ur10", "--joints", str(tmp_path / "joints.csv"),
+                 "--tracker", str(tmp_path / "tracker.csv"), "--out",
+                 str(tmp_path / "imported")]) == 0
+    assert "imported 30 poses" in capsys.readouterr().out
     arm = tmp_path / "arm.xml"
     arm.write_text('<mujoco><worldbody><body name="b"><body name="l1"><joint name="j1" '
                    'axis="0 0 1" range="-2 2"/><geom size="0.1"/><body name="l2" pos="0.4 0 '

@@ -26,6 +26,7 @@ from study.cli import (
     env_eval,
     env_train,
     export,
+    import_logs,
     import_ndi,
     model,
     montecarlo,
@@ -39,7 +40,7 @@ from study.cli.common import Parser, check_common, one_line
 
 #: The commands in the order ``--help`` lists them.
 COMMANDS = (model, blocks, select, simulate, calibrate, export, verify, reproduce,
-            montecarlo, env_eval, env_train, import_ndi, render, bench)
+            montecarlo, env_eval, env_train, import_ndi, import_logs, render, bench)
 
 
 def build_parser() -> argparse.ArgumentParser:

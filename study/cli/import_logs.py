@@ -1,0 +1,92 @@
+"""``python -m study import-logs``: a real serial robot's joint and tracker logs -> a data set.
+
+The data set is the one ``simulate --robot`` writes (``robot.json``, ``poses.csv``, optional
+``verification.csv``), without ``truth.json``; ``calibrate``, ``select``, ``export`` and
+``verify`` read it. Log formats and matching: :mod:`sim.serial.import_logs`.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from study.cli.common import Subparsers, UsageError, add_force
+from study.cli.robot_args import add_robot_arguments, robot_from_args
+
+
+def add_parser(sub: Subparsers) -> None:
+    """Register the command's parser on the subparsers ``sub``."""
+    p = sub.add_parser("import-logs", help="a serial robot's joint + tracker logs -> data set",
+                       description="Match a joint log (frame or t, <joint>_deg|_rad|_mm|_m) "
+                                   "with a tracker log (NDI Track export, or frame or t, "
+                                   "x_mm, y_mm, z_mm, qw, qx, qy, qz) by frame number or by "
+                                   "time, and write a data set folder; every sample left out "
+                                   "is counted by reason.")
+    add_robot_arguments(p, required=True)
+    p.add_argument("--joints", required=True, help="joint log CSV")
+    p.add_argument("--tracker", required=True, help="tracker log CSV (NDI export or plain)")
+    p.add_argument("--match", choices=("frame", "time"), default="frame",
+                   help="join by frame number or by timestamp (default: %(default)s)")
+    p.add_argument("--tolerance", type=float, default=0.005,
+                   help="largest time difference of a match, s (default: %(default)s)")
+    p.add_argument("--tool-block", type=int, default=1,
+                   help="NDI tool block to use (1-based)")
+    p.add_argument("--cutoff", type=float, default=None,
+                   help="drop samples whose tracker fit error is above this (mm)")
+    p.add_argument("--verification", type=int, default=0,
+                   help="the last N matched poses go to verification.csv (default: 0)")
+    p.add_argument("--out", required=True, help="output data set folder")
+    add_force(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Match the logs and write the data set folder."""
+    from sim.outputs import output_folder
+    from sim.serial.dataset import write_serial_dataset
+    from sim.serial.import_logs import import_logs
+    from study.identification.serial_model import measured_setup
+
+    if args.cutoff is not None and not (np.isfinite(args.cutoff) and args.cutoff > 0):
+        raise UsageError(f"--cutoff must be a finite fit error > 0 (mm), got {args.cutoff}")
+    if not (np.isfinite(args.tolerance) and args.tolerance > 0):
+        raise UsageError(f"--tolerance must be a finite time > 0 (s), got {args.tolerance}")
+    if args.verification < 0:
+        raise UsageError(f"--verification must be >= 0, got {args.verification}")
+    robot = robot_from_args(args)
+    source = str(Path(robot.chain.source).resolve())
+    offset = tuple(args.tool_offset) if args.tool_offset else None
+    arm, _ = measured_setup(source, args.base, args.tool, offset, args.measure)
+    logs = import_logs(arm.seen, args.joints, args.tracker, args.measure, args.match,
+                       args.tolerance, args.tool_block, args.cutoff)
+    n = logs.readings.shape[0]
+    if args.verification >= n:
+        raise UsageError(f"--verification {args.verification} leaves no calibration pose of "
+                         f"the {n} matched")
+    cut = n - args.verification
+    settings = {"robot": source, "base": args.base, "tool": args.tool,
+                "tool_offset_m": list(offset) if offset else None, "measure": args.measure,
+                "imported_from": {"joints": str(Path(args.joints).absolute()),
+                                  "tracker": str(Path(args.tracker).absolute()),
+                                  "match": args.match, "tolerance_s": args.tolerance,
+                                  "skipped": logs.skipped},
+                "units": "readings in deg (revolute) or mm (prismatic); tracker in mm"}
+    inputs = {"joints": settings["imported_from"]["joints"],
+              "tracker": settings["imported_from"]["tracker"], "robot": source,
+              "base": args.base, "tool": args.tool, "measure": args.measure,
+              "match": args.match, "tolerance": args.tolerance, "cutoff": args.cutoff,
+              "verification": args.verification}
+    error = logs.fit_error_mm if np.all(np.isfinite(logs.fit_error_mm)) else None
+    pool = (logs.readings[:cut], logs.measured[:cut],
+            *(() if error is None else (error[:cut],)))
+    held = (logs.readings[cut:], logs.measured[cut:],
+            *(() if error is None else (error[cut:],)))
+    with output_folder(args.out, "import-logs", inputs, args.force) as staging:
+        written = write_serial_dataset(staging, arm.seen, settings, pool, held)
+    print(f"imported {n} poses ({cut} calibration, {args.verification} verification) from "
+          f"{args.joints} + {args.tracker}; skipped {logs.skipped or 'none'}")
+    for path in written:
+        print(f"  wrote {args.out}/{path.name}")
+    return 0
