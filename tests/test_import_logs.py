@@ -130,3 +130,55 @@ def test_an_ndi_export_with_missing_transforms_and_bad_logs(source, tmp_path, ca
         err = capsys.readouterr().err.strip().splitlines()
         assert code == 2 and len(err) == 1 and message in err[0], (k, err)
         assert not out.exists()
+
+
+def test_static_poses_are_found_in_streams(source, tmp_path, capsys):
+    """A stream at 100 Hz: each pose held 1 s (with encoder jitter), 0.5 s moves between
+    them; the tracker at 50 Hz sees the held pose (and a wrong one mid-move). Each hold
+    becomes one pose: the mean readings and the mean tracker pose; the rest is counted."""
+    _, poses, joints = source
+    held = poses.iloc[:8]
+    rng = np.random.default_rng(0)
+    t_j, q_j, t_t, rows_t = [], [], [], []
+    t = 0.0
+    for k, (_, row) in enumerate(held.iterrows()):
+        for step in range(100):                                    # hold
+            t_j.append(t + 0.01 * step)
+            q_j.append(row[joints].to_numpy(float) + rng.normal(0, 1e-4, len(joints)))
+        for step in range(0, 100, 2):
+            t_t.append(t + 0.01 * step + 0.001)
+            rows_t.append(row)
+        t += 1.0
+        if k + 1 < len(held):                                      # move to the next pose
+            nxt = held.iloc[k + 1][joints].to_numpy(float)
+            for step in range(50):
+                t_j.append(t + 0.01 * step)
+                q_j.append(row[joints].to_numpy(float) + (nxt - row[joints].to_numpy(
+                    float)) * step / 50)
+            for step in range(10, 40, 2):                          # the tracker, mid-move
+                t_t.append(t + 0.01 * step)
+                rows_t.append(row + pd.Series({"tx_mm": 50.0}).reindex(row.index,
+                                                                       fill_value=0.0))
+            t += 0.5
+    joint_log = pd.DataFrame(q_j, columns=joints).assign(t=t_j)
+    tracker = pd.DataFrame(rows_t)[["tx_mm", "ty_mm", "tz_mm", "q0", "qx", "qy", "qz"]]
+    tracker = tracker.rename(columns={"tx_mm": "x_mm", "ty_mm": "y_mm", "tz_mm": "z_mm",
+                                      "q0": "qw"}).assign(t=t_t)
+    code, out = _import(tmp_path, "static", _write(tmp_path / "j.csv", joint_log),
+                        _write(tmp_path / "t.csv", tracker), "--match", "time",
+                        "--static-speed", "1", "--dwell", "0.5")
+    assert code == 0, capsys.readouterr().err
+    imported = pd.read_csv(out / "poses.csv")
+    assert len(imported) == 8
+    assert np.allclose(imported[joints].to_numpy(), held[joints].to_numpy(), atol=1e-3)
+    assert np.allclose(imported[["tx_mm", "ty_mm", "tz_mm"]].to_numpy(),
+                       held[["tx_mm", "ty_mm", "tz_mm"]].to_numpy(), atol=1e-6)
+    skipped = json.loads((out / "robot.json").read_text())["imported_from"]["skipped"]
+    assert skipped["moving (a joint faster than --static-speed)"] > 0
+    # the 15 mid-move samples of each of the 7 moves, and the first sample of each hold
+    # after a move (the hold's first joint sample still ends a fast step)
+    assert skipped["tracker sample outside every static pose"] == 7 * 15 + 7
+    capsys.readouterr()
+    code, _ = _import(tmp_path, "frame_static", _write(tmp_path / "j2.csv", joint_log),
+                      _write(tmp_path / "t2.csv", tracker), "--static-speed", "1")
+    assert code == 2 and "--match time" in capsys.readouterr().err

@@ -127,10 +127,61 @@ def read_tracker_log(path: Path | str, measure: str, tool: int = 1,
     return kind, keys, poses, error, 0
 
 
+@dataclass(frozen=True)
+class StaticDetection:
+    """Static-pose detection for streams: joints slower than ``speed`` for ``dwell`` s.
+
+    ``speed`` is per joint in the readings' SI units per second (rad/s, m/s).
+    """
+
+    speed: np.ndarray
+    dwell: float
+
+
+def _static_segments(t: np.ndarray, readings: np.ndarray, rule: StaticDetection,
+                     out: LogImport) -> list[tuple[float, float, np.ndarray]]:
+    """``(start, end, mean readings)`` of every run still for at least the dwell time."""
+    order = np.argsort(t, kind="stable")
+    t, readings = t[order], readings[order]
+    step = np.diff(t)
+    fast = np.any(np.abs(np.diff(readings, axis=0)) > rule.speed * step[:, None], axis=1)
+    still = np.ones(len(t), dtype=bool)        # a sample is still if both its steps are
+    still[:-1] &= ~fast
+    still[1:] &= ~fast
+    segments, start = [], None
+    for i in range(len(t) + 1):
+        if i < len(t) and still[i]:
+            start = i if start is None else start
+            continue
+        if start is not None:
+            if t[i - 1] - t[start] >= rule.dwell:
+                segments.append((float(t[start]), float(t[i - 1]),
+                                 readings[start:i].mean(axis=0)))
+            else:
+                out.skip("still for less than the dwell time", i - start)
+            start = None
+    out.skip("moving (a joint faster than --static-speed)", int((~still).sum()))
+    return segments
+
+
+def _mean_pose(poses: np.ndarray) -> np.ndarray:
+    """The mean of rigid poses ``(n, 4, 4)``: mean translation, chordal mean rotation."""
+    u, _, vt = np.linalg.svd(poses[:, :3, :3].sum(axis=0))
+    mean = np.eye(4)
+    mean[:3, :3] = u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
+    mean[:3, 3] = poses[:, :3, 3].mean(axis=0)
+    return mean
+
+
 def import_logs(robot: SerialRobot, joints: Path | str, tracker: Path | str, measure: str,
                 match: str = "frame", tolerance: float = 0.005, tool: int = 1,
-                cutoff_mm: float | None = None) -> LogImport:
+                cutoff_mm: float | None = None, static: StaticDetection | None = None,
+                ) -> LogImport:
     """Join a joint log and a tracker log into matched pose rows (see the module docstring).
+
+    With ``static`` (time-keyed streams only) each run of joint samples still for the dwell
+    time is one pose: the mean of its readings, and the mean of the tracker samples taken
+    during it (``tolerance`` widens the window on both sides).
 
     Raises
     ------
@@ -149,6 +200,11 @@ def import_logs(robot: SerialRobot, joints: Path | str, tracker: Path | str, mea
     out = LogImport(np.zeros((0, readings.shape[1])), np.zeros((0, 4, 4)), np.zeros(0),
                     np.zeros(0))
     out.skip("tracker transform missing", missing)
+    if static is not None:
+        if match != "time":
+            raise DataSetError("static-pose detection needs time stamps: use --match time")
+        return _static_import(out, joint_keys, readings, tracker_keys, poses, error, static,
+                              tolerance, cutoff_mm, f"{joints} + {tracker}")
     order = np.argsort(tracker_keys, kind="stable")
     sorted_keys = tracker_keys[order]
     slot = np.searchsorted(sorted_keys, joint_keys)
@@ -183,4 +239,32 @@ def import_logs(robot: SerialRobot, joints: Path | str, tracker: Path | str, mea
                            f"{out.skipped}); check --match and --tolerance")
     out.readings, out.measured = readings[keep], poses[partner[keep]]
     out.fit_error_mm, out.keys = error[partner[keep]], joint_keys[keep]
+    return out
+
+
+def _static_import(out: LogImport, t: np.ndarray, readings: np.ndarray,
+                   tracker_t: np.ndarray, poses: np.ndarray, error: np.ndarray,
+                   rule: StaticDetection, tolerance: float, cutoff_mm: float | None,
+                   source: str) -> LogImport:
+    rows: list[tuple[np.ndarray, np.ndarray, float, float]] = []
+    used = np.zeros(len(tracker_t), dtype=bool)
+    for start, end, mean_reading in _static_segments(t, readings, rule, out):
+        inside = (tracker_t >= start - tolerance) & (tracker_t <= end + tolerance)
+        if not inside.any():
+            out.skip("no tracker sample during the static pose")
+            continue
+        used |= inside
+        fit = float(np.nanmean(error[inside])) if np.isfinite(error[inside]).any() else np.nan
+        if cutoff_mm is not None and fit > cutoff_mm:
+            out.skip("fit error above the cut-off")
+            continue
+        rows.append((mean_reading, _mean_pose(poses[inside]), fit, 0.5 * (start + end)))
+    out.skip("tracker sample outside every static pose", int((~used).sum()))
+    if not rows:
+        raise DataSetError(f"{source}: no static pose found (skipped: {out.skipped}); check "
+                           "--static-speed and --dwell")
+    out.readings = np.array([r[0] for r in rows])
+    out.measured = np.array([r[1] for r in rows])
+    out.fit_error_mm = np.array([r[2] for r in rows])
+    out.keys = np.array([r[3] for r in rows])
     return out

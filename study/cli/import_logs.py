@@ -35,6 +35,12 @@ def add_parser(sub: Subparsers) -> None:
                    help="NDI tool block to use (1-based)")
     p.add_argument("--cutoff", type=float, default=None,
                    help="drop samples whose tracker fit error is above this (mm)")
+    p.add_argument("--static-speed", type=float, default=None, metavar="SPEED",
+                   help="streams: keep only still poses, every joint slower than this (deg/s "
+                        "for revolute, mm/s for prismatic joints); needs --match time")
+    p.add_argument("--dwell", type=float, default=0.5,
+                   help="with --static-speed: how long a pose must stay still, s "
+                        "(default: %(default)s)")
     p.add_argument("--verification", type=int, default=0,
                    help="the last N matched poses go to verification.csv (default: 0)")
     p.add_argument("--out", required=True, help="output data set folder")
@@ -55,12 +61,29 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--tolerance must be a finite time > 0 (s), got {args.tolerance}")
     if args.verification < 0:
         raise UsageError(f"--verification must be >= 0, got {args.verification}")
+    static = None
+    if args.static_speed is not None:
+        if not (np.isfinite(args.static_speed) and args.static_speed > 0):
+            raise UsageError(f"--static-speed must be a finite speed > 0, got "
+                             f"{args.static_speed}")
+        if not (np.isfinite(args.dwell) and args.dwell > 0):
+            raise UsageError(f"--dwell must be a finite time > 0 (s), got {args.dwell}")
+        if args.match != "time":
+            raise UsageError("--static-speed finds still poses in time-stamped streams: add "
+                             "--match time")
     robot = robot_from_args(args)
     source = str(Path(robot.chain.source).resolve())
     offset = tuple(args.tool_offset) if args.tool_offset else None
     arm, _ = measured_setup(source, args.base, args.tool, offset, args.measure)
+    if args.static_speed is not None:
+        from sim.serial.import_logs import StaticDetection
+        from sim.serial.spec import REVOLUTE
+
+        per_joint = np.array([np.radians(args.static_speed) if j.kind == REVOLUTE
+                              else args.static_speed / 1000.0 for j in arm.seen.chain.joints])
+        static = StaticDetection(per_joint, float(args.dwell))
     logs = import_logs(arm.seen, args.joints, args.tracker, args.measure, args.match,
-                       args.tolerance, args.tool_block, args.cutoff)
+                       args.tolerance, args.tool_block, args.cutoff, static)
     n = logs.readings.shape[0]
     if args.verification >= n:
         raise UsageError(f"--verification {args.verification} leaves no calibration pose of "
@@ -71,13 +94,15 @@ def run(args: argparse.Namespace) -> int:
                 "imported_from": {"joints": str(Path(args.joints).absolute()),
                                   "tracker": str(Path(args.tracker).absolute()),
                                   "match": args.match, "tolerance_s": args.tolerance,
+                                  "static_speed": args.static_speed, "dwell_s": args.dwell,
                                   "skipped": logs.skipped},
                 "units": "readings in deg (revolute) or mm (prismatic); tracker in mm"}
     inputs = {"joints": settings["imported_from"]["joints"],
               "tracker": settings["imported_from"]["tracker"], "robot": source,
               "base": args.base, "tool": args.tool, "measure": args.measure,
               "match": args.match, "tolerance": args.tolerance, "cutoff": args.cutoff,
-              "verification": args.verification}
+              "verification": args.verification, "static_speed": args.static_speed,
+              "dwell": args.dwell}
     error = logs.fit_error_mm if np.all(np.isfinite(logs.fit_error_mm)) else None
     pool = (logs.readings[:cut], logs.measured[:cut],
             *(() if error is None else (error[:cut],)))
