@@ -161,6 +161,9 @@ def _cases() -> list[tuple[str, list[str]]]:
     add("import-logs", imp, "--cutoff", ["0", "nan"])
     add("import-logs", imp, "--verification", ["-1"])
     add("import-logs", imp, "--match", ["nearest"])
+    add("import-logs", [*imp, "--match", "time"], "--static-speed", ["0", "nan", "-1"])
+    add("import-logs", [*imp, "--match", "time", "--static-speed", "1"], "--dwell",
+        ["0", "inf"])
     cases += [("verify platform", ["verify", ds, "--model", txt]),
               ("verify missing", ["verify", "{missing}", "--model", txt])]
     # bench
