@@ -164,6 +164,12 @@ def _cases() -> list[tuple[str, list[str]]]:
     add("import-logs", [*imp, "--match", "time"], "--static-speed", ["0", "nan", "-1"])
     add("import-logs", [*imp, "--match", "time", "--static-speed", "1"], "--dwell",
         ["0", "inf"])
+    pln = ["plan", *rob, "--out", out]
+    add("plan", pln, "--poses", ["0", "500", "abc"])
+    add("plan", [*pln, "--poses", "8"], "--pool", ["4", "abc"])
+    add("plan", [*pln, "--poses", "8"], "--search", ["tabu"])
+    add("plan", [*pln, "--poses", "8", "--pool", "60"], "--search", ["exhaustive"])
+    add("plan", [*pln, "--poses", "8"], "--criterion", ["O9"])
     cases += [("verify platform", ["verify", ds, "--model", txt]),
               ("verify missing", ["verify", "{missing}", "--model", txt])]
     # bench

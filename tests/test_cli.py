@@ -138,6 +138,9 @@ def test_every_command_has_a_working_success_path(tmp_path, capsys):
                  "--tracker", str(tmp_path / "tracker.csv"), "--out",
                  str(tmp_path / "imported")]) == 0
     assert "imported 30 poses" in capsys.readouterr().out
+    assert main(["plan", "--robot", "ur10", "--poses", "8", "--pool", "30", "--out",
+                 str(tmp_path / "plan")]) == 0
+    assert (tmp_path / "plan" / "plan.png").stat().st_size > 0
     arm = tmp_path / "arm.xml"
     arm.write_text('<mujoco><worldbody><body name="b"><body name="l1"><joint name="j1" '
                    'axis="0 0 1" range="-2 2"/><geom size="0.1"/><body name="l2" pos="0.4 0 '

@@ -30,6 +30,7 @@ from study.cli import (
     import_ndi,
     model,
     montecarlo,
+    plan,
     render,
     reproduce,
     select,
@@ -39,7 +40,7 @@ from study.cli import (
 from study.cli.common import Parser, check_common, one_line
 
 #: The commands in the order ``--help`` lists them.
-COMMANDS = (model, blocks, select, simulate, calibrate, export, verify, reproduce,
+COMMANDS = (model, blocks, plan, select, simulate, calibrate, export, verify, reproduce,
             montecarlo, env_eval, env_train, import_ndi, import_logs, render, bench)
 
 

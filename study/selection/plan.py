@@ -1,0 +1,157 @@
+"""A measurement plan for a serial robot: which poses to measure, in which order.
+
+The candidates are random joint values inside the limits that the tracker would see (the
+marker in its field of view and range, facing it) and that are free of self-collision, each
+with the tracker reading the nominal robot predicts. A search picks ``k`` of them by a
+criterion on the base parameters' identification blocks; the chosen poses are then ordered
+to keep joint travel short: a nearest-neighbour path from the pose closest to the joints'
+mid-range, improved by 2-opt (reversing any stretch, the first pose's included, while that
+shortens it), over the Euclidean distance of the joint vectors (rad, m). The plan reports
+the criterion value and the RMS pose error the design predicts over random poses of the
+workspace for the tracker's noise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+#: Random poses over which the predicted accuracy is averaged.
+PREDICTION_POSES = 256
+#: The noise the prediction assumes: tracker translation (m) and rotation (rad) per axis.
+PREDICTION_SIGMA = (1e-4, 1e-4)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What :func:`plan_measurements` chose.
+
+    Attributes
+    ----------
+    joints : ndarray, shape (k, J)
+        Joint targets in measuring order (rad, m).
+    expected : ndarray, shape (k, 4, 4)
+        The nominal tracker reading of each (tracker frame, m).
+    pool_ids : ndarray of int, shape (k,)
+        Their positions in the candidate pool.
+    value : float
+        The criterion's value of the chosen set.
+    travel, travel_unordered : float
+        Joint travel of the tour, and of the poses in pool order (rad and m summed).
+    predicted_mm, predicted_deg : float
+        RMS pose error over :data:`PREDICTION_POSES` random poses that calibrating on the plan
+        predicts for :data:`PREDICTION_SIGMA` (the design's covariance; no model error).
+    pool_points : ndarray, shape (pool, 3)
+        Every candidate's expected measured point (tracker frame, m), for a picture.
+    """
+
+    joints: np.ndarray
+    expected: np.ndarray
+    pool_ids: np.ndarray
+    value: float
+    travel: float
+    travel_unordered: float
+    predicted_mm: float
+    predicted_deg: float
+    pool_points: np.ndarray
+
+
+def tour_length(q: np.ndarray, order: np.ndarray) -> float:
+    """Joint travel of visiting ``q[order]`` in turn (no return), rad and m summed."""
+    path = q[order]
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+
+
+def short_tour(q: np.ndarray) -> np.ndarray:
+    """An order of the rows of ``q`` ``(n, J)``: nearest neighbour, then 2-opt (an open path).
+
+    The nearest-neighbour path starts from the pose nearest the middle of ``q``'s spread;
+    2-opt may then move the start (an open path has no fixed ends).
+    """
+    n = q.shape[0]
+    if n < 3:
+        return np.arange(n)
+    distance = np.linalg.norm(q[:, None] - q[None], axis=2)
+    start = int(np.argmin(np.linalg.norm(q - 0.5 * (q.min(axis=0) + q.max(axis=0)), axis=1)))
+    order, left = [start], set(range(n)) - {start}
+    while left:
+        here = order[-1]
+        nxt = min(left, key=lambda j: (distance[here, j], j))
+        order.append(nxt)
+        left.remove(nxt)
+    route = np.array(order)
+    improved = True
+    while improved:                      # 2-opt on an open path: reverse route[i..j]
+        improved = False
+        for i in range(n - 1):
+            for j in range(i + 1, n):
+                a = route[i - 1] if i > 0 else None
+                b, c = route[i], route[j]
+                d = route[j + 1] if j + 1 < n else None
+                before = ((distance[a, b] if a is not None else 0.0)
+                          + (distance[c, d] if d is not None else 0.0))
+                after = ((distance[a, c] if a is not None else 0.0)
+                         + (distance[b, d] if d is not None else 0.0))
+                if after < before - 1e-12:
+                    route[i:j + 1] = route[i:j + 1][::-1]
+                    improved = True
+    return route
+
+
+def predicted_accuracy(model: Any, chosen: np.ndarray, rng: np.random.Generator,
+                       ) -> tuple[float, float]:
+    """RMS translation (mm) and rotation (deg) error over random poses a design predicts.
+
+    ``sigma^2 mean_w trace(J_w C J_w^T)`` per row kind, with ``C`` the base parameters'
+    covariance from the chosen poses' blocks ``chosen`` ``(k, rows, p)`` (rows divided by
+    :data:`PREDICTION_SIGMA`).
+    """
+    rows = chosen.shape[1]
+    sigma = np.array([PREDICTION_SIGMA[0]] * 3 + [PREDICTION_SIGMA[1]] * 3)[:rows]
+    weighted = chosen / sigma[None, :, None]
+    information = np.einsum("nrp,nrq->pq", weighted, weighted)
+    covariance = np.linalg.pinv(information)
+    grid = model.blocks(model.robot.sample_joints(PREDICTION_POSES, rng))
+    variance = np.einsum("nrp,pq,nrq->nr", grid, covariance, grid)          # (w, rows)
+    translation = float(np.sqrt(np.mean(variance[:, :3].sum(axis=1)))) * 1000.0
+    rotation = (float(np.degrees(np.sqrt(np.mean(variance[:, 3:].sum(axis=1)))))
+                if rows == 6 else float("nan"))
+    return translation, rotation
+
+
+def plan_measurements(arm: Any, model: Any, k: int, pool: int, criterion: str, search: str,
+                      rng: np.random.Generator, scenario: Any) -> Plan:
+    """Choose ``k`` of ``pool`` measurable candidates and order them (module docstring).
+
+    Parameters
+    ----------
+    arm : sim.serial.measure.TrackedArm
+        The robot as the tracker sees it, with its self-collision checker.
+    model : study.identification.serial_model.SerialModel
+        Its base parameters for the measurement kind.
+    k, pool : int
+        Poses to measure, candidates to choose from (``k <= pool``).
+    criterion, search : str
+        As :func:`study.selection.select` takes them.
+    rng : numpy.random.Generator
+        Draws the candidates and the prediction's poses.
+    scenario : sim.scenarios.Scenario
+        The tracker's field of view, range and fit-error cut-off.
+    """
+    from study.selection import select
+
+    if not 0 < k <= pool:
+        raise ValueError(f"--poses {k} must be between 1 and --pool {pool}")
+    candidates = arm.collect(np.zeros(arm.seen.n_errors), pool, scenario, rng,
+                             noise_scale=0.0)
+    blocks = model.blocks(candidates.q)
+    found = select(blocks, k, criterion, search=search, rng=rng)
+    chosen = np.asarray(found.selected, dtype=int)
+    order = short_tour(candidates.q[chosen])
+    ordered = chosen[order]
+    predicted = predicted_accuracy(model, blocks[chosen], rng)
+    return Plan(candidates.q[ordered], candidates.measured[ordered], ordered,
+                float(found.value), tour_length(candidates.q, ordered),
+                tour_length(candidates.q, chosen), *predicted, candidates.measured[:, :3, 3])

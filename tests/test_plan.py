@@ -1,0 +1,64 @@
+"""``plan``: the poses to measure on a serial robot, chosen and ordered for short travel."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from study.cli import main
+from study.selection.plan import short_tour, tour_length
+
+
+def test_the_tour_is_a_short_open_path():
+    rng = np.random.default_rng(0)
+    line = rng.permutation(np.linspace(0.0, 1.0, 12))[:, None] * np.ones((1, 3))
+    order = short_tour(line)
+    assert sorted(order.tolist()) == list(range(12))
+    assert tour_length(line, order) == pytest.approx(np.sqrt(3.0), rel=1e-12)   # end to end
+    cloud = rng.uniform(-1, 1, (40, 6))
+    order = short_tour(cloud)
+    assert sorted(order.tolist()) == list(range(40))
+    assert tour_length(cloud, order) < 0.6 * tour_length(cloud, np.arange(40))
+    for i in range(39):                        # 2-opt optimal: no reversal shortens it
+        for j in range(i + 1, 40):
+            trial = order.copy()
+            trial[i:j + 1] = trial[i:j + 1][::-1]
+            assert tour_length(cloud, trial) >= tour_length(cloud, order) - 1e-9
+
+
+def test_plan_writes_measurable_poses_in_a_short_order(tmp_path, capsys):
+    from sim.scenarios import get_scenario
+    from sim.serial.dataset import reading_columns
+    from study.identification.serial_model import measured_setup
+
+    out = tmp_path / "plan"
+    assert main(["plan", "--robot", "ur10", "--poses", "15", "--pool", "60", "--seed", "2",
+                 "--out", str(out)]) == 0
+    assert "shorter" in capsys.readouterr().out
+    table = pd.read_csv(out / "plan.csv")
+    meta = json.loads((out / "plan.json").read_text())
+    assert len(table) == 15 and table["order"].tolist() == list(range(1, 16))
+    assert table["pool_id"].is_unique
+    assert meta["joint_travel"] <= meta["joint_travel_pool_order"]
+    assert meta["predicted_rms"]["translation_mm"] > 0 and len(meta["sha256"]) == 64
+    arm, model = measured_setup(meta["robot"], meta["base"], meta["tool"], None, "pose")
+    q = np.radians(table[reading_columns(arm.seen)].to_numpy())
+    lo = np.array([j.lower for j in arm.seen.chain.joints])
+    hi = np.array([j.upper for j in arm.seen.chain.joints])
+    assert np.all((q >= lo - 1e-9) & (q <= hi + 1e-9))
+    assert not arm.colliding(q).any()
+    expected = arm.seen.forward(q)[:, :3, 3] * 1000.0
+    assert np.allclose(table[["expected_tx_mm", "expected_ty_mm", "expected_tz_mm"]],
+                       expected, atol=1e-5)
+    # the chosen set is the search's on the same candidates (the tour only reorders it)
+    from study.selection import select
+
+    rng = np.random.default_rng(2)
+    pool = arm.collect(np.zeros(arm.seen.n_errors), 60, get_scenario("clean"), rng,
+                       noise_scale=0)
+    found = select(model.blocks(pool.q), 15, "O1", search="exchange", rng=rng)
+    assert sorted(table["pool_id"].tolist()) == sorted(found.selected.tolist())
+    assert meta["value"] == pytest.approx(found.value, rel=1e-12)
