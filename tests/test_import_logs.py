@@ -32,6 +32,13 @@ def _write(path, frame):
     return str(path)
 
 
+def _plain_tracker_log(poses):
+    """A plain tracker log (frame, x_mm .. qz, error_mm) of a poses table's rows."""
+    tracker = poses[["id", "tx_mm", "ty_mm", "tz_mm", "q0", "qx", "qy", "qz", "error_mm"]]
+    return tracker.rename(columns={"id": "frame", "tx_mm": "x_mm", "ty_mm": "y_mm",
+                                   "tz_mm": "z_mm", "q0": "qw"})
+
+
 def _import(root, name, joints_csv, tracker_csv, *extra):
     out = root / name
     code = main(["import-logs", "--robot", "ur10", "--joints", joints_csv, "--tracker",
@@ -43,9 +50,7 @@ def test_frame_matching_counts_gaps_and_missing_transforms(source, capsys):
     root, poses, joints = source
     joint_log = poses[["id", *joints]].rename(columns={"id": "frame"})
     # a gap: tracker rows 3 and 4 lost; an extra tracker frame no joint sample has
-    tracker = poses[["id", "tx_mm", "ty_mm", "tz_mm", "q0", "qx", "qy", "qz", "error_mm"]]
-    tracker = tracker.rename(columns={"id": "frame", "tx_mm": "x_mm", "ty_mm": "y_mm",
-                                      "tz_mm": "z_mm", "q0": "qw"})
+    tracker = _plain_tracker_log(poses)
     extra = tracker.iloc[[0]].assign(frame=999)
     tracker = pd.concat([tracker.drop(index=[3, 4]), extra])
     code, out = _import(root, "by_frame", _write(root / "j.csv", joint_log),
@@ -84,9 +89,7 @@ def test_time_matching_with_a_clock_offset_and_late_samples(source, capsys):
 def test_an_import_calibrates_as_the_simulated_set_does(source, capsys):
     root, poses, joints = source
     joint_log = poses[["id", *joints]].rename(columns={"id": "frame"})
-    tracker = poses[["id", "tx_mm", "ty_mm", "tz_mm", "q0", "qx", "qy", "qz", "error_mm"]]
-    tracker = tracker.rename(columns={"id": "frame", "tx_mm": "x_mm", "ty_mm": "y_mm",
-                                      "tz_mm": "z_mm", "q0": "qw"})
+    tracker = _plain_tracker_log(poses)
     code, out = _import(root, "whole", _write(root / "jw.csv", joint_log),
                         _write(root / "tw.csv", tracker))
     assert code == 0
