@@ -152,7 +152,7 @@ def _cases() -> list[tuple[str, list[str]]]:
                                         "{new}.urdf"]),
               ("export suffix", ["export", ds, "--format", "yaml", "--out", "{new}.txt"]),
               ("export onto a folder", ["export", ds, "--format", "yaml", "--out", folder])]
-    add("export", ["export", ds, "--out", "{new}.yaml"], "--format", ["mjcf", ""])
+    add("export", ["export", ds, "--out", "{new}.yaml"], "--format", ["mjcf", "", "step"])
     imp = ["import-logs", *rob, "--joints", txt, "--tracker", txt, "--out", out]
     cases += [("import-logs not logs", imp),
               ("import-logs missing", ["import-logs", *rob, "--joints", "{missing}.csv",

@@ -215,3 +215,49 @@ def test_verify_refuses_bad_models_in_one_line(tmp_path, capsys):
         assert main(["verify", str(held), "--model", str(model)]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and message in err[0], (model, err)
+
+
+def test_the_platforms_calibrated_mjcf_reproduces_the_calibrated_kinematics(tmp_path, capsys):
+    """MuJoCo reading the exported MJCF, joints set to reading + offset (the loop closed in
+    closed form), puts the markers where the calibrated kinematics puts them."""
+    import mujoco
+
+    from sim.dataset import encoder_angles, load_dataset, measured_poses
+    from sim.kinematics import forward_kinematics, sample_joint_angles
+    from sim.mjcf import MARKER_SITES
+    from sim.truth import TOOL_DEFINITION, TrueRobot, closed_loop_angles
+    from study.calibration import calibrate
+
+    data_dir = tmp_path / "platform"
+    assert main(["simulate", "--scenario", "paper", "--poses", "20", "--verification", "0",
+                 "--out", str(data_dir)]) == 0
+    out = tmp_path / "calibrated.xml"
+    assert main(["export", str(data_dir), "--format", "mjcf", "--out", str(out)]) == 0
+    assert "encoder reading + offset" in capsys.readouterr().out
+    data = load_dataset(data_dir)
+    params = calibrate(encoder_angles(data.poses), measured_poses(data.poses)).parameters
+    model = mujoco.MjModel.from_xml_path(str(out))
+    state = mujoco.MjData(model)
+    q = sample_joint_angles(25, np.random.default_rng(1)) * 0.8
+    offsets = np.array([params[f"offset{j}"] for j in (1, 2, 4, 5)])
+    angles = closed_loop_angles(q + offsets, TrueRobot(params=params))
+    names = ("J1", "J2", "J3", "J4", "J5", "J2b")
+    address = [model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n)]
+               for n in names]
+    tracker = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "tracker")
+    sites = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, s) for s in MARKER_SITES]
+    expected = forward_kinematics(q, params)                       # tracker frame, mm
+    worst = 0.0
+    for row in range(len(q)):
+        state.qpos[:] = 0.0
+        state.qpos[address] = angles[row]
+        mujoco.mj_kinematics(model, state)
+        r, x = state.xmat[tracker].reshape(3, 3), state.xpos[tracker]
+        got = (state.site_xpos[sites] - x) @ r * 1000.0            # in the tracker frame, mm
+        want = TOOL_DEFINITION @ expected[row, :3, :3].T + expected[row, :3, 3]
+        worst = max(worst, float(np.abs(got - want).max()))
+    assert worst < 1e-9, worst                                      # mm
+    capsys.readouterr()
+    assert main(["export", str(tmp_path / "platform"), "--format", "mjcf", "--out",
+                 str(tmp_path / "x.urdf")]) == 2
+    assert "must end in .xml" in capsys.readouterr().err

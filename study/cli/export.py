@@ -17,7 +17,7 @@ from typing import Any
 
 from study.cli.common import Subparsers, UsageError, add_force, add_objective_argument
 
-FORMATS = ("urdf", "yaml")
+FORMATS = ("urdf", "mjcf", "yaml")
 
 
 def add_parser(sub: Subparsers) -> None:
@@ -30,8 +30,9 @@ def add_parser(sub: Subparsers) -> None:
                                    "calibrated joint origins, or a YAML of the identified "
                                    "parameters with their standard deviations.")
     p.add_argument("dataset", help="data set folder")
-    p.add_argument("--format", required=True, choices=FORMATS, help="urdf or yaml")
-    p.add_argument("--out", required=True, help="file to write (.urdf or .yaml)")
+    p.add_argument("--format", required=True, choices=FORMATS,
+                   help="urdf (a URDF robot), mjcf (the platform) or yaml (any)")
+    p.add_argument("--out", required=True, help="file to write (.urdf, .xml or .yaml)")
     p.add_argument("--poses", help="pose ids to calibrate on, e.g. 0,2,5-9 (default: all)")
     add_objective_argument(p, DEFAULT_OBJECTIVE)
     add_force(p)
@@ -44,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     from sim.serial.dataset import is_serial_dataset, read_settings
     from study.identification.dataset_blocks import parse_ids
 
-    suffix = {"urdf": ".urdf", "yaml": ".yaml"}[args.format]
+    suffix = {"urdf": ".urdf", "mjcf": ".xml", "yaml": ".yaml"}[args.format]
     if not args.out.endswith(suffix):
         raise UsageError(f"--out {args.out!r} must end in {suffix} for --format {args.format}")
     if not Path(args.dataset).is_dir():
@@ -54,8 +55,13 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"{args.dataset} is the platform's data set: --format urdf writes a "
                          "URDF robot's calibration (the platform's MJCF export is not built); "
                          "use --format yaml")
+    if args.format == "mjcf" and serial:
+        raise UsageError(f"{args.dataset} is a serial robot's data set: --format mjcf writes "
+                         "the platform's calibrated MJCF; use --format urdf (or yaml)")
     check_output_file(args.out, args.force)       # refused before the calibration runs
     ids = parse_ids(args.poses) if args.poses is not None else None
+    if args.format == "mjcf":
+        return _export_platform_mjcf(args, ids)
     if args.format == "urdf":
         from sim.serial.export import calibrated_urdf, write_urdf
         from sim.serial.robot import load_robot
@@ -81,6 +87,36 @@ def run(args: argparse.Namespace) -> int:
     with output_file(args.out, args.force) as staging:
         Path(staging).write_text(to_yaml(_yaml_document(report, args.dataset)))
     print(f"wrote {args.out}: {len(report['parameters'])} identified parameters with std")
+    return 0
+
+
+def _export_platform_mjcf(args: argparse.Namespace, ids: list[int] | None) -> int:
+    """The platform's MJCF with the calibrated chain parameters (sim/mjcf.py writes it)."""
+    from sim.dataset import encoder_angles, load_dataset, measured_poses
+    from sim.mjcf import platform_xml
+    from sim.outputs import output_file
+    from sim.truth import TrueRobot
+    from study.calibration import calibrate
+    from study.identification.dataset_blocks import select_rows
+
+    data = load_dataset(args.dataset)
+    table = data.poses if ids is None else select_rows(data.poses, ids,
+                                                       f"{args.dataset}/poses.csv")
+    result = calibrate(encoder_angles(table), measured_poses(table),
+                       objective=args.objective)
+    params = result.parameters
+    offsets = ", ".join(f"{j} {math.degrees(params[f'offset{j[1]}']):+.6g} deg"
+                        for j in ("J1", "J2", "J4", "J5"))
+    note = (f"  <!-- Calibrated by `python -m study export` from {args.dataset} "
+            f"({len(table)} poses, model {result.model.name}, {result.objective} "
+            f"objective). Joint angle = encoder reading + offset: {offsets}. -->\n")
+    xml = platform_xml(TrueRobot(params=params))
+    head, _, rest = xml.partition("\n")
+    with output_file(args.out, args.force) as staging:
+        Path(staging).write_text(head + "\n" + note + rest)
+    print(f"wrote {args.out}: the platform with {result.model.n_parameters} calibrated "
+          f"parameters ({len(table)} poses, {result.objective} objective); joint angle = "
+          f"encoder reading + offset ({offsets})")
     return 0
 
 
