@@ -185,3 +185,31 @@ def test_static_poses_are_found_in_streams(source, tmp_path, capsys):
     code, _ = _import(tmp_path, "frame_static", _write(tmp_path / "j2.csv", joint_log),
                       _write(tmp_path / "t2.csv", tracker), "--static-speed", "1")
     assert code == 2 and "--match time" in capsys.readouterr().err
+
+
+def test_import_checks_the_plans_robot_file(source, tmp_path, capsys):
+    """A URDF whose joints changed since the plan (its hash differs): one line, nothing
+    written; the unchanged file imports."""
+    import shutil
+
+    from sim.serial.examples import resolve_robot
+
+    _, poses, joints = source
+    urdf, base, tool = resolve_robot("ur10", None, None)
+    mine = tmp_path / "ur10.urdf"
+    shutil.copy(urdf, mine)
+    plan = tmp_path / "plan"
+    assert main(["plan", "--robot", str(mine), "--base", base, "--tool", tool, "--poses",
+                 "8", "--pool", "30", "--out", str(plan)]) == 0
+    joint_log = poses[["id", *joints]].rename(columns={"id": "frame"})
+    args = ["import-logs", "--robot", str(mine), "--base", base, "--tool", tool, "--joints",
+            _write(tmp_path / "j.csv", joint_log), "--tracker",
+            _write(tmp_path / "t.csv", _plain_tracker_log(poses)), "--plan", str(plan)]
+    assert main([*args, "--out", str(tmp_path / "ok")]) == 0
+    mine.write_text(mine.read_text().replace('name="elbow_joint" type="revolute"',
+                                             'name="elbow_joint"  type="revolute"'))
+    capsys.readouterr()
+    assert main([*args, "--out", str(tmp_path / "changed")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "has changed since" in err[0]
+    assert not (tmp_path / "changed").exists()

@@ -43,9 +43,37 @@ def add_parser(sub: Subparsers) -> None:
                         "(default: %(default)s)")
     p.add_argument("--verification", type=int, default=0,
                    help="the last N matched poses go to verification.csv (default: 0)")
+    p.add_argument("--plan", metavar="PLAN",
+                   help="the plan folder the poses came from: its robot file must be this "
+                        "one, unchanged (SHA-256), with the same frames")
     p.add_argument("--out", required=True, help="output data set folder")
     add_force(p)
     p.set_defaults(func=run)
+
+
+def check_plan(plan: str, robot_file: Path, base: str, tool: str) -> None:
+    """One line unless ``plan/plan.json`` was made for this very robot file and frames."""
+    import hashlib
+    import json
+
+    from sim.inputs import MAX_JSON_BYTES, input_file
+
+    path = Path(plan) / "plan.json"
+    try:
+        meta = json.loads(input_file(path, "plan file", MAX_JSON_BYTES).read_text())
+    except FileNotFoundError:
+        raise UsageError(f"--plan {plan}: no plan.json there; give the folder `plan` wrote"
+                         ) from None
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        raise UsageError(f"{path}: not valid JSON") from None
+    digest = hashlib.sha256(robot_file.read_bytes()).hexdigest()
+    if not isinstance(meta, dict) or meta.get("sha256") != digest:
+        raise UsageError(f"{robot_file} has changed since {path} was planned (SHA-256 "
+                         f"{digest[:12]} vs {str(meta.get('sha256'))[:12]}); plan again or "
+                         "import with the robot file the plan used")
+    if (meta.get("base"), meta.get("tool")) != (base, tool):
+        raise UsageError(f"{path} planned between {meta.get('base')!r} and {meta.get('tool')!r}"
+                         f", not {base!r} and {tool!r}")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -73,6 +101,8 @@ def run(args: argparse.Namespace) -> int:
                              "--match time")
     robot = robot_from_args(args)
     source = str(Path(robot.chain.source).resolve())
+    if args.plan is not None:
+        check_plan(args.plan, Path(source), args.base, args.tool)
     offset = tuple(args.tool_offset) if args.tool_offset else None
     arm, _ = measured_setup(source, args.base, args.tool, offset, args.measure)
     if args.static_speed is not None:
