@@ -62,3 +62,34 @@ def test_plan_writes_measurable_poses_in_a_short_order(tmp_path, capsys):
     found = select(model.blocks(pool.q), 15, "O1", search="exchange", rng=rng)
     assert sorted(table["pool_id"].tolist()) == sorted(found.selected.tolist())
     assert meta["value"] == pytest.approx(found.value, rel=1e-12)
+
+
+def test_no_planned_pose_touches_the_scene_or_itself(tmp_path, capsys):
+    """``plan --scene``: a wall through the workspace; every planned pose is clear of it and
+    of the robot itself (MuJoCo's contacts on the true geometry), while random poses are not,
+    and a moving link inside the wall at the zero configuration is not excused."""
+    from sim.serial.collision import scene_collision
+    from sim.serial.dataset import reading_columns
+    from study.identification.serial_model import measured_setup
+
+    cell = tmp_path / "cell.xml"
+    cell.write_text('<mujoco><worldbody><geom name="wall" type="box" pos="0.8 0 0.5" '
+                    'size="0.05 2 1"/></worldbody></mujoco>')
+    out = tmp_path / "plan"
+    assert main(["plan", "--robot", "ur10", "--poses", "12", "--pool", "40", "--scene",
+                 str(cell), "--out", str(out)]) == 0
+    meta = json.loads((out / "plan.json").read_text())
+    assert meta["scene"] == str(cell.resolve())
+    arm, _ = measured_setup(meta["robot"], meta["base"], meta["tool"], None, "pose")
+    checker = scene_collision(meta["robot"], arm.seen.chain, cell)
+    assert checker.colliding(np.zeros((1, arm.seen.chain.n_joints)))[0]     # arm in the wall
+    q = np.radians(pd.read_csv(out / "plan.csv")[reading_columns(arm.seen)].to_numpy())
+    assert not checker.colliding(q).any()
+    random = arm.seen.sample_joints(200, np.random.default_rng(0))
+    assert checker.colliding(random).sum() > arm.colliding(random).sum()   # the wall matters
+    empty = tmp_path / "empty.xml"
+    empty.write_text("<mujoco><worldbody/></mujoco>")
+    capsys.readouterr()
+    assert main(["plan", "--robot", "ur10", "--poses", "8", "--pool", "20", "--scene",
+                 str(empty), "--out", str(tmp_path / "p2")]) == 2
+    assert "no geometry" in capsys.readouterr().err

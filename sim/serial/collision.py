@@ -108,3 +108,44 @@ def self_collision(path: str | Path, chain: SerialChain) -> SelfCollision | None
         log.info("self-collision not checked for %s: no collision geometry", path.name)
         return None
     return SelfCollision(model, chain)
+
+
+def scene_collision(path: str | Path, chain: SerialChain, scene: str | Path) -> SelfCollision:
+    """A checker for the robot in a scene: contacts of its links with each other or the cell.
+
+    ``scene`` is an MJCF of the cell (table, fixtures, walls: geoms in its worldbody, in the
+    robot file's root frame, metres). MuJoCo attaches it to the compiled robot; pairs
+    touching at the zero configuration (the base standing on the table) are ignored, as
+    for self-collision.
+
+    Raises
+    ------
+    ValueError
+        The scene or the robot does not compile, or the scene has no geometry.
+    """
+    from sim.inputs import MAX_ROBOT_BYTES, input_file
+    from sim.mujoco_log import route_mujoco_warnings
+
+    route_mujoco_warnings()
+    path, scene = Path(path), input_file(scene, "scene file", MAX_ROBOT_BYTES)
+    try:
+        robot = (mujoco.MjSpec.from_string(urdf_for_mujoco(path)) if path.suffix.lower()
+                 == ".urdf" else mujoco.MjSpec.from_file(str(path)))
+        cell = mujoco.MjSpec.from_file(str(scene))
+        robot.attach(cell, prefix="scene/", frame=robot.worldbody.add_frame())
+        model = robot.compile()
+    except ValueError as exc:
+        raise ValueError(f"{scene}: MuJoCo could not compile the robot in this scene "
+                         f"({str(exc).splitlines()[0]})") from None
+    scene_bodies = {0} | {b for b in range(model.nbody)
+                          if (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or "")
+                          .startswith("scene/")}
+    if not any(int(model.geom_bodyid[g]) in scene_bodies for g in range(model.ngeom)):
+        raise ValueError(f"{scene}: the scene has no geometry to collide with")
+    checker = SelfCollision(model, chain)
+    welded = {b for b in range(model.nbody) if int(model.body_weldid[b]) == 0}
+    # at the zero configuration only the robot's own neighbours and its fixed base on the
+    # cell may touch: a moving link inside the scene there is a collision, not a given
+    checker.ignored = {(a, b) for a, b in checker.ignored
+                       if not ({a, b} & scene_bodies) or {a, b} <= welded}
+    return checker

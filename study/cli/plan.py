@@ -33,6 +33,9 @@ def add_parser(sub: Subparsers) -> None:
     p.add_argument("--search", default="exchange", choices=SEARCHES)
     p.add_argument("--seed", type=int, default=0, help="seed of the candidates")
     p.add_argument("--scenario", default="clean", help="the tracker's model (clean|paper)")
+    p.add_argument("--scene", metavar="FILE.xml",
+                   help="an MJCF of the cell (table, fixtures, walls; in the robot file's root "
+                        "frame, m): no planned pose touches it")
     p.add_argument("--out", required=True, help="output plan folder")
     add_force(p)
     p.set_defaults(func=run)
@@ -59,8 +62,13 @@ def run(args: argparse.Namespace) -> int:
     offset = tuple(args.tool_offset) if args.tool_offset else None
     arm, model = measured_setup(str(source), args.base, args.tool, offset, args.measure)
     scenario = get_scenario(args.scenario)
+    scene = None
+    if args.scene is not None:
+        from sim.serial.collision import scene_collision
+
+        scene = scene_collision(source, robot.chain, args.scene)
     plan = plan_measurements(arm, model, args.poses, args.pool, args.criterion, args.search,
-                             np.random.default_rng(args.seed), scenario)
+                             np.random.default_rng(args.seed), scenario, scene)
     import pandas as pd
 
     revolute = np.array([j.kind == REVOLUTE for j in arm.seen.chain.joints])
@@ -84,7 +92,8 @@ def run(args: argparse.Namespace) -> int:
             "expected tracker readings mm, tracker frame",
             "criterion": args.criterion, "search": args.search, "value": plan.value,
             "poses": args.poses, "pool": args.pool, "seed": args.seed,
-            "scenario": scenario.name, "joint_travel": plan.travel,
+            "scenario": scenario.name, "scene": None if args.scene is None else
+            str(Path(args.scene).resolve()), "joint_travel": plan.travel,
             "joint_travel_pool_order": plan.travel_unordered,
             "predicted_rms": {"translation_mm": plan.predicted_mm,
                               "rotation_deg": None if np.isnan(plan.predicted_deg)
@@ -94,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
             "command": command}
     inputs = {k: v for k, v in meta.items() if k in ("robot", "sha256", "base", "tool",
                                                      "measure", "criterion", "search", "poses",
-                                                     "pool", "seed", "scenario")}
+                                                     "pool", "seed", "scenario", "scene")}
     from study.reporting.plan_figure import plan_picture
 
     with output_folder(args.out, "plan", inputs, args.force) as staging:
