@@ -785,3 +785,35 @@ def test_a_tracker_anywhere_is_registered_before_the_solve(tmp_path):
             plain = calibrate_serial(model, q, moved, start=np.zeros(seen.n_errors))
         plain_failed += pose_rms(plain.residuals)[0] > 100 * noise[0]
     assert plain_failed >= 2                                          # why it is needed
+
+
+def test_outlier_poses_are_dropped_and_reported(tmp_path, capsys):
+    """Three poses off by 8 mm (a marker swapped, a bumped tracker): `--reject-outliers`
+    drops exactly those, says so, and the fit is the clean one's; without it they spoil the
+    calibration. A clean data set loses no pose."""
+    import json
+
+    from study.cli import main
+
+    ds = tmp_path / "ds"
+    assert main(["simulate", "--robot", "ur10", "--poses", "40", "--verification", "20",
+                 "--seed", "6", "--out", str(ds)]) == 0
+    capsys.readouterr()
+    assert main(["calibrate", str(ds), "--reject-outliers", "--json"]) == 0
+    clean = json.loads(capsys.readouterr().out)
+    assert clean["outliers"] == [] and clean["n_poses"] == 40
+    poses = pd.read_csv(ds / "poses.csv")
+    bad_ids = poses["id"].iloc[[4, 17, 31]].tolist()
+    poses.loc[poses["id"].isin(bad_ids), "tx_mm"] += 8.0
+    poses.to_csv(ds / "poses.csv", index=False, float_format="%.10g")
+    assert main(["calibrate", str(ds), "--json"]) == 0
+    spoiled = json.loads(capsys.readouterr().out)
+    assert main(["calibrate", str(ds), "--reject-outliers", "--json"]) == 0
+    robust = json.loads(capsys.readouterr().out)
+    assert sorted(o["id"] for o in robust["outliers"]) == sorted(bad_ids)
+    assert robust["n_poses"] == 37
+    ver = "verification"
+    assert robust["rms"][ver]["translation_mm"] < 1.5 * clean["rms"][ver]["translation_mm"]
+    assert spoiled["rms"][ver]["translation_mm"] > 3 * robust["rms"][ver]["translation_mm"]
+    assert main(["calibrate", str(ds), "--reject-outliers"]) == 0
+    assert "outliers: id " in capsys.readouterr().out

@@ -30,6 +30,9 @@ def add_parser(sub: Subparsers) -> None:
                    help=f"the platform's calibration model (default: {DEFAULT_MODEL}); a "
                         "serial robot is calibrated on its base set and refuses it")
     add_objective_argument(p, DEFAULT_OBJECTIVE)
+    p.add_argument("--reject-outliers", action="store_true",
+                   help="serial robots: drop and report outlier poses (a robust residual "
+                        "test, Bonferroni at 1e-3), refitting after each")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
@@ -42,7 +45,8 @@ def run(args: argparse.Namespace) -> int:
 
     refuse_platform_model(args)                   # a serial data set: one line, exit 2
     ids = parse_ids(args.poses) if args.poses is not None else None
-    report = calibration_report(args.dataset, ids, args.model, args.objective)
+    report = calibration_report(args.dataset, ids, args.model, args.objective,
+                                args.reject_outliers)
     if args.json:
         print_json(report)
     else:

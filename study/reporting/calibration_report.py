@@ -22,7 +22,8 @@ from study.identification.dataset_blocks import select_rows
 
 
 def calibration_report(directory: Path | str, ids: list[int] | None = None,
-                       model: str | None = None, objective: str = "weighted") -> dict[str, Any]:
+                       model: str | None = None, objective: str = "weighted",
+                       reject_outliers: bool = False) -> dict[str, Any]:
     """Calibrate on any data set folder and collect everything the CLI shows (JSON-ready).
 
     Parameters
@@ -36,6 +37,9 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
         calibrated on its base set, and naming a model for it is an error.
     objective : {"weighted", "unweighted"}
         The calibration objective.
+    reject_outliers : bool
+        Drop and report outlier poses first (:mod:`study.calibration.outliers`; serial
+        robots' data sets).
 
     Raises
     ------
@@ -50,7 +54,10 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
         if model is not None:
             raise ValueError(f"model {model!r} is a model of the platform; {directory} is a "
                              "serial robot's data set, calibrated on its base set")
-        return serial_calibration_report(directory, ids, objective)
+        return serial_calibration_report(directory, ids, objective, reject_outliers)
+    if reject_outliers:
+        raise ValueError("outlier rejection is built for serial robots' data sets; the "
+                         "platform's calibrate has the lack-of-fit test")
     model = model or "paper18"
     t0 = time.perf_counter()
     data = load_dataset(directory)
@@ -110,14 +117,19 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
 
 
 def serial_fit(directory: Path | str, ids: list[int] | None = None,
-               objective: str = "weighted") -> tuple[Any, ...]:
+               objective: str = "weighted", reject_outliers: bool = False,
+               ) -> tuple[Any, ...]:
     """A serial data set's calibration, as ``calibrate`` (and ``export``) run it.
 
     Returns ``(data, seen, model, table, q, measured, fit)``: the data set, the measured
     robot, its base-parameter model, the poses table used, its readings ``(n, J)`` and
-    measured poses ``(n, 4, 4)`` (m), and the :class:`SerialCalibration`.
+    measured poses ``(n, 4, 4)`` (m), and the :class:`SerialCalibration`. With
+    ``reject_outliers`` the poses :mod:`study.calibration.outliers` drops are left out of
+    ``table``, ``q`` and ``measured``, and listed in ``table.attrs["outliers"]`` as
+    ``(id, statistic)``.
     """
     from sim.serial.dataset import pose_arrays
+    from study.calibration.outliers import reject_outliers as reject
     from study.calibration.serial_fit import calibrate_serial
     from study.identification.dataset_blocks import open_serial_dataset
 
@@ -125,12 +137,22 @@ def serial_fit(directory: Path | str, ids: list[int] | None = None,
     table = data.poses if ids is None else select_rows(data.poses, ids,
                                                        f"{directory}/poses.csv")
     q, measured = pose_arrays(seen, table)
-    return data, seen, model, table, q, measured, calibrate_serial(model, q, measured,
-                                                                   objective=objective)
+    if not reject_outliers:
+        return data, seen, model, table, q, measured, calibrate_serial(model, q, measured,
+                                                                       objective=objective)
+    outcome = reject(lambda kept: calibrate_serial(model, q[kept], measured[kept],
+                                                   objective=objective),
+                     np.linalg.norm(measured[:, :3, 3], axis=1))
+    ids_all = table["id"].to_numpy()
+    kept_table = table.iloc[outcome.kept].copy()
+    kept_table.attrs["outliers"] = [(int(ids_all[i]), d) for i, d in outcome.dropped]
+    return (data, seen, model, kept_table, q[outcome.kept], measured[outcome.kept],
+            outcome.fit)
 
 
 def serial_calibration_report(directory: Path | str, ids: list[int] | None = None,
-                              objective: str = "weighted") -> dict[str, Any]:
+                              objective: str = "weighted", reject_outliers: bool = False,
+                              ) -> dict[str, Any]:
     """:func:`calibration_report` of a serial robot's data set (the same keys).
 
     The columns are the base set's; ``nominal`` is 0 (they are errors of the nominal
@@ -150,7 +172,8 @@ def serial_calibration_report(directory: Path | str, ids: list[int] | None = Non
     )
 
     t0 = time.perf_counter()
-    data, seen, model, table, q, measured, fit = serial_fit(directory, ids, objective)
+    data, seen, model, table, q, measured, fit = serial_fit(directory, ids, objective,
+                                                            reject_outliers)
     rows = 6 if model.measure == "pose" else 3
 
     def rms(q_: np.ndarray, measured_: np.ndarray, errors: np.ndarray) -> dict[str, Any]:
@@ -192,6 +215,8 @@ def serial_calibration_report(directory: Path | str, ids: list[int] | None = Non
         "row_sigma": shown(fit.sigma), "noise_estimate": shown(fit.noise),
         "rms": report_rms, "parameters": parameters,
         "lack_of_fit": _serial_lack_of_fit(fit, model, table, q, measured)}
+    if reject_outliers:
+        out["outliers"] = [{"id": i, "statistic": d} for i, d in table.attrs["outliers"]]
     if truth is not None:
         t, r = SerialAccuracy(seen, truth.errors, np.random.default_rng(0)).of(fit.errors)
         out["true_accuracy"] = {"translation_mm": t, "rotation_deg": r if rows == 6 else None}
@@ -265,6 +290,11 @@ def format_report(report: dict[str, Any]) -> str:
     lines.append(pd.DataFrame(rows).to_markdown(index=False, floatfmt=".4f"))
     if "verification" not in report["rms"]:
         lines.append("(no verification.csv in the data set: verification skipped)")
+    if "outliers" in report:
+        dropped = report["outliers"]
+        lines.append("outliers: " + (", ".join(f"id {o['id']} (d = {o['statistic']:.3g})"
+                                               for o in dropped) if dropped else
+                                     "none dropped"))
     lof = report.get("lack_of_fit")
     if lof is None:
         lines.append("lack of fit: not tested (the data set has no tracker fit errors)")
