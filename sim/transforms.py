@@ -105,6 +105,15 @@ def axis_rotation(axis: int, angle: float) -> np.ndarray:
     return m
 
 
+def nearest_rotation(m: np.ndarray) -> np.ndarray:
+    """The rotation matrix nearest ``m`` (3, 3) in the Frobenius norm (SVD, det +1).
+
+    Also the chordal mean of rotations when ``m`` is their sum.
+    """
+    u, _, vt = np.linalg.svd(m)
+    return u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
+
+
 def homogeneous(R: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Stack rotations (n, 3, 3) and translations (n, 3) into transforms (n, 4, 4)."""
     n = R.shape[0]

@@ -24,7 +24,7 @@ import pandas as pd
 from sim.dataset import DataSetError, numeric_column, read_csv_checked
 from sim.serial.robot import SerialRobot
 from sim.serial.spec import REVOLUTE
-from sim.transforms import homogeneous, quaternion_to_matrix
+from sim.transforms import homogeneous, nearest_rotation, quaternion_to_matrix
 
 MATCHES = ("frame", "time")
 _UNITS = {"deg": np.pi / 180.0, "rad": 1.0, "mm": 1e-3, "m": 1.0}
@@ -166,9 +166,8 @@ def _static_segments(t: np.ndarray, readings: np.ndarray, rule: StaticDetection,
 
 def _mean_pose(poses: np.ndarray) -> np.ndarray:
     """The mean of rigid poses ``(n, 4, 4)``: mean translation, chordal mean rotation."""
-    u, _, vt = np.linalg.svd(poses[:, :3, :3].sum(axis=0))
     mean = np.eye(4)
-    mean[:3, :3] = u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
+    mean[:3, :3] = nearest_rotation(poses[:, :3, :3].sum(axis=0))
     mean[:3, 3] = poses[:, :3, 3].mean(axis=0)
     return mean
 

@@ -21,7 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from sim.transforms import rotation_log
+from sim.tracker import rigid_fit
+from sim.transforms import nearest_rotation, rotation_log
 from sim.units import MM_PER_M
 from study.calibration.fit import TOLERANCE, StopReason, check_design
 from study.calibration.residuals import inverse_left_jacobian
@@ -133,11 +134,6 @@ def _xyz_angles(r: np.ndarray) -> np.ndarray:
     return np.array([np.arctan2(-r[1, 2], r[2, 2]), b, np.arctan2(-r[0, 1], r[0, 0])])
 
 
-def _nearest_rotation(m: np.ndarray) -> np.ndarray:
-    u, _, vt = np.linalg.svd(m)
-    return u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
-
-
 def registration_start(robot: Any, q: np.ndarray, measured: np.ndarray, measure: str,
                        ) -> np.ndarray:
     """Start errors ``(6 (J + 1),)``: zero, or a rigid registration when nominal is far.
@@ -160,17 +156,14 @@ def registration_start(robot: Any, q: np.ndarray, measured: np.ndarray, measure:
         far = far or float(np.sqrt(np.mean(angles ** 2))) > REGISTER_ABOVE_DEG
     if not far or q.shape[0] < 3:
         return errors
-    pc, mc = p.mean(axis=0), m.mean(axis=0)
-    rotation = _nearest_rotation((m - mc).T @ (p - pc))
-    shift = np.eye(4)
-    shift[:3, :3], shift[:3, 3] = rotation, mc - rotation @ pc
+    shift = rigid_fit(p, m[None])[0][0]                  # m ~ R p + t
     first = robot.chain.joints[0].origin
     e0 = np.linalg.inv(first) @ shift @ first
     errors[:3], errors[3:6] = e0[:3, 3], _xyz_angles(e0[:3, :3])
     if measure == "pose":
         registered = robot.forward(q, errors)
         left = np.swapaxes(registered[:, :3, :3], 1, 2) @ measured[:, :3, :3]
-        errors[-3:] = _xyz_angles(_nearest_rotation(left.mean(axis=0)))
+        errors[-3:] = _xyz_angles(nearest_rotation(left.sum(axis=0)))
     log.info("nominal model far from the data: start registered (Kabsch) before LM")
     return errors
 

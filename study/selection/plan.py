@@ -13,6 +13,7 @@ workspace for the tracker's noise.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -121,28 +122,6 @@ def predicted_accuracy(model: Any, chosen: np.ndarray, rng: np.random.Generator,
     return translation, rotation
 
 
-def _candidates(arm: Any, pool: int, scenario: Any, rng: np.random.Generator,
-                scene: Any | None) -> Any:
-    """``pool`` measurable, collision-free candidates (nominal readings, in draw order)."""
-    from sim.serial.measure import SerialMeasurements
-
-    zeros = np.zeros(arm.seen.n_errors)
-    if scene is None:
-        return arm.collect(zeros, pool, scenario, rng, noise_scale=0.0)
-    parts, got = [], 0
-    for _ in range(50):
-        part = arm.collect(zeros, max(pool - got, 16), scenario, rng, noise_scale=0.0)
-        part = part.subset(~scene.colliding(part.q))
-        parts.append(part)
-        got += part.q.shape[0]
-        if got >= pool:
-            return SerialMeasurements(*(np.concatenate([getattr(p, f) for p in parts])[:pool]
-                                        for f in ("q", "readings", "measured",
-                                                  "fit_error_mm")))
-    raise ValueError(f"only {got} candidates found clear of the scene (needed {pool}); "
-                     "check the scene's placement (the robot file's root frame, metres)")
-
-
 def plan_measurements(arm: Any, model: Any, k: int, pool: int, criterion: str, search: str,
                       rng: np.random.Generator, scenario: Any, scene: Any | None = None,
                       ) -> Plan:
@@ -170,7 +149,10 @@ def plan_measurements(arm: Any, model: Any, k: int, pool: int, criterion: str, s
 
     if not 0 < k <= pool:
         raise ValueError(f"--poses {k} must be between 1 and --pool {pool}")
-    candidates = _candidates(arm, pool, scenario, rng, scene)
+    if scene is not None:              # it checks the robot's own contacts too
+        arm = dataclasses.replace(arm, collision=scene)
+    candidates = arm.collect(np.zeros(arm.seen.n_errors), pool, scenario, rng,
+                             noise_scale=0.0)
     blocks = model.blocks(candidates.q)
     found = select(blocks, k, criterion, search=search, rng=rng)
     chosen = np.asarray(found.selected, dtype=int)
