@@ -817,3 +817,34 @@ def test_outlier_poses_are_dropped_and_reported(tmp_path, capsys):
     assert spoiled["rms"][ver]["translation_mm"] > 3 * robust["rms"][ver]["translation_mm"]
     assert main(["calibrate", str(ds), "--reject-outliers"]) == 0
     assert "outliers: id " in capsys.readouterr().out
+
+
+def test_position_rows_are_weighted_by_their_distance_from_the_tracker():
+    """Noise growing with distance: the noise is estimated at the median distance."""
+    pytest.importorskip("cmeel", reason="example-robot-data (the robots extra) is missing")
+    from study.calibration.serial_fit import distance_scale
+    from study.identification.serial_model import measured_setup
+
+    path, base, tool = example_robot("ur10")
+    arm, model = measured_setup(str(path), base, tool, (0.05, 0.03, 0.02), "position")
+    seen = arm.seen
+    rng = np.random.default_rng(11)
+    truth = arm.sample_truth(rng)
+    q = seen.sample_joints(400, rng)
+    exact = seen.forward(q, truth)
+    distance = np.linalg.norm(exact[:, :3, 3], axis=1)
+    scale = distance / np.median(distance)
+    np.testing.assert_allclose(distance_scale(exact, "position"), scale)
+    np.testing.assert_array_equal(distance_scale(exact, "pose"), np.ones(len(q)))
+    measured = exact.copy()
+    measured[:, :3, 3] += rng.standard_normal((len(q), 3)) * 1e-4 * scale[:, None]
+    fit = calibrate_serial(model, q, measured)
+    np.testing.assert_allclose(fit.noise, 1e-4, rtol=0.1)
+    model_points = seen.forward(q, fit.errors)[:, :3, 3]
+    np.testing.assert_allclose(fit.residuals, model_points - measured[:, :3, 3], atol=1e-15)
+    # each pose's rows are divided by its row sigma times its distance scale
+    _, jac = seen.pose_and_jacobian(q, fit.errors)
+    weighted = fit.jacobian.reshape(len(q), 3, model.rank)
+    used = distance_scale(measured, "position")          # of the measured points
+    np.testing.assert_allclose(weighted * fit.sigma[None, :, None] * used[:, None, None],
+                               jac[:, :3][:, :, model.kept], rtol=1e-9, atol=1e-12)

@@ -111,16 +111,36 @@ class SerialCalibration(FitResult):
 
 def _residuals(model: SerialModel, q: np.ndarray, measured: np.ndarray, errors: np.ndarray,
                weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted residuals ``(n rows,)`` and Jacobian; ``weights`` ``(rows,)`` or ``(n, rows)``."""
     poses, jac = model.robot.pose_and_jacobian(q, errors)
     J = jac[:, :, model.kept]
+    w = np.broadcast_to(weights, (q.shape[0], weights.shape[-1]))
     dt = poses[:, :3, 3] - measured[:, :3, 3]
     if model.measure == "position":
-        return (dt * weights).ravel(), (J[:, :3] * weights[None, :, None]).reshape(
-            -1, model.rank)
+        return (dt * w).ravel(), (J[:, :3] * w[:, :, None]).reshape(-1, model.rank)
     phi = rotation_log(poses[:, :3, :3] @ np.swapaxes(measured[:, :3, :3], 1, 2))
     rows = np.concatenate([J[:, :3], inverse_left_jacobian(phi) @ J[:, 3:]], axis=1)
-    return ((np.concatenate([dt, phi], axis=1) * weights).ravel(),
-            (rows * weights[None, :, None]).reshape(-1, model.rank))
+    return ((np.concatenate([dt, phi], axis=1) * w).ravel(),
+            (rows * w[:, :, None]).reshape(-1, model.rank))
+
+
+def distance_scale(measured: np.ndarray, measure: str) -> np.ndarray:
+    """Each pose's noise scale ``(n,)``: its distance from the tracker over the median's.
+
+    An optical tracker's noise grows linearly with distance (:class:`sim.tracker.TrackerModel`
+    and the vendors' volume specifications). A single reflector's position carries exactly
+    that noise, so position rows are divided by it and the group sigmas are those at the
+    median distance; this keeps the group-wise covariance honest when far poses also have
+    the most leverage. A marker body's pose also depends on how its markers face the camera
+    (no per-pose scale describes it), so pose measurements keep a scale of 1.
+    """
+    if measure != "position":
+        return np.ones(measured.shape[0])
+    distance = np.linalg.norm(measured[:, :3, 3], axis=1)
+    median = float(np.median(distance))
+    if not median > 0 or not np.all(distance > 0):
+        return np.ones(measured.shape[0])
+    return distance / median
 
 
 #: A nominal start further than this from the data (RMS, mm or deg) is registered first.
@@ -221,13 +241,17 @@ def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
                   else np.ones(rows))
     base = (registration_start(model.robot, q, measured, model.measure) if start is None
             else np.array(start, dtype=float))
+    # per-pose noise scale (position data, weighted objective only: the unweighted
+    # objective is the plain sum of squared errors)
+    scale = (distance_scale(measured, model.measure) if objective == "weighted"
+             else np.ones(q.shape[0]))
     _, jac0 = _residuals(model, q, measured, base, 1.0 / sigma_rows)
     condition = check_design(jac0, model.rank, q.shape[0], "base parameters", "", tol)
     cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
     def problem(row_sigma: np.ndarray, x: np.ndarray | None) -> tuple[Any, Any, np.ndarray]:
         cache.clear()
-        weights = 1.0 / row_sigma
+        weights = 1.0 / (scale[:, None] * row_sigma[None])
 
         def evaluate(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             key = x.tobytes()
@@ -255,6 +279,6 @@ def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
     return SerialCalibration(
         result.x.copy(), std, cov, dof, reason.converged, reason, str(result.message),
         int(result.njev or 0), fit.nfev, fit.sigma, noise, objective, condition,
-        result.fun.reshape(-1, rows) * fit.sigma,
+        result.fun.reshape(-1, rows) * fit.sigma * scale[:, None],
         errors=errors, residual_rms=float(np.sqrt(np.mean(result.fun**2))),
         jacobian=result.jac)
