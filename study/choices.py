@@ -23,6 +23,12 @@ OBJECTIVES: tuple[str, ...] = ("weighted", "unweighted")
 #: The objective of ``calibrate`` unless told otherwise (statistically efficient; its
 #: standard deviations are the ones ``bench zscores`` checks).
 DEFAULT_OBJECTIVE = "weighted"
+#: Family-wise false-rejection rate of ``calibrate --reject-outliers`` (per calibration).
+#: The residuals' tails are heavier than the chi-square's (encoder errors do not scale with
+#: the tracker's distance): at 1e-3 the test dropped 4 of 800 poses of 20 clean simulated
+#: data sets (UR10 poses, Panda points, seeds 0-9); at 1e-5 none of 800 on 20 fresh sets
+#: (seeds 10-19), and it found two 2 mm outliers per set exactly in 20 of 20.
+OUTLIER_ALPHA = 1e-5
 #: The paper's objective (eq. 7), used by ``reproduce`` to reproduce its tables.
 PAPER_OBJECTIVE = "unweighted"
 #: The paper's two selection cases: name -> (pool, k).

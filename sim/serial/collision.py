@@ -70,7 +70,8 @@ class SelfCollision:
                                   for j in chain.joints])
         except KeyError as exc:
             raise ValueError(f"joint {exc} of the chain is not in the compiled model") from None
-        self.ignored = self._touching(np.zeros(chain.n_joints))
+        self.chain = chain
+        self.ignored = self._touching(chain.frame_values(np.zeros(chain.n_joints))[0])
 
     def _touching(self, q: np.ndarray) -> set[tuple[int, int]]:
         m, d = self.model, self.data
@@ -85,8 +86,8 @@ class SelfCollision:
 
     def colliding(self, q: np.ndarray) -> np.ndarray:
         """Whether each pose ``(n, J)`` self-collides (bool, ``(n,)``)."""
-        q = np.atleast_2d(q)
-        return np.array([bool(self._touching(qi) - self.ignored) for qi in q], dtype=bool)
+        values = self.chain.frame_values(q)           # mimic joints follow their masters
+        return np.array([bool(self._touching(v) - self.ignored) for v in values], dtype=bool)
 
 
 def self_collision(path: str | Path, chain: SerialChain) -> SelfCollision | None:

@@ -37,8 +37,8 @@ MAX_TRUE_ERROR = 10.0
 
 
 def reading_columns(robot: SerialRobot) -> list[str]:
-    """``<joint>_deg`` or ``<joint>_mm`` per joint."""
-    return [f"{j.name}_{'deg' if j.kind == REVOLUTE else 'mm'}" for j in robot.chain.joints]
+    """``<joint>_deg`` or ``<joint>_mm`` per actuated joint (mimic joints have no reading)."""
+    return [f"{j.name}_{'deg' if j.kind == REVOLUTE else 'mm'}" for j in robot.chain.actuated]
 
 
 def poses_frame(robot: SerialRobot, readings: np.ndarray, measured: np.ndarray,
@@ -48,7 +48,7 @@ def poses_frame(robot: SerialRobot, readings: np.ndarray, measured: np.ndarray,
     ``fit_error_mm`` ``(n,)``: the tracker's fit errors, written as ``error_mm`` when they
     are numbers (pose measurements).
     """
-    revolute = np.array([j.kind == REVOLUTE for j in robot.chain.joints])
+    revolute = np.array([j.kind == REVOLUTE for j in robot.chain.actuated])
     shown = np.where(revolute, np.degrees(readings), readings * 1000.0)
     frame = pd.DataFrame(shown, columns=reading_columns(robot))
     frame.insert(0, "id", np.arange(readings.shape[0]))
@@ -71,7 +71,7 @@ def read_pose_table(robot: SerialRobot, path: Path | str,
 
 def pose_arrays(robot: SerialRobot, frame: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     """Readings ``(n, J)`` (rad, m) and tracker poses ``(n, 4, 4)`` (m) of a validated table."""
-    revolute = np.array([j.kind == REVOLUTE for j in robot.chain.joints])
+    revolute = np.array([j.kind == REVOLUTE for j in robot.chain.actuated])
     shown = frame[reading_columns(robot)].to_numpy(dtype=float)
     readings = np.where(revolute, np.radians(shown), shown / 1000.0)
     quat = frame[["q0", "qx", "qy", "qz"]].to_numpy(dtype=float)

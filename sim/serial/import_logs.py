@@ -69,7 +69,7 @@ def read_joint_log(path: Path | str, robot: SerialRobot) -> tuple[str, np.ndarra
     frame = read_csv_checked(path)
     kind, keys = _key(frame, path)
     readings = []
-    for joint in robot.chain.joints:
+    for joint in robot.chain.actuated:
         units = ("deg", "rad") if joint.kind == REVOLUTE else ("mm", "m")
         found = [u for u in units if f"{joint.name}_{u}" in frame.columns]
         if len(found) != 1:

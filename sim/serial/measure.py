@@ -218,7 +218,7 @@ def measure_serial(seen: SerialRobot, truth: np.ndarray, q: np.ndarray, scenario
         measured[:, :3, 3] = point + noise_scale * noise
     measured = measured.copy()
     measured[:, :3, 3] /= MM_PER_M
-    revolute = np.array([j.kind == REVOLUTE for j in seen.chain.joints])
+    revolute = np.array([j.kind == REVOLUTE for j in seen.chain.actuated])
     readings = q.copy()
     readings[:, revolute] = scenario.encoder.read(q[:, revolute], np.zeros(revolute.sum()),
                                                   rng, noise_scale)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import mujoco
@@ -9,6 +10,8 @@ import numpy as np
 
 from sim.inputs import farther_than
 from sim.serial.spec import PRISMATIC, REVOLUTE, SerialChain, Step, aligned_chain, transform
+
+log = logging.getLogger(__name__)
 
 
 def quat_matrix(quat: np.ndarray) -> np.ndarray:
@@ -84,7 +87,36 @@ def chain_from_model(model: mujoco.MjModel, base: str, tool: str, source: str = 
     tool_transform = (transform(model.site_pos[site_id], quat_matrix(model.site_quat[site_id]))
                       if site_id >= 0 else np.eye(4))
     name = mujoco.mj_id2name(model, obj.mjOBJ_BODY, base_id) or "robot"
-    return aligned_chain(Path(source).stem or name, base, tool, steps, tool_transform, source)
+    return aligned_chain(Path(source).stem or name, base, tool, steps, tool_transform, source,
+                         _joint_couplings(model, {s[0] for s in steps if s[1]}, source))
+
+
+def _joint_couplings(model: mujoco.MjModel, on_chain: set[str], source: str,
+                     ) -> dict[str, tuple[str, float, float]]:
+    """Active linear ``<equality><joint>`` constraints between chain joints, as mimics.
+
+    ``joint1 = polycoef[0] + polycoef[1] joint2`` makes ``joint1`` follow ``joint2``; a
+    non-linear polynomial, or a master off the chain, leaves the joint independent (a
+    warning).
+    """
+    obj = mujoco.mjtObj
+    mimics: dict[str, tuple[str, float, float]] = {}
+    for e in range(model.neq):
+        if model.eq_type[e] != mujoco.mjtEq.mjEQ_JOINT or not model.eq_active0[e]:
+            continue
+        follower = mujoco.mj_id2name(model, obj.mjOBJ_JOINT, int(model.eq_obj1id[e])) or ""
+        if follower not in on_chain or model.eq_obj2id[e] < 0:
+            continue
+        master = mujoco.mj_id2name(model, obj.mjOBJ_JOINT, int(model.eq_obj2id[e])) or ""
+        coef = model.eq_data[e, :5]
+        if master not in on_chain or np.any(coef[2:] != 0) or not np.all(np.isfinite(coef)):
+            log.warning("%s: joint %r is coupled to %r by a constraint this harness does not "
+                        "follow (master off the chain, or not linear); here it is an "
+                        "independent joint with its own reading", Path(source).name,
+                        follower, master)
+            continue
+        mimics[follower] = (master, float(coef[1]), float(coef[0]))
+    return mimics
 
 
 def load_mjcf(path: str | Path, base: str, tool: str) -> SerialChain:

@@ -114,7 +114,7 @@ def true_mujoco_model(robot: SerialRobot, errors: np.ndarray) -> mujoco.MjModel:
     tool_body = _tool_body(nominal, chain.tool)
     q0 = np.zeros(chain.n_joints)
     qadr = [nominal.jnt_qposadr[nominal.joint(jt.name).id] for jt in chain.joints]
-    data.qpos[qadr] = q0
+    data.qpos[qadr] = chain.frame_values(q0)[0]
     mujoco.mj_kinematics(nominal, data)
     in_base = np.linalg.inv(_pose_of(nominal, data, base_id)) @ _pose_of(nominal, data,
                                                                            tool_body)
@@ -138,7 +138,7 @@ def mujoco_tool_poses(model: mujoco.MjModel, robot: SerialRobot, q: np.ndarray) 
     base = model.body(robot.chain.base).id
     site = model.site(TOOL_SITE).id
     out = np.empty((q.shape[0], 4, 4))
-    for i, qi in enumerate(robot.check_joints(q)):
+    for i, qi in enumerate(robot.chain.frame_values(robot.check_joints(q))):
         data.qpos[:] = model.qpos0
         data.qpos[qadr] = qi
         mujoco.mj_kinematics(model, data)

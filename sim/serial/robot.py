@@ -33,6 +33,9 @@ def _error_ops(first: int) -> list[Op]:
 class SerialRobot:
     """A serial chain with its error parameters.
 
+    Every moving joint frame has its 6 errors, a mimic joint's too (its axis and offset are
+    machined like any other); the joint values ``q`` are the actuated joints' only.
+
     Parameters
     ----------
     chain : SerialChain
@@ -42,14 +45,17 @@ class SerialRobot:
     def __init__(self, chain: SerialChain) -> None:
         self.chain = chain
         ops: list[Op] = []
-        for j, joint in enumerate(chain.joints):
+        for j, (joint, (column, multiplier, offset)) in enumerate(zip(chain.joints,
+                                                                     chain.drive(),
+                                                                     strict=True)):
             ops.append(Op(FIXED, 0, matrix=joint.origin))
             ops.extend(_error_ops(6 * j))
-            ops.append(Op(TRANS if joint.kind == PRISMATIC else ROT, 2, joints=((j, 1.0),)))
+            ops.append(Op(TRANS if joint.kind == PRISMATIC else ROT, 2, const=offset,
+                          joints=((column, multiplier),)))
         ops.append(Op(FIXED, 0, matrix=chain.tool_transform))
-        ops.extend(_error_ops(6 * chain.n_joints))
+        ops.extend(_error_ops(6 * chain.n_frames))
         self.ops = tuple(ops)
-        self.n_errors = 6 * (chain.n_joints + 1)
+        self.n_errors = 6 * (chain.n_frames + 1)
         self._compiled = CompiledChain(self.ops, self.n_errors, n_joints=chain.n_joints)
 
     @property
@@ -61,7 +67,7 @@ class SerialRobot:
     @property
     def is_length(self) -> np.ndarray:
         """Which error parameters are lengths (m); the others are angles (rad)."""
-        return np.tile([True] * 3 + [False] * 3, self.chain.n_joints + 1)
+        return np.tile([True] * 3 + [False] * 3, self.chain.n_frames + 1)
 
     def check_joints(self, q: np.ndarray) -> np.ndarray:
         """``q`` as float ``(n, J)``; a one-line error for a wrong shape or NaN."""

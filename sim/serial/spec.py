@@ -32,6 +32,10 @@ class Joint:
         joint's frame, whose z axis is the joint axis (m).
     lower, upper : float
         Joint limits (rad or m).
+    mimic : (str, float, float) or None
+        A joint driven by another (URDF ``<mimic>``): the master joint's name, the
+        multiplier and the offset (rad or m); its value is ``multiplier * master + offset``
+        and it has no reading of its own. None for an actuated joint.
     """
 
     name: str
@@ -39,6 +43,7 @@ class Joint:
     origin: np.ndarray
     lower: float
     upper: float
+    mimic: tuple[str, float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -66,20 +71,51 @@ class SerialChain:
     source: str = ""
 
     @property
+    def actuated(self) -> tuple[Joint, ...]:
+        """The joints with readings (every joint but mimic joints): the columns of ``q``."""
+        return tuple(j for j in self.joints if j.mimic is None)
+
+    @property
     def n_joints(self) -> int:
-        """Number of moving joints."""
+        """Number of actuated joints (columns of the joint values ``q``)."""
+        return len(self.actuated)
+
+    @property
+    def n_frames(self) -> int:
+        """Number of moving joint frames, mimic joints included (each has 6 errors)."""
         return len(self.joints)
 
     @property
     def limits(self) -> np.ndarray:
-        """Joint limits, shape ``(n_joints, 2)`` (rad or m)."""
-        return np.array([[j.lower, j.upper] for j in self.joints])
+        """Limits of the actuated joints, shape ``(n_joints, 2)`` (rad or m)."""
+        return np.array([[j.lower, j.upper] for j in self.actuated])
 
     @property
     def counts(self) -> tuple[int, int]:
-        """Revolute and prismatic joints."""
+        """Revolute and prismatic joint frames (mimic joints included)."""
         r = sum(j.kind == REVOLUTE for j in self.joints)
-        return r, self.n_joints - r
+        return r, self.n_frames - r
+
+    def drive(self) -> list[tuple[int, float, float]]:
+        """Per joint frame: (column of ``q``, multiplier, offset) that gives its value."""
+        column = {j.name: i for i, j in enumerate(self.actuated)}
+        out = []
+        for joint in self.joints:
+            if joint.mimic is None:
+                out.append((column[joint.name], 1.0, 0.0))
+            else:
+                master, multiplier, offset = joint.mimic
+                out.append((column[master], multiplier, offset))
+        return out
+
+    def frame_values(self, q: np.ndarray) -> np.ndarray:
+        """Every joint frame's value ``(n, n_frames)`` from the actuated values ``(n, J)``."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        drive = self.drive()
+        columns = np.array([d[0] for d in drive], dtype=int)
+        multiplier = np.array([d[1] for d in drive])
+        offset = np.array([d[2] for d in drive])
+        return q[:, columns] * multiplier + offset
 
     def forward(self, q: np.ndarray) -> np.ndarray:
         """Tool poses in the base frame, shape ``(n, 4, 4)`` (m), for joint values ``(n, J)``.
@@ -87,9 +123,9 @@ class SerialChain:
         A plain reference (a product per joint and pose); the error model's compiled chain
         is the fast path.
         """
-        q = np.atleast_2d(np.asarray(q, dtype=float))
-        out = np.empty((q.shape[0], 4, 4))
-        for i, row in enumerate(q):
+        values = self.frame_values(q)
+        out = np.empty((values.shape[0], 4, 4))
+        for i, row in enumerate(values):
             frame = np.eye(4)
             for joint, value in zip(self.joints, row, strict=True):
                 frame = frame @ joint.origin @ joint_motion(joint.kind, value)
@@ -144,7 +180,8 @@ def z_to(axis: np.ndarray) -> np.ndarray:
 
 
 def aligned_chain(name: str, base: str, tool: str, steps: list[Step],
-                  tool_transform: np.ndarray, source: str) -> SerialChain:
+                  tool_transform: np.ndarray, source: str,
+                  mimics: dict[str, tuple[str, float, float]] | None = None) -> SerialChain:
     """Build a chain from raw steps, rotating each joint frame so its axis is local z.
 
     Parameters
@@ -158,7 +195,17 @@ def aligned_chain(name: str, base: str, tool: str, steps: list[Step],
         After the last step, to the tool frame (m).
     source : str
         The file, for messages.
+    mimics : dict, optional
+        Joint name -> (master joint name, multiplier, offset) of joints driven by another
+        joint of the chain.
+
+    Raises
+    ------
+    ValueError
+        No moving joint, or a mimic joint whose master is not an actuated joint of the
+        chain.
     """
+    mimics = mimics or {}
     joints: list[Joint] = []
     pending = np.eye(4)
     for joint_name, kind, before, axis, lower, upper in steps:
@@ -166,9 +213,19 @@ def aligned_chain(name: str, base: str, tool: str, steps: list[Step],
         if kind is None:
             continue
         align = transform(np.zeros(3), z_to(axis))
-        joints.append(Joint(joint_name, kind, pending @ align, float(lower), float(upper)))
+        joints.append(Joint(joint_name, kind, pending @ align, float(lower), float(upper),
+                            mimics.get(joint_name)))
         pending = np.linalg.inv(align)
     if not joints:
         raise ValueError(f"no revolute or prismatic joint between {base!r} and {tool!r} in "
                          f"{source}")
+    actuated = {j.name for j in joints if j.mimic is None}
+    for joint in joints:
+        if joint.mimic is not None and joint.mimic[0] not in actuated:
+            raise ValueError(f"{source}: joint {joint.name!r} mimics {joint.mimic[0]!r}, "
+                             "which is not an actuated joint between "
+                             f"{base!r} and {tool!r}")
+    if not actuated:
+        raise ValueError(f"{source}: every joint between {base!r} and {tool!r} mimics "
+                         "another; none is actuated")
     return SerialChain(name, base, tool, tuple(joints), pending @ tool_transform, source)

@@ -43,6 +43,19 @@ def _vector(element: ET.Element | None, attribute: str, default: str, where: str
     return values
 
 
+def _number(element: ET.Element, attribute: str, default: str, where: str) -> float:
+    """One finite number of magnitude at most 1000 from ``element``'s ``attribute``."""
+    text = element.get(attribute, default)
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (np.isfinite(value) and abs(value) <= 1000.0):
+        raise ValueError(f"{where} {attribute}={text!r} is not a finite number of at most "
+                         "1000")
+    return value
+
+
 def _limit(limit: ET.Element, side: str, where: str) -> float:
     text = limit.get(side, "0")
     try:
@@ -129,17 +142,24 @@ def load_urdf(path: str | Path, base: str, tool: str) -> SerialChain:
         raise ValueError(f"{path}: joint name(s) {repeated} appear twice between {base!r} and "
                          f"{tool!r}; joint names must be unique")
     steps: list[Step] = []
+    mimics: dict[str, tuple[str, float, float]] = {}
     for joint in reversed(path_joints):
         name, jtype = joint.get("name", "?"), joint.get("type", "")
+        where = f"{path}: joint {name!r}"
         if jtype not in _KINDS:
             raise ValueError(f"{path}: joint {name!r} has type {jtype!r}; serial chains take "
                              "revolute, continuous, prismatic or fixed joints")
         mimic = joint.find("mimic")
         if mimic is not None and _KINDS[jtype] is not None:
-            log.warning("%s: joint %r mimics %r; here it is an independent joint with its own "
-                        "reading (choose a tool frame before it for the arm alone)", path.name,
-                        name, mimic.get("joint"))
-        origin, where = joint.find("origin"), f"{path}: joint {name!r}"
+            master = (mimic.get("joint") or "").strip()
+            if master in names:
+                mimics[name] = (master, _number(mimic, "multiplier", "1", f"{where} mimic"),
+                                _number(mimic, "offset", "0", f"{where} mimic"))
+            else:
+                log.warning("%s: joint %r mimics %r, which is not on the chain from %r to "
+                            "%r; here it is an independent joint with its own reading",
+                            path.name, name, master, base, tool)
+        origin = joint.find("origin")
         xyz = _vector(origin, "xyz", "0 0 0", f"{where} origin")
         if farther_than(xyz, MAX_ORIGIN_M):
             raise ValueError(f"{path}: joint {name!r} origin xyz={xyz.tolist()} is more than "
@@ -171,4 +191,5 @@ def load_urdf(path: str | Path, base: str, tool: str) -> SerialChain:
                                  f"beyond {MAX_LIMIT:g} (rad or m); give the joint's real "
                                  "range, or make it continuous")
         steps.append((name, _KINDS[jtype], before, axis, lower, upper))
-    return aligned_chain(root.get("name", path.stem), base, tool, steps, np.eye(4), str(path))
+    return aligned_chain(root.get("name", path.stem), base, tool, steps, np.eye(4), str(path),
+                         mimics)

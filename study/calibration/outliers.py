@@ -23,12 +23,11 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-#: Family-wise false-rejection rate the test is set for (per calibration). The residuals'
-#: tails are heavier than the chi-square's (encoder errors do not scale with the tracker's
-#: distance): at 1e-3 the test dropped 4 of 800 poses of 20 clean simulated data sets (UR10
-#: poses, Panda points, seeds 0-9); at 1e-5 none of 800 on 20 fresh sets (seeds 10-19), and
-#: it found two 2 mm outliers per set exactly in 20 of 20.
-ALPHA = 1e-5
+from study.choices import OUTLIER_ALPHA
+
+#: Family-wise false-rejection rate the test is set for (per calibration; the value lives in
+#: :mod:`study.choices` so the CLI's help can quote it without importing this module).
+ALPHA = OUTLIER_ALPHA
 #: At most this share of the poses is dropped.
 MAX_FRACTION = 0.2
 

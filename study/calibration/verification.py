@@ -110,7 +110,7 @@ def verify_model(directory: Path | str, model_file: Path | str) -> dict[str, Any
         mode = "as written (its tracker and measured-point frames)"
     else:
         viewed = measured_chain(candidate, settings.measure)
-        ends = np.r_[0:6, (6 * candidate.chain.n_joints + np.arange(6 if settings.measure ==
+        ends = np.r_[0:6, (6 * candidate.chain.n_frames + np.arange(6 if settings.measure ==
                                                                     "pose" else 3))]
         register = dataclasses.replace(model, robot=viewed, kept=ends)
         pool_q, pool_measured = pose_arrays(seen, data.poses)

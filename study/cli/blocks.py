@@ -59,7 +59,7 @@ def run_blocks(args: argparse.Namespace) -> int:
             "robot": robot.chain.name, "source": robot.chain.source, "base": args.base,
             "tool": args.tool, "tool_offset_m": args.tool_offset, "measure": args.measure,
             "seed": args.seed, "units": "m, rad", "shape": list(blocks.shape),
-            "columns": model.names, "joint_names": [j.name for j in robot.chain.joints],
+            "columns": model.names, "joint_names": [j.name for j in robot.chain.actuated],
             "self_collision_checked": checker is not None, "joints": q.tolist()},
             indent=2) + "\n")
     print(f"wrote {args.out} ({blocks.shape[0]} poses x {blocks.shape[1]} rows x "

@@ -30,9 +30,11 @@ def add_parser(sub: Subparsers) -> None:
                    help=f"the platform's calibration model (default: {DEFAULT_MODEL}); a "
                         "serial robot is calibrated on its base set and refuses it")
     add_objective_argument(p, DEFAULT_OBJECTIVE)
+    from study.choices import OUTLIER_ALPHA
+
     p.add_argument("--reject-outliers", action="store_true",
                    help="serial robots: drop and report outlier poses (a robust residual "
-                        "test, Bonferroni at 1e-3), refitting after each")
+                        f"test, Bonferroni at {OUTLIER_ALPHA:g}), refitting after each")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 

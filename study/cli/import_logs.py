@@ -110,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
         from sim.serial.spec import REVOLUTE
 
         per_joint = np.array([np.radians(args.static_speed) if j.kind == REVOLUTE
-                              else args.static_speed / 1000.0 for j in arm.seen.chain.joints])
+                              else args.static_speed / 1000.0 for j in arm.seen.chain.actuated])
         static = StaticDetection(per_joint, float(args.dwell))
     logs = import_logs(arm.seen, args.joints, args.tracker, args.measure, args.match,
                        args.tolerance, args.tool_block, args.cutoff, static)

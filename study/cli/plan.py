@@ -71,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
                              np.random.default_rng(args.seed), scenario, scene)
     import pandas as pd
 
-    revolute = np.array([j.kind == REVOLUTE for j in arm.seen.chain.joints])
+    revolute = np.array([j.kind == REVOLUTE for j in arm.seen.chain.actuated])
     shown = np.where(revolute, np.degrees(plan.joints), plan.joints * 1000.0)
     table = pd.DataFrame(shown, columns=reading_columns(arm.seen))
     table.insert(0, "pool_id", plan.pool_ids)

@@ -26,14 +26,19 @@ def run_serial_model(args: argparse.Namespace) -> int:
             "condition_number": float(model.singular_values[0] / model.singular_values[-1]),
             "dropped": [{"name": d.name, "equivalent_to": d.combination,
                          "residual": d.residual} for d in model.dependencies],
-            "joints": [{"name": j.name, "kind": j.kind, "lower": j.lower, "upper": j.upper}
+            "joints": [{"name": j.name, "kind": j.kind, "lower": j.lower, "upper": j.upper,
+                        "mimic": (None if j.mimic is None else
+                                  {"joint": j.mimic[0], "multiplier": j.mimic[1],
+                                   "offset": j.mimic[2]})}
                        for j in chain.joints]})
         return 0
     print(f"Robot {chain.name!r} from {chain.source}: {chain.base} -> {chain.tool}, "
           f"{r} revolute + {p} prismatic joints")
     for j in chain.joints:
         unit = "rad" if j.kind == "revolute" else "m"
-        print(f"  {j.name:24s} {j.kind:9s} [{j.lower:+.4g}, {j.upper:+.4g}] {unit}")
+        driven = ("" if j.mimic is None else
+                  f"  = {j.mimic[1]:g} x {j.mimic[0]} {j.mimic[2]:+g} (mimic: no reading)")
+        print(f"  {j.name:24s} {j.kind:9s} [{j.lower:+.4g}, {j.upper:+.4g}] {unit}{driven}")
     print(f"\nError model: 6 frame errors (tx ty tz in m, rx ry rz in rad) per joint and "
           f"the tool = {robot.n_errors} parameters; {args.measure} measurements")
     sv = model.singular_values
