@@ -140,6 +140,12 @@ def _cases() -> list[tuple[str, list[str]]]:
     add("blocks", ["blocks", *rob], "--out", ["{new}.txt", "{folder}"])
     cases += [("blocks no robot", ["blocks", "--out", "{new}.npy"])]
     add("simulate", [*sim, *rob], "--poses", ["0", "abc"])
+    add("simulate", [*sim, *rob], "--compliance", ["-1", "nan", "inf", "2e4", "abc"])
+    cases += [("simulate robot compliance count", [*sim, *rob, "--compliance", "1", "2"]),
+              ("simulate platform compliance", [*sim, "--compliance", "5"]),
+              ("calibrate platform compliance", ["calibrate", ds, "--compliance"]),
+              ("export platform compliance", ["export", ds, "--format", "yaml",
+                                              "--compliance", "--out", "{new}.yaml"])]
     mcr = [*mc, *rob]
     add("montecarlo", mcr, "-k", ["2", "0", "500"])
     add("montecarlo", mcr, "--pool", ["0", "abc"])

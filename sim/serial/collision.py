@@ -22,13 +22,21 @@ from sim.serial.spec import SerialChain
 log = logging.getLogger(__name__)
 
 
-def urdf_for_mujoco(path: Path, geometry: bool = True) -> str:
+def urdf_for_mujoco(path: Path, geometry: bool = True, inertia: bool = False) -> str:
     """The URDF text for MuJoCo: ``package://`` meshes made absolute, compiler options.
 
     ``geometry=False`` keeps the kinematics only: visuals and collisions dropped and every
-    link given a unit inertia (files whose meshes or inertias MuJoCo refuses).
+    link given a unit inertia (files whose meshes or inertias MuJoCo refuses);
+    ``inertia=True`` with it keeps the file's own ``<inertial>`` elements (the masses, for
+    gravity torques) and gives links without one a negligible mass.
     """
     text = path.read_text()
+    if not geometry and inertia:
+        text = re.sub(r"<(visual|collision)\b.*?</\1>", "", text, flags=re.S)
+        options = ('<mujoco><compiler fusestatic="false" discardvisual="true" '
+                   'strippath="false" boundmass="1e-9" boundinertia="1e-12" '
+                   'balanceinertia="true"/></mujoco>')
+        return re.sub(r"(<robot[^>]*>)", r"\1" + options, text, count=1)
 
     def resolve(match: re.Match[str]) -> str:
         package, rest = match.group(1), match.group(2)

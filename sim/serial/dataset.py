@@ -34,6 +34,8 @@ MEASURE_KINDS = ("pose", "position")
 #: Largest true frame error or base parameter in ``truth.json`` (m or rad): 10 m is beyond
 #: any arm's size, 10 rad beyond any angle's meaning.
 MAX_TRUE_ERROR = 10.0
+#: A joint softer than this (rad/(N m)) would sag a degree under a 2 N m load: no robot.
+MAX_COMPLIANCE = 1e-2
 
 
 def reading_columns(robot: SerialRobot) -> list[str]:
@@ -109,6 +111,9 @@ class SerialTruth:
         Their true values (m, rad): the exact fit of the truth on a pose grid.
     budget : dict
         The error budget the truth was drawn from (mm, deg).
+    compliance : ndarray, shape (J,), optional
+        The true joints' compliance (rad/(N m), per actuated joint; :mod:`sim.serial.compliance`);
+        None for a rigid robot.
     """
 
     error_names: list[str]
@@ -116,12 +121,23 @@ class SerialTruth:
     base_parameters: list[str]
     base_values: np.ndarray
     budget: dict[str, float] = field(default_factory=dict)
+    compliance: np.ndarray | None = None
+
+    def joint_compliance(self, robot: SerialRobot) -> np.ndarray:
+        """The true compliance of each of ``robot``'s actuated joints ``(J,)`` (0 if rigid)."""
+        if self.compliance is None:
+            return np.zeros(robot.chain.n_joints)
+        return self.compliance
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON object of ``truth.json``."""
-        return {"error_names": list(self.error_names), "errors": self.errors.tolist(),
-                "errors_units": "m, rad", "base_parameters": list(self.base_parameters),
-                "base_values": self.base_values.tolist(), "budget": dict(self.budget)}
+        out = {"error_names": list(self.error_names), "errors": self.errors.tolist(),
+               "errors_units": "m, rad", "base_parameters": list(self.base_parameters),
+               "base_values": self.base_values.tolist(), "budget": dict(self.budget)}
+        if self.compliance is not None:
+            out["compliance"] = self.compliance.tolist()
+            out["compliance_units"] = "rad/(N m) per actuated joint, in reading order"
+        return out
 
     @classmethod
     def from_dict(cls, doc: Any, source: str, robot: SerialRobot | None = None) -> SerialTruth:
@@ -150,7 +166,19 @@ class SerialTruth:
         budget = doc.get("budget", {})
         if not isinstance(budget, dict):
             raise DataSetError(f"{source}: 'budget' must be an object")
-        return cls(list(names), errors, list(base_names), base, dict(budget))
+        compliance = None
+        if doc.get("compliance") is not None:
+            value = doc["compliance"]
+            if not isinstance(value, list):
+                raise DataSetError(f"{source}: compliance must be a list of numbers (rad/(N m) "
+                                   "per actuated joint)")
+            count = robot.chain.n_joints if robot is not None else len(value)
+            compliance = _finite_vector(value, count, f"{source}: compliance", MAX_COMPLIANCE,
+                                        "rad/(N m)")
+            if np.any(compliance < 0):
+                raise DataSetError(f"{source}: compliance holds a negative value; a joint's "
+                                   "compliance (rad/(N m)) is at least 0")
+        return cls(list(names), errors, list(base_names), base, dict(budget), compliance)
 
 
 def _finite_vector(value: Any, n: int, where: str, limit: float | None = None,

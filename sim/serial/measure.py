@@ -174,7 +174,8 @@ class SerialMeasurements:
 
 def measure_serial(seen: SerialRobot, truth: np.ndarray, q: np.ndarray, scenario: Scenario,
                    measure_kind: str, rng: np.random.Generator,
-                   noise_scale: float = 1.0) -> SerialMeasurements:
+                   noise_scale: float = 1.0, compliance: np.ndarray | None = None,
+                   ) -> SerialMeasurements:
     """Measure the true robot at joint values ``q``; keep what the tracker saw.
 
     Parameters
@@ -193,8 +194,16 @@ def measure_serial(seen: SerialRobot, truth: np.ndarray, q: np.ndarray, scenario
         Tracker noise, then encoder noise.
     noise_scale : float
         Scales every random error (0: exact measurements; the same draws either way).
+    compliance : ndarray, shape (J,), optional
+        The true joints' compliance (rad/(N m), m/N): the link sides deflect by the gravity
+        torque of each pose (:mod:`sim.serial.compliance`); the encoders read ``q``.
     """
-    poses = seen.forward(q, truth)
+    if compliance is not None and np.any(compliance):
+        from sim.serial.compliance import gravity_torque, link_side
+
+        poses = seen.forward(link_side(q, compliance, gravity_torque(seen.chain).of(q)), truth)
+    else:
+        poses = seen.forward(q, truth)
     poses_mm = poses.copy()
     poses_mm[:, :3, 3] *= MM_PER_M
     if measure_kind == "pose":
@@ -228,7 +237,8 @@ def measure_serial(seen: SerialRobot, truth: np.ndarray, q: np.ndarray, scenario
 def collect_serial(seen: SerialRobot, truth: np.ndarray, count: int, scenario: Scenario,
                    measure_kind: str, rng: np.random.Generator, max_rounds: int = 50,
                    collision: SelfCollision | None = None,
-                   noise_scale: float = 1.0) -> SerialMeasurements:
+                   noise_scale: float = 1.0, compliance: np.ndarray | None = None,
+                   ) -> SerialMeasurements:
     """Draw joint values inside the limits in rounds until ``count`` poses are measured.
 
     Poses that self-collide (``collision``, at the commanded joint values) are dropped
@@ -244,7 +254,7 @@ def collect_serial(seen: SerialRobot, truth: np.ndarray, count: int, scenario: S
     for _ in range(max_rounds):
         batch = max(2 * (count - got), 32)
         part = measure_serial(seen, truth, seen.sample_joints(batch, rng), scenario,
-                              measure_kind, rng, noise_scale)
+                              measure_kind, rng, noise_scale, compliance)
         if collision is not None and part.q.shape[0]:
             free = ~collision.colliding(part.q)
             part = part.subset(free)
@@ -297,13 +307,15 @@ class TrackedArm:
         return self.budget.sample(self.seen, rng)
 
     def measure(self, truth: np.ndarray, q: np.ndarray, scenario: Scenario,
-                rng: np.random.Generator, noise_scale: float = 1.0) -> SerialMeasurements:
+                rng: np.random.Generator, noise_scale: float = 1.0,
+                compliance: np.ndarray | None = None) -> SerialMeasurements:
         """Measure commanded joint values ``(n, J)``; keep what the tracker saw.
 
-        No self-collision check (see :meth:`colliding`).
+        No self-collision check (see :meth:`colliding`); ``compliance`` as
+        :func:`measure_serial` takes it.
         """
         return measure_serial(self.seen, truth, q, scenario, self.measure_kind, rng,
-                              noise_scale)
+                              noise_scale, compliance)
 
     def colliding(self, q: np.ndarray) -> np.ndarray:
         """Which joint values ``(n, J)`` self-collide (all False without a checker)."""
@@ -312,7 +324,9 @@ class TrackedArm:
         return self.collision.colliding(q)
 
     def collect(self, truth: np.ndarray, count: int, scenario: Scenario,
-                rng: np.random.Generator, noise_scale: float = 1.0) -> SerialMeasurements:
+                rng: np.random.Generator, noise_scale: float = 1.0,
+                compliance: np.ndarray | None = None) -> SerialMeasurements:
         """``count`` random poses inside the limits, seen and free of self-collision."""
         return collect_serial(self.seen, truth, count, scenario, self.measure_kind, rng,
-                              collision=self.collision, noise_scale=noise_scale)
+                              collision=self.collision, noise_scale=noise_scale,
+                              compliance=compliance)

@@ -104,6 +104,27 @@ class SerialRobot:
         assert jac is not None
         return poses, jac
 
+    def joint_jacobian(self, jac: np.ndarray) -> np.ndarray:
+        """``d pose / d q`` ``(n, 6, J)`` of the revolute actuated joints from an error Jacobian.
+
+        A revolute frame's ``rz`` error sits right before its motion about the same axis, so
+        its column is the derivative by the joint's value; a joint driving mimic joints adds
+        theirs times the multiplier. Prismatic joints' columns are zero (their ``tz`` error
+        is not next to the motion).
+
+        Parameters
+        ----------
+        jac : ndarray, shape (n, 6, n_errors)
+            From :meth:`pose_and_jacobian`.
+        """
+        out = np.zeros((jac.shape[0], 6, self.chain.n_joints))
+        for frame, (joint, (column, multiplier, _)) in enumerate(zip(self.chain.joints,
+                                                                    self.chain.drive(),
+                                                                    strict=True)):
+            if joint.kind != PRISMATIC:
+                out[:, :, column] += multiplier * jac[:, :, 6 * frame + 5]
+        return out
+
     def sample_joints(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """Uniform joint values ``(n, J)`` inside the joint limits."""
         lim = self.chain.limits

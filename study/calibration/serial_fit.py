@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from sim.serial.compliance import gravity_torque, link_side
 from sim.tracker import rigid_fit
 from sim.transforms import nearest_rotation, rotation_log
 from sim.units import MM_PER_M
@@ -63,19 +64,34 @@ class SerialAccuracy:
         The true frame errors (m, rad).
     rng : numpy.random.Generator
         Draws the :data:`SERIAL_ACCURACY_POSES` joint values (once, at construction).
+    compliance : ndarray, shape (J,), optional
+        The true joints' compliance (rad/(N m)): the true poses at the link side.
     """
 
     def __init__(self, seen: Any, truth: np.ndarray, rng: np.random.Generator,
-                 poses: int = SERIAL_ACCURACY_POSES) -> None:
+                 poses: int = SERIAL_ACCURACY_POSES,
+                 compliance: np.ndarray | None = None) -> None:
         self.seen = seen
         self.joints = seen.sample_joints(poses, rng)
-        self.true_poses = seen.forward(self.joints, truth)
+        self.torque = None
+        if compliance is not None and np.any(compliance):
+            self.torque = gravity_torque(seen.chain).of(self.joints)
+        self.true_poses = seen.forward(link_side(self.joints, compliance, self.torque), truth)
 
-    def of(self, errors: np.ndarray) -> tuple[float, float]:
-        """RMS translation (mm) and rotation (deg) of a model with frame ``errors``."""
+    def of(self, errors: np.ndarray, compliance: np.ndarray | None = None,
+           ) -> tuple[float, float]:
+        """RMS translation (mm) and rotation (deg) of a model with frame ``errors``.
+
+        ``compliance`` ``(J,)``: the model's joint compliances (rad/(N m)), if it has any.
+        """
         from sim.transforms import pose_error
 
-        return pose_rms(pose_error(self.seen.forward(self.joints, errors), self.true_poses))
+        link = self.joints
+        if compliance is not None and np.any(compliance):
+            if self.torque is None:
+                self.torque = gravity_torque(self.seen.chain).of(self.joints)
+            link = link_side(self.joints, compliance, self.torque)
+        return pose_rms(pose_error(self.seen.forward(link, errors), self.true_poses))
 
 
 @dataclass
@@ -97,11 +113,15 @@ class SerialCalibration(FitResult):
     jacobian : ndarray, shape (n rows, rank)
         The Jacobian of the weighted residuals at the solution (rows divided by
         :attr:`sigma`).
+    compliance : ndarray, shape (J,)
+        Every actuated joint's compliance at the solution (rad/(N m)); zero where the model
+        has none (:attr:`SerialModel.compliant <study.identification.serial_model.SerialModel>`).
     """
 
     errors: np.ndarray = field(kw_only=True)
     residual_rms: float = field(kw_only=True)
     jacobian: np.ndarray = field(kw_only=True)
+    compliance: np.ndarray = field(kw_only=True)
 
     @property
     def nfev(self) -> int:
@@ -110,10 +130,19 @@ class SerialCalibration(FitResult):
 
 
 def _residuals(model: SerialModel, q: np.ndarray, measured: np.ndarray, errors: np.ndarray,
-               weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Weighted residuals ``(n rows,)`` and Jacobian; ``weights`` ``(rows,)`` or ``(n, rows)``."""
-    poses, jac = model.robot.pose_and_jacobian(q, errors)
+               weights: np.ndarray, compliance: np.ndarray | None = None,
+               torque: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted residuals ``(n rows,)`` and Jacobian; ``weights`` ``(rows,)`` or ``(n, rows)``.
+
+    With the model's compliances, the pose is at the link side ``q + c tau`` (``compliance``
+    ``(J,)``, ``torque`` ``(n, J)`` at the readings) and the compliances' columns follow the
+    frame errors'.
+    """
+    link = q if compliance is None else link_side(q, compliance, torque)
+    poses, jac = model.robot.pose_and_jacobian(link, errors)
     J = jac[:, :, model.kept]
+    if model.compliant.size:
+        J = np.concatenate([J, model.compliance_columns(q, jac, torque)], axis=2)
     w = np.broadcast_to(weights, (q.shape[0], weights.shape[-1]))
     dt = poses[:, :3, 3] - measured[:, :3, 3]
     if model.measure == "position":
@@ -143,6 +172,9 @@ def distance_scale(measured: np.ndarray, measure: str) -> np.ndarray:
     return distance / median
 
 
+#: The solver's scale of a joint compliance (rad/(N m)): a harmonic drive's torsional
+#: stiffness is of the order of 1e4-1e5 N m/rad.
+TYPICAL_COMPLIANCE = 1e-5
 #: A nominal start further than this from the data (RMS, mm or deg) is registered first.
 REGISTER_ABOVE_MM = 20.0
 REGISTER_ABOVE_DEG = 10.0
@@ -241,11 +273,21 @@ def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
                   else np.ones(rows))
     base = (registration_start(model.robot, q, measured, model.measure) if start is None
             else np.array(start, dtype=float))
+    geometric = model.kept.size
+    torque = gravity_torque(model.robot.chain).of(q) if model.compliant.size else None
+
+    def split(x: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        errors = base.copy()
+        errors[model.kept] = x[:geometric]
+        return errors, (model.compliance_of(x) if torque is not None else None)
+
     # per-pose noise scale (position data, weighted objective only: the unweighted
     # objective is the plain sum of squared errors)
     scale = (distance_scale(measured, model.measure) if objective == "weighted"
              else np.ones(q.shape[0]))
-    _, jac0 = _residuals(model, q, measured, base, 1.0 / sigma_rows)
+    x_start = np.concatenate([base[model.kept], np.zeros(model.compliant.size)])
+    _, jac0 = _residuals(model, q, measured, base, 1.0 / sigma_rows, *split(x_start)[1:],
+                         torque)
     condition = check_design(jac0, model.rank, q.shape[0], "base parameters", "", tol)
     cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
@@ -257,21 +299,21 @@ def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
             key = x.tobytes()
             if key not in cache:
                 cache.clear()
-                errors = base.copy()
-                errors[model.kept] = x
-                cache[key] = _residuals(model, q, measured, errors, weights)
+                errors, compliance = split(x)
+                cache[key] = _residuals(model, q, measured, errors, weights, compliance,
+                                        torque)
             return cache[key]
 
         return (lambda x: evaluate(x)[0], lambda x: evaluate(x)[1],
-                base[model.kept] if x is None else x)
+                x_start if x is None else x)
 
     groups = NOISE_GROUPS if rows == 6 else POSITION_NOISE_GROUPS
-    # typical errors: a millimetre, a milliradian
-    fit = fit_two_stage(problem, sigma_rows, 1e-3, groups, objective == "weighted",
+    # typical errors: a millimetre, a milliradian; compliances a few micro-radians per N m
+    x_scale = np.where(model.is_compliance, TYPICAL_COMPLIANCE, 1e-3)
+    fit = fit_two_stage(problem, sigma_rows, x_scale, groups, objective == "weighted",
                         1e-12 * sigma_rows, tol, max_nfev)
     result = fit.result
-    errors = base.copy()
-    errors[model.kept] = result.x
+    errors, _ = split(result.x)
     cov, std, dof, noise = uncertainty_of(fit, groups)
     reason = StopReason(int(result.status))
     if not reason.converged:
@@ -281,4 +323,4 @@ def calibrate_serial(model: SerialModel, q: np.ndarray, measured: np.ndarray,
         int(result.njev or 0), fit.nfev, fit.sigma, noise, objective, condition,
         result.fun.reshape(-1, rows) * fit.sigma * scale[:, None],
         errors=errors, residual_rms=float(np.sqrt(np.mean(result.fun**2))),
-        jacobian=result.jac)
+        jacobian=result.jac, compliance=model.compliance_of(result.x))

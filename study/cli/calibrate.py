@@ -35,6 +35,10 @@ def add_parser(sub: Subparsers) -> None:
     p.add_argument("--reject-outliers", action="store_true",
                    help="serial robots: drop and report outlier poses (a robust residual "
                         f"test, Bonferroni at {OUTLIER_ALPHA:g}), refitting after each")
+    p.add_argument("--compliance", action="store_true",
+                   help="serial robots: identify the joints' compliance too (rad/(N m), the "
+                        "link side deflected by each pose's gravity torque from the robot "
+                        "file's masses), for the joints whose load varies enough")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
@@ -48,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     refuse_platform_model(args)                   # a serial data set: one line, exit 2
     ids = parse_ids(args.poses) if args.poses is not None else None
     report = calibration_report(args.dataset, ids, args.model, args.objective,
-                                args.reject_outliers)
+                                args.reject_outliers, args.compliance)
     if args.json:
         print_json(report)
     else:

@@ -35,6 +35,10 @@ def add_parser(sub: Subparsers) -> None:
     p.add_argument("--out", required=True, help="file to write (.urdf, .xml or .yaml)")
     p.add_argument("--poses", help="pose ids to calibrate on, e.g. 0,2,5-9 (default: all)")
     add_objective_argument(p, DEFAULT_OBJECTIVE)
+    p.add_argument("--compliance", action="store_true",
+                   help="serial robots: identify the joints' compliance too (as calibrate "
+                        "--compliance); YAML lists them, a URDF has no element for them and "
+                        "gets the frames fitted beside them")
     add_force(p)
     p.set_defaults(func=run)
 
@@ -60,6 +64,9 @@ def run(args: argparse.Namespace) -> int:
                          "the platform's calibrated MJCF; use --format urdf (or yaml)")
     check_output_file(args.out, args.force)       # refused before the calibration runs
     ids = parse_ids(args.poses) if args.poses is not None else None
+    if args.compliance and not serial:
+        raise UsageError(f"--compliance is for serial robots' data sets; {args.dataset} is "
+                         "the platform's")
     if args.format == "mjcf":
         return _export_platform_mjcf(args, ids)
     if args.format == "urdf":
@@ -71,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
         if Path(settings.robot).suffix.lower() != ".urdf":
             raise UsageError(f"{args.dataset}'s robot is {Path(settings.robot).name}, not a "
                              "URDF: --format urdf needs a URDF robot; use --format yaml")
-        _, seen, _, table, _, _, fit = serial_fit(args.dataset, ids, args.objective)
+        _, seen, _, table, _, _, fit = serial_fit(args.dataset, ids, args.objective,
+                                                  compliance=args.compliance)
         nominal = load_robot(settings.robot, settings.base, settings.tool)
         tree, tracker, tool = calibrated_urdf(nominal, seen, fit.errors)
         with output_file(args.out, args.force) as staging:
@@ -80,10 +88,14 @@ def run(args: argparse.Namespace) -> int:
               f"({fit.objective} objective, {len(fit.x)} base parameters); frames "
               f"{tracker!r} (the tracker, fixed to {nominal.chain.base!r}) and {tool!r} (the "
               f"measured point, fixed to {seen.chain.tool!r})")
+        if args.compliance:
+            print("  the joint compliances are not in the URDF (it has no element for them): "
+                  "export --format yaml --compliance lists them")
         return 0
     from study.reporting.calibration_report import calibration_report
 
-    report = calibration_report(args.dataset, ids, None, args.objective)
+    report = calibration_report(args.dataset, ids, None, args.objective,
+                                compliance=args.compliance)
     with output_file(args.out, args.force) as staging:
         Path(staging).write_text(to_yaml(_yaml_document(report, args.dataset)))
     print(f"wrote {args.out}: {len(report['parameters'])} identified parameters with std")

@@ -36,6 +36,9 @@ def add_parser(sub: Subparsers) -> None:
     p.add_argument("--scene", metavar="FILE.xml",
                    help="an MJCF of the cell (table, fixtures, walls; in the robot file's root "
                         "frame, m): no planned pose touches it")
+    p.add_argument("--compliance", action="store_true",
+                   help="plan for calibrate --compliance: the criterion sees the joint "
+                        "compliances the robot's gravity torques make identifiable")
     p.add_argument("--out", required=True, help="output plan folder")
     add_force(p)
     p.set_defaults(func=run)
@@ -61,6 +64,10 @@ def run(args: argparse.Namespace) -> int:
     source = Path(robot.chain.source).resolve()
     offset = tuple(args.tool_offset) if args.tool_offset else None
     arm, model = measured_setup(str(source), args.base, args.tool, offset, args.measure)
+    if args.compliance:
+        from study.identification.serial_model import with_compliance
+
+        model = with_compliance(model)
     scenario = get_scenario(args.scenario)
     scene = None
     if args.scene is not None:
@@ -91,6 +98,7 @@ def run(args: argparse.Namespace) -> int:
             "base_in_tracker": camera.tolist(), "units": "joints deg (revolute) or mm; "
             "expected tracker readings mm, tracker frame",
             "criterion": args.criterion, "search": args.search, "value": plan.value,
+            "parameters": model.names, "compliance": args.compliance,
             "poses": args.poses, "pool": args.pool, "seed": args.seed,
             "scenario": scenario.name, "scene": None if args.scene is None else
             str(Path(args.scene).resolve()), "joint_travel": plan.travel,
@@ -103,7 +111,8 @@ def run(args: argparse.Namespace) -> int:
             "command": command}
     inputs = {k: v for k, v in meta.items() if k in ("robot", "sha256", "base", "tool",
                                                      "measure", "criterion", "search", "poses",
-                                                     "pool", "seed", "scenario", "scene")}
+                                                     "pool", "seed", "scenario", "scene",
+                                                     "compliance")}
     from study.reporting.plan_figure import plan_picture
 
     with output_folder(args.out, "plan", inputs, args.force) as staging:

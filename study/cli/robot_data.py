@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -29,10 +30,11 @@ def simulate_serial(args: argparse.Namespace) -> int:
     source = str(Path(robot.chain.source).resolve())
     arm, model = measured_setup(source, args.base, args.tool, offset, args.measure)
     seen = arm.seen
+    compliance = true_compliance(args.compliance, seen)
     rng = np.random.default_rng(args.seed)
     truth = arm.sample_truth(rng)
-    pool = arm.collect(truth, args.poses, scenario, rng, args.noise_scale)
-    ver = (arm.collect(truth, args.verification, scenario, rng, args.noise_scale)
+    pool = arm.collect(truth, args.poses, scenario, rng, args.noise_scale, compliance)
+    ver = (arm.collect(truth, args.verification, scenario, rng, args.noise_scale, compliance)
            if args.verification else None)
     grid = seen.sample_joints(4 * model.rank, rng)
     true_base = calibrate_serial(model, grid, seen.forward(grid, truth)).x
@@ -40,8 +42,10 @@ def simulate_serial(args: argparse.Namespace) -> int:
                 "tool_offset_m": list(offset) if offset else None, "measure": args.measure,
                 "scenario": scenario.name, "seed": args.seed, "noise_scale": args.noise_scale,
                 "units": "readings in deg (revolute) or mm (prismatic); tracker in mm"}
+    if compliance is not None:
+        settings["compliance_urad_per_nm"] = (compliance * 1e6).tolist()
     truth_doc = SerialTruth(seen.error_names, truth, model.names, true_base,
-                            vars(arm.budget))
+                            vars(arm.budget), compliance)
     inputs = {k: v for k, v in settings.items() if k != "units"}
     empty = (np.zeros((0, seen.chain.n_joints)), np.zeros((0, 4, 4)), np.zeros(0))
     with output_folder(args.out, "simulate", inputs, args.force) as staging:
@@ -56,6 +60,37 @@ def simulate_serial(args: argparse.Namespace) -> int:
     for path in written:
         print(f"  wrote {args.out}/{path.name}")
     return 0
+
+
+def true_compliance(values: list[float] | None, seen: Any) -> np.ndarray | None:
+    """``--compliance`` (urad/(N m)) as rad/(N m) per actuated joint; prismatic joints 0.
+
+    Raises
+    ------
+    UsageError
+        Not one value or one per joint, negative or beyond 1e4 urad/(N m), or a robot file
+        without masses (the gravity torques need them).
+    """
+    if values is None:
+        return None
+    from sim.serial.compliance import gravity_torque
+    from sim.serial.spec import REVOLUTE
+
+    joints = seen.chain.actuated
+    given = np.asarray(values, dtype=float)
+    if given.size not in (1, len(joints)):
+        raise UsageError(f"--compliance takes one value or one per joint ({len(joints)}: "
+                         f"{', '.join(j.name for j in joints)}), got {given.size}")
+    if not np.all(np.isfinite(given)) or np.any(given < 0) or np.any(given > 1e4):
+        raise UsageError(f"--compliance values must be in [0, 1e4] urad/(N m), got "
+                         f"{given.tolist()}")
+    revolute = np.array([j.kind == REVOLUTE for j in joints])
+    out = np.where(revolute, np.broadcast_to(given, revolute.shape) * 1e-6, 0.0)
+    try:
+        gravity_torque(seen.chain)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    return out
 
 
 def refuse_platform_model(args: argparse.Namespace) -> None:

@@ -26,6 +26,10 @@ def add_parser(sub: Subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, help="root seed")
     p.add_argument("--noise-scale", type=float, default=1.0,
                    help="scales every random measurement error; 0 = noise-free")
+    p.add_argument("--compliance", type=float, nargs="+", metavar="URAD_PER_NM",
+                   help="serial robots: the true joints' compliance in urad/(N m), one value "
+                        "for every revolute joint or one per joint; the link sides deflect "
+                        "by each pose's gravity torque (default: rigid)")
     p.add_argument("--out", required=True, help="output folder")
     add_robot_arguments(p)
     add_force(p)
@@ -43,6 +47,9 @@ def run(args: argparse.Namespace) -> int:
         from study.cli.robot_data import simulate_serial
 
         return simulate_serial(args)
+    if args.compliance is not None:
+        raise UsageError("--compliance is for serial robots (--robot); the platform's "
+                         "encoders sit on the joint side, so a joint's twist is read")
     scenario = get_scenario("paper" if args.scenario is None else args.scenario)
     if args.verification < 0:                    # --poses: checked by _check_common
         raise UsageError(f"--verification must be >= 0, got {args.verification}")

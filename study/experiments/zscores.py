@@ -112,7 +112,8 @@ def zscore_check(n_poses: int, model: str, seeds: range, scenario: str = "clean"
 def serial_zscore_check(robot: str, base: str, tool: str, n_poses: int, seeds: range,
                         measure: str = "pose", scenario: str = "clean",
                         tool_offset: tuple[float, float, float] | None = None,
-                        progress: bool = False) -> ZScoreCheck:
+                        progress: bool = False, compliance: float | None = None,
+                        ) -> ZScoreCheck:
     """Calibrate ``n_poses`` measured poses of each seed's serial robot; pool the z-scores.
 
     Each seed is a true robot (:class:`sim.serial.measure.ErrorBudget`) measured at poses
@@ -136,26 +137,38 @@ def serial_zscore_check(robot: str, base: str, tool: str, n_poses: int, seeds: r
         The measured point in the tool frame (m).
     progress : bool
         Show a progress bar.
+    compliance : float, optional
+        Every revolute joint's true compliance (rad/(N m)); the model then identifies the
+        compliances it can (:func:`~study.identification.serial_model.with_compliance`)
+        and their z-scores are pooled too.
     """
     import dataclasses
 
     from sim.scenarios import get_scenario
     from study.calibration.serial_fit import calibrate_serial
-    from study.identification.serial_model import measured_setup
+    from study.identification.serial_model import measured_setup, with_compliance
 
-    arm, model = measured_setup(robot, base, tool, tool_offset, measure)
+    arm, geometric = measured_setup(robot, base, tool, tool_offset, measure)
     arm = dataclasses.replace(arm, collision=None)      # as measured: no collision check
     seen, sc = arm.seen, get_scenario(scenario)
+    model = geometric if compliance is None else with_compliance(geometric)
+    true_compliance = (None if compliance is None
+                       else np.where([j.kind == "revolute" for j in seen.chain.actuated],
+                                     compliance, 0.0))
 
     def fits() -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
         for seed in tqdm(seeds, desc=f"z-scores {seen.chain.name}, {n_poses} poses",
                          disable=not progress, leave=False):
             rng = np.random.default_rng(seed)
             truth = arm.sample_truth(rng)
-            data = arm.collect(truth, n_poses, sc, rng)
+            data = arm.collect(truth, n_poses, sc, rng, compliance=true_compliance)
             fit = calibrate_serial(model, data.readings, data.measured)
-            grid = seen.sample_joints(4 * model.rank, rng)
-            true = calibrate_serial(model, grid, seen.forward(grid, truth)).x
+            grid = seen.sample_joints(4 * geometric.rank, rng)
+            # the frame errors' base values: exact on the rigid truth (the compliances are
+            # separate columns, so they leave these values as they are)
+            true = calibrate_serial(geometric, grid, seen.forward(grid, truth)).x
+            if true_compliance is not None:
+                true = np.concatenate([true, true_compliance[model.compliant]])
             yield fit.x, fit.std, fit.interval(0.95), true
 
     return pooled_zscores(n_poses, f"{seen.chain.name} base set ({model.rank})", fits())

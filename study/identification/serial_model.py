@@ -15,6 +15,7 @@ Expected counts for ``R`` revolute and ``P`` prismatic joints: ``4 R + 2 P + 6``
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass
 
@@ -67,6 +68,9 @@ class SerialModel:
         Rank of all ``6 (J + 1)`` columns (SVD): equals ``len(kept)``.
     n_poses : int
         Random poses stacked.
+    compliant : ndarray of int
+        Actuated joints (columns of ``q``) whose compliance is identified too (after the
+        frame errors, in joint order; :func:`with_compliance`); empty for geometry only.
     """
 
     robot: SerialRobot
@@ -76,17 +80,38 @@ class SerialModel:
     singular_values: np.ndarray
     full_rank: int
     n_poses: int
+    compliant: np.ndarray = dataclasses.field(
+        default_factory=lambda: np.zeros(0, dtype=int))
 
     @property
     def rank(self) -> int:
-        """Number of identifiable (base) parameters."""
-        return int(self.kept.size)
+        """Number of identifiable parameters: base frame errors, then compliances."""
+        return int(self.kept.size + self.compliant.size)
 
     @property
     def names(self) -> list[str]:
-        """Names of the base parameters."""
+        """Names of the parameters (``JOINT.compliance`` for a compliance)."""
         all_names = self.robot.error_names
-        return [all_names[i] for i in self.kept]
+        joints = self.robot.chain.actuated
+        return ([all_names[i] for i in self.kept]
+                + [f"{joints[j].name}.compliance" for j in self.compliant])
+
+    @property
+    def is_length(self) -> np.ndarray:
+        """Which parameters are lengths (m); frame angles and compliances are not."""
+        return np.concatenate([self.robot.is_length[self.kept],
+                               np.zeros(self.compliant.size, dtype=bool)])
+
+    @property
+    def is_compliance(self) -> np.ndarray:
+        """Which parameters are compliances (rad/(N m))."""
+        return np.arange(self.rank) >= self.kept.size
+
+    def compliance_of(self, x: np.ndarray) -> np.ndarray:
+        """Every actuated joint's compliance ``(J,)`` (rad/(N m)) in parameters ``x``."""
+        out = np.zeros(self.robot.chain.n_joints)
+        out[self.compliant] = np.asarray(x)[self.kept.size:]
+        return out
 
     @property
     def rows(self) -> slice:
@@ -94,9 +119,34 @@ class SerialModel:
         return measured_rows(self.measure)
 
     def blocks(self, q: np.ndarray, errors: np.ndarray | None = None) -> np.ndarray:
-        """Identification blocks ``(n, rows, rank)`` at joint values ``(n, J)`` (m, rad)."""
+        """Identification blocks ``(n, rows, rank)`` at joint values ``(n, J)`` (m, rad).
+
+        A compliance's column is its joint's derivative times the pose's gravity torque.
+        """
         _, jac = self.robot.pose_and_jacobian(q, errors)
-        return jac[:, self.rows][:, :, self.kept]
+        geometric = jac[:, self.rows][:, :, self.kept]
+        if not self.compliant.size:
+            return geometric
+        return np.concatenate([geometric, self.compliance_columns(q, jac)], axis=2)
+
+    def compliance_columns(self, q: np.ndarray, jac: np.ndarray,
+                           torque: np.ndarray | None = None) -> np.ndarray:
+        """Columns ``(n, rows, len(compliant))``: ``d pose / d q_j`` times ``tau_j(q)``.
+
+        Parameters
+        ----------
+        q : ndarray, shape (n, J)
+            Joint readings (the torques' poses).
+        jac : ndarray, shape (n, 6, n_errors)
+            The error Jacobian at the link-side joint values.
+        torque : ndarray, shape (n, J), optional
+            The gravity torques at ``q`` (computed when not given).
+        """
+        from sim.serial.compliance import gravity_torque
+
+        tau = gravity_torque(self.robot.chain).of(q) if torque is None else torque
+        joint = self.robot.joint_jacobian(jac)[:, self.rows]
+        return joint[:, :, self.compliant] * tau[:, None, self.compliant]
 
     def convention_blocks(self, q: np.ndarray, conventions: Conventions,
                           expected: np.ndarray | None = None) -> np.ndarray:
@@ -111,7 +161,7 @@ class SerialModel:
         """
         from study.identification.jacobian import scale_blocks
 
-        blocks, _, _ = scale_blocks(self.blocks(q), self.robot.is_length[self.kept],
+        blocks, _, _ = scale_blocks(self.blocks(q), self.is_length,
                                     self.names, conventions.row_weighting,
                                     conventions.column_scaling, conventions.length_unit, "m",
                                     expected)
@@ -157,6 +207,50 @@ def base_parameters(robot: SerialRobot, measure: str = "pose", n_poses: int = 20
     sv = np.linalg.svd(basis, compute_uv=False)
     return SerialModel(robot, measure, np.array(kept, dtype=int), tuple(dependencies), sv,
                        full_rank, n_poses)
+
+
+#: A joint's compliance is identified only where its gravity torque matters: its RMS over
+#: random poses at least this share of the most loaded joint's (a wrist joint carrying a
+#: few hundred grams has a column the tracker cannot tell from noise at any real stiffness).
+COMPLIANCE_TORQUE_SHARE = 0.01
+
+
+def with_compliance(model: SerialModel, n_poses: int = 200, seed: int = 0) -> SerialModel:
+    """``model`` with the compliance of every revolute joint its data can identify.
+
+    A joint's compliance is kept when its gravity torque matters
+    (:data:`COMPLIANCE_TORQUE_SHARE`) and its column, over ``n_poses`` random poses (unit
+    norm), adds to the rank of the frame errors' base set and the compliances kept before
+    it (the base set's :func:`preference_base_set`, frame errors first). A first joint
+    about the vertical carries no torque and is never kept.
+
+    Raises
+    ------
+    ValueError
+        The robot file carries no masses, or no joint's compliance is identifiable.
+    """
+    from sim.serial.compliance import gravity_torque
+    from sim.serial.spec import REVOLUTE
+
+    robot = model.robot
+    q = robot.sample_joints(n_poses, np.random.default_rng(seed))
+    tau = gravity_torque(robot.chain).of(q)
+    rms = np.sqrt(np.mean(tau**2, axis=0))
+    revolute = np.array([j.kind == REVOLUTE for j in robot.chain.actuated])
+    candidates = np.flatnonzero(revolute & (rms >= COMPLIANCE_TORQUE_SHARE * rms.max()))
+    trial = dataclasses.replace(model, compliant=candidates)
+    stacked = trial.blocks(q).reshape(-1, trial.rank)
+    unit = stacked / np.linalg.norm(stacked, axis=0)
+    sv = np.linalg.svd(unit, compute_uv=False)
+    rank = int(np.sum(sv > SVD_RANK_RTOL * sv[0]))
+    kept = [i for i in preference_base_set(unit, rank, SVD_RANK_RTOL)
+            if i >= model.kept.size]
+    if not kept:
+        raise ValueError(f"no joint compliance of {robot.chain.name!r} is identifiable from "
+                         f"{model.measure} measurements (no joint carries a gravity torque "
+                         "that varies apart from the frame errors)")
+    compliant = candidates[np.array(kept, dtype=int) - model.kept.size]
+    return dataclasses.replace(model, compliant=np.sort(compliant))
 
 
 @functools.lru_cache(maxsize=8)

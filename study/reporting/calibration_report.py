@@ -23,7 +23,8 @@ from study.identification.dataset_blocks import select_rows
 
 def calibration_report(directory: Path | str, ids: list[int] | None = None,
                        model: str | None = None, objective: str = "weighted",
-                       reject_outliers: bool = False) -> dict[str, Any]:
+                       reject_outliers: bool = False, compliance: bool = False,
+                       ) -> dict[str, Any]:
     """Calibrate on any data set folder and collect everything the CLI shows (JSON-ready).
 
     Parameters
@@ -40,6 +41,9 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
     reject_outliers : bool
         Drop and report outlier poses first (:mod:`study.calibration.outliers`; serial
         robots' data sets).
+    compliance : bool
+        Identify the joints' compliance too (serial robots' data sets;
+        :func:`study.identification.serial_model.with_compliance`).
 
     Raises
     ------
@@ -54,7 +58,11 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
         if model is not None:
             raise ValueError(f"model {model!r} is a model of the platform; {directory} is a "
                              "serial robot's data set, calibrated on its base set")
-        return serial_calibration_report(directory, ids, objective, reject_outliers)
+        return serial_calibration_report(directory, ids, objective, reject_outliers,
+                                         compliance)
+    if compliance:
+        raise ValueError("joint compliance is built for serial robots' data sets; the "
+                         "platform's joints are read by encoders on the joint side")
     if reject_outliers:
         raise ValueError("outlier rejection is built for serial robots' data sets; the "
                          "platform's calibrate has the lack-of-fit test")
@@ -118,7 +126,7 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
 
 def serial_fit(directory: Path | str, ids: list[int] | None = None,
                objective: str = "weighted", reject_outliers: bool = False,
-               ) -> tuple[Any, ...]:
+               compliance: bool = False) -> tuple[Any, ...]:
     """A serial data set's calibration, as ``calibrate`` (and ``export``) run it.
 
     Returns ``(data, seen, model, table, q, measured, fit)``: the data set, the measured
@@ -126,14 +134,18 @@ def serial_fit(directory: Path | str, ids: list[int] | None = None,
     measured poses ``(n, 4, 4)`` (m), and the :class:`SerialCalibration`. With
     ``reject_outliers`` the poses :mod:`study.calibration.outliers` drops are left out of
     ``table``, ``q`` and ``measured``, and listed in ``table.attrs["outliers"]`` as
-    ``(id, statistic)``.
+    ``(id, statistic)``. With ``compliance`` the model identifies the joints' compliance
+    too.
     """
     from sim.serial.dataset import pose_arrays
     from study.calibration.outliers import reject_outliers as reject
     from study.calibration.serial_fit import calibrate_serial
     from study.identification.dataset_blocks import open_serial_dataset
+    from study.identification.serial_model import with_compliance
 
     data, seen, model = open_serial_dataset(directory)
+    if compliance:
+        model = with_compliance(model)
     table = data.poses if ids is None else select_rows(data.poses, ids,
                                                        f"{directory}/poses.csv")
     q, measured = pose_arrays(seen, table)
@@ -150,17 +162,24 @@ def serial_fit(directory: Path | str, ids: list[int] | None = None,
             outcome.fit)
 
 
+#: A left-out joint deflection below this (rad: 10 um at a metre, a fifth of the tracker's
+#: lateral noise) does not count as a model error of a serial robot's report.
+NEGLIGIBLE_SAG_RAD = 1e-5
+
+
 def serial_calibration_report(directory: Path | str, ids: list[int] | None = None,
                               objective: str = "weighted", reject_outliers: bool = False,
-                              ) -> dict[str, Any]:
+                              compliance: bool = False) -> dict[str, Any]:
     """:func:`calibration_report` of a serial robot's data set (the same keys).
 
     The columns are the base set's; ``nominal`` is 0 (they are errors of the nominal
     chain); ``true`` is the truth's base values (exact: the base set reproduces the true
     robot, so there is no model error); true accuracy over
     :data:`~study.calibration.serial_fit.SERIAL_ACCURACY_POSES` random joint values inside
-    the limits (seed 0). Rotations are None for position measurements.
+    the limits (seed 0). Rotations are None for position measurements. A compliance is in
+    urad/(N m); a truth with compliance scores the model at its link side.
     """
+    from sim.serial.compliance import gravity_torque, link_side
     from sim.serial.dataset import pose_arrays
     from sim.transforms import pose_error
     from sim.units import MM_PER_M
@@ -173,10 +192,13 @@ def serial_calibration_report(directory: Path | str, ids: list[int] | None = Non
 
     t0 = time.perf_counter()
     data, seen, model, table, q, measured, fit = serial_fit(directory, ids, objective,
-                                                            reject_outliers)
+                                                            reject_outliers, compliance)
     rows = 6 if model.measure == "pose" else 3
 
-    def rms(q_: np.ndarray, measured_: np.ndarray, errors: np.ndarray) -> dict[str, Any]:
+    def rms(q_: np.ndarray, measured_: np.ndarray, errors: np.ndarray,
+            joint_compliance: np.ndarray | None = None) -> dict[str, Any]:
+        if joint_compliance is not None and np.any(joint_compliance):
+            q_ = link_side(q_, joint_compliance, gravity_torque(seen.chain).of(q_))
         t, r = pose_rms(pose_error(seen.forward(q_, errors), measured_)[:, :rows])
         return {"translation_mm": t, "rotation_deg": r if rows == 6 else None}
 
@@ -185,23 +207,28 @@ def serial_calibration_report(directory: Path | str, ids: list[int] | None = Non
                 "rotation_deg": np.degrees(sigma[3:]).tolist()}
 
     errors0 = np.zeros(seen.n_errors)
-    report_rms = {"initial": rms(q, measured, errors0), "final": rms(q, measured, fit.errors)}
+    report_rms = {"initial": rms(q, measured, errors0),
+                  "final": rms(q, measured, fit.errors, fit.compliance)}
     if data.verification is not None and len(data.verification):
-        report_rms["verification"] = rms(*pose_arrays(seen, data.verification), fit.errors)
+        report_rms["verification"] = rms(*pose_arrays(seen, data.verification), fit.errors,
+                                         fit.compliance)
     truth = data.truth
-    if truth is not None and truth.base_parameters != model.names:
+    geometric = model.kept.size
+    if truth is not None and truth.base_parameters != model.names[:geometric]:
         raise ValueError(f"{directory}/truth.json: its base parameters are not the robot's "
                          "base set; the truth belongs to another model")
     interval = fit.interval(0.95)
     parameters = []
-    for i, (name, length) in enumerate(zip(model.names, seen.is_length[model.kept],
-                                           strict=True)):
-        f, unit = (MM_PER_M, "mm") if length else (float(np.degrees(1.0)), "deg")
+    true_values = None if truth is None else np.concatenate(
+        [truth.base_values, truth.joint_compliance(seen)[model.compliant]])
+    for i, (name, length) in enumerate(zip(model.names, model.is_length, strict=True)):
+        f, unit = ((MM_PER_M, "mm") if length else (1e6, "urad/Nm") if i >= geometric
+                   else (float(np.degrees(1.0)), "deg"))
         row = {"name": name, "unit": unit, "nominal": 0.0, "identified": float(fit.x[i] * f),
                "std": float(fit.std[i] * f), "ci95_low": float(interval[i, 0] * f),
                "ci95_high": float(interval[i, 1] * f), "dof": float(fit.dof[i])}
-        if truth is not None:
-            true = truth.base_values[i]
+        if true_values is not None:
+            true = true_values[i]
             row.update({"true": float(true * f), "error": float((fit.x[i] - true) * f),
                         "z": float((fit.x[i] - true) / fit.std[i])})
         parameters.append(row)
@@ -217,14 +244,25 @@ def serial_calibration_report(directory: Path | str, ids: list[int] | None = Non
         "lack_of_fit": _serial_lack_of_fit(fit, model, table, q, measured)}
     if reject_outliers:
         out["outliers"] = [{"id": i, "statistic": d} for i, d in table.attrs["outliers"]]
-    if truth is not None:
-        t, r = SerialAccuracy(seen, truth.errors, np.random.default_rng(0)).of(fit.errors)
+    if truth is not None and true_values is not None:
+        true_compliance = truth.joint_compliance(seen)
+        t, r = SerialAccuracy(seen, truth.errors, np.random.default_rng(0),
+                              compliance=true_compliance).of(fit.errors, fit.compliance)
         out["true_accuracy"] = {"translation_mm": t, "rotation_deg": r if rows == 6 else None}
         out["accuracy_over"] = (f"{SERIAL_ACCURACY_POSES} random joint values inside the "
                                 "limits")
         out["model_error"] = None
-        out["recovery_reference"] = "exact"
-        z = (fit.x - truth.base_values) / fit.std
+        omitted = true_compliance.copy()
+        omitted[model.compliant] = 0.0
+        sag = 0.0                  # the largest link deflection the model leaves out (rad)
+        if np.any(omitted):
+            grid_q = seen.sample_joints(SERIAL_ACCURACY_POSES, np.random.default_rng(0))
+            sag = float(np.max(np.abs(gravity_torque(seen.chain).of(grid_q) * omitted)))
+        out["recovery_reference"] = (
+            "exact" if sag < NEGLIGIBLE_SAG_RAD else
+            f"the truth's frame errors; the model leaves out joint compliance that deflects "
+            f"a link by up to {sag:.3g} rad (a model error)")
+        z = (fit.x - true_values) / fit.std
         out["recovery_mean_z2"] = float(np.mean(z**2))
         out["scenario"] = data.settings.extra.get("scenario")
     out["seconds"] = time.perf_counter() - t0

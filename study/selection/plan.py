@@ -19,6 +19,11 @@ from typing import Any
 
 import numpy as np
 
+#: A compliance's column is multiplied by this in the criterion's blocks: a typical joint
+#: compliance (1e-5 rad/(N m)) over a typical frame error (1e-3 m or rad), so that a
+#: compliance weighs in the criterion as much as a frame error of its usual size (the frame
+#: errors' columns are per m and per rad). The predicted accuracy does not depend on it.
+COMPLIANCE_COLUMN_SCALE = 1e-5 / 1e-3
 #: Random poses over which the predicted accuracy is averaged.
 PREDICTION_POSES = 256
 #: The noise the prediction assumes: tracker translation (m) and rotation (rad) per axis.
@@ -114,12 +119,23 @@ def predicted_accuracy(model: Any, chosen: np.ndarray, rng: np.random.Generator,
     weighted = chosen / sigma[None, :, None]
     information = np.einsum("nrp,nrq->pq", weighted, weighted)
     covariance = np.linalg.pinv(information)
-    grid = model.blocks(model.robot.sample_joints(PREDICTION_POSES, rng))
+    grid = planning_blocks(model, model.robot.sample_joints(PREDICTION_POSES, rng))
     variance = np.einsum("nrp,pq,nrq->nr", grid, covariance, grid)          # (w, rows)
     translation = float(np.sqrt(np.mean(variance[:, :3].sum(axis=1)))) * 1000.0
     rotation = (float(np.degrees(np.sqrt(np.mean(variance[:, 3:].sum(axis=1)))))
                 if rows == 6 else float("nan"))
     return translation, rotation
+
+
+def planning_blocks(model: Any, q: np.ndarray) -> np.ndarray:
+    """The criterion's blocks ``(n, rows, rank)``: the model's, compliance columns scaled.
+
+    See :data:`COMPLIANCE_COLUMN_SCALE`; a model without compliances gives its own blocks.
+    """
+    blocks = model.blocks(q)
+    if getattr(model, "compliant", np.zeros(0)).size:
+        blocks[:, :, model.is_compliance] *= COMPLIANCE_COLUMN_SCALE
+    return blocks
 
 
 def plan_measurements(arm: Any, model: Any, k: int, pool: int, criterion: str, search: str,
@@ -153,7 +169,7 @@ def plan_measurements(arm: Any, model: Any, k: int, pool: int, criterion: str, s
         arm = dataclasses.replace(arm, collision=scene)
     candidates = arm.collect(np.zeros(arm.seen.n_errors), pool, scenario, rng,
                              noise_scale=0.0)
-    blocks = model.blocks(candidates.q)
+    blocks = planning_blocks(model, candidates.q)
     found = select(blocks, k, criterion, search=search, rng=rng)
     chosen = np.asarray(found.selected, dtype=int)
     order = short_tour(candidates.q[chosen])
