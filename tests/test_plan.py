@@ -93,3 +93,48 @@ def test_no_planned_pose_touches_the_scene_or_itself(tmp_path, capsys):
     assert main(["plan", "--robot", "ur10", "--poses", "8", "--pool", "20", "--scene",
                  str(empty), "--out", str(tmp_path / "p2")]) == 2
     assert "no geometry" in capsys.readouterr().err
+
+
+def test_plan_chooses_from_the_users_own_candidates(tmp_path, capsys):
+    """Random joint values as a user's file: unseen ones counted, pool ids are file rows."""
+    from sim.scenarios import get_scenario
+    from sim.serial.dataset import reading_columns
+    from study.identification.serial_model import measured_setup
+
+    pytest.importorskip("cmeel", reason="example-robot-data (the robots extra) is missing")
+    from sim.serial.examples import example_robot
+
+    path, base, tool = example_robot("ur10")
+    arm, _ = measured_setup(str(path), base, tool, None, "pose")
+    rng = np.random.default_rng(5)
+    q = arm.seen.sample_joints(400, rng)
+    columns = reading_columns(arm.seen)
+    file = tmp_path / "mine.csv"
+    pd.DataFrame(np.degrees(q), columns=columns).assign(note="x").to_csv(file, index=False)
+    seen = arm.measure(np.zeros(arm.seen.n_errors), q, get_scenario("clean"), rng, 0.0)
+    usable = seen.index[~arm.colliding(seen.q)]
+    out = tmp_path / "plan"
+    assert main(["plan", "--robot", "ur10", "--poses", "10", "--candidates", str(file),
+                 "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    meta = json.loads((out / "plan.json").read_text())
+    left = meta["candidates"]
+    assert left["rows"] == 400 and left["not_seen"] == 400 - len(seen.q)
+    assert left["colliding"] == len(seen.q) - len(usable) and "out of the tracker" in printed
+    table = pd.read_csv(out / "plan.csv")
+    assert set(table["pool_id"]) <= set(usable.tolist())
+    np.testing.assert_allclose(np.radians(table[columns].to_numpy()),
+                               q[table["pool_id"].to_numpy()], atol=1e-9)
+    # too few usable, or a value outside the limits: one line, nothing written
+    assert main(["plan", "--robot", "ur10", "--poses", str(len(usable) + 1), "--candidates",
+                 str(file), "--out", str(tmp_path / "no")]) == 2
+    assert "candidates are usable" in capsys.readouterr().err
+    bad = pd.DataFrame(np.degrees(q[:3]), columns=columns)
+    bad.iloc[1, 2] = 720.0
+    bad.to_csv(tmp_path / "bad.csv", index=False)
+    assert main(["plan", "--robot", "ur10", "--poses", "2", "--candidates",
+                 str(tmp_path / "bad.csv"), "--out", str(tmp_path / "no")]) == 2
+    err = capsys.readouterr().err
+    assert "row 3 (the header is row 1): joint 'elbow_joint' at" in err
+    assert "outside its limits" in err
+    assert not (tmp_path / "no").exists()

@@ -159,17 +159,22 @@ class SerialMeasurements:
     fit_error_mm : ndarray, shape (n,)
         The tracker's fit error of each pose (RMS marker residual of its rigid fit, mm), as
         the platform's; NaN for position measurements (one reflector, nothing to fit).
+    index : ndarray of int, shape (n,), optional
+        Each pose's row in the joint values :func:`measure_serial` was given (None for
+        poses gathered over several batches).
     """
 
     q: np.ndarray
     readings: np.ndarray
     measured: np.ndarray
     fit_error_mm: np.ndarray
+    index: np.ndarray | None = None
 
     def subset(self, keep: np.ndarray) -> SerialMeasurements:
         """The measurements at ``keep`` (a mask or indices)."""
         return SerialMeasurements(self.q[keep], self.readings[keep], self.measured[keep],
-                                  self.fit_error_mm[keep])
+                                  self.fit_error_mm[keep],
+                                  None if self.index is None else self.index[keep])
 
 
 def measure_serial(seen: SerialRobot, truth: np.ndarray, q: np.ndarray, scenario: Scenario,
@@ -231,7 +236,8 @@ def measure_serial(seen: SerialRobot, truth: np.ndarray, q: np.ndarray, scenario
     readings = q.copy()
     readings[:, revolute] = scenario.encoder.read(q[:, revolute], np.zeros(revolute.sum()),
                                                   rng, noise_scale)
-    return SerialMeasurements(q[keep], readings[keep], measured[keep], fit_error[keep])
+    return SerialMeasurements(q[keep], readings[keep], measured[keep], fit_error[keep],
+                              np.flatnonzero(keep))
 
 
 def collect_serial(seen: SerialRobot, truth: np.ndarray, count: int, scenario: Scenario,

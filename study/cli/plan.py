@@ -36,6 +36,11 @@ def add_parser(sub: Subparsers) -> None:
     p.add_argument("--scene", metavar="FILE.xml",
                    help="an MJCF of the cell (table, fixtures, walls; in the robot file's root "
                         "frame, m): no planned pose touches it")
+    p.add_argument("--candidates", metavar="FILE.csv",
+                   help="your own candidate poses instead of --pool random ones: one row per "
+                        "pose, a column per joint (<joint>_deg|_rad, _mm|_m; a plan.csv "
+                        "qualifies); those out of the tracker's view or colliding are counted "
+                        "and left out")
     p.add_argument("--compliance", action="store_true",
                    help="plan for calibrate --compliance: the criterion sees the joint "
                         "compliances the robot's gravity torques make identifiable")
@@ -54,16 +59,22 @@ def run(args: argparse.Namespace) -> int:
     from study.identification.serial_model import measured_setup
     from study.selection.plan import PREDICTION_POSES, PREDICTION_SIGMA, plan_measurements
 
-    if args.poses < 1 or args.pool < args.poses:
+    if args.poses < 1 or (args.candidates is None and args.pool < args.poses):
         raise UsageError(f"--poses must be between 1 and --pool ({args.pool}), got "
                          f"{args.poses}")
-    if args.search == "exhaustive" and args.pool > 30:
-        raise UsageError("--search exhaustive is not feasible beyond a pool of 30; use "
-                         "exchange or exact")
     robot = robot_from_args(args)
     source = Path(robot.chain.source).resolve()
     offset = tuple(args.tool_offset) if args.tool_offset else None
     arm, model = measured_setup(str(source), args.base, args.tool, offset, args.measure)
+    candidates = None
+    if args.candidates is not None:
+        from sim.serial.import_logs import read_candidates
+
+        candidates = read_candidates(args.candidates, arm.seen)
+        args.pool = candidates.shape[0]
+    if args.search == "exhaustive" and args.pool > 30:
+        raise UsageError("--search exhaustive is not feasible beyond a pool of 30; use "
+                         "exchange or exact")
     if args.compliance:
         from study.identification.serial_model import with_compliance
 
@@ -75,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
 
         scene = scene_collision(source, robot.chain, args.scene)
     plan = plan_measurements(arm, model, args.poses, args.pool, args.criterion, args.search,
-                             np.random.default_rng(args.seed), scenario, scene)
+                             np.random.default_rng(args.seed), scenario, scene, candidates)
     import pandas as pd
 
     revolute = np.array([j.kind == REVOLUTE for j in arm.seen.chain.actuated])
@@ -99,6 +110,9 @@ def run(args: argparse.Namespace) -> int:
             "expected tracker readings mm, tracker frame",
             "criterion": args.criterion, "search": args.search, "value": plan.value,
             "parameters": model.names, "compliance": args.compliance,
+            "candidates": None if args.candidates is None else {
+                "file": str(Path(args.candidates).resolve()), "rows": args.pool,
+                **plan.candidates_left_out},
             "poses": args.poses, "pool": args.pool, "seed": args.seed,
             "scenario": scenario.name, "scene": None if args.scene is None else
             str(Path(args.scene).resolve()), "joint_travel": plan.travel,
@@ -112,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
     inputs = {k: v for k, v in meta.items() if k in ("robot", "sha256", "base", "tool",
                                                      "measure", "criterion", "search", "poses",
                                                      "pool", "seed", "scenario", "scene",
-                                                     "compliance")}
+                                                     "compliance", "candidates")}
     from study.reporting.plan_figure import plan_picture
 
     with output_folder(args.out, "plan", inputs, args.force) as staging:
@@ -125,5 +139,9 @@ def run(args: argparse.Namespace) -> int:
           f"order {plan.travel_unordered:.3g}, {100 * saving:.0f} % shorter); predicted RMS "
           f"error {plan.predicted_mm:.3g} mm" + ("" if np.isnan(plan.predicted_deg) else
                                               f", {plan.predicted_deg:.3g} deg"))
+    if plan.candidates_left_out:
+        print(f"  of the {args.pool} candidates in {args.candidates}: "
+              f"{plan.candidates_left_out['not_seen']} out of the tracker's view, "
+              f"{plan.candidates_left_out['colliding']} colliding, left out")
     print(f"  wrote {args.out}/plan.csv, {args.out}/plan.json and {args.out}/plan.png")
     return 0

@@ -51,6 +51,10 @@ class Plan:
         predicts for :data:`PREDICTION_SIGMA` (the design's covariance; no model error).
     pool_points : ndarray, shape (pool, 3)
         Every candidate's expected measured point (tracker frame, m), for a picture.
+    candidates_left_out : dict
+        For the user's own candidates: how many the tracker would not see
+        (``not_seen``) and how many touch the robot or the scene (``colliding``); empty for
+        random candidates.
     """
 
     joints: np.ndarray
@@ -62,6 +66,7 @@ class Plan:
     predicted_mm: float
     predicted_deg: float
     pool_points: np.ndarray
+    candidates_left_out: dict[str, int] = dataclasses.field(default_factory=dict)
 
 
 def tour_length(q: np.ndarray, order: np.ndarray) -> float:
@@ -140,7 +145,7 @@ def planning_blocks(model: Any, q: np.ndarray) -> np.ndarray:
 
 def plan_measurements(arm: Any, model: Any, k: int, pool: int, criterion: str, search: str,
                       rng: np.random.Generator, scenario: Any, scene: Any | None = None,
-                      ) -> Plan:
+                      candidates: np.ndarray | None = None) -> Plan:
     """Choose ``k`` of ``pool`` measurable candidates and order them (module docstring).
 
     Parameters
@@ -160,6 +165,15 @@ def plan_measurements(arm: Any, model: Any, k: int, pool: int, criterion: str, s
     scene : sim.serial.collision.SelfCollision, optional
         A checker of the robot in its cell (:func:`sim.serial.collision.scene_collision`):
         candidates touching the scene are dropped too.
+    candidates : ndarray, shape (m, J), optional
+        The user's own candidate joint values (rad, m) instead of ``pool`` random ones: those
+        the tracker would not see or that collide are left out (and counted), and
+        :attr:`Plan.pool_ids` are rows of ``candidates``.
+
+    Raises
+    ------
+    ValueError
+        ``k`` out of range, or fewer than ``k`` usable candidates of the user's.
     """
     from study.selection import select
 
@@ -167,14 +181,33 @@ def plan_measurements(arm: Any, model: Any, k: int, pool: int, criterion: str, s
         raise ValueError(f"--poses {k} must be between 1 and --pool {pool}")
     if scene is not None:              # it checks the robot's own contacts too
         arm = dataclasses.replace(arm, collision=scene)
-    candidates = arm.collect(np.zeros(arm.seen.n_errors), pool, scenario, rng,
-                             noise_scale=0.0)
-    blocks = planning_blocks(model, candidates.q)
+    left_out: dict[str, int] = {}
+    if candidates is None:
+        found_pool = arm.collect(np.zeros(arm.seen.n_errors), pool, scenario, rng,
+                                 noise_scale=0.0)
+        rows = np.arange(found_pool.q.shape[0])
+    else:
+        seen = arm.measure(np.zeros(arm.seen.n_errors), candidates, scenario, rng,
+                           noise_scale=0.0)
+        free = ~arm.colliding(seen.q)
+        found_pool = seen.subset(free)
+        assert found_pool.index is not None
+        rows = found_pool.index
+        left_out = {"not_seen": int(candidates.shape[0] - seen.q.shape[0]),
+                    "colliding": int(np.sum(~free))}
+        if found_pool.q.shape[0] < k:
+            raise ValueError(f"only {found_pool.q.shape[0]} of the {candidates.shape[0]} "
+                             f"candidates are usable ({left_out['not_seen']} out of the "
+                             f"tracker's view, {left_out['colliding']} colliding); --poses "
+                             f"{k} needs at least {k}")
+    candidates_found = found_pool
+    blocks = planning_blocks(model, candidates_found.q)
     found = select(blocks, k, criterion, search=search, rng=rng)
     chosen = np.asarray(found.selected, dtype=int)
-    order = short_tour(candidates.q[chosen])
+    q = candidates_found.q
+    order = short_tour(q[chosen])
     ordered = chosen[order]
     predicted = predicted_accuracy(model, blocks[chosen], rng)
-    return Plan(candidates.q[ordered], candidates.measured[ordered], ordered,
-                float(found.value), tour_length(candidates.q, ordered),
-                tour_length(candidates.q, chosen), *predicted, candidates.measured[:, :3, 3])
+    return Plan(q[ordered], candidates_found.measured[ordered], rows[ordered],
+                float(found.value), tour_length(q, ordered), tour_length(q, chosen),
+                *predicted, candidates_found.measured[:, :3, 3], left_out)
