@@ -9,6 +9,9 @@ from __future__ import annotations
 
 #: Observability indices.
 CRITERIA: tuple[str, ...] = ("O1", "O2", "O3", "O4", "O5")
+#: Task-space criteria: IA, the predicted mean pose error over a region
+#: (:mod:`study.selection.accuracy`).
+ACCURACY_CRITERIA: tuple[str, ...] = ("IA",)
 #: Spectra the indices read: singular values of J, or eigenvalues of JᵀJ.
 SPECTRA: tuple[str, ...] = ("singular", "gram")
 #: Units of lengths in identification blocks.

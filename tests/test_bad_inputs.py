@@ -47,6 +47,12 @@ def _cases() -> list[tuple[str, list[str]]]:
     add("select", sel, "--row-weighting", ["sigma"])
     add("select", sel, "--column-scaling", ["max"])
     add("select", sel, "--model", ["p18"])
+    add("select", [*sel, "--criterion", "IA"], "--rotation-weight", ["-1", "nan", "abc"])
+    cases += [("select IA blocks", ["select", "--blocks", blocks, "-k", "6", "--criterion",
+                                    "IA"]),
+              ("select IA conventions", [*sel, "--criterion", "IA", "--conventions", "raw"]),
+              ("select IA platform region", [*sel, "--criterion", "IA", "--region", txt]),
+              ("select region without IA", [*sel, "--region", txt])]
     add("select", sel, "--export-blocks", [folder, ""])
     add("select", [*sel, "--search", "exhaustive"], "--max-subsets", ["abc", "10"])
     cases += [("select no input", ["select", "-k", "5"]),

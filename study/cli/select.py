@@ -22,13 +22,11 @@ if TYPE_CHECKING:
     from study.selection.core import SelectionResult
 
 
-#: Most independent starts of greedy or exchange one command may ask for.
-MAX_STARTS = 10_000
 
 
 def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
-    from study.choices import CRITERIA, SEARCHES
+    from study.choices import ACCURACY_CRITERIA, CRITERIA, SEARCHES
     from study.cli.common import add_convention_arguments
 
     p = sub.add_parser(
@@ -39,9 +37,18 @@ def add_parser(sub: Subparsers) -> None:
     p.add_argument("--blocks", metavar="FILE.npy",
                    help="float array (n_poses, rows_per_pose, n_params)")
     p.add_argument("-k", type=int, required=True, help="number of poses to select")
-    p.add_argument("--criterion", default="O1", type=str.upper, choices=[*CRITERIA, "ALL"],
+    p.add_argument("--criterion", default="O1", type=str.upper,
+                   choices=[*CRITERIA, *ACCURACY_CRITERIA, "ALL"],
                    help="index to maximise, or 'all' (exhaustive, elimination, exact: every "
-                        "criterion in one JSON object; default: %(default)s)")
+                        "index in one JSON object), or IA: the predicted mean pose error over "
+                        "the workspace (or --region) to minimise (default: %(default)s)")
+    p.add_argument("--region", metavar="FILE.csv",
+                   help="IA, serial robots: the joint values to predict the error at (a "
+                        "column per joint, <joint>_deg|_rad|_mm|_m; default: calibrate's "
+                        "256 random joint values)")
+    p.add_argument("--rotation-weight", type=float, default=None, metavar="MM_PER_DEG",
+                   help="IA: mm of translation error that weigh as 1 deg of rotation "
+                        "(default: 1; 0 = translation only)")
     p.add_argument("--search", default="elimination", choices=SEARCHES,
                    help="search (default: %(default)s)")
     p.add_argument("--iterations", type=int, default=100,
@@ -99,9 +106,16 @@ def run(args: argparse.Namespace) -> int:
     """Select poses from blocks (a .npy file or a data set folder)."""
     from sim.outputs import check_output_file, output_file
     from study.cli.common import from_arguments
+    from study.cli.search_options import search_options
     from study.selection import select
 
     criterion = args.criterion                   # checked by the parser (choices)
+    if criterion == "IA":
+        from study.cli.select_accuracy import run_accuracy
+
+        return run_accuracy(args)
+    if args.region is not None or args.rotation_weight is not None:
+        raise UsageError("--region and --rotation-weight belong to --criterion IA")
     conv = one_convention(from_arguments(args))
     if args.blocks and args.dataset:
         raise UsageError("give either --blocks FILE.npy or a data set folder, not both")
@@ -129,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
     if args.export_blocks is not None:
         check_output_file(args.export_blocks, args.force, read)
     rng = np.random.default_rng(args.seed)
-    options = _search_options(args)
+    options = search_options(args)
     results: dict[str, SelectionResult | str]
     if criterion == "ALL":
         results = _all_criteria(args, blocks, conv.spectrum, rng, options)
@@ -171,31 +185,6 @@ def _inputs_of(args: argparse.Namespace) -> tuple[Path, ...]:
     folder = Path(args.dataset)
     return tuple(folder / name for name in ("poses.csv", "verification.csv", "robot.json",
                                             "truth.json"))
-
-
-def _search_options(args: argparse.Namespace) -> dict[str, Any]:
-    """The options of ``args.search``; options given to another search are refused."""
-    if not 1 <= args.starts <= MAX_STARTS:
-        raise UsageError(f"--starts must be between 1 and {MAX_STARTS:,} (each start is a "
-                         f"whole search), got {args.starts}")
-    if not (np.isfinite(args.max_subsets) and args.max_subsets >= 1):
-        raise UsageError(f"--max-subsets must be a finite number >= 1, got {args.max_subsets}")
-    if args.starts > 1 and args.search not in ("greedy", "exchange"):
-        raise UsageError(f"--starts applies to greedy and exchange, not {args.search}")
-    if not args.time_limit > 0:
-        raise UsageError(f"--time-limit must be > 0 seconds, got {args.time_limit}")
-    if args.node_limit is not None and args.node_limit < 1:
-        raise UsageError(f"--node-limit must be >= 1, got {args.node_limit}")
-    options: dict[str, Any] = {}
-    if args.search == "exhaustive":
-        options["max_subsets"] = args.max_subsets
-    elif args.search == "exact":
-        options.update(time_limit=args.time_limit, node_limit=args.node_limit)
-    elif args.search in ("greedy", "exchange") and args.starts > 1:
-        options["starts"] = args.starts
-    if args.search == "exchange":
-        options["start"] = args.start
-    return options
 
 
 def _all_criteria(args: argparse.Namespace, blocks: np.ndarray, spectrum: str,

@@ -1,0 +1,175 @@
+"""Choosing poses for the accuracy a user needs: the predicted pose error over a region (IA).
+
+O1..O5 are proxies. What a calibration promises is the pose error it leaves over the
+workspace (or over a task region), and under the noise model that error is predicted by
+the design: with the pool's information ``M = sum_i B_i^T B_i`` of the chosen poses (rows
+divided by the tracker's noise std, so ``M^-1`` is the parameters' covariance) and the
+region's pose-error blocks ``A_w`` (rows in mm and deg), the mean squared pose error over
+the region is ``trace(W M^-1)`` with ``W = mean_w A_w^T R A_w`` (the I-optimal criterion).
+``R`` weighs a rotation of 1 deg as :data:`ROTATION_WEIGHT` mm (``--rotation-weight``; 0
+for translation only).
+
+With ``W = L L^T`` (Cholesky), ``trace(W M^-1) = trace((L^-1 M L^-T)^-1)``: the criterion
+is O5 on the eigenvalues of ``J^T J`` (``1 / trace(M^-1)``, the A-optimal index) of the
+transformed blocks ``B_i L^-T``. So every search, the exact branch-and-bound included,
+works on it unchanged, and O5's value converts back to the predicted RMS error
+``sqrt(1 / value)`` (mm). Both ``trace`` forms are invariant to how the parameters are
+scaled, so the index conventions do not change IA, as long as the pool's and the region's
+blocks share their columns. Directions of the parameters the region never sees (a
+singular ``W``) get a ridge of ``1e-12 trace(W) / p``: they are nearly free.
+
+The predicted maximum over the region (G-optimal) is reported for a chosen set
+(:meth:`AccuracyDesign.predicted`), not searched for: it is not a spectral index.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: mm of translation error that weigh as 1 deg of rotation error in IA's mean.
+ROTATION_WEIGHT = 1.0
+#: Ridge added to the region's weight matrix, relative to its mean eigenvalue.
+REGION_RIDGE = 1e-12
+
+
+@dataclass(frozen=True)
+class AccuracyDesign:
+    """The pool's blocks transformed so that O5 (gram) is 1 / predicted mean squared error.
+
+    Attributes
+    ----------
+    blocks : ndarray, shape (n, rows, p)
+        ``B_i L^-T``: select on these with criterion O5, spectrum ``"gram"``.
+    information : ndarray, shape (n, p, p)
+        Each pose's ``B_i^T B_i`` (untransformed).
+    region : ndarray, shape (w, rows, p)
+        The region's blocks, rows weighted by ``R`` (mm; mm per deg for rotation rows).
+    rotation_weight : float
+        ``R``'s mm per deg.
+    """
+
+    blocks: np.ndarray
+    information: np.ndarray
+    region: np.ndarray
+    rotation_weight: float
+
+    @staticmethod
+    def rms_of(value: float) -> float:
+        """Predicted RMS pose error (mm) from the O5 (gram) value of the transformed blocks."""
+        return float(np.sqrt(1.0 / value)) if value > 0 else float("inf")
+
+    def predicted(self, subset: np.ndarray) -> tuple[float, float]:
+        """Predicted RMS and maximum (over the region) pose error (mm) of a subset."""
+        info = self.information[np.asarray(subset, dtype=np.intp)].sum(axis=0)
+        try:
+            covariance = np.linalg.inv(info)
+        except np.linalg.LinAlgError:
+            return float("inf"), float("inf")
+        per_pose = np.einsum("wrp,pq,wrq->w", self.region, covariance, self.region)
+        return float(np.sqrt(np.mean(per_pose))), float(np.sqrt(np.max(per_pose)))
+
+
+def accuracy_design(pool: np.ndarray, region: np.ndarray, length_unit: str = "mm",
+                    rotation_weight: float = ROTATION_WEIGHT) -> AccuracyDesign:
+    """IA's design from the pool's noise-weighted blocks and the region's pose-error blocks.
+
+    Parameters
+    ----------
+    pool : ndarray, shape (n, rows, p)
+        The candidate poses' blocks, rows divided by the noise std (information units).
+    region : ndarray, shape (w, rows, p)
+        Blocks at the region's joint values, rows unweighted: translation in
+        ``length_unit``, rotation in rad; the same columns as ``pool``.
+    length_unit : {"mm", "m"}
+        Unit of the region's translation rows (converted to mm).
+    rotation_weight : float
+        mm that weigh as 1 deg (>= 0).
+
+    Raises
+    ------
+    ValueError
+        Shapes that do not match, NaN, a negative weight, or a region with no weight.
+    """
+    pool = np.asarray(pool, dtype=float)
+    region = np.asarray(region, dtype=float)
+    if pool.ndim != 3 or region.ndim != 3 or pool.shape[1:] != region.shape[1:]:
+        raise ValueError(f"the pool's blocks {pool.shape} and the region's {region.shape} "
+                         "must share rows and parameters")
+    if pool.shape[1] not in (3, 6):
+        raise ValueError(f"blocks have {pool.shape[1]} rows per pose; IA needs pose (6) or "
+                         "position (3) rows")
+    if not (np.all(np.isfinite(pool)) and np.all(np.isfinite(region))):
+        raise ValueError("the pool's or the region's blocks contain NaN or inf")
+    if not (np.isfinite(rotation_weight) and rotation_weight >= 0):
+        raise ValueError(f"--rotation-weight must be >= 0 (mm per deg), got {rotation_weight}")
+    to_mm = {"mm": 1.0, "m": 1000.0}[length_unit]
+    rows = np.array([to_mm] * 3 + [np.degrees(1.0) * rotation_weight] * 3)[:pool.shape[1]]
+    weighted = region * rows[None, :, None]
+    w = np.einsum("wrp,wrq->pq", weighted, weighted) / region.shape[0]
+    scale = float(np.trace(w)) / w.shape[0]
+    if not scale > 0:
+        raise ValueError("the region's blocks are all zero: no pose error to predict")
+    factor = np.linalg.cholesky(w + REGION_RIDGE * scale * np.eye(w.shape[0]))
+    transformed = np.linalg.solve(factor, pool.transpose(0, 2, 1)).transpose(0, 2, 1)
+    information = np.einsum("nrp,nrq->npq", pool, pool)
+    return AccuracyDesign(np.ascontiguousarray(transformed), information, weighted,
+                          float(rotation_weight))
+
+
+#: The noise-weighted and the plain conventions IA's blocks are computed in (mm; the
+#: column scaling does not change IA).
+POOL_CONVENTIONS = ("mm", "gram", "noise", "none")
+REGION_CONVENTIONS = ("mm", "gram", "none", "none")
+
+
+def dataset_design(directory: str, model: str | None = None, region_file: str | None = None,
+                   rotation_weight: float = ROTATION_WEIGHT) -> tuple[AccuracyDesign, str]:
+    """IA's design for a data set's pool, and a sentence naming the region.
+
+    The region is, by default, where ``calibrate`` scores true accuracy: the platform's
+    workspace grid (:func:`study.calibration.accuracy.workspace_grid`, at nominal) or a
+    serial robot's :data:`~study.calibration.serial_fit.SERIAL_ACCURACY_POSES` random joint
+    values (seed 0); ``region_file`` (serial robots) gives the user's own joint values
+    (:func:`sim.serial.import_logs.read_candidates`' columns).
+
+    Raises
+    ------
+    ValueError
+        A region file for the platform; a malformed data set or region file.
+    """
+    from sim.dataset import encoder_angles, load_dataset
+    from sim.serial.dataset import is_serial_dataset, pose_arrays
+    from study.identification.conventions import Conventions
+    from study.identification.dataset_blocks import open_serial_dataset
+
+    pool_conv, region_conv = Conventions(*POOL_CONVENTIONS), Conventions(*REGION_CONVENTIONS)
+    if is_serial_dataset(directory):
+        from study.calibration.serial_fit import SERIAL_ACCURACY_POSES
+
+        data, seen, base = open_serial_dataset(directory)
+        if region_file is not None:
+            from sim.serial.import_logs import read_candidates
+
+            region_q = read_candidates(region_file, seen)
+            where = f"the {region_q.shape[0]} joint values of {region_file}"
+        else:
+            region_q = seen.sample_joints(SERIAL_ACCURACY_POSES, np.random.default_rng(0))
+            where = (f"{SERIAL_ACCURACY_POSES} random joint values inside the limits (seed 0, "
+                     "as calibrate's true accuracy)")
+        readings, _ = pose_arrays(seen, data.poses)
+        pool = base.convention_blocks(readings, pool_conv)
+        region = base.convention_blocks(region_q, region_conv)
+    else:
+        if region_file is not None:
+            raise ValueError("--region is for serial robots' data sets; the platform's region "
+                             "is its workspace grid")
+        from study.calibration.accuracy import GRID_POINTS, workspace_grid
+
+        platform = load_dataset(directory)
+        grid = workspace_grid(GRID_POINTS)
+        pool = pool_conv.blocks(encoder_angles(platform.poses), model or "paper18").blocks
+        region = region_conv.blocks(grid, model or "paper18").blocks
+        where = f"the workspace grid ({grid.shape[0]} poses over the joint ranges, nominal)"
+    return accuracy_design(pool, region, "mm", rotation_weight), where
