@@ -137,3 +137,66 @@ def test_region_options_without_ia_are_refused(datasets, capsys):
     assert main(["select", str(datasets / "platform"), "-k", "12", "--rotation-weight",
                  "1"]) == 2
     assert "belong to --criterion IA" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("robot", [None, "ur10"])
+def test_monte_carlo_trials_select_by_ia_under_every_convention(robot):
+    """IA's rows: one search per trial, repeated under each convention's label."""
+    from study.experiments.serial_trials import RobotSpec
+    from study.experiments.trials import TrialSpec, run_trial
+    from study.identification.conventions import get_conventions
+
+    spec_robot = None
+    if robot is not None:
+        pytest.importorskip("cmeel", reason="example-robot-data (the robots extra) is missing")
+        from sim.serial.examples import example_robot
+
+        path, base, tool = example_robot(robot)
+        spec_robot = RobotSpec(str(path), base, tool)
+    spec = TrialSpec(scenario="clean", pool=14 if robot else 12, k=10 if robot else 8,
+                     verification=10, criteria=("O1", "IA"),
+                     searches=("elimination", "exhaustive"), robot=spec_robot,
+                     conventions=(get_conventions("paper"), get_conventions("weighted")))
+    spec.check()
+    rows = run_trial(0, 3, spec)
+    ia = [r for r in rows if r["criterion"] == "IA"]
+    assert {r["conventions"] for r in ia} == {"paper", "weighted"} and len(ia) == 4
+    by = {(r["conventions"], r["method"]): r for r in ia}
+    for conv in ("paper", "weighted"):      # exhaustive is optimal for IA's own prediction
+        assert by[(conv, "exhaustive")]["criterion_value"] <= by[(conv, "elimination")][
+            "criterion_value"] + 1e-12
+        assert by[(conv, "exhaustive")]["criterion_value"] == by[("paper", "exhaustive")][
+            "criterion_value"]
+    assert all(np.isfinite(r["true_translation_mm"]) for r in ia)
+
+
+def test_versus_table_pairs_ia_with_each_index_per_trial():
+    import pandas as pd
+
+    from study.experiments.statistics import versus_table
+
+    rng = np.random.default_rng(0)
+    rows = []
+    for trial in range(30):
+        base = 1.0 + rng.random()
+        rows.append({"trial": trial, "conventions": "-", "method": "random selection",
+                     "criterion": "-", "true_translation_mm": base})
+        ia = base - 0.1 - 0.01 * rng.random()
+        for criterion, value in (("IA", ia), ("O1", base),
+                                 ("O2", ia + (0.05 if trial % 2 else -0.05))):
+            rows.append({"trial": trial, "conventions": "paper", "method": "exhaustive",
+                         "criterion": criterion, "true_translation_mm": value})
+    table = versus_table(pd.DataFrame(rows))
+    by = table.set_index("criterion")
+    assert list(by.index) == ["O1", "O2"] and (by["trials"] == 30).all()
+    assert by.loc["O1", "verdict"] == "IA better" and by.loc["O1", "IA better (%)"] == 100
+    assert by.loc["O2", "verdict"] == "no significant difference"
+    assert versus_table(pd.DataFrame(rows).query("criterion != 'IA'")).empty
+
+
+def test_montecarlo_with_ia_writes_the_comparison_with_each_index(tmp_path, capsys):
+    out = tmp_path / "mc"
+    assert main(["montecarlo", "--scenario", "clean", "--trials", "3", "--workers", "1",
+                 "--searches", "elimination", "--criteria", "O1,IA", "--out", str(out)]) == 0
+    assert (out / "versus_IA.csv").exists()
+    assert "beat each index" in (out / "summary.md").read_text()

@@ -96,6 +96,8 @@ def _cases() -> list[tuple[str, list[str]]]:
     add("montecarlo", mc, "--seed", [*NOT_INT, "-2"])
     add("montecarlo", mc, "--workers", NOT_INT + NOT_POSITIVE + HUGE)
     add("montecarlo", mc, "--searches", ["tabu", "elimination,,", ""])
+    add("montecarlo", mc, "--criteria", ["O9", "", "O1,O1", "IA,,"])
+    cases += [("montecarlo sweep criteria", [*mc, "--k-sweep", "--criteria", "IA"])]
     add("montecarlo", [*mc, "--case", "50of100"], "--searches", ["exhaustive"])
     add("montecarlo", mc, "--conventions", ["metric", "paper,paper"])
     add("montecarlo", mc, "--objective", ["l1"])

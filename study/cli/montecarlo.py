@@ -42,6 +42,10 @@ def add_parser(sub: Subparsers) -> None:
     p.add_argument("--searches", default=None,
                    help="comma-separated searches (default elimination,random and, for "
                         "15of20, exhaustive)")
+    p.add_argument("--criteria", default=None,
+                   help="comma-separated criteria of the selection trials: O1..O5 and IA "
+                        "(the predicted mean pose error over the poses true accuracy is "
+                        "scored on); default: O1,O2,O3,O4,O5")
     add_convention_arguments(p, several=True)
     add_objective_argument(p, DEFAULT_OBJECTIVE)
     p.add_argument("--k-sweep", action="store_true",
@@ -105,6 +109,8 @@ def run(args: argparse.Namespace) -> int:
              f"{chain.name} ({args.measure} measurements), {args.scenario}")
     spec: SweepSpec | TrialSpec
     if args.k_sweep:
+        if args.criteria is not None:
+            raise UsageError("--criteria applies to the selection trials, not --k-sweep")
         minimum = robot.minimum_k() if robot is not None else SWEEP_KS[0]
         try:
             ks = (tuple(args.sweep_ks) if args.sweep_ks is not None
@@ -127,9 +133,10 @@ def run(args: argparse.Namespace) -> int:
         if not all(searches):
             raise UsageError(f"--searches {text!r} has an empty name; give a comma-separated "
                              "list such as elimination,random")
+        criteria = _criteria_of(args.criteria)
         spec = TrialSpec(scenario=args.scenario, pool=pool, k=k, searches=searches,
                          conventions=conventions, objective=args.objective, robot=robot,
-                         **defaults)
+                         criteria=criteria, **defaults)
     report = run_study(spec, args.trials, args.seed, out, args.workers, args.dask,
                        progress=True)
     command = " ".join(["python -m study montecarlo", *sys.argv[2:]]) if sys.argv[1:2] == [
@@ -162,9 +169,11 @@ def run(args: argparse.Namespace) -> int:
 def _replicate(args: argparse.Namespace, spec: Any, out: Path, label: str, command: str,
                conventions: tuple, answer: Any) -> None:
     """Run the independent replication and write ``replication.csv`` / ``replication.md``."""
+    import pandas as pd
+
     from sim.outputs import replaced_atomically
     from study.experiments.montecarlo import run_study
-    from study.experiments.statistics import replication_table
+    from study.experiments.statistics import replication_table, versus_table
     from study.reporting.montecarlo_report import write_summary
 
     folder = out / f"replication-{args.replicate}"
@@ -182,9 +191,33 @@ def _replicate(args: argparse.Namespace, spec: Any, out: Path, label: str, comma
             "significant verdict in both independent runs (`yes`); `null in both`: neither "
             "run finds a difference.\n\n"
             + both.to_markdown(index=False, floatfmt=".4g") + "\n")
+    first_table = pd.read_csv(out / "trials.csv")
+    versus = (versus_table(first_table), versus_table(report.table))
+    if not versus[0].empty:
+        both_versus = replication_table(*versus)
+        with replaced_atomically(out / "replication_versus_IA.csv") as path:
+            both_versus.to_csv(path, index=False, float_format="%.6g")
+        text += ("\n## IA against each index (`replication_versus_IA.csv`)\n\n"
+                 "`yes`: the same significant verdict (IA better or worse) in both runs.\n\n"
+                 + both_versus.to_markdown(index=False, floatfmt=".4g") + "\n")
     with replaced_atomically(out / "replication.md") as path:
         path.write_text(text)
     print()
     print(f"replication (seed {args.replicate}): {held} of {len(both)} significant verdicts "
           "held in both")
     print(both.to_markdown(index=False, floatfmt=".4g"))
+
+
+def _criteria_of(text: str | None) -> tuple[str, ...]:
+    """``--criteria`` as names (upper case), or the five indices; a one-line error."""
+    from study.choices import ACCURACY_CRITERIA, CRITERIA
+
+    if text is None:
+        return CRITERIA
+    names = tuple(c.strip().upper() for c in text.split(","))
+    known = (*CRITERIA, *ACCURACY_CRITERIA)
+    bad = [c for c in names if c not in known]
+    if bad or len(set(names)) != len(names):
+        raise UsageError(f"--criteria {text!r}: give distinct names of {', '.join(known)}, "
+                         "comma-separated")
+    return names

@@ -135,6 +135,19 @@ class SerialWorld:
         """The pool's blocks ``(pool, rows, rank)`` under index conventions."""
         return self.model.convention_blocks(self.pool.readings, conventions, self.expected)
 
+    def accuracy_design(self) -> Any:
+        """IA's design: the pool against the true-accuracy poses (nominal blocks)."""
+        from study.selection.accuracy import (
+            POOL_CONVENTIONS,
+            REGION_CONVENTIONS,
+            accuracy_design,
+        )
+
+        pool = self.model.convention_blocks(self.pool.readings, Conventions(*POOL_CONVENTIONS))
+        region = self.model.convention_blocks(self.accuracy.joints,
+                                              Conventions(*REGION_CONVENTIONS))
+        return accuracy_design(pool, region)
+
     def evaluate(self, ids: Iterable[int]) -> dict[str, Any]:
         """Calibrate on pool positions ``ids`` and score it (cached per subset)."""
         from sim.transforms import pose_error

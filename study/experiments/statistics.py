@@ -240,3 +240,58 @@ def sweep_summary(table: pd.DataFrame, seed: int = 0,
         out["p_holm"] >= ALPHA, "no significant difference",
         np.where(out["median_difference"] < 0, "better than random", "worse than random")))
     return out
+
+
+def versus_table(table: pd.DataFrame, reference: str = "IA",
+                 metric: str = "true_translation_mm") -> pd.DataFrame:
+    """``reference``'s selections against every other criterion's, paired per trial.
+
+    Per conventions x method, each other criterion's selection on the same trial (same
+    robot, pool, noise and search): difference ``reference - other`` (negative: the
+    reference is better), Wilcoxon signed-rank (two-sided, ties dropped), Holm-corrected
+    over every row of the table. Empty when no row has the reference criterion.
+
+    Returns
+    -------
+    DataFrame
+        ``conventions``, ``method``, ``criterion`` (the other), ``trials``, ``median
+        difference (mm)``, ``mean difference (mm)``, ``reference better (%)``, ``ties (%)``,
+        ``p (Wilcoxon, Holm)``, ``verdict`` (``"<reference> better"``, ``"<reference>
+        worse"`` or ``"no significant difference"``; the sign is the mean difference's, as
+        the median is 0 where most trials tie).
+    """
+    table = with_conventions(table)
+    chosen = table[table["method"] != BASELINE]
+    if reference not in set(chosen["criterion"]):
+        return pd.DataFrame()
+    rows = []
+    for (conv, method), group in chosen.groupby(["conventions", "method"], sort=False):
+        ref = group[group["criterion"] == reference].set_index("trial")[metric]
+        if ref.empty:
+            continue
+        for criterion in dict.fromkeys(group["criterion"]):
+            if criterion == reference:
+                continue
+            other = group[group["criterion"] == criterion].set_index("trial")[metric]
+            d = (ref - other.reindex(ref.index)).to_numpy(float)
+            d = d[np.isfinite(d)]
+            p = (float(stats.wilcoxon(d, zero_method="wilcox").pvalue)
+                 if d.size and np.any(d != 0) else 1.0)
+            rows.append({"conventions": conv, "method": method, "criterion": criterion,
+                         "trials": int(d.size),
+                         "median difference (mm)": float(np.median(d)) if d.size
+                         else float("nan"),
+                         "mean difference (mm)": float(np.mean(d)) if d.size
+                         else float("nan"),
+                         f"{reference} better (%)": 100 * float(np.mean(d < 0)) if d.size
+                         else float("nan"),
+                         "ties (%)": 100 * float(np.mean(d == 0)) if d.size else float("nan"),
+                         "p": p})
+    out = pd.DataFrame(rows)
+    if out.empty:
+        return out
+    out["p (Wilcoxon, Holm)"] = _holm(out.pop("p").to_numpy())
+    better = out["mean difference (mm)"] < 0
+    out["verdict"] = np.where(out["p (Wilcoxon, Holm)"] >= ALPHA, "no significant difference",
+                              np.where(better, f"{reference} better", f"{reference} worse"))
+    return out

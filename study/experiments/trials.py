@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from study.calibration import DEFAULT_OBJECTIVE
+from study.choices import ACCURACY_CRITERIA
 from study.choices import CASES as CASES
 from study.experiments.serial_trials import RobotSpec, SerialWorld
 from study.experiments.worlds import PlatformWorld, TrialWorld
@@ -96,7 +97,8 @@ class TrialSpec:
             raise ValueError(f"unknown objective {self.objective!r}; choose one of "
                              f"{list(OBJECTIVES)}")
         for c in self.criteria:
-            check_criterion(c)
+            if c.upper() not in ACCURACY_CRITERIA:
+                check_criterion(c)
         for search in self.searches:
             check_search(search)
         if "exhaustive" in self.searches and self.pool > 30:
@@ -227,8 +229,9 @@ def selection_rows(world: TrialWorld, trial: int, data_seed: int,
         The random baseline first (``method="random selection"``, ``criterion="-"``),
         then every convention x criterion x search, then the rules.
     """
-    from study.selection import Problem, SelectionResult, exhaustive_all, run_search
+    from study.selection import Problem, exhaustive_all
 
+    index_criteria = tuple(c for c in criteria if c.upper() not in ACCURACY_CRITERIA)
     baseline_seq, search_seq = streams[0], streams[1]
     rows = []
     baseline = np.sort(np.random.default_rng(baseline_seq).choice(pool, k, replace=False))
@@ -240,25 +243,27 @@ def selection_rows(world: TrialWorld, trial: int, data_seed: int,
         first_blocks = problem.blocks if first_blocks is None else first_blocks
         # the same random draws under every convention: a fresh Generator of one stream
         search_rng = np.random.default_rng(search_seq)
-        exhaustive = (exhaustive_all(problem, k, tuple(criteria))
-                      if "exhaustive" in searches else None)
-        for criterion in criteria:
+        exhaustive = (exhaustive_all(problem, k, index_criteria)
+                      if "exhaustive" in searches and index_criteria else None)
+        for criterion in index_criteria:
             pc = problem.with_criterion(criterion)
-            results: dict[str, SelectionResult] = {}
-            for search in searches:
-                if search == "exhaustive":          # one pass served every criterion
-                    assert exhaustive is not None
-                    results[search] = exhaustive[criterion.upper()]
-                    continue
-                options: dict[str, Any] = {}
-                if search == "exchange":            # from elimination's subset
-                    options["start"] = (results["elimination"] if "elimination" in results
-                                        else run_search(pc, k, "elimination")).selected
-                results[search] = run_search(pc, k, search, rng=search_rng,
-                                             iterations=random_iterations, **options)
+            results = _searched(pc, k, searches, search_rng, random_iterations,
+                                None if exhaustive is None else exhaustive[criterion.upper()])
             for search, result in results.items():
                 rows.append(_row(trial, data_seed, conv.label, search, criterion.upper(),
                                  float(result.value), world.evaluate(result.selected)))
+    if len(index_criteria) < len(criteria):
+        # IA does not depend on the conventions: searched once, its rows under each label
+        design = world.accuracy_design()
+        pc = Problem(design.blocks, "O5", "gram")
+        found = _searched(pc, k, searches, np.random.default_rng(search_seq),
+                          random_iterations,
+                          exhaustive_all(pc, k, ("O5",))["O5"] if "exhaustive" in searches
+                          else None)
+        for conv in conventions:
+            for search, result in found.items():
+                rows.append(_row(trial, data_seed, conv.label, search, "IA",
+                                 design.rms_of(result.value), world.evaluate(result.selected)))
     if not rules:
         return rows
     rule_rng = np.random.default_rng(streams[2])
@@ -273,6 +278,25 @@ def selection_rows(world: TrialWorld, trial: int, data_seed: int,
         rows.append(_row(trial, data_seed, first.label, name, "O1", float(value),
                          world.evaluate(ids)))
     return rows
+
+
+def _searched(pc: Any, k: int, searches: tuple[str, ...], rng: np.random.Generator,
+              iterations: int, exhaustive: Any) -> dict[str, Any]:
+    """Each search's result on one problem (exchange from elimination's subset)."""
+    from study.selection import run_search
+
+    results: dict[str, Any] = {}
+    for search in searches:
+        if search == "exhaustive":          # one pass served every criterion
+            assert exhaustive is not None
+            results[search] = exhaustive
+            continue
+        options: dict[str, Any] = {}
+        if search == "exchange":            # from elimination's subset
+            options["start"] = (results["elimination"] if "elimination" in results
+                                else run_search(pc, k, "elimination")).selected
+        results[search] = run_search(pc, k, search, rng=rng, iterations=iterations, **options)
+    return results
 
 
 def sweep_rows(world: TrialWorld, trial: int, data_seed: int,

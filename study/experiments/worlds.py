@@ -33,6 +33,9 @@ class TrialWorld(Protocol):
     def score_sweep(self, ids: Iterable[int]) -> dict[str, Any]:
         """Calibrate on pool positions ``ids``; the scores of a k-sweep row."""
 
+    def accuracy_design(self) -> Any:
+        """IA's design (:mod:`study.selection.accuracy`) over the true accuracy's poses."""
+
 
 class PlatformWorld:
     """One trial's simulated platform: pools from :func:`sim.simulate.simulate_pools`.
@@ -70,6 +73,18 @@ class PlatformWorld:
     def blocks(self, conventions: Conventions) -> np.ndarray:
         """The pool's blocks ``(pool, 6, p)`` of the calibration model."""
         return conventions.blocks(self.q_pool, self.model).blocks
+
+    def accuracy_design(self) -> Any:
+        """IA's design: the pool against the accuracy grid's readings (nominal blocks)."""
+        from study.selection.accuracy import (
+            POOL_CONVENTIONS,
+            REGION_CONVENTIONS,
+            accuracy_design,
+        )
+
+        pool = Conventions(*POOL_CONVENTIONS).blocks(self.q_pool, self.model).blocks
+        region = Conventions(*REGION_CONVENTIONS).blocks(self.grid.readings, self.model).blocks
+        return accuracy_design(pool, region)
 
     def _chosen(self, key: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
         from sim.dataset import encoder_angles, measured_poses

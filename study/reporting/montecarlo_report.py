@@ -16,6 +16,7 @@ from study.experiments.statistics import (
     answer_table,
     describe,
     robustness_table,
+    versus_table,
     with_conventions,
 )
 
@@ -103,8 +104,12 @@ def write_summary(out: Path, table: pd.DataFrame, scenario: str, command: str,
     answer = answer_table(table, scenario, seed)
     described = describe(table, seed)
     robust = robustness_table(answer)
-    for name, frame, fmt in (("answer.csv", answer, "%.6g"), ("robustness.csv", robust, None),
-                             ("describe.csv", described, "%.6g")):
+    versus = versus_table(table, "IA")
+    written = [("answer.csv", answer, "%.6g"), ("robustness.csv", robust, None),
+               ("describe.csv", described, "%.6g")]
+    if not versus.empty:
+        written.append(("versus_IA.csv", versus, "%.6g"))
+    for name, frame, fmt in written:
         with replaced_atomically(out / name) as path:
             frame.to_csv(path, index=False, float_format=fmt)
     plots = [box_plots(table, out / f"box_{m}.png", m).name
@@ -133,8 +138,15 @@ def write_summary(out: Path, table: pd.DataFrame, scenario: str, command: str,
              "question; one that depends on them is an artefact of the unit or spectrum.", "",
              robust.to_markdown(index=False), "",
              "## Does the criterion beat random selection? (true accuracy, translation)", "",
-             answer.to_markdown(index=False, floatfmt=".4g"), "",
-             "## Means and medians with 95 % bootstrap intervals", ""]
+             answer.to_markdown(index=False, floatfmt=".4g"), ""]
+    if not versus.empty:
+        lines += ["## Does choosing by predicted accuracy (IA) beat each index? (true "
+                  "accuracy, translation)", "",
+                  "Per trial, IA's selection against each other criterion's by the same "
+                  "search on the same pool (negative = IA better); Wilcoxon signed-rank, "
+                  "Holm-corrected over these rows (`versus_IA.csv`).", "",
+                  versus.to_markdown(index=False, floatfmt=".4g"), ""]
+    lines += ["## Means and medians with 95 % bootstrap intervals", ""]
     view = described[described["metric"].isin(["true_translation_mm",
                                                 "verification_translation_mm"])]
     lines += [view.to_markdown(index=False, floatfmt=".4g"), ""]
