@@ -273,3 +273,68 @@ def test_training_after_an_egl_render_does_not_crash(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=300, env={**os.environ, "MUJOCO_GL": "egl"})
     assert out.returncode == 0 and "trained" in out.stdout, out.stderr[-800:]
+
+
+@pytest.mark.parametrize("criterion", ["O1", "O2"])
+def test_env_eval_optimum_is_the_pools_brute_force_best_and_regret_is_measured_from_it(
+        criterion):
+    """The optimum of each episode's final index equals enumeration; no policy beats it."""
+    import itertools
+
+    import gymnasium as gym
+
+    from study.env.policies import episode_optimum, evaluate
+
+    kwargs = {"pool_size": 12, "k": 5, "criterion": criterion, "scenario": "clean"}
+    env = gym.make("posecal/PoseSelection-v1", **kwargs)
+    for seed in (0, 1):
+        best = episode_optimum(env, seed, time_limit=30.0)
+        env.reset(seed=seed)
+        problem = env.unwrapped.pool_problem()
+        visible = np.flatnonzero(env.unwrapped.visible)
+        brute = max(problem.value_of(visible[list(s)])[0]
+                    for s in itertools.combinations(range(visible.size), 5))
+        assert best["proved"] and best["value"] == pytest.approx(brute, rel=1e-9)
+    env.close()
+    result = evaluate("posecal/PoseSelection-v1", ["random", "greedy", "exchange"], 3,
+                      optimum_time_limit=30.0, **kwargs)
+    assert result["optimum"]["proved_share"] == 1.0
+    for entry in result["policies"].values():
+        assert min(entry["per_episode"]["regret"]) >= -1e-9
+        assert 0.0 <= entry["regret_share_mean"] <= 1.0
+    assert (result["policies"]["exchange"]["regret_mean"]
+            <= result["policies"]["random"]["regret_mean"])
+
+
+def test_pose_selection_for_predicted_accuracy():
+    """criterion='IA': the env's index is O5 of the region-transformed pool, i.e. 1 / MSE."""
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    from study.identification.conventions import Conventions
+    from study.selection.accuracy import (
+        POOL_CONVENTIONS,
+        REGION_CONVENTIONS,
+        accuracy_design,
+    )
+
+    env = gym.make("posecal/PoseSelection-v1", criterion="IA", pool_size=14, k=6)
+    check_env(env.unwrapped, skip_render_check=True)
+    base = env.unwrapped
+    obs, info = env.reset(seed=4)
+    raw = base.robot.blocks(base.readings, Conventions(*POOL_CONVENTIONS))
+    region = base.robot.blocks(base.robot.accuracy_region(), Conventions(*REGION_CONVENTIONS))
+    design = accuracy_design(raw, region)
+    np.testing.assert_allclose(base.pool_problem().blocks, design.blocks, rtol=1e-9,
+                               atol=1e-12)
+    done = False
+    while not done:
+        gain = np.where(info["action_mask"] > 0, obs["criterion_gain"], -np.inf)
+        obs, _, terminated, truncated, info = env.step(int(np.argmax(gain)))
+        done = terminated or truncated
+    assert info["predicted_rms_mm"] == pytest.approx(design.predicted(base.order)[0],
+                                                     rel=1e-6)
+    with pytest.raises(ValueError, match="does not depend on the index conventions"):
+        gym.make("posecal/PoseSelection-v1", criterion="IA", conventions="raw")
+    with pytest.raises(ValueError, match="blocks= has no robot"):
+        gym.make("posecal/PoseSelection-v1", criterion="IA", blocks=raw, k=6)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+import numpy as np
+
 from study.cli.common import (
     ENV_IDS,
     Subparsers,
@@ -16,7 +18,7 @@ from study.cli.robot_args import add_robot_arguments, robot_from_args
 
 def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
-    from study.choices import CRITERIA
+    from study.choices import ACCURACY_CRITERIA, CRITERIA
     from study.cli.common import add_convention_arguments
 
     p = sub.add_parser("env-eval", help="compare policies in a gym env on the same episodes",
@@ -41,9 +43,15 @@ def add_parser(sub: Subparsers) -> None:
     p.add_argument("-k", type=int, default=None,
                    help="poses to measure (default: the environment's, 15 for v0, 6 for v1)")
     p.add_argument("--scenario", default="clean", help="clean|paper")
-    p.add_argument("--criterion", default="O1", type=str.upper, choices=CRITERIA,
-                   help="the environment's criterion (default: %(default)s)")
+    p.add_argument("--criterion", default="O1", type=str.upper,
+                   choices=[*CRITERIA, *ACCURACY_CRITERIA],
+                   help="the environment's criterion; IA (PoseSelection-v1): the predicted "
+                        "mean pose error over the workspace (default: %(default)s)")
     add_convention_arguments(p)
+    p.add_argument("--optimum-time-limit", type=float, default=10.0, metavar="S",
+                   help="PoseSelection envs: seconds of exact search per episode for the best "
+                        "achievable final index, against which each policy's regret is "
+                        "given (default: %(default)g; 0 skips it)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     add_robot_arguments(p)
     p.set_defaults(func=run)
@@ -66,6 +74,16 @@ def run(args: argparse.Namespace) -> int:
     if args.env == "posecal/ActivePose-v0" and "greedy" in policies:
         raise UsageError("--policy greedy needs ActivePose-v1's probe poses; use "
                          "--env posecal/ActivePose-v1")
+    if args.criterion == "IA":
+        from study.choices import DEFAULT_PRESET
+        from study.identification.conventions import FIELDS
+
+        given = [f"--{f.replace('_', '-')}" for f in FIELDS if getattr(args, f) is not None]
+        if args.conventions != DEFAULT_PRESET or given:
+            raise UsageError("--criterion IA does not depend on the index conventions; drop "
+                             f"{', '.join(given) or '--conventions'}")
+        if args.env != "posecal/PoseSelection-v1":
+            raise UsageError("--criterion IA is built into posecal/PoseSelection-v1 only")
     kwargs = {"scenario": args.scenario, "criterion": args.criterion, "conventions": conv,
               **({} if active else {"pool_size": args.pool}),
               **({"k": args.k} if args.k is not None else {})}
@@ -76,7 +94,11 @@ def run(args: argparse.Namespace) -> int:
         robot = robot_from_args(args)
         kwargs.update(robot=robot.chain.source, base=args.base, tool=args.tool,
                       measure=args.measure, tool_offset=args.tool_offset)
-    result = evaluate(args.env, policies, args.episodes, args.seed, **kwargs)
+    if not (np.isfinite(args.optimum_time_limit) and args.optimum_time_limit >= 0):
+        raise UsageError(f"--optimum-time-limit must be >= 0 seconds, got "
+                         f"{args.optimum_time_limit}")
+    limit = None if active or args.optimum_time_limit == 0 else args.optimum_time_limit
+    result = evaluate(args.env, policies, args.episodes, args.seed, limit, **kwargs)
     if args.json:
         print_json(result)
         return 0
@@ -84,11 +106,20 @@ def run(args: argparse.Namespace) -> int:
     print(f"{args.env}, {pool}, {args.scenario} scenario, criterion "
           f"{args.criterion}, {args.episodes} episodes (seeds {args.seed}.."
           f"{args.seed + args.episodes - 1}, the same for every policy); {conv.describe()}")
+    best = result.get("optimum")
+    if best is not None:
+        values = np.array(best["per_episode"]["value"], dtype=float)
+        print(f"optimum of the final index: mean {np.nanmean(values):.4g} "
+              f"({100 * best['proved_share']:.0f} % of episodes proved by "
+              f"{'/'.join(best['search'])}, {best['time_limit_s']:g} s each)")
+    regret_head = " regret (share of optimum) |" if best is not None else ""
     print("| policy | final index (mean +- SD) | true accuracy (mm) | true accuracy (deg) | "
-          "return | success |")
-    print("|---|---|---|---|---|---|")
+          "return | success |" + regret_head)
+    print("|---|---|---|---|---|---|" + ("---|" if best is not None else ""))
     for name, v in result["policies"].items():
+        regret = (f" {v['regret_mean']:.4g} ({100 * v['regret_share_mean']:.2g} %) |"
+                  if best is not None else "")
         print(f"| {name} | {v['index_mean']:.4g} +- {v['index_std']:.2g} | "
               f"{v['true_translation_mm_mean']:.4g} | {v['true_rotation_deg_mean']:.4g} | "
-              f"{v['return_mean']:.4g} | {100 * v['success_rate']:.0f} % |")
+              f"{v['return_mean']:.4g} | {100 * v['success_rate']:.0f} % |" + regret)
     return 0

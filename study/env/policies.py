@@ -199,14 +199,56 @@ def make_policy(name: str, env: gym.Env, seed: int) -> Policy:
     raise ValueError(f"unknown policy {name!r}; use {', '.join(BASELINES)} or a FILE.zip")
 
 
+#: Most subsets ``env-eval`` enumerates for an episode's optimum of O2 or O4 (no bound).
+OPTIMUM_MAX_SUBSETS = 200_000
+
+
+def episode_optimum(env: gym.Env, seed: int, time_limit: float) -> dict[str, Any]:
+    """The best final index of episode ``seed``'s pool: exact search, proved or bounded.
+
+    The pool is the episode's measurable candidates after ``reset(seed=seed)``; the value is
+    the environment's own index of ``k`` of them (the same criterion, spectrum and blocks).
+    O1, O3, O5: branch and bound (:mod:`study.selection.exact`) with ``time_limit``
+    seconds; O2, O4: exhaustive when at most :data:`OPTIMUM_MAX_SUBSETS` subsets, else
+    nothing (``value`` NaN).
+
+    Returns
+    -------
+    dict
+        ``value`` (the best subset's index), ``bound`` (certified upper bound, NaN if
+        none), ``proved`` (bool) and ``search``.
+    """
+    from math import comb
+
+    from study.selection import BOUNDED_CRITERIA, run_search
+
+    env.reset(seed=seed)
+    base, problem, _ = _pool(env)
+    k = int(base.k)
+    if problem.criterion in BOUNDED_CRITERIA:
+        found = run_search(problem, k, "exact", time_limit=time_limit)
+        return {"value": float(found.value),
+                "bound": float("nan") if found.bound is None else float(found.bound),
+                "proved": bool(found.info["exact"]), "search": "exact"}
+    if comb(problem.n_poses, k) <= OPTIMUM_MAX_SUBSETS:
+        found = run_search(problem, k, "exhaustive", max_subsets=OPTIMUM_MAX_SUBSETS)
+        return {"value": float(found.value), "bound": float(found.value), "proved": True,
+                "search": "exhaustive"}
+    return {"value": float("nan"), "bound": float("nan"), "proved": False, "search": "none"}
+
+
 def evaluation_kwargs(env_id: str) -> dict[str, Any]:
     """Settings that make an env report true accuracy at the end of every episode."""
     return {"score_episode": True} if env_id.endswith("-v1") else {"reward_mode": "accuracy"}
 
 
 def evaluate(env_id: str, policies: list[str], episodes: int, seed: int = 0,
-             **env_kwargs: Any) -> dict[str, Any]:
+             optimum_time_limit: float | None = None, **env_kwargs: Any) -> dict[str, Any]:
     """Every policy on the same episodes: episode ``i`` is ``reset(seed=seed + i)``.
+
+    With ``optimum_time_limit`` (seconds per episode; candidate-pool envs), each episode's
+    best achievable final index (:func:`episode_optimum`) and each policy's regret:
+    ``optimum - index`` and its share of the optimum.
 
     Returns
     -------
@@ -214,12 +256,27 @@ def evaluate(env_id: str, policies: list[str], episodes: int, seed: int = 0,
         ``{"env", "seeds", "policies": {name: {"index_mean", "index_std",
         "true_translation_mm_mean", "true_rotation_deg_mean", "return_mean",
         "success_rate", "episodes", "per_episode": {"index", "true_translation_mm",
-        "true_rotation_deg", "return": [one value per seed]}}}}`` (for paired tests).
+        "true_rotation_deg", "return": [one value per seed]}}}}`` (for paired tests); with
+        the optimum also ``"optimum": {"proved_share", "per_episode": {"value", "bound",
+        "proved"}}`` and per policy ``regret_mean``, ``regret_share_mean`` and per-episode
+        ``regret``, ``regret_share``.
     """
     import study.env  # noqa: F401 (registers the environments)
 
     seeds = [seed + e for e in range(episodes)]
     out: dict[str, Any] = {"env": env_id, "seeds": seeds, "policies": {}}
+    optimum = None
+    if optimum_time_limit is not None:
+        env = gym.make(env_id, **{**evaluation_kwargs(env_id), **env_kwargs})
+        best = pd.DataFrame([episode_optimum(env, s, optimum_time_limit) for s in seeds])
+        env.close()
+        optimum = best["value"].to_numpy(float)
+        out["optimum"] = {"proved_share": float(best["proved"].mean()),
+                          "search": sorted(set(best["search"])),
+                          "time_limit_s": optimum_time_limit,
+                          "per_episode": {"value": optimum.tolist(),
+                                          "bound": best["bound"].astype(float).tolist(),
+                                          "proved": best["proved"].astype(bool).tolist()}}
     for name in policies:
         env = gym.make(env_id, **{**evaluation_kwargs(env_id), **env_kwargs})
         policy = make_policy(name, env, seed)
@@ -237,4 +294,15 @@ def evaluate(env_id: str, policies: list[str], episodes: int, seed: int = 0,
             "per_episode": {column: frame[column].astype(float).tolist()   # paired tests
                             for column in ("index", "true_translation_mm",
                                            "true_rotation_deg", "return")}}
+        if optimum is not None:
+            regret = optimum - frame["index"].to_numpy(float)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                share = regret / optimum
+            entry = out["policies"][policy.name]
+            entry["regret_mean"] = float(np.nanmean(regret)) if np.any(
+                np.isfinite(regret)) else float("nan")
+            entry["regret_share_mean"] = float(np.nanmean(share)) if np.any(
+                np.isfinite(share)) else float("nan")
+            entry["per_episode"]["regret"] = regret.tolist()
+            entry["per_episode"]["regret_share"] = share.tolist()
     return out

@@ -109,6 +109,10 @@ class PoseSelectionV1Env(PoolEnv):
             raise ValueError("give candidates= (joint angles) or blocks=, not both")
         from study.env.robots import resolve_env_robot
 
+        self.task = str(criterion).upper() == "IA"
+        if self.task:
+            criterion, spectrum, conventions = _accuracy_settings(conventions, spectrum,
+                                                                  blocks)
         self.robot = resolve_env_robot(robot, base, tool, measure, tool_offset)
         self.robot.check_render_mode(render_mode)
         if not self.robot.given_pools and (candidates is not None or blocks is not None or
@@ -122,6 +126,14 @@ class PoseSelectionV1Env(PoolEnv):
                           else (self.robot.rows, self.robot.n_params))
         self._configure(k, scenario, criterion, spectrum, reward_mode, invalid_action_penalty,
                         failure_penalty, max_steps, render_mode, conventions, n_params, rows)
+        self._region_factor = None
+        if self.task:              # IA: O5 (gram) of blocks transformed by the region
+            from study.identification.conventions import Conventions
+            from study.selection.accuracy import REGION_CONVENTIONS, region_weights
+
+            region = self.robot.blocks(self.robot.accuracy_region(),
+                                       Conventions(*REGION_CONVENTIONS))
+            self._region_factor = region_weights(region, "mm")[1]
         given = self._given_blocks if self._given_blocks is not None else self._given_theta
         if given is not None:
             pool_size = given.shape[0]
@@ -215,6 +227,11 @@ class PoseSelectionV1Env(PoolEnv):
             self.tracked_poses, self.visible = pool.tracked_poses, pool.visible
             self._candidates = pool.candidates
             blocks, ridge = pool.blocks, pool.ridge
+        if self._region_factor is not None:
+            from study.selection.accuracy import transformed_blocks
+
+            # the prior follows from the transformed blocks (it is linear in them)
+            blocks, ridge = transformed_blocks(blocks, self._region_factor), None
         self._features = CandidateFeatures(blocks, self.criterion, self.spectrum, ridge)
         self._pool_blocks = self._features.blocks
         self._problem = None
@@ -279,9 +296,12 @@ class PoseSelectionV1Env(PoolEnv):
                 "steps_left": np.array([1.0 - len(self.order) / self.k], dtype=np.float32)}
 
     def _info(self) -> dict[str, Any]:
-        return {"action_mask": self._open.astype(np.int8),
+        info = {"action_mask": self._open.astype(np.int8),
                 "index": float(self.state.value), "rank": int(self.rank),
                 "measured": len(self.order), "steps": int(self.steps)}
+        if self.task and self.state.value > 0:
+            info["predicted_rms_mm"] = float(np.sqrt(1.0 / self.state.value))
+        return info
 
     def _calibrate(self) -> dict[str, Any]:
         """Calibrate on the measured poses and score them against the episode's robot."""
@@ -301,5 +321,22 @@ class PoseSelectionV1Env(PoolEnv):
 
     def _status(self) -> str:
         chosen = " ".join(f"{i + 1}" for i in self.order)
-        return (f"PoseSelection-v1 | measured {len(self.order)}/{self.k} | {self.criterion} "
+        name = "IA (O5 of region-transformed blocks)" if self.task else self.criterion
+        return (f"PoseSelection-v1 | measured {len(self.order)}/{self.k} | {name} "
                 f"{self.state.value:.5g} | rank {self.rank} | poses (1-based): {chosen}\n")
+
+
+def _accuracy_settings(conventions: Any, spectrum: str | None, blocks: Any,
+                       ) -> tuple[str, None, Any]:
+    """``criterion="IA"``'s (criterion, spectrum, conventions); one line for what clashes."""
+    from study.identification.conventions import Conventions, get_conventions
+    from study.selection.accuracy import POOL_CONVENTIONS
+
+    if blocks is not None:
+        raise ValueError("criterion='IA' predicts accuracy over the robot's workspace; blocks= "
+                         "has no robot (give candidates= joint angles, or robot=)")
+    if spectrum is not None or get_conventions(conventions) != get_conventions(DEFAULT_PRESET):
+        raise ValueError("criterion='IA' does not depend on the index conventions (it is "
+                         "invariant to the parameters' scaling and weighs rows by the noise "
+                         "model); drop conventions= and spectrum=")
+    return "O5", None, Conventions(*POOL_CONVENTIONS)

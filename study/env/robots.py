@@ -73,6 +73,9 @@ class EnvRobot(Protocol):
     def normalise(self, q: np.ndarray) -> np.ndarray:
         """Joint values over the limits in [-1, 1] (float32)."""
 
+    def accuracy_region(self) -> np.ndarray:
+        """Joint readings ``(w, J)`` over which the robot's accuracy is predicted (IA)."""
+
     def pool_source(self, pool_size: int, least_visible: int, scenario: Scenario,
                     conventions: Conventions,
                     pool_theta: Callable[[], np.ndarray] | None) -> PoolSource:
@@ -155,6 +158,12 @@ class PlatformRobot:
     def blocks(self, q: np.ndarray, conventions: Conventions) -> np.ndarray:
         """The platform's blocks ``(n, 6, 18)`` at encoder readings (rad)."""
         return conventions.blocks(q).blocks
+
+    def accuracy_region(self) -> np.ndarray:
+        """The workspace grid ``(1296, 4)`` (rad), where ``calibrate`` scores accuracy."""
+        from study.calibration.accuracy import GRID_POINTS, workspace_grid
+
+        return workspace_grid(GRID_POINTS)
 
     def normalise(self, q: np.ndarray) -> np.ndarray:
         """Joint angles over the joint ranges in [-1, 1] (float32)."""
@@ -276,6 +285,12 @@ class SerialRobotSource:
     def blocks(self, q: np.ndarray, conventions: Conventions) -> np.ndarray:
         """Blocks ``(n, rows, rank)`` of the base parameters at readings ``(n, J)``."""
         return self.model.convention_blocks(q, conventions, self.expected)
+
+    def accuracy_region(self) -> np.ndarray:
+        """``calibrate``'s 256 random joint values inside the limits (seed 0)."""
+        from study.calibration.serial_fit import SERIAL_ACCURACY_POSES
+
+        return self.seen.sample_joints(SERIAL_ACCURACY_POSES, np.random.default_rng(0))
 
     def normalise(self, q: np.ndarray) -> np.ndarray:
         """Joint values mapped to [-1, 1] over the limits (float32)."""

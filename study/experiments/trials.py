@@ -22,6 +22,7 @@ import numpy as np
 from study.calibration import DEFAULT_OBJECTIVE
 from study.choices import ACCURACY_CRITERIA
 from study.choices import CASES as CASES
+from study.experiments.searched import searched
 from study.experiments.serial_trials import RobotSpec, SerialWorld
 from study.experiments.worlds import PlatformWorld, TrialWorld
 from study.identification.conventions import Conventions, get_conventions
@@ -247,7 +248,7 @@ def selection_rows(world: TrialWorld, trial: int, data_seed: int,
                       if "exhaustive" in searches and index_criteria else None)
         for criterion in index_criteria:
             pc = problem.with_criterion(criterion)
-            results = _searched(pc, k, searches, search_rng, random_iterations,
+            results = searched(pc, k, searches, search_rng, random_iterations,
                                 None if exhaustive is None else exhaustive[criterion.upper()])
             for search, result in results.items():
                 rows.append(_row(trial, data_seed, conv.label, search, criterion.upper(),
@@ -256,7 +257,7 @@ def selection_rows(world: TrialWorld, trial: int, data_seed: int,
         # IA does not depend on the conventions: searched once, its rows under each label
         design = world.accuracy_design()
         pc = Problem(design.blocks, "O5", "gram")
-        found = _searched(pc, k, searches, np.random.default_rng(search_seq),
+        found = searched(pc, k, searches, np.random.default_rng(search_seq),
                           random_iterations,
                           exhaustive_all(pc, k, ("O5",))["O5"] if "exhaustive" in searches
                           else None)
@@ -278,25 +279,6 @@ def selection_rows(world: TrialWorld, trial: int, data_seed: int,
         rows.append(_row(trial, data_seed, first.label, name, "O1", float(value),
                          world.evaluate(ids)))
     return rows
-
-
-def _searched(pc: Any, k: int, searches: tuple[str, ...], rng: np.random.Generator,
-              iterations: int, exhaustive: Any) -> dict[str, Any]:
-    """Each search's result on one problem (exchange from elimination's subset)."""
-    from study.selection import run_search
-
-    results: dict[str, Any] = {}
-    for search in searches:
-        if search == "exhaustive":          # one pass served every criterion
-            assert exhaustive is not None
-            results[search] = exhaustive
-            continue
-        options: dict[str, Any] = {}
-        if search == "exchange":            # from elimination's subset
-            options["start"] = (results["elimination"] if "elimination" in results
-                                else run_search(pc, k, "elimination")).selected
-        results[search] = run_search(pc, k, search, rng=rng, iterations=iterations, **options)
-    return results
 
 
 def sweep_rows(world: TrialWorld, trial: int, data_seed: int,

@@ -71,6 +71,49 @@ class AccuracyDesign:
         return float(np.sqrt(np.mean(per_pose))), float(np.sqrt(np.max(per_pose)))
 
 
+def region_weights(region: np.ndarray, length_unit: str = "mm",
+                   rotation_weight: float = ROTATION_WEIGHT) -> tuple[np.ndarray, np.ndarray]:
+    """The region's weighted blocks ``(w, rows, p)`` and ``L`` ``(p, p)`` with ``W = L L^T``.
+
+    Parameters
+    ----------
+    region : ndarray, shape (w, rows, p)
+        Blocks at the region's joint values, rows unweighted: translation in
+        ``length_unit``, rotation in rad.
+    length_unit : {"mm", "m"}
+        Unit of the translation rows (converted to mm).
+    rotation_weight : float
+        mm that weigh as 1 deg (>= 0).
+
+    Raises
+    ------
+    ValueError
+        NaN, a negative weight, rows that are not 3 or 6, or a region with no weight.
+    """
+    region = np.asarray(region, dtype=float)
+    if region.ndim != 3 or region.shape[1] not in (3, 6):
+        raise ValueError(f"the region's blocks have shape {region.shape}; IA needs pose (6) "
+                         "or position (3) rows per pose")
+    if not np.all(np.isfinite(region)):
+        raise ValueError("the region's blocks contain NaN or inf")
+    if not (np.isfinite(rotation_weight) and rotation_weight >= 0):
+        raise ValueError(f"--rotation-weight must be >= 0 (mm per deg), got {rotation_weight}")
+    to_mm = {"mm": 1.0, "m": 1000.0}[length_unit]
+    rows = np.array([to_mm] * 3 + [np.degrees(1.0) * rotation_weight] * 3)[:region.shape[1]]
+    weighted = region * rows[None, :, None]
+    w = np.einsum("wrp,wrq->pq", weighted, weighted) / region.shape[0]
+    scale = float(np.trace(w)) / w.shape[0]
+    if not scale > 0:
+        raise ValueError("the region's blocks are all zero: no pose error to predict")
+    return weighted, np.linalg.cholesky(w + REGION_RIDGE * scale * np.eye(w.shape[0]))
+
+
+def transformed_blocks(pool: np.ndarray, factor: np.ndarray) -> np.ndarray:
+    """``B_i L^-T`` ``(n, rows, p)`` of blocks ``(n, rows, p)``: O5 (gram) of them is IA's."""
+    out = np.linalg.solve(factor, np.asarray(pool, dtype=float).transpose(0, 2, 1))
+    return np.ascontiguousarray(out.transpose(0, 2, 1))
+
+
 def accuracy_design(pool: np.ndarray, region: np.ndarray, length_unit: str = "mm",
                     rotation_weight: float = ROTATION_WEIGHT) -> AccuracyDesign:
     """IA's design from the pool's noise-weighted blocks and the region's pose-error blocks.
@@ -80,12 +123,9 @@ def accuracy_design(pool: np.ndarray, region: np.ndarray, length_unit: str = "mm
     pool : ndarray, shape (n, rows, p)
         The candidate poses' blocks, rows divided by the noise std (information units).
     region : ndarray, shape (w, rows, p)
-        Blocks at the region's joint values, rows unweighted: translation in
-        ``length_unit``, rotation in rad; the same columns as ``pool``.
-    length_unit : {"mm", "m"}
-        Unit of the region's translation rows (converted to mm).
-    rotation_weight : float
-        mm that weigh as 1 deg (>= 0).
+        As :func:`region_weights` takes it; the same columns as ``pool``.
+    length_unit, rotation_weight
+        As :func:`region_weights`.
 
     Raises
     ------
@@ -97,24 +137,11 @@ def accuracy_design(pool: np.ndarray, region: np.ndarray, length_unit: str = "mm
     if pool.ndim != 3 or region.ndim != 3 or pool.shape[1:] != region.shape[1:]:
         raise ValueError(f"the pool's blocks {pool.shape} and the region's {region.shape} "
                          "must share rows and parameters")
-    if pool.shape[1] not in (3, 6):
-        raise ValueError(f"blocks have {pool.shape[1]} rows per pose; IA needs pose (6) or "
-                         "position (3) rows")
-    if not (np.all(np.isfinite(pool)) and np.all(np.isfinite(region))):
-        raise ValueError("the pool's or the region's blocks contain NaN or inf")
-    if not (np.isfinite(rotation_weight) and rotation_weight >= 0):
-        raise ValueError(f"--rotation-weight must be >= 0 (mm per deg), got {rotation_weight}")
-    to_mm = {"mm": 1.0, "m": 1000.0}[length_unit]
-    rows = np.array([to_mm] * 3 + [np.degrees(1.0) * rotation_weight] * 3)[:pool.shape[1]]
-    weighted = region * rows[None, :, None]
-    w = np.einsum("wrp,wrq->pq", weighted, weighted) / region.shape[0]
-    scale = float(np.trace(w)) / w.shape[0]
-    if not scale > 0:
-        raise ValueError("the region's blocks are all zero: no pose error to predict")
-    factor = np.linalg.cholesky(w + REGION_RIDGE * scale * np.eye(w.shape[0]))
-    transformed = np.linalg.solve(factor, pool.transpose(0, 2, 1)).transpose(0, 2, 1)
+    if not np.all(np.isfinite(pool)):
+        raise ValueError("the pool's blocks contain NaN or inf")
+    weighted, factor = region_weights(region, length_unit, rotation_weight)
     information = np.einsum("nrp,nrq->npq", pool, pool)
-    return AccuracyDesign(np.ascontiguousarray(transformed), information, weighted,
+    return AccuracyDesign(transformed_blocks(pool, factor), information, weighted,
                           float(rotation_weight))
 
 
