@@ -251,3 +251,30 @@ def test_cli_select_from_a_data_set_and_export(tmp_path, capsys):
     assert again["selected"] == out["selected"] and again["value"] == pytest.approx(out["value"])
     assert main(["select", str(tmp_path / "ds"), "--blocks", str(exported), "-k", "15"]) == 2
     assert "not both" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("spectrum", ["singular", "gram"])
+def test_the_cheap_o1_screen_never_drops_a_candidate_that_beats_the_threshold(spectrum):
+    """Exchange skips candidates whose tangent bound is below the value to beat: check it
+    against every candidate's exact value."""
+    from study.selection import Problem
+
+    rng = np.random.default_rng(7)
+    for trial in range(20):
+        blocks = rng.normal(size=(60, 6, 9)) * rng.uniform(0.05, 5.0, size=9)
+        problem = Problem(blocks, "O1", spectrum)
+        members = np.sort(rng.choice(60, size=8, replace=False))
+        info = problem.subset_info(members)
+        lam, vec = problem.eig(info)
+        projected = problem.projections(vec)
+        leaving = members[trial % 8]
+        outside = np.setdiff1d(np.arange(60), members)
+        base = info - problem.info[leaving]
+        exact, _ = problem.evaluate(base[None] + problem.info[outside])
+        threshold = float(np.quantile(exact[np.isfinite(exact)], 0.8))
+        screen = problem.could_beat(lam - projected[leaving], projected[outside], threshold)
+        if screen is None:
+            continue
+        assert np.all(exact[~screen] <= threshold * (1 + 1e-9))
+        assert (~screen).any()             # it does rule some out
+    assert problem.with_criterion("O3").could_beat(lam, projected, 1.0) is None

@@ -270,8 +270,36 @@ class Problem:
     def projections(self, vectors: np.ndarray, poses: np.ndarray | None = None) -> np.ndarray:
         """``||J_i v_k||^2`` for poses ``i`` and eigenvectors ``v_k``: shape ``(n, p)``."""
         b = self.blocks if poses is None else self.blocks[poses]
-        u = b @ vectors
-        return (u * u).sum(axis=1)
+        u = (b.reshape(-1, b.shape[2]) @ vectors).reshape(b.shape[0], b.shape[1], -1)
+        return np.einsum("nrk,nrk->nk", u, u)    # one pass (a 2-D product, then the sum)
+
+    def could_beat(self, base: np.ndarray, projected: np.ndarray, threshold: float,
+                   ) -> np.ndarray | None:
+        """Which candidates can exceed ``threshold``, by a bound cheaper than Rayleigh's; or None.
+
+        For O1, each candidate's Rayleigh quotients are ``d_j = base + projected[j]`` and
+        its Hadamard bound uses ``sum log d_j``; concavity gives ``log(base + x) <= log base
+        + x / base`` for ``base > 0``, so ``sum log d_j <= sum log base + projected[j] @
+        (1 / base)``: one matrix-vector product instead of ``p`` logarithms per candidate,
+        and never below the Rayleigh bound, so a candidate it rules out cannot beat
+        ``threshold``. None (no screening) for other criteria, a non-finite threshold or a
+        ``base`` with an entry that is not positive.
+
+        Parameters
+        ----------
+        base : ndarray, shape (p,)
+            The Rayleigh quotients without the candidate.
+        projected : ndarray, shape (c, p)
+            Each candidate's own quotients.
+        threshold : float
+            The value a candidate must beat.
+        """
+        if self.criterion != "O1" or not np.isfinite(threshold) or not np.all(base > 1e-300):
+            return None
+        power = (0.5 if self.spectrum == "singular" else 1.0) / base.size
+        log_bound = power * (np.log(base).sum() + projected @ (1.0 / base))
+        limit = np.log(max(threshold, 1e-300) * np.sqrt(base.size))
+        return log_bound >= limit - BOUND_MARGIN * max(1.0, abs(limit))
 
     def best_candidate(self, d: np.ndarray, build: Any) -> tuple[int, float, int, int]:
         """Best of many candidates, exactly, using Rayleigh upper bounds to skip most.

@@ -76,27 +76,36 @@ def exchange(problem: Problem, k: int, rng: np.random.Generator | None = None,
     swaps: list[tuple[int, int]] = []
     improved = True
     current = False                  # the spectrum and projections below are of `members`
+    inside = np.zeros(problem.n_poses, dtype=bool)
     while improved and len(swaps) < max_swaps:
         improved = False
         for position in range(k):
             if not current:          # only a swap changes them: not recomputed per position
                 info = problem.subset_info(members)
-                outside = np.setdiff1d(np.arange(problem.n_poses), members)
+                inside[:] = False
+                inside[members] = True
+                outside_all = np.flatnonzero(~inside)
                 lam, vec = problem.eig(info)
                 projected = problem.projections(vec)           # every pose, (n, p)
                 current = True
-            if outside.size == 0:
+            if outside_all.size == 0:
                 break
             leaving = members[position]
             base = info - problem.info[leaving]
-            d = (lam - projected[leaving])[None, :] + projected[outside]
+            threshold = key + IMPROVE_RTOL * abs(key) if np.isfinite(key) else -np.inf
+            rest = lam - projected[leaving]
+            # only a candidate that can beat the threshold matters (the best is among them)
+            screen = problem.could_beat(rest, projected[outside_all], threshold)
+            outside = outside_all if screen is None else outside_all[screen]
+            if outside.size == 0:
+                continue
+            d = rest[None, :] + projected[outside]
 
             def build(idx: np.ndarray, base: np.ndarray = base,
                       outside: np.ndarray = outside) -> np.ndarray:
                 return base[None] + problem.info[outside[idx]]
 
             j, cand_key, cand_rank, _ = problem.best_candidate(d, build)
-            threshold = key + IMPROVE_RTOL * abs(key) if np.isfinite(key) else -np.inf
             if cand_key > threshold:
                 entering = int(outside[j])
                 swaps.append((int(leaving), entering))
