@@ -848,3 +848,28 @@ def test_position_rows_are_weighted_by_their_distance_from_the_tracker():
     used = distance_scale(measured, "position")          # of the measured points
     np.testing.assert_allclose(weighted * fit.sigma[None, :, None] * used[:, None, None],
                                jac[:, :3][:, :, model.kept], rtol=1e-9, atol=1e-12)
+
+
+def test_a_base_set_that_cannot_reproduce_the_truth_is_reported_as_a_model_error(tmp_path,
+                                                                                 capsys):
+    """Panda position data at a point on the last axis: the base set leaves ~10 um."""
+    pytest.importorskip("cmeel", reason="example-robot-data (the robots extra) is missing")
+    for name, extra in (("on_axis", []), ("offset", ["--tool-offset", "0.05", "0.03", "0.02"])):
+        assert main(["simulate", "--robot", "panda", "--measure", "position", "--poses", "30",
+                     "--verification", "0", "--seed", "2", *extra,
+                     "--out", str(tmp_path / name)]) == 0
+    truth = json.loads((tmp_path / "on_axis" / "truth.json").read_text())
+    assert truth["base_fit_residual"]["translation_mm"] > 1e-3
+    capsys.readouterr()
+    assert main(["calibrate", str(tmp_path / "on_axis"), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert "a model error" in report["recovery_reference"]
+    assert report["model_error"]["translation_mm"] > 1e-3
+    assert main(["calibrate", str(tmp_path / "offset"), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["recovery_reference"] == "exact" and report["model_error"] is None
+    bad = json.loads((tmp_path / "offset" / "truth.json").read_text())
+    bad["base_fit_residual"] = {"translation_mm": -1}
+    (tmp_path / "offset" / "truth.json").write_text(json.dumps(bad))
+    assert main(["calibrate", str(tmp_path / "offset")]) == 2
+    assert "base_fit_residual" in capsys.readouterr().err

@@ -114,6 +114,10 @@ class SerialTruth:
     compliance : ndarray, shape (J,), optional
         The true joints' compliance (rad/(N m), per actuated joint; :mod:`sim.serial.compliance`);
         None for a rigid robot.
+    base_fit_residual : dict, optional
+        What the base set cannot reproduce of the truth: the RMS ``translation_mm`` and
+        ``rotation_deg`` (None for position data) of the noise-free fit that gave
+        ``base_values``; about 1e-13 when the base set is exact.
     """
 
     error_names: list[str]
@@ -122,6 +126,7 @@ class SerialTruth:
     base_values: np.ndarray
     budget: dict[str, float] = field(default_factory=dict)
     compliance: np.ndarray | None = None
+    base_fit_residual: dict[str, float | None] | None = None
 
     def joint_compliance(self, robot: SerialRobot) -> np.ndarray:
         """The true compliance of each of ``robot``'s actuated joints ``(J,)`` (0 if rigid)."""
@@ -134,6 +139,8 @@ class SerialTruth:
         out = {"error_names": list(self.error_names), "errors": self.errors.tolist(),
                "errors_units": "m, rad", "base_parameters": list(self.base_parameters),
                "base_values": self.base_values.tolist(), "budget": dict(self.budget)}
+        if self.base_fit_residual is not None:
+            out["base_fit_residual"] = dict(self.base_fit_residual)
         if self.compliance is not None:
             out["compliance"] = self.compliance.tolist()
             out["compliance_units"] = "rad/(N m) per actuated joint, in reading order"
@@ -178,7 +185,16 @@ class SerialTruth:
             if np.any(compliance < 0):
                 raise DataSetError(f"{source}: compliance holds a negative value; a joint's "
                                    "compliance (rad/(N m)) is at least 0")
-        return cls(list(names), errors, list(base_names), base, dict(budget), compliance)
+        residual = doc.get("base_fit_residual")
+        if residual is not None and (
+                not isinstance(residual, dict)
+                or not isinstance(residual.get("translation_mm"), int | float)
+                or not np.isfinite(residual["translation_mm"])
+                or residual["translation_mm"] < 0):
+            raise DataSetError(f"{source}: 'base_fit_residual' must be an object with a "
+                               "translation_mm >= 0")
+        return cls(list(names), errors, list(base_names), base, dict(budget), compliance,
+                   residual)
 
 
 def _finite_vector(value: Any, n: int, where: str, limit: float | None = None,

@@ -36,8 +36,14 @@ def simulate_serial(args: argparse.Namespace) -> int:
     pool = arm.collect(truth, args.poses, scenario, rng, args.noise_scale, compliance)
     ver = (arm.collect(truth, args.verification, scenario, rng, args.noise_scale, compliance)
            if args.verification else None)
+    from study.calibration.serial_fit import pose_rms
+
     grid = seen.sample_joints(4 * model.rank, rng)
-    true_base = calibrate_serial(model, grid, seen.forward(grid, truth)).x
+    exact_fit = calibrate_serial(model, grid, seen.forward(grid, truth))
+    true_base = exact_fit.x
+    left_t, left_r = pose_rms(exact_fit.residuals)
+    residual = {"translation_mm": left_t,
+                "rotation_deg": None if args.measure == "position" else left_r}
     settings = {"robot": source, "base": args.base, "tool": args.tool,
                 "tool_offset_m": list(offset) if offset else None, "measure": args.measure,
                 "scenario": scenario.name, "seed": args.seed, "noise_scale": args.noise_scale,
@@ -45,7 +51,7 @@ def simulate_serial(args: argparse.Namespace) -> int:
     if compliance is not None:
         settings["compliance_urad_per_nm"] = (compliance * 1e6).tolist()
     truth_doc = SerialTruth(seen.error_names, truth, model.names, true_base,
-                            vars(arm.budget), compliance)
+                            vars(arm.budget), compliance, residual)
     inputs = {k: v for k, v in settings.items() if k != "units"}
     empty = (np.zeros((0, seen.chain.n_joints)), np.zeros((0, 4, 4)), np.zeros(0))
     with output_folder(args.out, "simulate", inputs, args.force) as staging:

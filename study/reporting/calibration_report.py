@@ -162,6 +162,8 @@ def serial_fit(directory: Path | str, ids: list[int] | None = None,
             outcome.fit)
 
 
+#: A base set whose noise-free fit to the truth leaves more than this (mm RMS) is not exact.
+EXACT_BASE_MM = 1e-6
 #: A left-out joint deflection below this (rad: 10 um at a metre, a fifth of the tracker's
 #: lateral noise) does not count as a model error of a serial robot's report.
 NEGLIGIBLE_SAG_RAD = 1e-5
@@ -258,10 +260,18 @@ def serial_calibration_report(directory: Path | str, ids: list[int] | None = Non
         if np.any(omitted):
             grid_q = seen.sample_joints(SERIAL_ACCURACY_POSES, np.random.default_rng(0))
             sag = float(np.max(np.abs(gravity_torque(seen.chain).of(grid_q) * omitted)))
+        left = truth.base_fit_residual
+        inexact = left is not None and left["translation_mm"] > EXACT_BASE_MM
         out["recovery_reference"] = (
+            f"the base set's best fit to the truth: it leaves "
+            f"{left['translation_mm']:.3g} mm RMS on the truth's grid (a model error; a "
+            f"measured point off the last joint's axis, --tool-offset, removes it)"
+            if inexact and left is not None else
             "exact" if sag < NEGLIGIBLE_SAG_RAD else
             f"the truth's frame errors; the model leaves out joint compliance that deflects "
             f"a link by up to {sag:.3g} rad (a model error)")
+        if inexact and left is not None:
+            out["model_error"] = dict(left)
         z = (fit.x - true_values) / fit.std
         out["recovery_mean_z2"] = float(np.mean(z**2))
         out["scenario"] = data.settings.extra.get("scenario")
@@ -354,8 +364,10 @@ def format_report(report: dict[str, Any]) -> str:
                      f"{acc['translation_mm']:.4f} mm{rotation}")
         if report.get("model_error"):
             me = report["model_error"]
+            rotation = ("" if me.get("rotation_deg") is None
+                        else f", {me['rotation_deg']:.4f} deg")
             lines.append(f"model error (the model's best fit to the true robot, over the "
-                         f"grid): {me['translation_mm']:.4f} mm, {me['rotation_deg']:.4f} deg;"
+                         f"grid): {me['translation_mm']:.4f} mm{rotation};"
                          " true/error/z columns are against that projection")
     lines.append("")
     lines.append(pd.DataFrame(report["parameters"]).to_markdown(index=False, floatfmt=".5g"))
