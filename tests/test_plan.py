@@ -138,3 +138,19 @@ def test_plan_chooses_from_the_users_own_candidates(tmp_path, capsys):
     assert "row 3 (the header is row 1): joint 'elbow_joint' at" in err
     assert "outside its limits" in err
     assert not (tmp_path / "no").exists()
+
+
+def test_plan_by_ia_is_optimal_for_the_plans_own_prediction(tmp_path, capsys):
+    """Exhaustive by IA: no other criterion's plan on the same candidates predicts less."""
+    for criterion in ("IA", "O1", "O5"):
+        assert main(["plan", "--robot", "ur10", "--poses", "10", "--pool", "16", "--search",
+                     "exhaustive", "--criterion", criterion,
+                     "--out", str(tmp_path / criterion)]) == 0
+    predicted = {}
+    for criterion in ("IA", "O1", "O5"):
+        meta = json.loads((tmp_path / criterion / "plan.json").read_text())
+        rms = meta["predicted_rms"]
+        predicted[criterion] = np.hypot(rms["translation_mm"], rms["rotation_deg"])
+        if criterion == "IA":                 # its value is that prediction (1 deg = 1 mm)
+            assert meta["value"] == pytest.approx(predicted["IA"], rel=1e-6)
+    assert predicted["IA"] <= min(predicted["O1"], predicted["O5"]) * (1 + 1e-9)

@@ -16,7 +16,7 @@ from study.cli.robot_args import add_robot_arguments, robot_from_args
 
 def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
-    from study.choices import CRITERIA, SEARCHES
+    from study.choices import ACCURACY_CRITERIA, CRITERIA, SEARCHES
 
     p = sub.add_parser("plan", help="which poses to measure on a serial robot, and in which "
                                     "order",
@@ -29,7 +29,10 @@ def add_parser(sub: Subparsers) -> None:
     add_robot_arguments(p, required=True)
     p.add_argument("--poses", type=int, required=True, metavar="K", help="poses to measure")
     p.add_argument("--pool", type=int, default=200, help="candidates (default: %(default)s)")
-    p.add_argument("--criterion", default="O1", type=str.upper, choices=CRITERIA)
+    p.add_argument("--criterion", default="O1", type=str.upper,
+                   choices=[*CRITERIA, *ACCURACY_CRITERIA],
+                   help="index to maximise, or IA: the predicted mean pose error over random "
+                        "poses of the workspace to minimise (default: %(default)s)")
     p.add_argument("--search", default="exchange", choices=SEARCHES)
     p.add_argument("--seed", type=int, default=0, help="seed of the candidates")
     p.add_argument("--scenario", default="clean", help="the tracker's model (clean|paper)")

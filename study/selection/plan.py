@@ -8,7 +8,8 @@ to keep joint travel short: a nearest-neighbour path from the pose closest to th
 mid-range, improved by 2-opt (reversing any stretch, the first pose's included, while that
 shortens it), over the Euclidean distance of the joint vectors (rad, m). The plan reports
 the criterion value and the RMS pose error the design predicts over random poses of the
-workspace for the tracker's noise.
+workspace (seed 0, the same for every criterion) for the tracker's noise. ``--criterion IA``
+chooses for that prediction directly (:mod:`study.selection.accuracy`).
 """
 
 from __future__ import annotations
@@ -111,25 +112,32 @@ def short_tour(q: np.ndarray) -> np.ndarray:
     return route
 
 
-def predicted_accuracy(model: Any, chosen: np.ndarray, rng: np.random.Generator,
-                       ) -> tuple[float, float]:
+def predicted_accuracy(model: Any, chosen: np.ndarray) -> tuple[float, float]:
     """RMS translation (mm) and rotation (deg) error over random poses a design predicts.
 
-    ``sigma^2 mean_w trace(J_w C J_w^T)`` per row kind, with ``C`` the base parameters'
-    covariance from the chosen poses' blocks ``chosen`` ``(k, rows, p)`` (rows divided by
-    :data:`PREDICTION_SIGMA`).
+    ``sigma^2 mean_w trace(J_w C J_w^T)`` per row kind over :func:`prediction_poses`, with
+    ``C`` the base parameters' covariance from the chosen poses' blocks ``chosen`` ``(k,
+    rows, p)`` (rows divided by :data:`PREDICTION_SIGMA`).
     """
     rows = chosen.shape[1]
     sigma = np.array([PREDICTION_SIGMA[0]] * 3 + [PREDICTION_SIGMA[1]] * 3)[:rows]
     weighted = chosen / sigma[None, :, None]
     information = np.einsum("nrp,nrq->pq", weighted, weighted)
     covariance = np.linalg.pinv(information)
-    grid = planning_blocks(model, model.robot.sample_joints(PREDICTION_POSES, rng))
+    grid = planning_blocks(model, prediction_poses(model))
     variance = np.einsum("nrp,pq,nrq->nr", grid, covariance, grid)          # (w, rows)
     translation = float(np.sqrt(np.mean(variance[:, :3].sum(axis=1)))) * 1000.0
     rotation = (float(np.degrees(np.sqrt(np.mean(variance[:, 3:].sum(axis=1)))))
                 if rows == 6 else float("nan"))
     return translation, rotation
+
+
+def prediction_poses(model: Any) -> np.ndarray:
+    """The :data:`PREDICTION_POSES` random joint values (seed 0) of a plan's prediction.
+
+    The same for every criterion and search, so their predictions compare.
+    """
+    return model.robot.sample_joints(PREDICTION_POSES, np.random.default_rng(0))
 
 
 def planning_blocks(model: Any, q: np.ndarray) -> np.ndarray:
@@ -141,6 +149,27 @@ def planning_blocks(model: Any, q: np.ndarray) -> np.ndarray:
     if getattr(model, "compliant", np.zeros(0)).size:
         blocks[:, :, model.is_compliance] *= COMPLIANCE_COLUMN_SCALE
     return blocks
+
+
+def _select_for_accuracy(model: Any, q: np.ndarray, k: int, search: str,
+                         rng: np.random.Generator) -> Any:
+    """``k`` of the candidates ``q`` by IA; its ``value`` is the predicted RMS error (mm).
+
+    The same noise model and region as :func:`predicted_accuracy`: rows divided by
+    :data:`PREDICTION_SIGMA`, the error predicted over :data:`PREDICTION_POSES` random joint
+    values (seed 0), 1 deg counted as 1 mm (:mod:`study.selection.accuracy`).
+    """
+    import dataclasses
+
+    from study.selection import select
+    from study.selection.accuracy import accuracy_design
+
+    pool = planning_blocks(model, q)
+    sigma = np.array([PREDICTION_SIGMA[0]] * 3 + [PREDICTION_SIGMA[1]] * 3)[:pool.shape[1]]
+    design = accuracy_design(pool / sigma[None, :, None],
+                             planning_blocks(model, prediction_poses(model)), "m")
+    found = select(design.blocks, k, "O5", search=search, rng=rng, spectrum="gram")
+    return dataclasses.replace(found, value=design.rms_of(found.value))
 
 
 def plan_measurements(arm: Any, model: Any, k: int, pool: int, criterion: str, search: str,
@@ -202,12 +231,15 @@ def plan_measurements(arm: Any, model: Any, k: int, pool: int, criterion: str, s
                              f"{k} needs at least {k}")
     candidates_found = found_pool
     blocks = planning_blocks(model, candidates_found.q)
-    found = select(blocks, k, criterion, search=search, rng=rng)
+    if criterion.upper() == "IA":
+        found = _select_for_accuracy(model, candidates_found.q, k, search, rng)
+    else:
+        found = select(blocks, k, criterion, search=search, rng=rng)
     chosen = np.asarray(found.selected, dtype=int)
     q = candidates_found.q
     order = short_tour(q[chosen])
     ordered = chosen[order]
-    predicted = predicted_accuracy(model, blocks[chosen], rng)
+    predicted = predicted_accuracy(model, blocks[chosen])
     return Plan(q[ordered], candidates_found.measured[ordered], rows[ordered],
                 float(found.value), tour_length(q, ordered), tour_length(q, chosen),
                 *predicted, candidates_found.measured[:, :3, 3], left_out)
