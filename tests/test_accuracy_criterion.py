@@ -195,8 +195,14 @@ def test_versus_table_pairs_ia_with_each_index_per_trial():
 
 
 def test_montecarlo_with_ia_writes_the_comparison_with_each_index(tmp_path, capsys):
+    import pandas as pd
+
     out = tmp_path / "mc"
     assert main(["montecarlo", "--scenario", "clean", "--trials", "3", "--workers", "1",
-                 "--searches", "elimination", "--criteria", "O1,IA", "--out", str(out)]) == 0
+                 "--searches", "elimination", "--criteria", "O1,IA", "--replicate", "5",
+                 "--out", str(out)]) == 0
     assert (out / "versus_IA.csv").exists()
     assert "beat each index" in (out / "summary.md").read_text()
+    both = pd.read_csv(out / "replication_versus_IA.csv")
+    assert list(both["criterion"]) == ["O1"] and "replicated" in both
+    assert "IA against each index" in (out / "replication.md").read_text()

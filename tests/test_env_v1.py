@@ -311,7 +311,6 @@ def test_pose_selection_for_predicted_accuracy():
     import gymnasium as gym
     from gymnasium.utils.env_checker import check_env
 
-    from study.identification.conventions import Conventions
     from study.selection.accuracy import (
         POOL_CONVENTIONS,
         REGION_CONVENTIONS,
@@ -322,8 +321,8 @@ def test_pose_selection_for_predicted_accuracy():
     check_env(env.unwrapped, skip_render_check=True)
     base = env.unwrapped
     obs, info = env.reset(seed=4)
-    raw = base.robot.blocks(base.readings, Conventions(*POOL_CONVENTIONS))
-    region = base.robot.blocks(base.robot.accuracy_region(), Conventions(*REGION_CONVENTIONS))
+    raw = base.robot.blocks(base.readings, POOL_CONVENTIONS)
+    region = base.robot.blocks(base.robot.accuracy_region(), REGION_CONVENTIONS)
     design = accuracy_design(raw, region)
     np.testing.assert_allclose(base.pool_problem().blocks, design.blocks, rtol=1e-9,
                                atol=1e-12)

@@ -19,7 +19,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from sim.serial.spec import SerialChain
+from sim.serial.spec import REVOLUTE, SerialChain
 
 
 class GravityTorque:
@@ -110,6 +110,16 @@ def gravity_torque(chain: SerialChain) -> GravityTorque:
     model = _torque_of(str(path.resolve()), tuple(j.name for j in chain.joints),
                        path.stat().st_mtime)
     return GravityTorque(model, chain)
+
+
+def revolute_compliance(chain: SerialChain, values: float | np.ndarray) -> np.ndarray:
+    """Each actuated joint's compliance ``(J,)`` (rad/(N m)), 0 on prismatic joints.
+
+    ``values``: one compliance for every revolute joint, or one per actuated joint.
+    """
+    revolute = np.array([j.kind == REVOLUTE for j in chain.actuated])
+    return np.where(revolute, np.broadcast_to(np.asarray(values, dtype=float),
+                                              revolute.shape), 0.0)
 
 
 def link_side(q: np.ndarray, compliance: np.ndarray | None, torque: np.ndarray | None,

@@ -120,6 +120,19 @@ def add_convention_arguments(parser: argparse.ArgumentParser, several: bool = Fa
                         help="override the preset's column scaling")
 
 
+def refuse_conventions(args: argparse.Namespace, why: str) -> None:
+    """One line if any convention option was given (``why``: what ignores them).
+
+    The message names the options to drop: the overrides given, or ``--conventions`` when
+    only the preset differs from the default.
+    """
+    from study.identification.conventions import FIELDS
+
+    given = [f"--{f.replace('_', '-')}" for f in FIELDS if getattr(args, f, None) is not None]
+    if args.conventions != choices.DEFAULT_PRESET or given:
+        raise UsageError(f"{why}; drop {', '.join(given) or '--conventions'}")
+
+
 def from_arguments(args: argparse.Namespace) -> list[Conventions]:
     """The conventions the parsed options ask for (one per preset, overrides applied)."""
     from study.identification.conventions import FIELDS, get_conventions, parse_presets

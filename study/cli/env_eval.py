@@ -75,13 +75,9 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--policy greedy needs ActivePose-v1's probe poses; use "
                          "--env posecal/ActivePose-v1")
     if args.criterion == "IA":
-        from study.choices import DEFAULT_PRESET
-        from study.identification.conventions import FIELDS
+        from study.cli.common import refuse_conventions
 
-        given = [f"--{f.replace('_', '-')}" for f in FIELDS if getattr(args, f) is not None]
-        if args.conventions != DEFAULT_PRESET or given:
-            raise UsageError("--criterion IA does not depend on the index conventions; drop "
-                             f"{', '.join(given) or '--conventions'}")
+        refuse_conventions(args, "--criterion IA does not depend on the index conventions")
         if args.env != "posecal/PoseSelection-v1":
             raise UsageError("--criterion IA is built into posecal/PoseSelection-v1 only")
     kwargs = {"scenario": args.scenario, "criterion": args.criterion, "conventions": conv,

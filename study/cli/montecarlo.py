@@ -161,16 +161,14 @@ def run(args: argparse.Namespace) -> int:
         print()
         print(robustness_table(answer).to_markdown(index=False))
         if args.replicate is not None:
-            _replicate(args, spec, out, label, command, conventions, answer)
+            _replicate(args, spec, out, label, command, conventions, answer, report.table)
     print(f"summary: {out}/summary.md")
     return 0
 
 
 def _replicate(args: argparse.Namespace, spec: Any, out: Path, label: str, command: str,
-               conventions: tuple, answer: Any) -> None:
+               conventions: tuple, answer: Any, first_table: Any) -> None:
     """Run the independent replication and write ``replication.csv`` / ``replication.md``."""
-    import pandas as pd
-
     from sim.outputs import replaced_atomically
     from study.experiments.montecarlo import run_study
     from study.experiments.statistics import replication_table, versus_table
@@ -191,7 +189,6 @@ def _replicate(args: argparse.Namespace, spec: Any, out: Path, label: str, comma
             "significant verdict in both independent runs (`yes`); `null in both`: neither "
             "run finds a difference.\n\n"
             + both.to_markdown(index=False, floatfmt=".4g") + "\n")
-    first_table = pd.read_csv(out / "trials.csv")
     versus = (versus_table(first_table), versus_table(report.table))
     if not versus[0].empty:
         both_versus = replication_table(*versus)

@@ -79,8 +79,7 @@ def true_compliance(values: list[float] | None, seen: Any) -> np.ndarray | None:
     """
     if values is None:
         return None
-    from sim.serial.compliance import gravity_torque
-    from sim.serial.spec import REVOLUTE
+    from sim.serial.compliance import gravity_torque, revolute_compliance
 
     joints = seen.chain.actuated
     given = np.asarray(values, dtype=float)
@@ -90,8 +89,7 @@ def true_compliance(values: list[float] | None, seen: Any) -> np.ndarray | None:
     if not np.all(np.isfinite(given)) or np.any(given < 0) or np.any(given > 1e4):
         raise UsageError(f"--compliance values must be in [0, 1e4] urad/(N m), got "
                          f"{given.tolist()}")
-    revolute = np.array([j.kind == REVOLUTE for j in joints])
-    out = np.where(revolute, np.broadcast_to(given, revolute.shape) * 1e-6, 0.0)
+    out = revolute_compliance(seen.chain, given * 1e-6)
     try:
         gravity_torque(seen.chain)
     except ValueError as exc:

@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
 import numpy as np
 
-from study.cli.common import UsageError, print_json
+from study.cli.common import UsageError, print_json, refuse_conventions
 
 
 def run_accuracy(args: argparse.Namespace) -> int:
     """Select by IA (:mod:`study.selection.accuracy`) on a data set's pool; print it."""
-    from study.choices import DEFAULT_PRESET
-    from study.identification.conventions import FIELDS
     from study.selection import select
     from study.selection.accuracy import (
         POOL_CONVENTIONS,
@@ -24,11 +23,8 @@ def run_accuracy(args: argparse.Namespace) -> int:
     if args.blocks or not args.dataset:
         raise UsageError("--criterion IA needs a data set folder (the region's blocks come "
                          "from its robot), not --blocks")
-    given = [f"--{f.replace('_', '-')}" for f in FIELDS if getattr(args, f, None) is not None]
-    if args.conventions != DEFAULT_PRESET or given:
-        raise UsageError(f"IA does not depend on the index conventions (it is invariant to "
-                         f"the parameters' scaling and weighs rows by the noise model); drop "
-                         f"{', '.join(given) or '--conventions'}")
+    refuse_conventions(args, "IA does not depend on the index conventions (it is invariant "
+                             "to the parameters' scaling and weighs rows by the noise model)")
     if args.export_blocks is not None:
         raise UsageError("--export-blocks writes an index's blocks; IA's are transformed by "
                          "its region: drop it")
@@ -53,8 +49,8 @@ def run_accuracy(args: argparse.Namespace) -> int:
             "predicted_rms_mm": rms, "predicted_max_mm": worst,
             "predicted_rms_bound_mm": bound_rms, "region": where,
             "rotation_weight_mm_per_deg": weight, "seed": args.seed,
-            "conventions": {"pool": dict(zip(FIELDS, POOL_CONVENTIONS, strict=True)),
-                            "region": dict(zip(FIELDS, REGION_CONVENTIONS, strict=True))},
+            "conventions": {"pool": dataclasses.asdict(POOL_CONVENTIONS),
+                            "region": dataclasses.asdict(REGION_CONVENTIONS)},
             "value_meaning": "O5 (gram) of the region-transformed blocks = 1 / predicted "
                              "mean squared pose error (mm^2, 1 deg = rotation_weight mm)"}
     if args.json:

@@ -128,11 +128,10 @@ class PoseSelectionV1Env(PoolEnv):
                         failure_penalty, max_steps, render_mode, conventions, n_params, rows)
         self._region_factor = None
         if self.task:              # IA: O5 (gram) of blocks transformed by the region
-            from study.identification.conventions import Conventions
             from study.selection.accuracy import REGION_CONVENTIONS, region_weights
 
             region = self.robot.blocks(self.robot.accuracy_region(),
-                                       Conventions(*REGION_CONVENTIONS))
+                                       REGION_CONVENTIONS)
             self._region_factor = region_weights(region, "mm")[1]
         given = self._given_blocks if self._given_blocks is not None else self._given_theta
         if given is not None:
@@ -329,7 +328,7 @@ class PoseSelectionV1Env(PoolEnv):
 def _accuracy_settings(conventions: Any, spectrum: str | None, blocks: Any,
                        ) -> tuple[str, None, Any]:
     """``criterion="IA"``'s (criterion, spectrum, conventions); one line for what clashes."""
-    from study.identification.conventions import Conventions, get_conventions
+    from study.identification.conventions import get_conventions
     from study.selection.accuracy import POOL_CONVENTIONS
 
     if blocks is not None:
@@ -339,4 +338,4 @@ def _accuracy_settings(conventions: Any, spectrum: str | None, blocks: Any,
         raise ValueError("criterion='IA' does not depend on the index conventions (it is "
                          "invariant to the parameters' scaling and weighs rows by the noise "
                          "model); drop conventions= and spectrum=")
-    return "O5", None, Conventions(*POOL_CONVENTIONS)
+    return "O5", None, POOL_CONVENTIONS

@@ -143,9 +143,9 @@ class SerialWorld:
             accuracy_design,
         )
 
-        pool = self.model.convention_blocks(self.pool.readings, Conventions(*POOL_CONVENTIONS))
+        pool = self.model.convention_blocks(self.pool.readings, POOL_CONVENTIONS)
         region = self.model.convention_blocks(self.accuracy.joints,
-                                              Conventions(*REGION_CONVENTIONS))
+                                              REGION_CONVENTIONS)
         return accuracy_design(pool, region)
 
     def evaluate(self, ids: Iterable[int]) -> dict[str, Any]:

@@ -82,8 +82,8 @@ class PlatformWorld:
             accuracy_design,
         )
 
-        pool = Conventions(*POOL_CONVENTIONS).blocks(self.q_pool, self.model).blocks
-        region = Conventions(*REGION_CONVENTIONS).blocks(self.grid.readings, self.model).blocks
+        pool = POOL_CONVENTIONS.blocks(self.q_pool, self.model).blocks
+        region = REGION_CONVENTIONS.blocks(self.grid.readings, self.model).blocks
         return accuracy_design(pool, region)
 
     def _chosen(self, key: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:

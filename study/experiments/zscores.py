@@ -145,6 +145,7 @@ def serial_zscore_check(robot: str, base: str, tool: str, n_poses: int, seeds: r
     import dataclasses
 
     from sim.scenarios import get_scenario
+    from sim.serial.compliance import revolute_compliance
     from study.calibration.serial_fit import calibrate_serial
     from study.identification.serial_model import measured_setup, with_compliance
 
@@ -153,8 +154,7 @@ def serial_zscore_check(robot: str, base: str, tool: str, n_poses: int, seeds: r
     seen, sc = arm.seen, get_scenario(scenario)
     model = geometric if compliance is None else with_compliance(geometric)
     true_compliance = (None if compliance is None
-                       else np.where([j.kind == "revolute" for j in seen.chain.actuated],
-                                     compliance, 0.0))
+                       else revolute_compliance(seen.chain, compliance))
 
     def fits() -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
         for seed in tqdm(seeds, desc=f"z-scores {seen.chain.name}, {n_poses} poses",

@@ -118,16 +118,18 @@ class SerialModel:
         """Rows of the Jacobian the measurement observes."""
         return measured_rows(self.measure)
 
-    def blocks(self, q: np.ndarray, errors: np.ndarray | None = None) -> np.ndarray:
+    def blocks(self, q: np.ndarray, errors: np.ndarray | None = None,
+               torque: np.ndarray | None = None) -> np.ndarray:
         """Identification blocks ``(n, rows, rank)`` at joint values ``(n, J)`` (m, rad).
 
-        A compliance's column is its joint's derivative times the pose's gravity torque.
+        A compliance's column is its joint's derivative times the pose's gravity torque
+        (``torque`` ``(n, J)`` when already known, else computed).
         """
         _, jac = self.robot.pose_and_jacobian(q, errors)
         geometric = jac[:, self.rows][:, :, self.kept]
         if not self.compliant.size:
             return geometric
-        return np.concatenate([geometric, self.compliance_columns(q, jac)], axis=2)
+        return np.concatenate([geometric, self.compliance_columns(q, jac, torque)], axis=2)
 
     def compliance_columns(self, q: np.ndarray, jac: np.ndarray,
                            torque: np.ndarray | None = None) -> np.ndarray:
@@ -239,7 +241,7 @@ def with_compliance(model: SerialModel, n_poses: int = 200, seed: int = 0) -> Se
     revolute = np.array([j.kind == REVOLUTE for j in robot.chain.actuated])
     candidates = np.flatnonzero(revolute & (rms >= COMPLIANCE_TORQUE_SHARE * rms.max()))
     trial = dataclasses.replace(model, compliant=candidates)
-    stacked = trial.blocks(q).reshape(-1, trial.rank)
+    stacked = trial.blocks(q, torque=tau).reshape(-1, trial.rank)
     unit = stacked / np.linalg.norm(stacked, axis=0)
     sv = np.linalg.svd(unit, compute_uv=False)
     rank = int(np.sum(sv > SVD_RANK_RTOL * sv[0]))

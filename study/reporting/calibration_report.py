@@ -248,18 +248,19 @@ def serial_calibration_report(directory: Path | str, ids: list[int] | None = Non
         out["outliers"] = [{"id": i, "statistic": d} for i, d in table.attrs["outliers"]]
     if truth is not None and true_values is not None:
         true_compliance = truth.joint_compliance(seen)
-        t, r = SerialAccuracy(seen, truth.errors, np.random.default_rng(0),
-                              compliance=true_compliance).of(fit.errors, fit.compliance)
+        scored = SerialAccuracy(seen, truth.errors, np.random.default_rng(0),
+                                compliance=true_compliance)
+        t, r = scored.of(fit.errors, fit.compliance)
         out["true_accuracy"] = {"translation_mm": t, "rotation_deg": r if rows == 6 else None}
         out["accuracy_over"] = (f"{SERIAL_ACCURACY_POSES} random joint values inside the "
                                 "limits")
         out["model_error"] = None
         omitted = true_compliance.copy()
         omitted[model.compliant] = 0.0
-        sag = 0.0                  # the largest link deflection the model leaves out (rad)
-        if np.any(omitted):
-            grid_q = seen.sample_joints(SERIAL_ACCURACY_POSES, np.random.default_rng(0))
-            sag = float(np.max(np.abs(gravity_torque(seen.chain).of(grid_q) * omitted)))
+        # the largest link deflection the model leaves out (rad), over the scored poses
+        # (their torques exist whenever the truth is compliant)
+        sag = (float(np.max(np.abs(scored.torque * omitted)))
+               if np.any(omitted) and scored.torque is not None else 0.0)
         left = truth.base_fit_residual
         inexact = left is not None and left["translation_mm"] > EXACT_BASE_MM
         out["recovery_reference"] = (

@@ -28,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from study.identification.conventions import Conventions
+
 #: mm of translation error that weigh as 1 deg of rotation error in IA's mean.
 ROTATION_WEIGHT = 1.0
 #: Ridge added to the region's weight matrix, relative to its mean eigenvalue.
@@ -147,8 +149,8 @@ def accuracy_design(pool: np.ndarray, region: np.ndarray, length_unit: str = "mm
 
 #: The noise-weighted and the plain conventions IA's blocks are computed in (mm; the
 #: column scaling does not change IA).
-POOL_CONVENTIONS = ("mm", "gram", "noise", "none")
-REGION_CONVENTIONS = ("mm", "gram", "none", "none")
+POOL_CONVENTIONS = Conventions("mm", "gram", "noise", "none")
+REGION_CONVENTIONS = Conventions("mm", "gram", "none", "none")
 
 
 def dataset_design(directory: str, model: str | None = None, region_file: str | None = None,
@@ -168,10 +170,9 @@ def dataset_design(directory: str, model: str | None = None, region_file: str | 
     """
     from sim.dataset import encoder_angles, load_dataset
     from sim.serial.dataset import is_serial_dataset, pose_arrays
-    from study.identification.conventions import Conventions
     from study.identification.dataset_blocks import open_serial_dataset
 
-    pool_conv, region_conv = Conventions(*POOL_CONVENTIONS), Conventions(*REGION_CONVENTIONS)
+    pool_conv, region_conv = POOL_CONVENTIONS, REGION_CONVENTIONS
     if is_serial_dataset(directory):
         from study.calibration.serial_fit import SERIAL_ACCURACY_POSES
 
