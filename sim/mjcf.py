@@ -286,6 +286,8 @@ def scene_xml() -> str:
     <global offwidth="960" offheight="720"/>
   </visual>
   <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.78 0.84 0.9"
+             rgb2="0.36 0.42 0.5" width="256" height="1536"/>
     <texture name="grid" type="2d" builtin="checker" width="256" height="256"
              rgb1="0.82 0.84 0.86" rgb2="0.72 0.74 0.76"/>
     <material name="floor_material" texture="grid" texrepeat="6 6"/>

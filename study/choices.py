@@ -44,5 +44,5 @@ ALGORITHMS: tuple[str, ...] = ("maskable-ppo", "ppo", "sac")
 #: Benchmarks of ``bench`` (registered in :mod:`study.bench`).
 BENCHMARK_NAMES: tuple[str, ...] = ("kinematics", "select", "calibrate", "sim", "montecarlo",
                                     "env", "zscores", "exact", "multistart", "threads",
-                                    "adequacy")
+                                    "adequacy", "render")
 

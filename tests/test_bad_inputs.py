@@ -135,7 +135,13 @@ def _cases() -> list[tuple[str, list[str]]]:
     add("render", ren, "--height", ["0", "99999"])
     cases += [("render pose count", [*ren, "--pose", "1", "2"]),
               ("render pose nan", [*ren, "--pose", "nan", "0", "0", "0"]),
-              ("render pose huge", [*ren, "--pose", "1e9", "0", "0", "0"])]
+              ("render pose huge", [*ren, "--pose", "1e9", "0", "0", "0"]),
+              ("render camera unknown", [*ren, "--camera", "top"]),
+              ("render robot pose count", [*ren, "--robot", "ur10", "--pose", "1", "2"]),
+              ("render robot pose outside limits",
+               [*ren, "--robot", "ur10", "--pose", "0", "0", "0", "0", "0", "999"]),
+              ("render robot pose nan",
+               [*ren, "--robot", "ur10", "--pose", "0", "nan", "0", "0", "0", "0"])]
     # serial robots: model --robot, blocks, simulate/montecarlo --robot
     rob = ["--robot", "ur10"]
     cases += [("model robot missing", ["model", "--robot", "{missing}.urdf", "--base", "a",

@@ -153,6 +153,10 @@ def test_every_command_has_a_working_success_path(tmp_path, capsys):
     status = main(["render", "--out", str(png), "--width", "64", "--height", "48"])
     if _can_render():
         assert status == 0 and png.stat().st_size > 0, capsys.readouterr().err
+        arm_png = tmp_path / "arm.png"          # a serial robot, drawn from its own file
+        assert main(["render", "--robot", str(arm), "--base", "b", "--tool", "t", "--out",
+                     str(arm_png), "--width", "64", "--height", "48"]) == 0
+        assert arm_png.stat().st_size > 0
     else:                               # no OpenGL here: one line that says so, no file
         assert status != 0 and capsys.readouterr().err.count("\n") == 1
         assert not png.exists()

@@ -84,6 +84,19 @@ def true_mujoco_model(robot: SerialRobot, errors: np.ndarray) -> mujoco.MjModel:
     Raises
     ------
     ValueError
+        As :func:`true_spec`.
+    """
+    return true_spec(robot, errors).compile()
+
+
+def true_spec(robot: SerialRobot, errors: np.ndarray) -> mujoco.MjSpec:
+    """The robot file's spec with the frame errors ``(6 (J + 1),)`` (m, rad) applied.
+
+    As :func:`true_mujoco_model`, before compiling (a caller may add to the scene).
+
+    Raises
+    ------
+    ValueError
         A body carries more than one of the chain's joints (its errors cannot be edits of
         one body pose), or the file does not compile.
     """
@@ -121,7 +134,7 @@ def true_mujoco_model(robot: SerialRobot, errors: np.ndarray) -> mujoco.MjModel:
     local = np.linalg.inv(in_base) @ robot.forward(q0[None])[0] @ frame_error(errors[-6:])
     spec.body(nominal.body(tool_body).name).add_site(name=TOOL_SITE, pos=local[:3, 3],
                                                      quat=_quat(local[:3, :3]))
-    return spec.compile()
+    return spec
 
 
 def _tool_body(model: mujoco.MjModel, tool: str) -> int:

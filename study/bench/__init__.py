@@ -18,6 +18,7 @@ from study.bench.pipeline import (
     bench_sim,
     bench_zscores,
 )
+from study.bench.render import bench_render
 from study.bench.search import bench_exact, bench_multistart, bench_threads
 from study.bench.timing import BenchResult, median_time
 
@@ -26,7 +27,7 @@ BENCHMARKS: dict[str, Callable[..., BenchResult]] = {
     "kinematics": bench_kinematics, "select": bench_select, "calibrate": bench_calibrate,
     "sim": bench_sim, "montecarlo": bench_montecarlo, "env": bench_env, "zscores": bench_zscores,
     "exact": bench_exact, "multistart": bench_multistart, "threads": bench_threads,
-    "adequacy": bench_adequacy,
+    "adequacy": bench_adequacy, "render": bench_render,
 }
 
 __all__ = ["BENCHMARKS", "BenchResult", "median_time"]

@@ -53,6 +53,50 @@ def _paper_problem(pool: int, seed: int, criterion: str = "O1") -> Problem:
                    conventions.spectrum)
 
 
+def _arm_problems(name: str, pool: int, seed: int) -> dict[str, Problem]:
+    """O1 (paper conventions) and IA problems on a pool of poses a serial robot's tracker sees."""
+    from sim.scenarios import get_scenario
+    from study.env.robots import resolve_env_robot
+    from study.identification.conventions import get_conventions
+    from study.selection import Problem
+    from study.selection.accuracy import POOL_CONVENTIONS, REGION_CONVENTIONS, accuracy_design
+
+    robot = resolve_env_robot(name, None, None)
+    q = robot.spread(pool, seed, get_scenario("clean"))
+    conventions = get_conventions("paper")
+    design = accuracy_design(robot.blocks(q, POOL_CONVENTIONS),
+                             robot.blocks(robot.accuracy_region(), REGION_CONVENTIONS))
+    return {"O1": Problem(robot.blocks(q, conventions), "O1", conventions.spectrum),
+            "IA": Problem(design.blocks, "O5", "gram")}
+
+
+def _arm_rows(time_limit: float, seed: int) -> tuple[list[dict], list[str]]:
+    """Exact search, 20 of 100, on the UR10 and the Panda (when example-robot-data is here)."""
+    from study.selection import exact
+
+    rows: list[dict] = []
+    try:
+        problems = {name: _arm_problems(name, 100, seed) for name in ("ur10", "panda")}
+    except FileNotFoundError:
+        return rows, ["example-robot-data not installed: the UR10 and Panda rows are left out"]
+    for name, by_criterion in problems.items():
+        for criterion, problem in by_criterion.items():
+            t0 = time.perf_counter()
+            found = exact(problem, 20, time_limit=time_limit)
+            spent = time.perf_counter() - t0
+            gap = found.info["gap"]
+            verdict = "proved optimal" if found.info["exact"] else "stopped"
+            rows.append({"case": f"exact {criterion}, 20 of 100, {name} ({problem.n_params} base "
+                                 f"parameters): {verdict}, gap {100 * gap:.3g} %, "
+                                 f"{found.info['nodes']} nodes",
+                         "median_s": spent, "reference_median_s": float("nan"),
+                         "speedup": float("nan"),
+                         "target": "proved, or certified gap <= 0.1 %, within 60 s",
+                         "meets_target": spent <= time_limit * 1.1 and gap <= 1e-3})
+    return rows, ["arm pools: poses the tracker sees, free of self-collision (the envs' pools); "
+                  "IA is O5 (gram) of the region-transformed blocks"]
+
+
 def _spread_problem(seed: int) -> Problem:
     from study.selection import Problem
 
@@ -110,6 +154,9 @@ def bench_exact(repeats: int = 3, seed: int = 0, time_limit: float = 60.0) -> Be
                         "speedup": float("nan"),
                         "target": "proved, or certified gap <= 0.1 %, within 60 s",
                         "meets_target": spent <= 60 and found.info["gap"] <= 1e-3})
+    arm_rows, arm_notes = _arm_rows(time_limit, seed)
+    result.rows += arm_rows
+    result.notes += arm_notes
     result.notes.append("exact: branch and bound with the node relaxation certified by its "
                         "linearisation; the exhaustive reference is one run of the one-pass "
                         "enumeration restricted to O1")

@@ -146,5 +146,9 @@ class ActivePoseEnv(CalibrationEnv):
         return (f"ActivePose-v0 | measured {len(self.theta)}/{self.k} | {self.criterion} "
                 f"{self.state.value:.5g} | rejected {self.rejected}\n")
 
-    def _last_theta(self) -> np.ndarray:
-        return self.theta[-1] if self.theta else np.zeros(4)
+    def _frame_content(self) -> dict[str, Any]:
+        from study.env.drawing import overlay_lines
+
+        pose = self.theta[-1] if self.theta else self._rest_pose()
+        return {"pose": pose, "text": overlay_lines(self._status()),
+                "measured": np.array(self.theta)}

@@ -102,7 +102,6 @@ class ActivePoseV1Env(CalibrationEnv):
         from study.env.robots import resolve_env_robot
 
         self.robot = resolve_env_robot(robot, base, tool, measure, tool_offset, mechanism=True)
-        self.robot.check_render_mode(render_mode)
         rows, n_params = self.robot.rows, self.robot.n_params
         self._configure(k, scenario, criterion, spectrum, reward_mode, invalid_action_penalty,
                         failure_penalty, max_steps, render_mode, conventions, n_params, rows)
@@ -257,5 +256,9 @@ class ActivePoseV1Env(CalibrationEnv):
         return (f"ActivePose-v1 | measured {len(self.theta)}/{self.k} | {self.criterion} "
                 f"{self.state.value:.5g} | rank {self.rank} | rejected {self.rejected}\n")
 
-    def _last_theta(self) -> np.ndarray:
-        return self.theta[-1] if self.theta else np.zeros(self.n_joints)
+    def _frame_content(self) -> dict[str, Any]:
+        from study.env.drawing import overlay_lines
+
+        pose = self.theta[-1] if self.theta else self._rest_pose()
+        return {"pose": pose, "text": overlay_lines(self._status()),
+                "measured": np.array(self.theta)}

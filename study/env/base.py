@@ -14,6 +14,7 @@ from sim.scenarios import Scenario, get_scenario
 from sim.simulate import measure_rigid, spread_joint_angles
 from sim.threads import limit_blas_threads
 from sim.truth import TrueRobot
+from study.env.drawing import PictureMixin
 from study.identification.conventions import DEFAULT_PRESET, Conventions, get_conventions
 from study.identification.identifiability import SVD_RANK_RTOL
 from study.identification.indices import (
@@ -103,7 +104,7 @@ class CompiledInformationState(InformationState):
         return eigenvalues, rank, log_sv
 
 
-class CalibrationEnv(gym.Env):
+class CalibrationEnv(PictureMixin, gym.Env):
     """Base of the active-calibration environments: settings, checks and rendering.
 
     Subclasses call :meth:`_configure` first in ``__init__``.
@@ -129,6 +130,8 @@ class CalibrationEnv(gym.Env):
     state_class: type[InformationState] = InformationState
     steps: int
     _done: bool
+    #: The v1 envs' robot (None: the platform).
+    robot: Any = None
 
     def _configure(self, k: int, scenario: str, criterion: str, spectrum: str | None,
                    reward_mode: str, invalid_action_penalty: float, failure_penalty: float,
@@ -211,21 +214,6 @@ class CalibrationEnv(gym.Env):
     def _status(self) -> str:
         raise NotImplementedError
 
-    def _last_theta(self) -> np.ndarray:
-        raise NotImplementedError
-
-    def render(self) -> str | np.ndarray | None:
-        """``ansi``: a status line; ``rgb_array``: the mechanism at the last measured pose."""
-        if self.render_mode == "ansi":
-            return self._status()
-        if self.render_mode == "rgb_array":
-            from sim.render import render_image
-
-            return render_image(np.degrees(self._last_theta()), self.truth, width=320,
-                                height=240)
-        return None
-
-
 class PoolEnv(CalibrationEnv):
     """Base of the discrete envs: a pool of candidates, a mask, calibration at the end."""
 
@@ -265,8 +253,13 @@ class PoolEnv(CalibrationEnv):
                                   self.failure_penalty, self.verification, self.scenario,
                                   self.np_random)
 
-    def _last_theta(self) -> np.ndarray:
-        return self.theta[self.order[-1]] if self.order else np.zeros(4)
+    def _frame_content(self) -> dict[str, Any]:
+        from study.env.drawing import overlay_lines
+
+        latest = self.order[-1] if self.order else None
+        pose = self.theta[latest] if latest is not None else self._rest_pose()
+        return {"pose": pose, "text": overlay_lines(self._status(), latest), "pool": self.theta,
+                "open_candidates": self.action_masks(), "chosen": list(self.order)}
 
 
 def episode_outcome(readings: np.ndarray, poses: np.ndarray, truth: TrueRobot,

@@ -114,7 +114,6 @@ class PoseSelectionV1Env(PoolEnv):
             criterion, spectrum, conventions = _accuracy_settings(conventions, spectrum,
                                                                   blocks)
         self.robot = resolve_env_robot(robot, base, tool, measure, tool_offset)
-        self.robot.check_render_mode(render_mode)
         if not self.robot.given_pools and (candidates is not None or blocks is not None or
                                            pool_seed is not None or fixed_pool):
             raise ValueError("robot= draws its own pools: drop candidates=, blocks=, "

@@ -58,8 +58,11 @@ class EnvRobot(Protocol):
     lower: np.ndarray
     upper: np.ndarray
 
-    def check_render_mode(self, render_mode: str | None) -> None:
-        """Refuse a render mode the robot cannot draw."""
+    def scene_view(self, width: int, height: int) -> Any:
+        """The robot's :class:`sim.render.SceneView` (``rgb_array`` frames)."""
+
+    def rest_pose(self) -> np.ndarray:
+        """Joint values ``(J,)`` drawn before anything is measured."""
 
     def check_joints(self, q: Any) -> np.ndarray:
         """Validated joint values ``(n, J)``."""
@@ -140,8 +143,15 @@ class PlatformRobot:
         self.lower, self.upper = JOINT_RANGES[:, 0].copy(), JOINT_RANGES[:, 1].copy()
         self._episode: tuple[Any, Any] | None = None
 
-    def check_render_mode(self, render_mode: str | None) -> None:
-        """Every mode draws the platform."""
+    def scene_view(self, width: int, height: int) -> Any:
+        """The platform's scene (the nominal robot; wires, tracker, floor)."""
+        from sim.render import platform_view
+
+        return platform_view(None, width, height)
+
+    def rest_pose(self) -> np.ndarray:
+        """The middle of the joint ranges (rad)."""
+        return 0.5 * (self.lower + self.upper)
 
     def check_joints(self, q: Any) -> np.ndarray:
         """Joint angles ``(n, 4)`` (rad), validated."""
@@ -256,6 +266,7 @@ class SerialRobotSource:
         from study.identification.serial_model import measured_setup
 
         offset = None if tool_offset is None else tuple(float(v) for v in tool_offset)
+        self.file, self.base, self.tool, self.tool_offset = robot, base, tool, offset
         self.arm, self.model = measured_setup(robot, base, tool, offset, measure)
         self.seen = self.arm.seen
         self.name = self.seen.chain.name
@@ -267,11 +278,20 @@ class SerialRobotSource:
         self.lower, self.upper = limits[:, 0].copy(), limits[:, 1].copy()
         self.expected = self.arm.budget.std_of(self.seen.is_length[self.model.kept])
 
-    def check_render_mode(self, render_mode: str | None) -> None:
-        """Only ``ansi``: ``rgb_array`` draws the platform."""
-        if render_mode == "rgb_array":
-            raise ValueError("render_mode='rgb_array' draws the 4-DOF platform; use 'ansi' "
-                             "with robot=")
+    def scene_view(self, width: int, height: int) -> Any:
+        """The robot drawn from its own file, framed over 64 poses the tracker sees."""
+        from sim.scenarios import get_scenario
+        from sim.serial.render import serial_view
+        from sim.serial.robot import load_robot
+
+        offset = None if self.tool_offset is None else np.array(self.tool_offset)
+        robot = load_robot(self.file, self.base, self.tool, offset)
+        workspace = self.spread(64, 0, get_scenario("clean"))
+        return serial_view(robot, self.seen, width, height, workspace=workspace)
+
+    def rest_pose(self) -> np.ndarray:
+        """The middle of the joint limits."""
+        return 0.5 * (self.lower + self.upper)
 
     def check_joints(self, q: Any) -> np.ndarray:
         """Joint values ``(n, J)`` inside the limits, validated."""
