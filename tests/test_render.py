@@ -163,3 +163,15 @@ def test_env_frame_marks_the_pose_just_measured(platform):
     red = (marked[..., 0].astype(int) - marked[..., 1] > 80) & (
         plain[..., 0].astype(int) - plain[..., 1] <= 80)
     assert red.sum() > 3
+
+
+@pytest.mark.parametrize("env_id, kwargs", [("posecal/PoseSelection-v1", {}),
+                                            ("posecal/ActivePose-v1", {"robot": "ur10"})])
+def test_gymnasiums_checker_passes_with_rgb_array(platform, env_id, kwargs):
+    from gymnasium.utils.env_checker import check_env
+
+    if "robot" in kwargs:
+        _serial_example(kwargs["robot"])
+    env = gym.make(env_id, render_mode="rgb_array", **kwargs).unwrapped
+    check_env(env, skip_render_check=False)
+    env.close()
