@@ -125,7 +125,10 @@ def test_an_ndi_export_with_missing_transforms_and_bad_logs(source, tmp_path, ca
     # repeated frames, a missing joint column, the wrong key for --match: one line each
     bad = [(joint_log.assign(frame=[0, *joint_log["frame"][1:-1], 0]), "appears twice"),
            (joint_log.drop(columns=[joints[2]]), f"joint '{joints[2][:-4]}' needs one"),
-           (joint_log.rename(columns={"frame": "t"}), "--match frame needs a 'frame'")]
+           (joint_log.rename(columns={"frame": "t"}), "--match frame needs a 'frame'"),
+           (joint_log.assign(frame=[-1, *joint_log["frame"][1:]]), "is not a frame number"),
+           (joint_log.assign(frame=[2.0**60, *joint_log["frame"][1:]]),
+            "is not a frame number")]
     for k, (frame, message) in enumerate(bad):
         capsys.readouterr()
         code, out = _import(tmp_path, f"bad{k}", _write(tmp_path / f"b{k}.csv", frame),

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from sim.dataset import DataSetError, numeric_column, read_csv_checked
+from sim.dataset import MAX_ID, DataSetError, numeric_column, read_csv_checked
 from sim.serial.robot import SerialRobot
 from sim.serial.spec import REVOLUTE
 from sim.transforms import homogeneous, nearest_rotation, quaternion_to_matrix
@@ -52,10 +52,13 @@ def _key(frame: pd.DataFrame, path: Path | str) -> tuple[str, np.ndarray]:
         raise DataSetError(f"{path}: needs one key column, 'frame' (integer) or 't' "
                            f"(seconds); found {kinds or 'neither'}")
     values = numeric_column(frame, kinds[0], str(path)).to_numpy()
-    if kinds[0] == "frame" and not np.all(values == np.round(values)):
-        row = int(np.flatnonzero(values != np.round(values))[0])
-        raise DataSetError(f"{path}, row {row + 2}, column frame: {values[row]:g} is not a "
-                           "frame number")
+    if kinds[0] == "frame":
+        # a float holds every integer exactly only below 2^53 (NDI's frame numbers, too)
+        bad = (values != np.round(values)) | (values < 0) | (values >= MAX_ID)
+        if bad.any():
+            row = int(np.flatnonzero(bad)[0])
+            raise DataSetError(f"{path}, row {row + 2}, column frame: {values[row]:g} is not "
+                               f"a frame number (an integer from 0 to {MAX_ID:,})")
     repeated = pd.Series(values).duplicated().to_numpy()
     if repeated.any():
         row = int(np.flatnonzero(repeated)[0])
