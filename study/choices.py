@@ -40,7 +40,7 @@ CASES: dict[str, tuple[int, int]] = {"15of20": (20, 15), "50of100": (100, 50)}
 SEARCHES: tuple[str, ...] = ("elimination", "random", "exhaustive", "greedy", "exchange",
                              "exact")
 #: Reinforcement-learning algorithms of ``env-train``.
-ALGORITHMS: tuple[str, ...] = ("maskable-ppo", "ppo", "sac")
+ALGORITHMS: tuple[str, ...] = ("maskable-ppo", "ppo", "sac", "cem")
 #: Benchmarks of ``bench`` (registered in :mod:`study.bench`).
 BENCHMARK_NAMES: tuple[str, ...] = ("kinematics", "select", "calibrate", "sim", "montecarlo",
                                     "env", "zscores", "exact", "multistart", "threads",

@@ -197,6 +197,16 @@ def _cases() -> list[tuple[str, list[str]]]:
     add("plan", [*pln, "--poses", "8"], "--criterion", ["O9"])
     cases += [("verify platform", ["verify", ds, "--model", txt]),
               ("verify missing", ["verify", "{missing}", "--model", txt])]
+    # env-train --algo cem (no extra needed, so it reaches our checks)
+    cem = ["env-train", "--algo", "cem", "--out", "{new}.json"]
+    cases += [("env-train cem zip", ["env-train", "--algo", "cem", "--out", "{new}.zip"]),
+              ("env-train cem active", [*cem, "--env", "posecal/ActivePose-v1"]),
+              ("env-train cem steps below a round", [*cem, "--steps", "100"]),
+              ("env-train cem elite above population", [*cem, "--elite", "9",
+                                                        "--population", "4"])]
+    add("env-train cem", cem, "--population", ["0", "-2"])
+    add("env-train cem", cem, "--episodes", ["0"])
+    add("env-eval", ["env-eval"], "--policy", ["{txt}.json", "{missing}.json"])
     # bench
     cases += [("bench unknown", ["bench", "everything"])]
     add("bench", ["bench", "kinematics"], "--repeats", [*NOT_POSITIVE, "abc"])

@@ -14,8 +14,11 @@ def add_parser(sub: Subparsers) -> None:
 
     p = sub.add_parser("env-train", help="train an agent on a gym env (optional rl extra)",
                        description="Train MaskablePPO (discrete envs), PPO or SAC with "
-                                   "stable-baselines3 defaults on the CPU and save the model; "
-                                   "evaluate it with env-eval --policy FILE.zip.")
+                                   "stable-baselines3 defaults on the CPU and save the model "
+                                   "(rl extra); or --algo cem: a linear candidate score "
+                                   "fitted on true accuracy by the cross-entropy method "
+                                   "(PoseSelection-v1, no extra; --steps is its budget). "
+                                   "Evaluate with env-eval --policy FILE.zip|FILE.json.")
     p.add_argument("--env", default="posecal/PoseSelection-v1", choices=ENV_IDS,
                    help="environment id (default: %(default)s)")
     p.add_argument("--algo", default="maskable-ppo", choices=ALGORITHMS,
@@ -32,7 +35,15 @@ def add_parser(sub: Subparsers) -> None:
                         "(PoseSelection-v1, maskable-ppo); default: %(default)s")
     p.add_argument("--reward-baseline", choices=("none", "mean"), default=None,
                    help="PoseSelection-v1: subtract the available candidates' mean gain")
-    p.add_argument("--out", required=True, help="model file to write (.zip)")
+    p.add_argument("--population", type=int, default=16,
+                   help="cem: weight vectors per round (default: %(default)s)")
+    p.add_argument("--elite", type=int, default=4,
+                   help="cem: the best that refit the Gaussian (default: %(default)s)")
+    p.add_argument("--episodes", type=int, default=60,
+                   help="cem: training pools per round, shared by the population "
+                        "(default: %(default)s)")
+    p.add_argument("--out", required=True,
+                   help="model file to write (.zip; .json for --algo cem)")
     add_force(p)
     p.set_defaults(func=run)
 
@@ -42,6 +53,8 @@ def run(args: argparse.Namespace) -> int:
     from sim.outputs import output_file
     from study.env.training import train
 
+    if args.algo == "cem":
+        return _run_cem(args)
     if not args.out.endswith(".zip"):
         raise UsageError(f"--out {args.out!r} must end in .zip (the model file format)")
     kwargs = {"scenario": args.scenario, "criterion": args.criterion,
@@ -56,4 +69,41 @@ def run(args: argparse.Namespace) -> int:
           f"{time.perf_counter() - t0:.0f} s; wrote {args.out}")
     print(f"evaluate: python -m study env-eval --env {args.env} --policy random "
           f"--policy greedy --policy {args.out} --episodes 100 --seed 10000")
+    return 0
+
+
+def _run_cem(args: argparse.Namespace) -> int:
+    """Fit the linear candidate score by CEM within ``--steps`` environment steps."""
+    from sim.outputs import output_file
+    from study.env.linear_policy import train_cem
+
+    if not args.out.endswith(".json"):
+        raise UsageError(f"--out {args.out!r} must end in .json (a linear-score policy)")
+    if args.env != "posecal/PoseSelection-v1":
+        raise UsageError(f"--algo cem learns PoseSelection-v1's candidate scores; {args.env} "
+                         "has none (use --env posecal/PoseSelection-v1)")
+    for name in ("population", "elite", "episodes", "steps"):
+        if getattr(args, name) < 1:
+            raise UsageError(f"--{name} must be a positive integer, got {getattr(args, name)}")
+    if args.elite > args.population:
+        raise UsageError(f"--elite {args.elite} must be at most --population {args.population}")
+    k = args.k if args.k is not None else 6
+    per_round = (args.population + 1) * args.episodes * k      # + the refitted mean's
+    rounds = args.steps // per_round
+    if rounds < 1:
+        raise UsageError(f"--steps {args.steps:,} is less than one cem round ({per_round:,} "
+                         "steps: (population + 1) x episodes x k); raise --steps")
+    kwargs = {"scenario": args.scenario, "criterion": args.criterion, "pool_size": args.pool,
+              **({"k": args.k} if args.k is not None else {})}
+    t0 = time.perf_counter()
+    policy = train_cem(args.env, rounds, args.seed, args.population, args.elite,
+                       args.episodes, progress=True, **kwargs)
+    with output_file(args.out, args.force) as staging:
+        policy.save(staging)
+    last = policy.settings["curve"][-1]["mean_policy"]
+    print(f"cem: {rounds} rounds of {args.population} x {args.episodes} episodes on {args.env} "
+          f"in {time.perf_counter() - t0:.0f} s (last round's mean policy {last:.4f} mm); "
+          f"wrote {args.out}")
+    print(f"evaluate: python -m study env-eval --env {args.env} --policy exchange --policy "
+          f"{args.out} --episodes 200 --seed 10000")
     return 0

@@ -21,6 +21,7 @@ import gymnasium as gym
 import numpy as np
 import pandas as pd
 
+from study.env.episode import run_episode as run_episode  # re-exported: the episode loop
 from study.selection.core import Problem
 from study.selection.greedy import next_pose
 
@@ -172,20 +173,11 @@ class SavedPolicy:
         return action
 
 
-def run_episode(env: gym.Env, policy: Policy, seed: int) -> dict[str, Any]:
-    """Play one episode; return the final info plus the return."""
-    observation, info = env.reset(seed=seed)
-    total, done = 0.0, False
-    while not done:
-        action = policy(env, observation, info)
-        observation, reward, terminated, truncated, info = env.step(action)
-        total += float(reward)
-        done = terminated or truncated
-    return {**info, "return": total}
-
-
 def make_policy(name: str, env: gym.Env, seed: int) -> Policy:
-    """A baseline by name (:data:`BASELINES`) or a saved model (``FILE.zip``)."""
+    """A baseline (:data:`BASELINES`), a model (``FILE.zip``) or a score (``FILE.json``).
+
+    ``FILE.json`` is a linear candidate score (:mod:`study.env.linear_policy`).
+    """
     if name == "random":
         return RandomPolicy(np.random.default_rng(seed))
     if name == "greedy":
@@ -196,7 +188,14 @@ def make_policy(name: str, env: gym.Env, seed: int) -> Policy:
         return ObservedGainPolicy()
     if name.endswith(".zip"):
         return SavedPolicy(name, env)
-    raise ValueError(f"unknown policy {name!r}; use {', '.join(BASELINES)} or a FILE.zip")
+    if name.endswith(".json"):
+        from study.env.linear_policy import LinearScorePolicy
+
+        policy = LinearScorePolicy.load(name)
+        policy.name = name
+        return policy
+    raise ValueError(f"unknown policy {name!r}; use {', '.join(BASELINES)}, a FILE.zip "
+                     "(stable-baselines3) or a FILE.json (env-train --algo cem)")
 
 
 #: Most subsets ``env-eval`` enumerates for an episode's optimum of O2 or O4 (no bound).

@@ -85,8 +85,9 @@ def train(env_id: str, algo: str, steps: int, seed: int, out: str | Path,
     require_rl("training")
     if Path(out).suffix != ".zip":
         raise ValueError(f"the model file {str(out)!r} must end in .zip")
-    if algo not in ALGORITHMS:
-        raise ValueError(f"unknown algorithm {algo!r}; choose one of {list(ALGORITHMS)}")
+    if algo not in ALGORITHMS or algo == "cem":
+        raise ValueError(f"unknown algorithm {algo!r} for stable-baselines3; choose one of "
+                         f"{[a for a in ALGORITHMS if a != 'cem']} (cem: train_cem)")
     if steps < 1:
         raise ValueError(f"steps must be >= 1, got {steps}")
     if network not in NETWORKS:
