@@ -33,6 +33,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from sim.errors import RankDeficientError
+from study.identification.indices import single_criterion_from_sorted
 from study.selection.concave import (
     BOUNDED_CRITERIA,
     ascent_step,
@@ -43,9 +44,15 @@ from study.selection.concave import (
 )
 from study.selection.core import Problem, SelectionResult
 from study.selection.newton import log_det_newton
+from study.selection.subsets import batched_eigenvalues
 
 #: Relative tolerance of the proof: no subset beats the result by more than this.
 EXACT_RTOL = 1e-9
+#: A leaf's eigenvalue problems are split over threads from this many per thread (a leaf
+#: has at most :data:`LEAF_SUBSETS`; thread start-up is ~0.1 ms, a 30 x 30 problem ~25 us).
+LEAF_MIN_PER_THREAD = 256
+#: Subsets per batch of a leaf's enumeration (about 40 MB at 34 parameters).
+LEAF_CHUNK = 4096
 #: Nodes with at most this many subsets left are enumerated exactly instead of bounded.
 LEAF_SUBSETS = 2048
 _BOUND = "on the node's relaxation, certified by its linearisation (the r largest gradients)"
@@ -96,17 +103,31 @@ class BranchAndBound:
             self.value, self.subset = float(value), np.sort(np.asarray(subset, dtype=int))
 
     def enumerate(self, fixed_in: np.ndarray, free: np.ndarray, r: int) -> None:
-        """Evaluate every subset of a small node exactly (in chunks)."""
-        base = self.problem.info[fixed_in].sum(axis=0)
+        """Evaluate every subset of a small node exactly, in batches of :data:`LEAF_CHUNK`.
+
+        The information matrices come from one indicator-matrix product (as the exhaustive
+        search builds them) and their eigenvalues are split over threads (LAPACK releases
+        the GIL; a Monte-Carlo worker keeps one, :func:`~study.selection.subsets.
+        threads_limited_to`).
+        """
+        pr = self.problem
+        base = pr.info[fixed_in].sum(axis=0)
         ins = np.flatnonzero(fixed_in)
-        combos = np.array(list(itertools.combinations(free.tolist(), r)), dtype=np.intp)
-        for start in range(0, combos.shape[0], 512):
-            part = combos[start:start + 512]
-            keys, _ = self.problem.evaluate(base + self.problem.info[part].sum(axis=1))
+        every = np.array(list(itertools.combinations(range(free.size), r)), dtype=np.intp)
+        info_free = pr.info[free].reshape(free.size, self.p * self.p)
+        for start in range(0, every.shape[0], LEAF_CHUNK):     # bounded memory
+            local = every[start:start + LEAF_CHUNK]
+            indicator = np.zeros((local.shape[0], free.size))
+            np.put_along_axis(indicator, local, 1.0, axis=1)
+            batch = (indicator @ info_free).reshape(-1, self.p, self.p) + base
+            lam = batched_eigenvalues(batch, min_per_thread=LEAF_MIN_PER_THREAD)
+            pr.evaluations += lam.shape[0]
+            values, _ = single_criterion_from_sorted(lam, pr.column, pr.spectrum, pr.rtol)
+            keys = np.where(np.isnan(values), -np.inf, values)
             best = int(np.argmax(keys))
             if np.isfinite(keys[best]) and keys[best] > self.value:
                 self.value = float(keys[best])
-                self.subset = np.sort(np.concatenate([ins, part[best]]))
+                self.subset = np.sort(np.concatenate([ins, free[local[best]]]))
 
     def closes(self, bound: float) -> bool:
         """Whether no subset under ``bound`` can beat the incumbent by more than rtol."""

@@ -49,15 +49,17 @@ def subset_information(problem: Problem, subsets: np.ndarray) -> np.ndarray:
     return (indicator @ problem.info.reshape(problem.n_poses, p * p)).reshape(c, p, p)
 
 
-def batched_eigenvalues(info: np.ndarray, threads: int | None = None) -> np.ndarray:
+def batched_eigenvalues(info: np.ndarray, threads: int | None = None,
+                        min_per_thread: int = _MIN_PER_THREAD) -> np.ndarray:
     """``eigenvalues(info)`` for ``(c, p, p)``, split over threads when it pays.
 
     ``threads`` defaults to the module's :data:`N_THREADS` at call time (a Monte-Carlo
-    worker lowers it to 1 with :func:`threads_limited_to`: one trial per core).
+    worker lowers it to 1 with :func:`threads_limited_to`: one trial per core); a batch is
+    split only when every thread gets at least ``min_per_thread`` matrices.
     """
     threads = N_THREADS if threads is None else threads
     c = info.shape[0]
-    if threads <= 1 or c < 2 * _MIN_PER_THREAD:
+    if threads <= 1 or c < 2 * min_per_thread:
         return eigenvalues(info)
     parts = np.array_split(info, threads)
     with ThreadPoolExecutor(threads) as pool:
