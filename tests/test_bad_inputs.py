@@ -115,8 +115,8 @@ def _cases() -> list[tuple[str, list[str]]]:
     add("env-eval", ["env-eval"], "--optimum-time-limit", ["-1", "nan", "inf", "abc"])
     cases += [("env-eval IA conventions", ["env-eval", "--criterion", "IA", "--conventions",
                                            "raw"]),
-              ("env-eval IA active", ["env-eval", "--criterion", "IA", "--env",
-                                      "posecal/ActivePose-v1"])]
+              ("env-eval IA v0", ["env-eval", "--criterion", "IA", "--env",
+                                  "posecal/ActivePose-v0"])]
     add("env-eval", ["env-eval"], "--scenario", ["dirty"])
     add("env-eval", ["env-eval"], "--criterion", ["O7"])
     add("env-eval", ["env-eval"], "--conventions", ["metric"])

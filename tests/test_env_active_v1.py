@@ -114,3 +114,37 @@ def test_env_eval_plays_active_pose_and_refuses_exchange(capsys):
     assert "exchange needs a candidate pool" in capsys.readouterr().err
     assert main(["env-eval", "--env", "posecal/ActivePose-v0", "--policy", "greedy",
                  "--episodes", "1"]) == 2
+
+
+@pytest.mark.parametrize("robot", [None, "ur10"])
+def test_ia_predicts_the_measured_poses_accuracy_over_the_region(robot):
+    """criterion="IA": the index is 1 / the predicted mean squared pose error over the
+    robot's region of the poses actually measured (their readings), as the selection's IA."""
+    from gymnasium.utils.env_checker import check_env
+
+    from study.selection.accuracy import (
+        POOL_CONVENTIONS,
+        REGION_CONVENTIONS,
+        accuracy_design,
+    )
+
+    kwargs = {} if robot is None else {"robot": robot}
+    if robot is not None:
+        pytest.importorskip("cmeel", reason="example-robot-data is not installed")
+    env = gym.make("posecal/ActivePose-v1", criterion="IA", k=8, probes=24, **kwargs)
+    check_env(env.unwrapped, skip_render_check=True)
+    base = env.unwrapped
+    obs, info = env.reset(seed=3)
+    assert "predicted_rms_mm" not in info                  # nothing measured yet
+    done = False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(base.greedy_action())
+        done = terminated or truncated
+    readings = np.array(base.readings)
+    design = accuracy_design(base.robot.blocks(readings, POOL_CONVENTIONS),
+                             base.robot.blocks(base.robot.accuracy_region(), REGION_CONVENTIONS))
+    expected = design.predicted(np.arange(readings.shape[0]))[0]
+    assert np.isfinite(expected)
+    assert info["predicted_rms_mm"] == pytest.approx(expected, rel=1e-6)
+    with pytest.raises(ValueError, match="does not depend on the index conventions"):
+        gym.make("posecal/ActivePose-v1", criterion="IA", conventions="raw")

@@ -45,7 +45,7 @@ def add_parser(sub: Subparsers) -> None:
     p.add_argument("--scenario", default="clean", help="clean|paper")
     p.add_argument("--criterion", default="O1", type=str.upper,
                    choices=[*CRITERIA, *ACCURACY_CRITERIA],
-                   help="the environment's criterion; IA (PoseSelection-v1): the predicted "
+                   help="the environment's criterion; IA (the v1 envs): the predicted "
                         "mean pose error over the workspace (default: %(default)s)")
     add_convention_arguments(p)
     p.add_argument("--optimum-time-limit", type=float, default=10.0, metavar="S",
@@ -78,8 +78,9 @@ def run(args: argparse.Namespace) -> int:
         from study.cli.common import refuse_conventions
 
         refuse_conventions(args, "--criterion IA does not depend on the index conventions")
-        if args.env != "posecal/PoseSelection-v1":
-            raise UsageError("--criterion IA is built into posecal/PoseSelection-v1 only")
+        if not args.env.endswith("-v1"):
+            raise UsageError(f"--criterion IA is built into the v1 envs, not {args.env}: use "
+                             "posecal/PoseSelection-v1 or posecal/ActivePose-v1")
     kwargs = {"scenario": args.scenario, "criterion": args.criterion, "conventions": conv,
               **({} if active else {"pool_size": args.pool}),
               **({"k": args.k} if args.k is not None else {})}

@@ -16,6 +16,13 @@ from study.env.base import (
 from study.env.features import CandidateFeatures
 from study.env.rewards import final_terms, reward_info
 from study.env.robots import failed_outcome
+from study.env.task_accuracy import (
+    TASK_NAME,
+    accuracy_settings,
+    predicted_rms,
+    region_factor,
+    transform,
+)
 from study.identification.conventions import DEFAULT_PRESET, Conventions
 
 
@@ -101,6 +108,9 @@ class ActivePoseV1Env(CalibrationEnv):
                  tool_offset: Any = None) -> None:
         from study.env.robots import resolve_env_robot
 
+        self.task = str(criterion).upper() == "IA"
+        if self.task:
+            criterion, spectrum, conventions = accuracy_settings(conventions, spectrum)
         self.robot = resolve_env_robot(robot, base, tool, measure, tool_offset, mechanism=True)
         rows, n_params = self.robot.rows, self.robot.n_params
         self._configure(k, scenario, criterion, spectrum, reward_mode, invalid_action_penalty,
@@ -118,8 +128,11 @@ class ActivePoseV1Env(CalibrationEnv):
         self.verification = int(verification)
         self.score_episode = (reward_mode == "accuracy" if score_episode is None
                               else bool(score_episode))
+        # IA: O5 (gram) of blocks transformed by the region (probes and measurements alike)
+        self._region_factor = region_factor(self.robot) if self.task else None
         # probes are read as commanded (no offsets, no noise): what the design can know
-        probe_blocks = self.robot.blocks(self.probe_theta, self.conventions)
+        probe_blocks = transform(self.robot.blocks(self.probe_theta, self.conventions),
+                                 self._region_factor)
         check_k_reaches_full_rank(self.k, self.robot.blocks(self.robot.spread(
             max(4 * self.k, 24), 0, self.scenario), self.conventions))
         self._features = CandidateFeatures(probe_blocks, self.criterion, self.spectrum)
@@ -203,8 +216,11 @@ class ActivePoseV1Env(CalibrationEnv):
 
     def _measure(self, theta: np.ndarray) -> tuple[str, Any, Any, Any]:
         """``(rejection reason or "", reading, tracker pose, block)`` of one commanded pose."""
-        return self.robot.measure_one(self.truth, theta, self.scenario, self.conventions,
-                                      self.np_random)
+        reason, reading, pose, block = self.robot.measure_one(
+            self.truth, theta, self.scenario, self.conventions, self.np_random)
+        if block is not None and self._region_factor is not None:
+            block = transform(block[None], self._region_factor)[0]
+        return reason, reading, pose, block
 
     def greedy_action(self) -> np.ndarray:
         """The best probe as an action (float32, shape ``(4,)``): the greedy baseline."""
@@ -249,11 +265,15 @@ class ActivePoseV1Env(CalibrationEnv):
                 "last_rejected": np.array([self._last_rejected], dtype=np.float32)}
 
     def _info(self) -> dict[str, Any]:
-        return {"index": float(self.state.value), "rank": int(self.rank),
+        info = {"index": float(self.state.value), "rank": int(self.rank),
                 "measured": len(self.theta), "steps": int(self.steps)}
+        if self.task:
+            info.update(predicted_rms(self.state.value))
+        return info
 
     def _status(self) -> str:
-        return (f"ActivePose-v1 | measured {len(self.theta)}/{self.k} | {self.criterion} "
+        name = TASK_NAME if self.task else self.criterion
+        return (f"ActivePose-v1 | measured {len(self.theta)}/{self.k} | {name} "
                 f"{self.state.value:.5g} | rank {self.rank} | rejected {self.rejected}\n")
 
     def _frame_content(self) -> dict[str, Any]:

@@ -17,6 +17,13 @@ from study.env.base import (
 from study.env.features import CandidateFeatures
 from study.env.rewards import final_terms, reward_info
 from study.env.robots import failed_outcome
+from study.env.task_accuracy import (
+    TASK_NAME,
+    accuracy_settings,
+    predicted_rms,
+    region_factor,
+    transform,
+)
 from study.identification.conventions import DEFAULT_PRESET, Conventions
 
 
@@ -111,8 +118,8 @@ class PoseSelectionV1Env(PoolEnv):
 
         self.task = str(criterion).upper() == "IA"
         if self.task:
-            criterion, spectrum, conventions = _accuracy_settings(conventions, spectrum,
-                                                                  blocks)
+            criterion, spectrum, conventions = accuracy_settings(conventions, spectrum,
+                                                                 blocks)
         self.robot = resolve_env_robot(robot, base, tool, measure, tool_offset)
         if not self.robot.given_pools and (candidates is not None or blocks is not None or
                                            pool_seed is not None or fixed_pool):
@@ -125,13 +132,8 @@ class PoseSelectionV1Env(PoolEnv):
                           else (self.robot.rows, self.robot.n_params))
         self._configure(k, scenario, criterion, spectrum, reward_mode, invalid_action_penalty,
                         failure_penalty, max_steps, render_mode, conventions, n_params, rows)
-        self._region_factor = None
-        if self.task:              # IA: O5 (gram) of blocks transformed by the region
-            from study.selection.accuracy import REGION_CONVENTIONS, region_weights
-
-            region = self.robot.blocks(self.robot.accuracy_region(),
-                                       REGION_CONVENTIONS)
-            self._region_factor = region_weights(region, "mm")[1]
+        # IA: O5 (gram) of blocks transformed by the region
+        self._region_factor = region_factor(self.robot) if self.task else None
         given = self._given_blocks if self._given_blocks is not None else self._given_theta
         if given is not None:
             pool_size = given.shape[0]
@@ -226,10 +228,8 @@ class PoseSelectionV1Env(PoolEnv):
             self._candidates = pool.candidates
             blocks, ridge = pool.blocks, pool.ridge
         if self._region_factor is not None:
-            from study.selection.accuracy import transformed_blocks
-
             # the prior follows from the transformed blocks (it is linear in them)
-            blocks, ridge = transformed_blocks(blocks, self._region_factor), None
+            blocks, ridge = transform(blocks, self._region_factor), None
         self._features = CandidateFeatures(blocks, self.criterion, self.spectrum, ridge)
         self._pool_blocks = self._features.blocks
         self._problem = None
@@ -297,8 +297,8 @@ class PoseSelectionV1Env(PoolEnv):
         info = {"action_mask": self._open.astype(np.int8),
                 "index": float(self.state.value), "rank": int(self.rank),
                 "measured": len(self.order), "steps": int(self.steps)}
-        if self.task and self.state.value > 0:
-            info["predicted_rms_mm"] = float(np.sqrt(1.0 / self.state.value))
+        if self.task:
+            info.update(predicted_rms(self.state.value))
         return info
 
     def _calibrate(self) -> dict[str, Any]:
@@ -319,22 +319,6 @@ class PoseSelectionV1Env(PoolEnv):
 
     def _status(self) -> str:
         chosen = " ".join(f"{i + 1}" for i in self.order)
-        name = "IA (O5 of region-transformed blocks)" if self.task else self.criterion
+        name = TASK_NAME if self.task else self.criterion
         return (f"PoseSelection-v1 | measured {len(self.order)}/{self.k} | {name} "
                 f"{self.state.value:.5g} | rank {self.rank} | poses (1-based): {chosen}\n")
-
-
-def _accuracy_settings(conventions: Any, spectrum: str | None, blocks: Any,
-                       ) -> tuple[str, None, Any]:
-    """``criterion="IA"``'s (criterion, spectrum, conventions); one line for what clashes."""
-    from study.identification.conventions import get_conventions
-    from study.selection.accuracy import POOL_CONVENTIONS
-
-    if blocks is not None:
-        raise ValueError("criterion='IA' predicts accuracy over the robot's workspace; blocks= "
-                         "has no robot (give candidates= joint angles, or robot=)")
-    if spectrum is not None or get_conventions(conventions) != get_conventions(DEFAULT_PRESET):
-        raise ValueError("criterion='IA' does not depend on the index conventions (it is "
-                         "invariant to the parameters' scaling and weighs rows by the noise "
-                         "model); drop conventions= and spectrum=")
-    return "O5", None, POOL_CONVENTIONS
