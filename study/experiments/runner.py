@@ -212,3 +212,22 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
             process.terminate()
     for process in processes:
         process.join(timeout=2)
+    _forget_at_exit(pool)
+
+
+def _forget_at_exit(pool: ProcessPoolExecutor) -> None:
+    """Keep the interpreter's exit hook from waking a stopped pool's manager thread.
+
+    Python 3.11's hook (``concurrent.futures.process._python_exit``) writes to every
+    manager's wakeup pipe without the executor's lock, while a manager that is shutting down
+    may be closing that pipe (earlier sessions saw about one Ctrl-C test in 20 end in "Bad
+    file descriptor"; not reproduced in 19 runs since). This
+    pool's manager was woken by ``shutdown`` already; it stays a non-daemon thread, so the
+    interpreter still joins it.
+    """
+    from concurrent.futures import process as futures_process
+
+    wakeups = getattr(futures_process, "_threads_wakeups", None)
+    thread = getattr(pool, "_executor_manager_thread", None)
+    if wakeups is not None and thread is not None:
+        wakeups.pop(thread, None)
