@@ -380,3 +380,23 @@ def test_a_scheduler_without_workers_is_refused_before_anything_is_written(tmp_p
             pytest.raises(ValueError, match=expected):
         run_study(SPEC, 2, seed=5, out=tmp_path / "mc", dask=cluster.scheduler_address)
     assert not (tmp_path / "mc").exists()
+
+
+def test_a_stopped_pool_is_off_the_exit_hooks_list():
+    """Python 3.11's exit hook wrote to a stopped pool's closing wakeup pipe ("Bad file
+    descriptor" after Ctrl-C, about one run in 30); a stopped pool's manager is taken off
+    its list (read before shutdown(), which drops the executor's reference)."""
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures import process as futures_process
+    from multiprocessing import get_context
+
+    from study.experiments.runner import _stop_pool
+
+    pool = ProcessPoolExecutor(1, mp_context=get_context("spawn"))
+    pool.submit(int, "1").result(timeout=60)
+    manager = pool._executor_manager_thread
+    assert manager in futures_process._threads_wakeups
+    _stop_pool(pool)
+    assert manager not in futures_process._threads_wakeups
+    manager.join(timeout=10)
+    assert not manager.is_alive()

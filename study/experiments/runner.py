@@ -206,28 +206,28 @@ def _watch_parent(parent: int, interval: float = 0.5) -> None:
 def _stop_pool(pool: ProcessPoolExecutor) -> None:
     """Cancel pending trials and stop the workers now (running trials are lost, not saved)."""
     processes = list(getattr(pool, "_processes", {}).values())   # no public handle exists
+    manager = getattr(pool, "_executor_manager_thread", None)     # shutdown() drops it
     pool.shutdown(wait=False, cancel_futures=True)
     for process in processes:
         if process.is_alive():
             process.terminate()
     for process in processes:
         process.join(timeout=2)
-    _forget_at_exit(pool)
+    _forget_at_exit(manager)
 
 
-def _forget_at_exit(pool: ProcessPoolExecutor) -> None:
-    """Keep the interpreter's exit hook from waking a stopped pool's manager thread.
+def _forget_at_exit(manager: Any) -> None:
+    """Keep the interpreter's exit hook from waking a stopped pool's ``manager`` thread.
 
     Python 3.11's hook (``concurrent.futures.process._python_exit``) writes to every
     manager's wakeup pipe without the executor's lock, while a manager that is shutting down
     may be closing that pipe (earlier sessions saw about one Ctrl-C test in 20 end in "Bad
-    file descriptor"; not reproduced in 19 runs since). This
-    pool's manager was woken by ``shutdown`` already; it stays a non-daemon thread, so the
+    file descriptor", the traceback through ``_python_exit``). The manager was woken by
+    ``shutdown`` already; it stays a non-daemon thread, so the
     interpreter still joins it.
     """
     from concurrent.futures import process as futures_process
 
     wakeups = getattr(futures_process, "_threads_wakeups", None)
-    thread = getattr(pool, "_executor_manager_thread", None)
-    if wakeups is not None and thread is not None:
-        wakeups.pop(thread, None)
+    if wakeups is not None and manager is not None:
+        wakeups.pop(manager, None)
