@@ -138,7 +138,7 @@ def test_ia_predicts_the_measured_poses_accuracy_over_the_region(robot):
     assert "predicted_rms_mm" not in info                  # nothing measured yet
     done = False
     while not done:
-        obs, _, terminated, truncated, info = env.step(base.greedy_action())
+        _, _, terminated, truncated, info = env.step(base.greedy_action())
         done = terminated or truncated
     readings = np.array(base.readings)
     design = accuracy_design(base.robot.blocks(readings, POOL_CONVENTIONS),
