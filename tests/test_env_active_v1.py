@@ -134,7 +134,7 @@ def test_ia_predicts_the_measured_poses_accuracy_over_the_region(robot):
     env = gym.make("posecal/ActivePose-v1", criterion="IA", k=8, probes=24, **kwargs)
     check_env(env.unwrapped, skip_render_check=True)
     base = env.unwrapped
-    obs, info = env.reset(seed=3)
+    _, info = env.reset(seed=3)
     assert "predicted_rms_mm" not in info                  # nothing measured yet
     done = False
     while not done:
