@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from sim.errors import PosecalError
-from sim.framing import framing_camera
+from sim.framing import Framing, framing_camera
 from sim.truth import TrueRobot
 
 #: Colours (RGBA) of the marks: candidates, chosen poses, the pose just measured.
@@ -80,9 +80,8 @@ class SceneView:
     width, height : int
         Image size (pixels).
     camera : str, optional
-        A named camera of the model instead of the framing camera.
-    extra_points : ndarray, shape (e, 3), optional
-        More world points (m) the framing camera must see.
+        A named camera of the model instead of the framing camera (``framing`` is then
+        None).
     fast : bool
         Draw for speed (no shadows, no multisampling, coarser round shapes: about 20 ms a
         320 x 240 frame on a software renderer) instead of for print.
@@ -90,8 +89,7 @@ class SceneView:
 
     def __init__(self, model: Any, qpos_of: Callable[[np.ndarray], np.ndarray],
                  tool_site: int, tracker_body: int, workspace: np.ndarray, width: int,
-                 height: int, camera: str | None = None,
-                 extra_points: np.ndarray | None = None, fast: bool = True) -> None:
+                 height: int, camera: str | None = None, fast: bool = True) -> None:
         import mujoco
 
         self.model, self.data = model, mujoco.MjData(model)
@@ -107,15 +105,14 @@ class SceneView:
             model.light_active[:] = 0                      # the headlight alone
             model.vis.headlight.diffuse[:] = np.maximum(model.vis.headlight.diffuse, 0.7)
         self.robot_bodies = np.setdiff1d(np.arange(1, model.nbody), [tracker_body])
+        self.framing: Framing | None = None
         if camera is not None:
             self.camera: Any = camera
         else:
             robot = [self.body_points(q) for q in np.asarray(workspace, dtype=float)]
             mujoco.mj_kinematics(model, self.data)
-            fixed = [self._geom_boxes([tracker_body])]
-            if extra_points is not None:
-                fixed.append(np.asarray(extra_points, dtype=float).reshape(-1, 3))
-            self.framing = framing_camera(robot, np.vstack(fixed), self.width / self.height,
+            self.framing = framing_camera(robot, self._geom_boxes([tracker_body]),
+                                          self.width / self.height,
                                           float(model.vis.global_.fovy))
             self.camera = self.framing.camera()
         self._renderer: Any = None
@@ -130,18 +127,26 @@ class SceneView:
         corners = np.einsum("gij,gkj->gki", rotation, local) + self.data.geom_xpos[geoms, None]
         return np.vstack([corners.reshape(-1, 3), self.data.xpos[bodies]])
 
+    @property
+    def view_distance(self) -> float:
+        """The framing camera's distance (m; 2 under a named camera): the scale of marks."""
+        return self.framing.distance if self.framing is not None else 2.0
+
+    def _place(self, q: np.ndarray) -> None:
+        self.data.qpos[:] = self.qpos_of(np.asarray(q, dtype=float)[None])[0]
+
     def set_pose(self, q: np.ndarray) -> None:
         """Put the robot at joint values ``(J,)`` and compute the scene's positions."""
         import mujoco
 
-        self.data.qpos[:] = self.qpos_of(np.asarray(q, dtype=float)[None])[0]
+        self._place(q)
         mujoco.mj_forward(self.model, self.data)
 
     def body_points(self, q: np.ndarray) -> np.ndarray:
         """World points ``(b, 3)`` (m) that bound the robot and its tool at ``q`` ``(J,)``."""
         import mujoco
 
-        self.data.qpos[:] = self.qpos_of(np.asarray(q, dtype=float)[None])[0]
+        self._place(q)
         mujoco.mj_kinematics(self.model, self.data)
         return np.vstack([self._geom_boxes(self.robot_bodies),
                           self.data.site_xpos[[self.tool_site]]])

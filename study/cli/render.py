@@ -88,7 +88,7 @@ def _serial_image(args: argparse.Namespace) -> np.ndarray:
                              f"its limits {np.round(scale(limits[j]), 1).tolist()} {unit}")
     with serial_view(robot, arm.seen, args.width, args.height, fast=False) as view:
         tip = view.tool_points(pose[None])[0]
-        return view.draw(pose, [Mark(tip, 0.006 * view.framing.distance, LATEST_RGBA, True)])
+        return view.draw(pose, [Mark(tip, 0.006 * view.view_distance, LATEST_RGBA, True)])
 
 
 def run(args: argparse.Namespace) -> int:

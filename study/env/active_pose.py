@@ -145,10 +145,3 @@ class ActivePoseEnv(CalibrationEnv):
     def _status(self) -> str:
         return (f"ActivePose-v0 | measured {len(self.theta)}/{self.k} | {self.criterion} "
                 f"{self.state.value:.5g} | rejected {self.rejected}\n")
-
-    def _frame_content(self) -> dict[str, Any]:
-        from study.env.drawing import overlay_lines
-
-        pose = self.theta[-1] if self.theta else self._rest_pose()
-        return {"pose": pose, "text": overlay_lines(self._status()),
-                "measured": np.array(self.theta)}

@@ -275,10 +275,3 @@ class ActivePoseV1Env(CalibrationEnv):
         name = TASK_NAME if self.task else self.criterion
         return (f"ActivePose-v1 | measured {len(self.theta)}/{self.k} | {name} "
                 f"{self.state.value:.5g} | rank {self.rank} | rejected {self.rejected}\n")
-
-    def _frame_content(self) -> dict[str, Any]:
-        from study.env.drawing import overlay_lines
-
-        pose = self.theta[-1] if self.theta else self._rest_pose()
-        return {"pose": pose, "text": overlay_lines(self._status()),
-                "measured": np.array(self.theta)}

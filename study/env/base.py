@@ -132,6 +132,8 @@ class CalibrationEnv(PictureMixin, gym.Env):
     _done: bool
     #: The v1 envs' robot (None: the platform).
     robot: Any = None
+    #: Joint values of the poses measured so far (a list; the pool envs: the pool's array).
+    theta: Any
 
     def _configure(self, k: int, scenario: str, criterion: str, spectrum: str | None,
                    reward_mode: str, invalid_action_penalty: float, failure_penalty: float,
@@ -211,8 +213,14 @@ class CalibrationEnv(PictureMixin, gym.Env):
     def _calibrate(self) -> dict[str, Any]:
         raise NotImplementedError
 
-    def _status(self) -> str:
-        raise NotImplementedError
+    def _frame_content(self) -> dict[str, Any]:
+        """The last measured pose and every pose measured (``theta``: the poses so far)."""
+        from study.env.drawing import overlay_lines
+
+        pose = self.theta[-1] if len(self.theta) else self._rest_pose()
+        return {"pose": pose, "text": overlay_lines(self._status()),
+                "measured": np.array(self.theta)}
+
 
 class PoolEnv(CalibrationEnv):
     """Base of the discrete envs: a pool of candidates, a mask, calibration at the end."""

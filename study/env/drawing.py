@@ -82,7 +82,7 @@ class EpisodePicture:
         """
         if self.view is None:
             self.view = self.make_view()
-        distance = float(getattr(getattr(self.view, "framing", None), "distance", 2.0))
+        distance = self.view.view_distance
         marks: list[Mark] = []
         points = np.empty((0, 3))
         order = list(chosen)

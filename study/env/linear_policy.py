@@ -201,7 +201,7 @@ def train_cem(env_id: str, iterations: int, seed: int, population: int = 16,
     finally:
         bar.close()
         env.close()
-    settings = {"env": env_id, "env_kwargs": {k: v for k, v in env_kwargs.items()},
+    settings = {"env": env_id, "env_kwargs": dict(env_kwargs),
                 "algorithm": "cem", "seed": seed, "iterations": iterations,
                 "population": population, "elite": elite, "episodes": episodes,
                 "objective": "mean true translation error at the episode's end (mm)",
