@@ -51,7 +51,7 @@ def test_the_exported_urdf_reproduces_the_calibrated_poses(exported):
     to_tracker = origin_of(_joint_to(tree, "tracker"))          # base -> tracker
     back = load_robot(out, "base_link", "tool0_measured")
     q = seen.sample_joints(300, np.random.default_rng(2))
-    expected = seen.forward(q, fit.errors)                       # tracker frame, m
+    expected = seen.forward(q, fit.parameters)                       # tracker frame, m
     got = np.linalg.inv(to_tracker) @ back.forward(q)
     assert np.abs(got[:, :3, 3] - expected[:, :3, 3]).max() < 1e-9
     assert np.abs(got[:, :3, :3] - expected[:, :3, :3]).max() < 1e-9
@@ -92,7 +92,7 @@ def test_mujoco_reads_the_exported_urdf_to_the_same_poses(exported, tmp_path):
         return m
 
     q = seen.sample_joints(50, np.random.default_rng(3))
-    expected = seen.forward(q, fit.errors)
+    expected = seen.forward(q, fit.parameters)
     worst = 0.0
     for row, values in enumerate(q):
         data.qpos[:] = 0.0

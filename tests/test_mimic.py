@@ -7,7 +7,7 @@ import pytest
 
 from sim.serial import load_robot
 from sim.transforms import pose_error
-from study.calibration.serial_fit import calibrate_serial
+from study.calibration.fit import calibrate
 from study.identification.serial_model import base_parameters, expected_count
 
 _INERTIAL = ('<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" '
@@ -80,9 +80,9 @@ def test_noise_free_calibration_with_a_mimic_joint_reproduces_the_true_robot(tmp
     rng = np.random.default_rng(3)
     truth = rng.normal(0, 1, robot.n_errors) * np.where(robot.is_length, 1e-3, 2e-3)
     q = robot.sample_joints(40, rng)
-    fit = calibrate_serial(model, q, robot.forward(q, truth))
+    fit = calibrate(q, robot.forward(q, truth), model)
     fresh = robot.sample_joints(100, rng)
-    gap = pose_error(robot.forward(fresh, fit.errors), robot.forward(fresh, truth))
+    gap = pose_error(robot.forward(fresh, fit.parameters), robot.forward(fresh, truth))
     rows = 6 if measure == "pose" else 3
     assert fit.converged and np.abs(gap[:, :rows]).max() < 1e-9
 

@@ -10,7 +10,7 @@ import pytest
 from sim.serial import load_robot
 from sim.serial.examples import EXAMPLES, example_robot
 from sim.transforms import pose_error
-from study.calibration.serial_fit import calibrate_serial
+from study.calibration.fit import calibrate
 from study.cli import main
 from study.identification.serial_model import base_parameters, expected_count
 
@@ -130,9 +130,9 @@ def test_base_set_has_the_expected_size_and_reproduces_any_perturbation(arm_file
     rng = np.random.default_rng(3)
     truth = rng.normal(0, 1, robot.n_errors) * np.where(robot.is_length, 1e-3, 2e-3)
     q = robot.sample_joints(12, rng)
-    fit = calibrate_serial(model, q, robot.forward(q, truth))
+    fit = calibrate(q, robot.forward(q, truth), model)
     fresh = robot.sample_joints(50, rng)
-    gap = pose_error(robot.forward(fresh, fit.errors), robot.forward(fresh, truth))
+    gap = pose_error(robot.forward(fresh, fit.parameters), robot.forward(fresh, truth))
     rows = 6 if measure == "pose" else 3
     assert np.abs(gap[:, :rows]).max() < 1e-9 and fit.converged
 
@@ -172,10 +172,10 @@ def test_noise_free_calibration_recovers_the_true_base_parameters(arm_files):
     truth = np.zeros(robot.n_errors)
     truth[model.kept] = rng.normal(0, 1e-3, model.rank)
     q = robot.sample_joints(15, rng)
-    fit = calibrate_serial(model, q, robot.forward(q, truth))
+    fit = calibrate(q, robot.forward(q, truth), model)
     np.testing.assert_allclose(fit.x, truth[model.kept], atol=1e-9, rtol=0)
     with pytest.raises(ValueError, match="rank-deficient design"):
-        calibrate_serial(model, q[:2], robot.forward(q[:2], truth))
+        calibrate(q[:2], robot.forward(q[:2], truth), model)
 
 
 def test_loaders_refuse_bad_input_in_one_line(arm_files, tmp_path):
@@ -246,12 +246,12 @@ def test_example_robots_have_the_textbook_base_counts(name, pose, position):
     rng = np.random.default_rng(5)
     truth = rng.normal(0, 1, robot.n_errors) * np.where(robot.is_length, 1e-3, 1.7e-3)
     q = robot.sample_joints(25, rng)
-    fit = calibrate_serial(model, q, robot.forward(q, truth))
+    fit = calibrate(q, robot.forward(q, truth), model)
     fresh = robot.sample_joints(100, rng)
-    assert np.abs(pose_error(robot.forward(fresh, fit.errors),
+    assert np.abs(pose_error(robot.forward(fresh, fit.parameters),
                              robot.forward(fresh, truth))).max() < 1e-9
     # the true base parameters: the same from any other pose set, to 1e-9
-    other = calibrate_serial(model, fresh, robot.forward(fresh, truth))
+    other = calibrate(fresh, robot.forward(fresh, truth), model)
     np.testing.assert_allclose(fit.x, other.x, atol=1e-9, rtol=0)
 
 
@@ -761,7 +761,8 @@ def test_a_tracker_anywhere_is_registered_before_the_solve(tmp_path):
 
     from scipy.spatial.transform import Rotation
 
-    from study.calibration.serial_fit import calibrate_serial, pose_rms, registration_start
+    from study.calibration.fit import calibrate
+    from study.calibration.serial_residuals import registration_start
     from study.cli import main
     from study.reporting.calibration_report import serial_fit
 
@@ -769,7 +770,7 @@ def test_a_tracker_anywhere_is_registered_before_the_solve(tmp_path):
                  "--out", str(tmp_path / "ds")]) == 0
     _, seen, model, _, q, measured, fit = serial_fit(tmp_path / "ds")
     assert not registration_start(seen, q, measured, "pose").any()     # near: untouched
-    noise = pose_rms(fit.residuals)
+    noise = fit.final                                    # mm, deg
     rng = np.random.default_rng(0)
     plain_failed = 0
     for _ in range(6):
@@ -778,12 +779,13 @@ def test_a_tracker_anywhere_is_registered_before_the_solve(tmp_path):
         tracker[:3, 3] = rng.uniform(-3.0, 3.0, 3)
         marker[:3, :3] = Rotation.from_rotvec(rng.normal(size=3) * 1.5).as_matrix()
         moved = tracker @ measured @ marker
-        registered = pose_rms(calibrate_serial(model, q, moved).residuals)
-        assert registered[0] < 1.5 * noise[0] and registered[1] < 1.5 * noise[1]
+        registered = calibrate(q, moved, model).final
+        assert registered.translation_mm < 1.5 * noise.translation_mm
+        assert registered.rotation_deg < 1.5 * noise.rotation_deg
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            plain = calibrate_serial(model, q, moved, start=np.zeros(seen.n_errors))
-        plain_failed += pose_rms(plain.residuals)[0] > 100 * noise[0]
+            plain = calibrate(q, moved, model, start=np.zeros(seen.n_errors))
+        plain_failed += plain.final.translation_mm > 100 * noise.translation_mm
     assert plain_failed >= 2                                          # why it is needed
 
 
@@ -822,7 +824,7 @@ def test_outlier_poses_are_dropped_and_reported(tmp_path, capsys):
 def test_position_rows_are_weighted_by_their_distance_from_the_tracker():
     """Noise growing with distance: the noise is estimated at the median distance."""
     pytest.importorskip("cmeel", reason="example-robot-data (the robots extra) is missing")
-    from study.calibration.serial_fit import distance_scale
+    from study.calibration.serial_residuals import distance_scale
     from study.identification.serial_model import measured_setup
 
     path, base, tool = example_robot("ur10")
@@ -838,12 +840,12 @@ def test_position_rows_are_weighted_by_their_distance_from_the_tracker():
     np.testing.assert_array_equal(distance_scale(exact, "pose"), np.ones(len(q)))
     measured = exact.copy()
     measured[:, :3, 3] += rng.standard_normal((len(q), 3)) * 1e-4 * scale[:, None]
-    fit = calibrate_serial(model, q, measured)
+    fit = calibrate(q, measured, model)
     np.testing.assert_allclose(fit.noise, 1e-4, rtol=0.1)
-    model_points = seen.forward(q, fit.errors)[:, :3, 3]
+    model_points = seen.forward(q, fit.parameters)[:, :3, 3]
     np.testing.assert_allclose(fit.residuals, model_points - measured[:, :3, 3], atol=1e-15)
     # each pose's rows are divided by its row sigma times its distance scale
-    _, jac = seen.pose_and_jacobian(q, fit.errors)
+    _, jac = seen.pose_and_jacobian(q, fit.parameters)
     weighted = fit.jacobian.reshape(len(q), 3, model.rank)
     used = distance_scale(measured, "position")          # of the measured points
     np.testing.assert_allclose(weighted * fit.sigma[None, :, None] * used[:, None, None],

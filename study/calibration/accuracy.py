@@ -18,6 +18,9 @@
   every error of the truth (the ``clean`` scenario) the projection is the truth; otherwise
   it is what a calibration can at best recover, and the reference for estimation error.
   Its own accuracy over the grid is the *model error*, what no choice of poses removes.
+- :class:`SerialAccuracy`: a serial robot's true accuracy, the same score over
+  :data:`SERIAL_ACCURACY_POSES` random joint values inside its limits (a serial robot has
+  no four-joint grid), with its projection onto a base set.
 - :func:`parameter_recovery`: identified minus the reference (the projection), and
   z-scores against the reported standard deviations.
 """
@@ -33,10 +36,12 @@ from sim.parameters import CalibrationModel, Parameters, get_model
 from sim.transforms import pose_error
 from sim.truth import TrueRobot, closed_loop_angles, true_tool_poses
 from sim.truth_record import TruthRecord
+from sim.units import MM_PER_M
 from study.calibration.residuals import Rms, rms_of
 
 if TYPE_CHECKING:
     from sim.placement import Mechanism
+    from study.identification.serial_model import SerialModel
 
 #: Grid points per joint of the accuracy grid (6^4 = 1,296 poses).
 GRID_POINTS = 6
@@ -135,6 +140,65 @@ class AccuracyGrid:
         """RMS error of the identified model over the grid (mm, deg)."""
         predicted = forward_kinematics(self.readings, identified)
         return rms_of(pose_error(predicted, self.true_poses))      # model - truth
+
+
+#: Joint values, uniform inside the limits, over which a serial robot's true accuracy is
+#: scored, in every command (``calibrate``, Monte-Carlo trials, the envs). The platform's is
+#: a grid over its joint ranges (:class:`study.calibration.accuracy.AccuracyGrid`).
+SERIAL_ACCURACY_POSES = 256
+
+
+class SerialAccuracy:
+    """A serial robot's true-accuracy score: the true poses at random joint values.
+
+    Parameters
+    ----------
+    seen : SerialRobot
+        The measured chain.
+    truth : ndarray, shape (6 (J + 1),)
+        The true frame errors (m, rad).
+    rng : numpy.random.Generator
+        Draws the :data:`SERIAL_ACCURACY_POSES` joint values (once, at construction).
+    compliance : ndarray, shape (J,), optional
+        The true joints' compliance (rad/(N m)): the true poses at the link side.
+    """
+
+    def __init__(self, seen: Any, truth: np.ndarray, rng: np.random.Generator,
+                 poses: int = SERIAL_ACCURACY_POSES,
+                 compliance: np.ndarray | None = None) -> None:
+        from sim.serial.compliance import gravity_torque, link_side
+
+        self.seen = seen
+        self.joints = seen.sample_joints(poses, rng)
+        self.torque = None
+        if compliance is not None and np.any(compliance):
+            self.torque = gravity_torque(seen.chain).of(self.joints)
+        self.true_poses = seen.forward(link_side(self.joints, compliance, self.torque), truth)
+
+    def of(self, errors: np.ndarray, compliance: np.ndarray | None = None) -> Rms:
+        """RMS error (mm, deg) of a model with frame ``errors`` against the true poses.
+
+        ``compliance`` ``(J,)``: the model's joint compliances (rad/(N m)), if it has any.
+        """
+        from sim.serial.compliance import gravity_torque, link_side
+
+        link = self.joints
+        if compliance is not None and np.any(compliance):
+            if self.torque is None:
+                self.torque = gravity_torque(self.seen.chain).of(self.joints)
+            link = link_side(self.joints, compliance, self.torque)
+        return rms_of(pose_error(self.seen.forward(link, errors), self.true_poses), MM_PER_M)
+
+    def projection(self, model: SerialModel) -> np.ndarray:
+        """The truth projected onto ``model``: its base parameters ``(rank,)`` (m, rad).
+
+        A noise-free fit over these poses: the base-set values that reproduce the true
+        robot, the reference of parameter recovery (:meth:`AccuracyGrid.projection`'s
+        counterpart; exact when the truth has no error outside the chain).
+        """
+        from study.calibration.fit import calibrate
+
+        return calibrate(self.joints, self.true_poses, model).x
 
 
 def grid_for_record(record: TruthRecord | dict[str, Any],

@@ -22,29 +22,32 @@ six sigmas fixes them. ``objective="unweighted"`` is the paper's eq. (7): the pl
 squared pose errors, translation in metres and rotation in radians (the units its index
 tables are in), with no weighting.
 
-The two solves, the noise estimate between them and the uncertainty are
-:mod:`study.calibration.two_stage`, shared with every serial robot's calibration
-(:mod:`study.calibration.serial_fit`); this module supplies the platform's residuals.
-Uncertainty: see :mod:`study.calibration.uncertainty`.
+Every robot: :func:`calibrate` takes the platform's calibration model or a serial robot's
+base set (:class:`~study.identification.serial_model.SerialModel`); each supplies its
+residuals as a :class:`~study.calibration.setup.FitSetup` (the platform's here, a serial
+robot's in :mod:`study.calibration.serial_residuals`), and the rest is one procedure: the
+checks of the design, the two solves and the noise estimate between them
+(:mod:`study.calibration.two_stage`), the uncertainty
+(:mod:`study.calibration.uncertainty`) and one :class:`CalibrationResult`.
 """
 
 from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
-from scipy.optimize import OptimizeResult
 
 from sim.errors import RankDeficientError
 from sim.kinematics import JOINT_RANGES, check_joint_angles, pose_and_jacobian
 from sim.parameters import DEG, CalibrationModel, Parameters, expected_deviations, get_model
 from sim.threads import limit_blas_threads
+from sim.units import MM_PER_M
 from study.calibration.residuals import Rms, model_errors, residual_functions, rms_of
-from study.calibration.result import FitResult
+from study.calibration.result import CalibrationResult as CalibrationResult
 from study.calibration.result import StopReason as StopReason
+from study.calibration.setup import FitSetup, checked_measurements
 from study.calibration.two_stage import fit_two_stage, uncertainty_of
 from study.calibration.uncertainty import (
     NOISE_GROUPS,
@@ -55,6 +58,9 @@ from study.choices import DEFAULT_OBJECTIVE as DEFAULT_OBJECTIVE
 from study.choices import OBJECTIVES as OBJECTIVES
 from study.choices import PAPER_OBJECTIVE as PAPER_OBJECTIVE
 from study.identification.identifiability import numerical_rank
+
+if TYPE_CHECKING:
+    from study.identification.serial_model import SerialModel
 
 log = logging.getLogger(__name__)
 
@@ -71,48 +77,10 @@ UNWEIGHTED_SIGMA = (1000.0, float(np.degrees(1.0)))
 ILL_CONDITIONED = 1e8
 
 
-@dataclass
-class CalibrationResult(FitResult):
-    """What :func:`calibrate` found: every robot's fields, and the platform's own.
-
-    The :class:`~study.calibration.result.FitResult` fields are in mm and rad (``sigma`` and
-    ``noise`` of the six rows, mm x3 and rad x3; ``residuals`` ``(n, 6)``).
-
-    Attributes
-    ----------
-    model : CalibrationModel
-    parameters : Parameters
-        Identified chain parameters (parameters outside the model at their start values).
-    residual_variance : float
-        ``s^2`` of the weighted residuals.
-    ill_conditioned : bool
-    initial, final : Rms
-        Nominal and identified parameters on the calibration poses.
-    seconds : float
-    scipy_result : OptimizeResult
-    """
-
-    model: CalibrationModel = field(kw_only=True)
-    parameters: Parameters = field(kw_only=True)
-    residual_variance: float = field(kw_only=True)
-    ill_conditioned: bool = field(kw_only=True)
-    initial: Rms = field(kw_only=True)
-    final: Rms = field(kw_only=True)
-    seconds: float = field(kw_only=True)
-    scipy_result: OptimizeResult = field(kw_only=True, repr=False)
-
-
 def _check_inputs(q: Any, measured: Any, model: CalibrationModel) -> tuple[np.ndarray,
                                                                           np.ndarray]:
     q = check_joint_angles(q)
-    measured = np.asarray(measured, dtype=float)
-    if measured.shape != (q.shape[0], 4, 4):
-        raise ValueError(f"measured poses must have shape ({q.shape[0]}, 4, 4), got "
-                         f"{measured.shape}")
-    bad = ~np.all(np.isfinite(measured), axis=(1, 2))
-    if bad.any():
-        raise ValueError(f"measured poses contain NaN or inf at pose(s) "
-                         f"{np.flatnonzero(bad)[:10].tolist()} (0-based); drop them")
+    measured = checked_measurements(q, measured)
     R = measured[:, :3, :3]
     off = (np.abs(R @ np.swapaxes(R, 1, 2) - np.eye(3)).max(axis=(1, 2)) > 1e-6) | (
         np.linalg.det(R) < 0) | (np.abs(measured[:, 3] - [0, 0, 0, 1]).max(axis=1) > 1e-12)
@@ -194,23 +162,76 @@ def check_design(stacked: np.ndarray, n_parameters: int, n_poses: int, what: str
     return condition
 
 
+def platform_setup(q: Any, measured: Any, model: str | CalibrationModel,
+                   start: Parameters | None, fixed_sigma: np.ndarray | None, objective: str,
+                   ) -> FitSetup[Parameters]:
+    """The platform's :class:`~study.calibration.setup.FitSetup` (mm, rad).
+
+    ``fixed_sigma`` ``(6,)``: fixed row sigmas (mm x3, rad x3) of the weighted objective;
+    None: the default tracker noise, then estimated.
+    """
+    m = get_model(model)
+    q, measured = _check_inputs(q, measured, m)
+    begin = start or Parameters.nominal()
+    if objective == "unweighted":
+        sigma = _sigma_rows(UNWEIGHTED_SIGMA)
+    else:
+        sigma = _sigma_rows(DEFAULT_SIGMA) if fixed_sigma is None else fixed_sigma
+    _, jac0 = pose_and_jacobian(q, begin)
+    design = (jac0[:, :, m.indices] / sigma[None, :, None]).reshape(-1, m.n_parameters)
+
+    def problem(row_sigma: np.ndarray, x: np.ndarray | None) -> tuple[Any, Any, np.ndarray]:
+        at = begin if x is None else Parameters.from_vector(x, m, base=begin)
+        return residual_functions(q, measured, m, at, row_sigma)
+
+    return FitSetup(
+        model=m, n_poses=q.shape[0], sigma=sigma, groups=NOISE_GROUPS,
+        names=list(m.parameter_names), x_scale=expected_deviations(m),
+        floor=1e-12 * np.maximum(sigma, 1.0),
+        reestimate=objective == "weighted" and fixed_sigma is None, design=design,
+        what=f"parameters of {m.name!r}", advice=", or use a smaller model", problem=problem,
+        start=begin, identified=lambda x: Parameters.from_vector(x, m, base=begin),
+        residuals=lambda _, identified: model_errors(q, measured, identified),
+        start_residuals=lambda: model_errors(q, measured, begin),
+        compliance=lambda _: np.zeros(0), mm_per_length=1.0)
+
+
+@overload
+def calibrate(q: np.ndarray, measured: np.ndarray, model: SerialModel,
+              start: np.ndarray | None = None, weights: Any = "estimated",
+              max_nfev: int = 200, objective: str = DEFAULT_OBJECTIVE,
+              tol: float = TOLERANCE) -> CalibrationResult[np.ndarray]: ...
+
+
+@overload
 def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel = "paper18",
               start: Parameters | None = None, weights: Any = "estimated",
               max_nfev: int = 200, objective: str = DEFAULT_OBJECTIVE,
-              tol: float = TOLERANCE) -> CalibrationResult:
-    """Identify the model's parameters from encoder angles and tracker poses.
+              tol: float = TOLERANCE) -> CalibrationResult[Parameters]: ...
+
+
+def calibrate(q: np.ndarray, measured: np.ndarray, model: Any = "paper18",
+              start: Any = None, weights: Any = "estimated", max_nfev: int = 200,
+              objective: str = DEFAULT_OBJECTIVE, tol: float = TOLERANCE,
+              ) -> CalibrationResult[Any]:
+    """Identify a robot's model from joint readings and measured tool poses.
 
     Parameters
     ----------
-    q : array_like, shape (n, 4)
-        Encoder readings (rad).
+    q : array_like, shape (n, J)
+        Joint readings: the platform's four encoder angles (rad), a serial robot's joint
+        values (rad, m).
     measured : array_like, shape (n, 4, 4)
-        Tracker poses of the marker body (mm).
-    model : str or CalibrationModel
-        ``paper18`` (default) or ``full``.
-    start : Parameters, optional
-        Start (default nominal); parameters outside the model keep these values.
-    weights : "estimated", (sigma_mm, sigma_deg) or array of six sigmas
+        Measured tool poses in the tracker frame (the platform's marker body in mm, a serial
+        robot's tool in m; with position measurements only the translations are used).
+    model : str, CalibrationModel or SerialModel
+        The platform's ``paper18`` (default) or ``full``, or a serial robot's base set
+        (:func:`~study.identification.serial_model.base_parameters`).
+    start : Parameters or ndarray of shape (6 (J + 1),), optional
+        Start (default nominal: the platform's nominal chain, a serial robot's zero frame
+        errors or a registration when the nominal model misses the data by more than 20 mm
+        or 10 deg); parameters outside the model keep these values.
+    weights : "estimated", (sigma_mm, sigma_deg) or array of six sigmas (mm x3, deg x3)
         Row weighting of the weighted objective (see the module docstring).
     max_nfev : int
         Function-evaluation cap per solve.
@@ -226,18 +247,18 @@ def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel
     Returns
     -------
     CalibrationResult
+        ``parameters``: the platform's :class:`~sim.parameters.Parameters` or a serial
+        robot's frame errors.
 
     Raises
     ------
     ValueError
-        Bad shapes, NaN, too few poses, an unknown objective, or a rank-deficient design (the
-        message says which parameters cannot be told apart and what to do).
+        Bad shapes, NaN, too few poses, an unknown objective or weights, or a rank-deficient
+        design (:class:`~sim.errors.RankDeficientError`: the message says how many
+        parameters the poses identify and what to do).
     """
     t0 = time.perf_counter()
     limit_blas_threads()
-    m = get_model(model)
-    q, measured = _check_inputs(q, measured, m)
-    start = start or Parameters.nominal()
     if isinstance(max_nfev, bool) or not isinstance(max_nfev, int | np.integer) or max_nfev < 1:
         raise TypeError(f"max_nfev must be a positive integer, got {max_nfev!r}")
     if objective not in OBJECTIVES:
@@ -245,42 +266,42 @@ def calibrate(q: np.ndarray, measured: np.ndarray, model: str | CalibrationModel
     if isinstance(weights, str) and weights != "estimated":
         raise ValueError(f"unknown weights {weights!r}; use 'estimated', (sigma_mm, sigma_deg) "
                          "or six sigmas")
-    if objective == "unweighted":
-        if not isinstance(weights, str):
-            raise ValueError("the unweighted objective takes no weights; drop weights= or use "
-                             "objective='weighted'")
-        sigma = _sigma_rows(UNWEIGHTED_SIGMA)
+    if objective == "unweighted" and not isinstance(weights, str):
+        raise ValueError("the unweighted objective takes no weights; drop weights= or use "
+                         "objective='weighted'")
+    fixed = None if isinstance(weights, str) else _sigma_rows(weights)
+    setup: FitSetup[Any]
+    if isinstance(model, str | CalibrationModel):
+        setup = platform_setup(q, measured, model, start, fixed, objective)
     else:
-        sigma = _sigma_rows(DEFAULT_SIGMA if isinstance(weights, str) else weights)
-    _, jac0 = pose_and_jacobian(q, start)
-    stacked = (jac0[:, :, m.indices] / sigma[None, :, None]).reshape(-1, m.n_parameters)
-    condition = check_design(stacked, m.n_parameters, q.shape[0],
-                             f"parameters of {m.name!r}", ", or use a smaller model", tol)
-    def problem(row_sigma: np.ndarray, x: np.ndarray | None) -> tuple[Any, Any, np.ndarray]:
-        begin = start if x is None else Parameters.from_vector(x, m, base=start)
-        return residual_functions(q, measured, m, begin, row_sigma)
+        from study.calibration.serial_residuals import serial_setup
 
-    fit = fit_two_stage(problem, sigma, expected_deviations(m), NOISE_GROUPS,
-                        objective == "weighted" and isinstance(weights, str),
-                        1e-12 * np.maximum(sigma, 1.0), tol, max_nfev)
-    result, sigma = fit.result, fit.sigma
-    J = result.jac
-    dof_total = J.shape[0] - m.n_parameters
+        if fixed is not None:
+            fixed = np.concatenate([fixed[:3] / MM_PER_M, fixed[3:]])
+        setup = serial_setup(model, q, measured, start, fixed, objective)
+    condition = check_design(setup.design, setup.design.shape[1], setup.n_poses, setup.what,
+                             setup.advice, tol)
+    fit = fit_two_stage(setup.problem, setup.sigma, setup.x_scale, setup.groups,
+                        setup.reestimate, setup.floor, tol, max_nfev)
+    result = fit.result
+    dof_total = result.jac.shape[0] - result.jac.shape[1]
     s2 = float(result.fun @ result.fun / dof_total) if dof_total > 0 else float("nan")
-    cov, std, dof, noise = uncertainty_of(fit, NOISE_GROUPS, m.parameter_names)
+    cov, std, dof, noise = uncertainty_of(fit, setup.groups, setup.names)
     reason = StopReason(int(result.status))
     if not reason.converged:
         log.warning("calibration did not converge: %s (%s)", reason.name, result.message)
-    identified = Parameters.from_vector(result.x, m, base=start)
+    identified: Any = setup.identified(result.x)
     if uncertainty_wanted():
-        residuals = model_errors(q, measured, identified)
-        initial, final = rms_of(model_errors(q, measured, start)), rms_of(residuals)
+        residuals = setup.residuals(fit, identified)
+        initial = rms_of(setup.start_residuals(), setup.mm_per_length)
+        final = rms_of(residuals, setup.mm_per_length)
     else:                                       # accuracy_only(): not needed either
-        residuals = np.full((q.shape[0], 6), np.nan)
+        residuals = np.full((setup.n_poses, len(setup.groups)), np.nan)
         initial = final = Rms(float("nan"), float("nan"))
     return CalibrationResult(
         result.x.copy(), std, cov, dof, reason.converged, reason, str(result.message),
-        int(result.njev or 0), fit.nfev, sigma, noise, objective, condition,
-        residuals, model=m, parameters=identified, residual_variance=s2,
+        int(result.njev or 0), fit.nfev, fit.sigma, noise, objective, condition,
+        residuals, model=setup.model, parameters=identified,
+        compliance=setup.compliance(result.x), residual_variance=s2,
         ill_conditioned=condition > ILL_CONDITIONED, initial=initial, final=final,
         seconds=time.perf_counter() - t0, scipy_result=result)

@@ -29,13 +29,28 @@ class Rms:
                 "rotation_deg": float(self.rotation_deg)}
 
 
-def rms_of(errors: np.ndarray) -> Rms:
-    """RMS of 6-D errors ``(n, 6)`` (mm, rad): sqrt of the mean squared norm of each part."""
+def rms_of(errors: np.ndarray, mm_per_length: float = 1.0) -> Rms:
+    """RMS of pose errors ``(n, 6)`` or position errors ``(n, 3)``, each part's squared norm.
+
+    Parameters
+    ----------
+    errors : ndarray, shape (n, 6) or (n, 3)
+        Translation (the robot's length unit) and rotation vector (rad) per pose.
+    mm_per_length : float
+        Millimetres per length unit: 1 for the platform (mm), ``MM_PER_M`` for a serial
+        robot (m).
+
+    Returns
+    -------
+    Rms
+        Translation in mm, rotation in deg (NaN for position errors or no poses).
+    """
     if errors.shape[0] == 0:
         return Rms(float("nan"), float("nan"))
-    t = np.sqrt(np.mean(np.sum(errors[:, :3] ** 2, axis=1)))
-    r = np.sqrt(np.mean(np.sum(errors[:, 3:] ** 2, axis=1))) / DEG
-    return Rms(float(t), float(r))
+    t = float(np.sqrt(np.mean(np.sum(errors[:, :3] ** 2, axis=1)))) * mm_per_length
+    r = (float(np.sqrt(np.mean(np.sum(errors[:, 3:] ** 2, axis=1))) / DEG)
+         if errors.shape[1] == 6 else float("nan"))
+    return Rms(t, r)
 
 
 def model_errors(q: np.ndarray, measured: np.ndarray, params: Parameters) -> np.ndarray:

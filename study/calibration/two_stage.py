@@ -1,9 +1,9 @@
 """The fitting procedure of every robot's calibration, once: LM, the noise, LM again.
 
-A robot's calibration (the platform's :func:`study.calibration.fit.calibrate`, a serial
-robot's :func:`study.calibration.serial_fit.calibrate_serial`) supplies its residuals as a
-:data:`Problem`: given the row sigmas and a start, the residuals divided by those sigmas,
-their Jacobian and the start vector. This module does the rest, the same for both:
+A robot's calibration (:func:`study.calibration.fit.calibrate`, for the platform or a serial
+robot) supplies its residuals as a :data:`Problem`: given the row sigmas and a start, the
+residuals divided by those sigmas, their Jacobian and the start vector. This module does the
+rest, the same for both:
 
 1. a Levenberg-Marquardt solve with the prior sigmas;
 2. under the weighted objective with estimated weights, the noise of each group of rows

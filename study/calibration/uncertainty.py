@@ -32,13 +32,12 @@ _UNCERTAINTY: ContextVar[bool] = ContextVar("uncertainty", default=True)
 def accuracy_only() -> Iterator[None]:
     """Calibrations inside score accuracy only: no standard deviations, no warning about them.
 
-    For every robot's calibration (the platform's :func:`study.calibration.fit.calibrate`,
-    a serial robot's :func:`study.calibration.serial_fit.calibrate_serial`). Callers that
+    For every robot's calibration (:func:`study.calibration.fit.calibrate`). Callers that
     use only the identified parameters (the k-sweep, the gym environments) need neither the
     covariance (a sixth of a small calibration's time) nor, for small subsets that leave too
     few degrees of freedom, a warning every episode. Inside, ``std``, ``covariance``,
-    ``dof`` and ``noise`` of the result are NaN (and the platform's initial and final RMS
-    and residuals).
+    ``dof`` and ``noise`` of the result are NaN, and so are its residuals and its initial and
+    final RMS.
     """
     token = _UNCERTAINTY.set(False)
     try:

@@ -79,7 +79,7 @@ def verify_model(directory: Path | str, model_file: Path | str) -> dict[str, Any
     from sim.serial.dataset import pose_arrays, read_pose_table
     from sim.serial.measure import measured_chain
     from sim.serial.robot import load_robot
-    from study.calibration.serial_fit import calibrate_serial
+    from study.calibration.fit import calibrate
     from study.identification.dataset_blocks import open_serial_dataset
 
     directory = Path(directory)
@@ -114,8 +114,8 @@ def verify_model(directory: Path | str, model_file: Path | str) -> dict[str, Any
                                                                     "pose" else 3))]
         register = dataclasses.replace(model, robot=viewed, kept=ends)
         pool_q, pool_measured = pose_arrays(seen, data.poses)
-        fit = calibrate_serial(register, pool_q, pool_measured)
-        predicted = viewed.forward(q, fit.errors)
+        fit = calibrate(pool_q, pool_measured, register)
+        predicted = viewed.forward(q, fit.parameters)
         mode = (f"registered on {len(data.poses)} pool poses (tracker-to-base and tool "
                 f"frames, {ends.size} parameters)")
     errors = pose_error(predicted, measured)

@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
         _, seen, _, table, _, _, fit = serial_fit(args.dataset, ids, args.objective,
                                                   compliance=args.compliance)
         nominal = load_robot(settings.robot, settings.base, settings.tool)
-        tree, tracker, tool = calibrated_urdf(nominal, seen, fit.errors)
+        tree, tracker, tool = calibrated_urdf(nominal, seen, fit.parameters)
         with output_file(args.out, args.force) as staging:
             write_urdf(tree, staging)
         print(f"wrote {args.out}: {seen.chain.name} calibrated on {len(table)} poses "

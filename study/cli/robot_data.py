@@ -17,7 +17,9 @@ def simulate_serial(args: argparse.Namespace) -> int:
     from sim.outputs import output_folder
     from sim.scenarios import get_scenario
     from sim.serial.dataset import SerialTruth, write_serial_dataset
-    from study.calibration.serial_fit import calibrate_serial
+    from sim.units import MM_PER_M
+    from study.calibration.fit import calibrate
+    from study.calibration.residuals import rms_of
     from study.identification.serial_model import measured_setup
 
     if not np.isfinite(args.noise_scale) or args.noise_scale < 0:
@@ -36,14 +38,12 @@ def simulate_serial(args: argparse.Namespace) -> int:
     pool = arm.collect(truth, args.poses, scenario, rng, args.noise_scale, compliance)
     ver = (arm.collect(truth, args.verification, scenario, rng, args.noise_scale, compliance)
            if args.verification else None)
-    from study.calibration.serial_fit import pose_rms
-
     grid = seen.sample_joints(4 * model.rank, rng)
-    exact_fit = calibrate_serial(model, grid, seen.forward(grid, truth))
+    exact_fit = calibrate(grid, seen.forward(grid, truth), model)
     true_base = exact_fit.x
-    left_t, left_r = pose_rms(exact_fit.residuals)
-    residual = {"translation_mm": left_t,
-                "rotation_deg": None if args.measure == "position" else left_r}
+    left = rms_of(exact_fit.residuals, MM_PER_M)
+    residual = {"translation_mm": left.translation_mm,
+                "rotation_deg": None if args.measure == "position" else left.rotation_deg}
     settings = {"robot": source, "base": args.base, "tool": args.tool,
                 "tool_offset_m": list(offset) if offset else None, "measure": args.measure,
                 "scenario": scenario.name, "seed": args.seed, "noise_scale": args.noise_scale,

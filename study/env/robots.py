@@ -9,7 +9,7 @@ robots from the scenario (pools on the rigid fast path, or one pose at a time on
 mechanism with its bearing clearance); :class:`SerialRobotSource` draws a serial robot's from
 its error budget (:class:`sim.serial.measure.ErrorBudget`), with self-collision and tracker
 visibility, and scores true accuracy as every command does
-(:class:`study.calibration.serial_fit.SerialAccuracy`).
+(:class:`study.calibration.accuracy.SerialAccuracy`).
 
 Units: joint values rad (m for prismatic joints), tracker poses in the robot's native unit
 (platform mm, serial m), accuracy in mm and deg.
@@ -308,7 +308,7 @@ class SerialRobotSource:
 
     def accuracy_region(self) -> np.ndarray:
         """``calibrate``'s 256 random joint values inside the limits (seed 0)."""
-        from study.calibration.serial_fit import SERIAL_ACCURACY_POSES
+        from study.calibration.accuracy import SERIAL_ACCURACY_POSES
 
         return self.seen.sample_joints(SERIAL_ACCURACY_POSES, np.random.default_rng(0))
 
@@ -344,22 +344,25 @@ class SerialRobotSource:
         """Calibrate the base set; true accuracy on random poses; verification RMS."""
         from sim.errors import RankDeficientError
         from sim.transforms import pose_error
-        from study.calibration.serial_fit import SerialAccuracy, calibrate_serial, pose_rms
+        from sim.units import MM_PER_M
+        from study.calibration.accuracy import SerialAccuracy
+        from study.calibration.fit import calibrate
+        from study.calibration.residuals import rms_of
         from study.calibration.uncertainty import accuracy_only
 
         try:
             with accuracy_only():            # the episode scores accuracy only
-                fit = calibrate_serial(self.model, readings, poses)
+                fit = calibrate(readings, poses, self.model)
         except RankDeficientError:
             return failed_outcome(failure_penalty)
         seen = self.seen
-        true_mm, true_deg = SerialAccuracy(seen, truth, rng).of(fit.errors)
-        out = {"calibrated": True, "true_translation_mm": true_mm,
-               "true_rotation_deg": true_deg, "verification_translation_mm": 0.0}
+        true = SerialAccuracy(seen, truth, rng).of(fit.parameters)
+        out = {"calibrated": True, "true_translation_mm": true.translation_mm,
+               "true_rotation_deg": true.rotation_deg, "verification_translation_mm": 0.0}
         if verification:
             ver = self.arm.collect(truth, verification, scenario, rng)
-            gap = pose_error(seen.forward(ver.readings, fit.errors), ver.measured)
-            out["verification_translation_mm"] = pose_rms(gap[:, :3])[0]
+            gap = pose_error(seen.forward(ver.readings, fit.parameters), ver.measured)
+            out["verification_translation_mm"] = rms_of(gap[:, :3], MM_PER_M).translation_mm
         return out
 
 

@@ -64,6 +64,7 @@ def adequacy_check(n_poses: int, seeds: range, robot: RobotSpec | None = None,
         Show a progress bar.
     """
     from sim.scenarios import get_scenario
+    from study.calibration import calibrate
     from study.calibration.lack_of_fit import lack_of_fit
 
     sc = get_scenario(scenario)
@@ -76,7 +77,6 @@ def adequacy_check(n_poses: int, seeds: range, robot: RobotSpec | None = None,
         if robot is None:
             from sim.dataset import encoder_angles, measured_poses
             from sim.simulate import simulate
-            from study.calibration import calibrate
 
             data = simulate(sc, n_poses, 0, seed=seed)
             poses = measured_poses(data.poses)
@@ -85,12 +85,11 @@ def adequacy_check(n_poses: int, seeds: range, robot: RobotSpec | None = None,
                                data.poses["error_mm"].to_numpy(float))
         else:
             from sim.units import MM_PER_M
-            from study.calibration.serial_fit import calibrate_serial
 
             arm, model = robot.arm("pose")
             rng = np.random.default_rng(seed)
             got = arm.collect(arm.sample_truth(rng), n_poses, sc, rng)
-            fit = calibrate_serial(model, got.readings, got.measured)
+            fit = calibrate(got.readings, got.measured, model)
             to_mm = np.array([MM_PER_M] * 3 + [1.0] * 3)
             poses = got.measured.copy()
             poses[:, :3, 3] *= MM_PER_M

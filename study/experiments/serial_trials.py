@@ -4,10 +4,10 @@
 :class:`~study.experiments.trials.SweepSpec` holds for a serial robot (``robot=``; None is
 the platform); :class:`SerialWorld` is one trial's draw: a fresh true robot
 (:class:`sim.serial.measure.ErrorBudget`), a pool of poses the tracker sees, verification
-poses, and the scoring of any subset (calibrated by
-:func:`study.calibration.serial_fit.calibrate_serial`: fit and verification RMS, true
-accuracy over ``accuracy_poses`` random poses, and the recovery of the true base parameters,
-those of the base set that reproduce the true robot exactly, found by a noise-free fit).
+poses, and the scoring of any subset (calibrated by :func:`study.calibration.fit.calibrate`:
+fit and verification RMS, true accuracy over ``accuracy_poses`` random poses, and the
+recovery of the true base parameters, those of the base set that reproduce the true robot
+exactly: :meth:`~study.calibration.accuracy.SerialAccuracy.projection`).
 The trial's selections and rows are the platform's (:func:`~study.experiments.trials.
 selection_rows`, :func:`~study.experiments.trials.sweep_rows`). Lengths in the rows are mm,
 angles deg.
@@ -25,7 +25,7 @@ import numpy as np
 from sim.errors import RankDeficientError
 from sim.serial.measure import ErrorBudget, TrackedArm
 from sim.units import MM_PER_M
-from study.calibration.serial_fit import SERIAL_ACCURACY_POSES
+from study.calibration.accuracy import SERIAL_ACCURACY_POSES
 from study.identification.conventions import Conventions
 from study.identification.serial_model import SerialModel, measured_setup
 
@@ -114,7 +114,7 @@ class SerialWorld:
     def __init__(self, spec: RobotSpec, scenario_name: str, pool: int, verification: int,
                  objective: str, rng: np.random.Generator) -> None:
         from sim.scenarios import get_scenario
-        from study.calibration.serial_fit import SerialAccuracy, calibrate_serial
+        from study.calibration.accuracy import SerialAccuracy
 
         arm, self.model = spec.arm()
         self.seen = arm.seen
@@ -123,8 +123,7 @@ class SerialWorld:
         self.pool = arm.collect(self.truth, pool, scenario, rng)
         self.verification = arm.collect(self.truth, verification, scenario, rng)
         self.accuracy = SerialAccuracy(self.seen, self.truth, rng, spec.accuracy_poses)
-        self.true_base = calibrate_serial(self.model, self.accuracy.joints,
-                                          self.accuracy.true_poses).x          # exact
+        self.true_base = self.accuracy.projection(self.model)
         self.length = self.seen.is_length[self.model.kept]
         self.rows = 6 if spec.measure == "pose" else 3
         self.expected = spec.budget.std_of(self.length)
@@ -151,33 +150,34 @@ class SerialWorld:
     def evaluate(self, ids: Iterable[int]) -> dict[str, Any]:
         """Calibrate on pool positions ``ids`` and score it (cached per subset)."""
         from sim.transforms import pose_error
-        from study.calibration.serial_fit import calibrate_serial, pose_rms
+        from study.calibration.fit import calibrate
+        from study.calibration.residuals import rms_of
 
         key = tuple(sorted(int(i) for i in ids))
         if key in self._cache:
             return self._cache[key]
         idx, seen = list(key), self.seen
         try:
-            fit = calibrate_serial(self.model, self.pool.readings[idx], self.pool.measured[idx],
-                                   objective=self.objective)
+            fit = calibrate(self.pool.readings[idx], self.pool.measured[idx], self.model,
+                            objective=self.objective)
         except RankDeficientError:
             self._cache[key] = {"identifiable": False, "converged": False,
                                 **dict.fromkeys(SCORES, float("nan"))}
             return self._cache[key]
-        final = pose_error(seen.forward(self.pool.readings[idx], fit.errors),
-                           self.pool.measured[idx])
-        ver = pose_error(seen.forward(self.verification.readings, fit.errors),
+        ver = pose_error(seen.forward(self.verification.readings, fit.parameters),
                          self.verification.measured)
         recovery = fit.x - self.true_base
-        f_t, f_r = pose_rms(final[:, :self.rows])
-        v_t, v_r = pose_rms(ver[:, :self.rows])
-        t_t, t_r = self.accuracy.of(fit.errors)
+        verified = rms_of(ver[:, :self.rows], MM_PER_M)
+        true = self.accuracy.of(fit.parameters)
         angles = ~self.length
         self._cache[key] = {
-            "identifiable": True, "converged": fit.converged, "final_translation_mm": f_t,
-            "final_rotation_deg": f_r, "verification_translation_mm": v_t,
-            "verification_rotation_deg": v_r, "true_translation_mm": t_t,
-            "true_rotation_deg": t_r,
+            "identifiable": True, "converged": fit.converged,
+            "final_translation_mm": fit.final.translation_mm,
+            "final_rotation_deg": fit.final.rotation_deg,
+            "verification_translation_mm": verified.translation_mm,
+            "verification_rotation_deg": verified.rotation_deg,
+            "true_translation_mm": true.translation_mm,
+            "true_rotation_deg": true.rotation_deg,
             "recovery_lengths_mm": float(np.sqrt(np.mean(recovery[self.length] ** 2))) * MM_PER_M,
             "recovery_angles_deg": float(np.degrees(np.sqrt(np.mean(recovery[angles] ** 2))))
             if angles.any() else float("nan")}

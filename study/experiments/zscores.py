@@ -146,7 +146,7 @@ def serial_zscore_check(robot: str, base: str, tool: str, n_poses: int, seeds: r
 
     from sim.scenarios import get_scenario
     from sim.serial.compliance import revolute_compliance
-    from study.calibration.serial_fit import calibrate_serial
+    from study.calibration.fit import calibrate
     from study.identification.serial_model import measured_setup, with_compliance
 
     arm, geometric = measured_setup(robot, base, tool, tool_offset, measure)
@@ -162,11 +162,11 @@ def serial_zscore_check(robot: str, base: str, tool: str, n_poses: int, seeds: r
             rng = np.random.default_rng(seed)
             truth = arm.sample_truth(rng)
             data = arm.collect(truth, n_poses, sc, rng, compliance=true_compliance)
-            fit = calibrate_serial(model, data.readings, data.measured)
+            fit = calibrate(data.readings, data.measured, model)
             grid = seen.sample_joints(4 * geometric.rank, rng)
             # the frame errors' base values: exact on the rigid truth (the compliances are
             # separate columns, so they leave these values as they are)
-            true = calibrate_serial(geometric, grid, seen.forward(grid, truth)).x
+            true = calibrate(grid, seen.forward(grid, truth), geometric).x
             if true_compliance is not None:
                 true = np.concatenate([true, true_compliance[model.compliant]])
             yield fit.x, fit.std, fit.interval(0.95), true

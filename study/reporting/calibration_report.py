@@ -131,15 +131,16 @@ def serial_fit(directory: Path | str, ids: list[int] | None = None,
 
     Returns ``(data, seen, model, table, q, measured, fit)``: the data set, the measured
     robot, its base-parameter model, the poses table used, its readings ``(n, J)`` and
-    measured poses ``(n, 4, 4)`` (m), and the :class:`SerialCalibration`. With
+    measured poses ``(n, 4, 4)`` (m), and the
+    :class:`~study.calibration.result.CalibrationResult`. With
     ``reject_outliers`` the poses :mod:`study.calibration.outliers` drops are left out of
     ``table``, ``q`` and ``measured``, and listed in ``table.attrs["outliers"]`` as
     ``(id, statistic)``. With ``compliance`` the model identifies the joints' compliance
     too.
     """
     from sim.serial.dataset import pose_arrays
+    from study.calibration.fit import calibrate
     from study.calibration.outliers import reject_outliers as reject
-    from study.calibration.serial_fit import calibrate_serial
     from study.identification.dataset_blocks import open_serial_dataset
     from study.identification.serial_model import with_compliance
 
@@ -150,10 +151,10 @@ def serial_fit(directory: Path | str, ids: list[int] | None = None,
                                                        f"{directory}/poses.csv")
     q, measured = pose_arrays(seen, table)
     if not reject_outliers:
-        return data, seen, model, table, q, measured, calibrate_serial(model, q, measured,
-                                                                       objective=objective)
-    outcome = reject(lambda kept: calibrate_serial(model, q[kept], measured[kept],
-                                                   objective=objective),
+        return data, seen, model, table, q, measured, calibrate(q, measured, model,
+                                                                objective=objective)
+    outcome = reject(lambda kept: calibrate(q[kept], measured[kept], model,
+                                            objective=objective),
                      np.linalg.norm(measured[:, :3, 3], axis=1))
     ids_all = table["id"].to_numpy()
     kept_table = table.iloc[outcome.kept].copy()
@@ -177,7 +178,7 @@ def serial_calibration_report(directory: Path | str, ids: list[int] | None = Non
     The columns are the base set's; ``nominal`` is 0 (they are errors of the nominal
     chain); ``true`` is the truth's base values (exact: the base set reproduces the true
     robot, so there is no model error); true accuracy over
-    :data:`~study.calibration.serial_fit.SERIAL_ACCURACY_POSES` random joint values inside
+    :data:`~study.calibration.accuracy.SERIAL_ACCURACY_POSES` random joint values inside
     the limits (seed 0). Rotations are None for position measurements. A compliance is in
     urad/(N m); a truth with compliance scores the model at its link side.
     """
@@ -185,12 +186,9 @@ def serial_calibration_report(directory: Path | str, ids: list[int] | None = Non
     from sim.serial.dataset import pose_arrays
     from sim.transforms import pose_error
     from sim.units import MM_PER_M
+    from study.calibration.accuracy import SERIAL_ACCURACY_POSES, SerialAccuracy
     from study.calibration.fit import ILL_CONDITIONED
-    from study.calibration.serial_fit import (
-        SERIAL_ACCURACY_POSES,
-        SerialAccuracy,
-        pose_rms,
-    )
+    from study.calibration.residuals import rms_of
 
     t0 = time.perf_counter()
     data, seen, model, table, q, measured, fit = serial_fit(directory, ids, objective,
@@ -201,8 +199,9 @@ def serial_calibration_report(directory: Path | str, ids: list[int] | None = Non
             joint_compliance: np.ndarray | None = None) -> dict[str, Any]:
         if joint_compliance is not None and np.any(joint_compliance):
             q_ = link_side(q_, joint_compliance, gravity_torque(seen.chain).of(q_))
-        t, r = pose_rms(pose_error(seen.forward(q_, errors), measured_)[:, :rows])
-        return {"translation_mm": t, "rotation_deg": r if rows == 6 else None}
+        got = rms_of(pose_error(seen.forward(q_, errors), measured_)[:, :rows], MM_PER_M)
+        return {"translation_mm": got.translation_mm,
+                "rotation_deg": got.rotation_deg if rows == 6 else None}
 
     def shown(sigma: np.ndarray) -> dict[str, list[float]]:
         return {"translation_mm": (sigma[:3] * MM_PER_M).tolist(),
@@ -210,9 +209,9 @@ def serial_calibration_report(directory: Path | str, ids: list[int] | None = Non
 
     errors0 = np.zeros(seen.n_errors)
     report_rms = {"initial": rms(q, measured, errors0),
-                  "final": rms(q, measured, fit.errors, fit.compliance)}
+                  "final": rms(q, measured, fit.parameters, fit.compliance)}
     if data.verification is not None and len(data.verification):
-        report_rms["verification"] = rms(*pose_arrays(seen, data.verification), fit.errors,
+        report_rms["verification"] = rms(*pose_arrays(seen, data.verification), fit.parameters,
                                          fit.compliance)
     truth = data.truth
     geometric = model.kept.size
@@ -250,8 +249,9 @@ def serial_calibration_report(directory: Path | str, ids: list[int] | None = Non
         true_compliance = truth.joint_compliance(seen)
         scored = SerialAccuracy(seen, truth.errors, np.random.default_rng(0),
                                 compliance=true_compliance)
-        t, r = scored.of(fit.errors, fit.compliance)
-        out["true_accuracy"] = {"translation_mm": t, "rotation_deg": r if rows == 6 else None}
+        got = scored.of(fit.parameters, fit.compliance)
+        out["true_accuracy"] = {"translation_mm": got.translation_mm,
+                                "rotation_deg": got.rotation_deg if rows == 6 else None}
         out["accuracy_over"] = (f"{SERIAL_ACCURACY_POSES} random joint values inside the "
                                 "limits")
         out["model_error"] = None
@@ -289,16 +289,16 @@ def _serial_lack_of_fit(fit: Any, model: Any, table: pd.DataFrame, q: np.ndarray
     converted; the weighted Jacobian is the same in either unit.
     """
     from sim.units import MM_PER_M
+    from study.calibration.fit import calibrate
     from study.calibration.lack_of_fit import lack_of_fit
-    from study.calibration.serial_fit import calibrate_serial
 
     if model.measure != "pose" or "error_mm" not in table:
         return None
     fit_error = table["error_mm"].to_numpy(float)
     if not np.any(fit_error > 0):
         return None
-    weighted = fit if fit.objective == "weighted" else calibrate_serial(
-        model, q, measured, objective="weighted")
+    weighted = fit if fit.objective == "weighted" else calibrate(
+        q, measured, model, objective="weighted")
     to_mm = np.array([MM_PER_M] * 3 + [1.0] * 3)
     measured_mm = measured.copy()
     measured_mm[:, :3, 3] *= MM_PER_M

@@ -159,7 +159,7 @@ def dataset_design(directory: str, model: str | None = None, region_file: str | 
 
     The region is, by default, where ``calibrate`` scores true accuracy: the platform's
     workspace grid (:func:`study.calibration.accuracy.workspace_grid`, at nominal) or a
-    serial robot's :data:`~study.calibration.serial_fit.SERIAL_ACCURACY_POSES` random joint
+    serial robot's :data:`~study.calibration.accuracy.SERIAL_ACCURACY_POSES` random joint
     values (seed 0); ``region_file`` (serial robots) gives the user's own joint values
     (:func:`sim.serial.import_logs.read_candidates`' columns).
 
@@ -174,7 +174,7 @@ def dataset_design(directory: str, model: str | None = None, region_file: str | 
 
     pool_conv, region_conv = POOL_CONVENTIONS, REGION_CONVENTIONS
     if is_serial_dataset(directory):
-        from study.calibration.serial_fit import SERIAL_ACCURACY_POSES
+        from study.calibration.accuracy import SERIAL_ACCURACY_POSES
 
         data, seen, base = open_serial_dataset(directory)
         if region_file is not None:

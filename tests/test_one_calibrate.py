@@ -1,0 +1,135 @@
+"""One `calibrate` for every robot: the platform's and a serial robot's go through one path.
+
+The same options (weights, objective, accuracy_only, tolerances), the same result type, the
+same checks of bad input; and a serial robot's Monte-Carlo trial under every convention
+preset and both objectives.
+"""
+
+import numpy as np
+import pytest
+
+from sim.parameters import Parameters
+from sim.serial import load_robot
+from study.calibration import CalibrationResult, Rms, accuracy_only, calibrate
+from study.identification.serial_model import base_parameters
+
+ARM = """<robot name="arm">
+  <link name="base"/><link name="l1"/><link name="l2"/><link name="tcp"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <origin xyz="0 0 0.3"/><axis xyz="0 0 1"/><limit lower="-3" upper="3"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0 0.1 0.2" rpy="0.1 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="-2" upper="2"/></joint>
+  <joint name="j3" type="revolute"><parent link="l2"/><child link="tcp"/>
+    <origin xyz="0.4 0 0"/><axis xyz="1 0 0"/><limit lower="-3" upper="3"/></joint>
+</robot>
+"""
+
+
+@pytest.fixture()
+def arm(tmp_path):
+    """A 3R arm, its pose base set, and noisy measurements of a perturbed copy (m)."""
+    path = tmp_path / "arm.urdf"
+    path.write_text(ARM)
+    robot = load_robot(path, "base", "tcp")
+    model = base_parameters(robot, "pose")
+    rng = np.random.default_rng(7)
+    truth = rng.normal(0, 1, robot.n_errors) * np.where(robot.is_length, 1e-3, 2e-3)
+    q = robot.sample_joints(25, rng)
+    measured = robot.forward(q, truth)
+    measured[:, :3, 3] += rng.normal(0, 5e-5, (len(q), 3))          # 0.05 mm
+    return robot, model, q, measured, truth
+
+
+def test_a_serial_robot_gets_the_platforms_result_type(arm):
+    robot, model, q, measured, _ = arm
+    fit = calibrate(q, measured, model)
+    assert isinstance(fit, CalibrationResult) and fit.model is model
+    assert fit.parameters.shape == (robot.n_errors,) and fit.compliance.shape == (3,)
+    assert fit.residuals.shape == (len(q), 6) and fit.jacobian.shape == (6 * len(q), model.rank)
+    # final is the residuals' RMS in mm and deg (the serial robot's m converted)
+    t = np.sqrt(np.mean(np.sum(fit.residuals[:, :3] ** 2, axis=1))) * 1000
+    assert fit.final.translation_mm == pytest.approx(t, rel=1e-12)
+    assert fit.initial.translation_mm > 10 * fit.final.translation_mm
+    assert fit.seconds > 0 and not fit.ill_conditioned and fit.residual_variance > 0
+
+
+def test_the_platform_result_keeps_its_own_units_and_parameters():
+    from sim.dataset import encoder_angles, measured_poses
+    from sim.simulate import simulate
+
+    data = simulate("clean", 20, 0, seed=3)
+    fit = calibrate(encoder_angles(data.poses), measured_poses(data.poses))
+    assert isinstance(fit.parameters, Parameters) and fit.compliance.shape == (0,)
+    assert isinstance(fit.final, Rms) and fit.final.translation_mm < 1.0     # mm
+
+
+def test_fixed_weights_are_mm_and_deg_for_every_robot(arm):
+    _, model, q, measured, _ = arm
+    fixed = calibrate(q, measured, model, weights=(0.05, 0.2))
+    np.testing.assert_array_equal(fixed.sigma, [5e-5] * 3 + [np.radians(0.2)] * 3)
+    estimated = calibrate(q, measured, model)
+    assert not np.allclose(estimated.sigma, fixed.sigma)         # re-estimated from the data
+    assert estimated.sigma[0] == pytest.approx(5e-5, rel=0.5)  # near the 0.05 mm noise
+
+
+def test_the_unweighted_objective_is_the_plain_sum_of_squares_for_a_serial_robot(arm):
+    _, model, q, measured, _ = arm
+    plain = calibrate(q, measured, model, objective="unweighted")
+    assert plain.objective == "unweighted"
+    np.testing.assert_array_equal(plain.sigma, np.ones(6))
+    # the unweighted minimum: its plain residuals are no larger than the weighted fit's
+    weighted = calibrate(q, measured, model)
+    assert np.sum(plain.residuals ** 2) <= np.sum(weighted.residuals ** 2) * (1 + 1e-9)
+    with pytest.raises(ValueError, match="unweighted objective takes no weights"):
+        calibrate(q, measured, model, objective="unweighted", weights=(0.1, 0.1))
+
+
+def test_accuracy_only_leaves_the_estimate_and_skips_the_rest(arm):
+    _, model, q, measured, _ = arm
+    full = calibrate(q, measured, model)
+    with accuracy_only():
+        quick = calibrate(q, measured, model)
+    np.testing.assert_array_equal(quick.x, full.x)
+    assert np.isnan(quick.std).all() and np.isnan(quick.residuals).all()
+    assert np.isnan(quick.final.translation_mm) and np.isnan(quick.initial.rotation_deg)
+
+
+def test_bad_input_is_refused_the_same_way_for_a_serial_robot(arm):
+    _, model, q, measured, _ = arm
+    bad = measured.copy()
+    bad[3, 0, 3] = np.nan
+    with pytest.raises(ValueError, match=r"NaN or inf at pose\(s\) \[3\]"):
+        calibrate(q, bad, model)
+    with pytest.raises(ValueError, match="must have shape"):
+        calibrate(q, measured[:-1], model)
+    with pytest.raises(TypeError, match="max_nfev"):
+        calibrate(q, measured, model, max_nfev=0)
+    with pytest.raises(ValueError, match="unknown objective"):
+        calibrate(q, measured, model, objective="robust")
+    with pytest.raises(ValueError, match="unknown weights"):
+        calibrate(q, measured, model, weights="guess")
+    with pytest.raises(ValueError, match="tol must lie"):
+        calibrate(q, measured, model, tol=2.0)
+
+
+@pytest.mark.parametrize("objective", ["weighted", "unweighted"])
+def test_a_serial_trial_runs_under_every_convention_preset(tmp_path, objective):
+    from study.experiments.serial_trials import RobotSpec
+    from study.experiments.trials import TrialSpec, run_trial
+    from study.identification.conventions import get_conventions
+
+    path = tmp_path / "arm.urdf"
+    path.write_text(ARM)
+    spec = TrialSpec(scenario="clean", pool=16, k=8, verification=10, criteria=("O1", "O3"),
+                     searches=("elimination",), objective=objective,
+                     conventions=tuple(get_conventions(c) for c in ("paper", "raw",
+                                                                   "weighted")),
+                     robot=RobotSpec(str(path), "base", "tcp"))
+    rows = run_trial(0, 5, spec)
+    # "-": the random baseline, the same under every convention
+    assert {r["conventions"] for r in rows} == {"-", "paper", "raw", "weighted"}
+    assert all(r["converged"] and r["true_translation_mm"] > 0 for r in rows)
+    chosen = {r["conventions"]: r["true_translation_mm"] for r in rows
+              if r["method"] == "elimination" and r["criterion"] == "O1"}
+    assert len(set(chosen.values())) > 1            # the conventions choose differently
