@@ -30,7 +30,7 @@ _EXPORTS = {
     "ProtocolConfig": "study.experiments.protocol", "StudyResult": "study.experiments.protocol",
     "run_protocol": "study.experiments.protocol",
     "TrialSpec": "study.experiments.trials", "SweepSpec": "study.experiments.trials",
-    "register_rule": "study.experiments.trials", "RobotSpec": "study.experiments.serial_trials",
+    "register_rule": "study.experiments.trials", "RobotSpec": "study.experiments.worlds",
     "run_study": "study.experiments.montecarlo", "RunReport": "study.experiments.montecarlo",
     "answer_table": "study.experiments.statistics",
     "write_report": "study.reporting.report",
@@ -51,9 +51,9 @@ if TYPE_CHECKING:
     )
     from study.experiments.montecarlo import RunReport, run_study
     from study.experiments.protocol import ProtocolConfig, StudyResult, run_protocol
-    from study.experiments.serial_trials import RobotSpec
     from study.experiments.statistics import answer_table
     from study.experiments.trials import SweepSpec, TrialSpec, register_rule
+    from study.experiments.worlds import RobotSpec
     from study.identification.conventions import Conventions, get_conventions
     from study.identification.identifiability import analyse
     from study.identification.indices import CRITERIA, all_criteria, criterion_value

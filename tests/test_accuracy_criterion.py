@@ -142,8 +142,8 @@ def test_region_options_without_ia_are_refused(datasets, capsys):
 @pytest.mark.parametrize("robot", [None, "ur10"])
 def test_monte_carlo_trials_select_by_ia_under_every_convention(robot):
     """IA's rows: one search per trial, repeated under each convention's label."""
-    from study.experiments.serial_trials import RobotSpec
     from study.experiments.trials import TrialSpec, run_trial
+    from study.experiments.worlds import RobotSpec
     from study.identification.conventions import get_conventions
 
     spec_robot = None

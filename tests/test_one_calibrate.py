@@ -115,8 +115,8 @@ def test_bad_input_is_refused_the_same_way_for_a_serial_robot(arm):
 
 @pytest.mark.parametrize("objective", ["weighted", "unweighted"])
 def test_a_serial_trial_runs_under_every_convention_preset(tmp_path, objective):
-    from study.experiments.serial_trials import RobotSpec
     from study.experiments.trials import TrialSpec, run_trial
+    from study.experiments.worlds import RobotSpec
     from study.identification.conventions import get_conventions
 
     path = tmp_path / "arm.urdf"

@@ -673,8 +673,8 @@ def _pick_first(blocks, k, rng):
 
 def test_one_trial_spec_for_both_robots_with_rules_and_exhaustive(arm_files):
     """TrialSpec(robot=...) runs the platform's trial on a serial robot: rules, exhaustive."""
-    from study.experiments.serial_trials import RobotSpec
     from study.experiments.trials import RULES, SweepSpec, TrialSpec, register_rule
+    from study.experiments.worlds import RobotSpec
 
     register_rule("first", _pick_first)
     try:
@@ -741,7 +741,7 @@ def test_lack_of_fit_on_a_serial_data_set(arm_files, tmp_path, capsys):
 def test_adequacy_check_on_both_robots(arm_files):
     """The lack-of-fit calibration check runs on the platform and a serial robot alike."""
     from study.experiments.adequacy import adequacy_check
-    from study.experiments.serial_trials import RobotSpec
+    from study.experiments.worlds import RobotSpec
 
     platform = adequacy_check(30, range(12))
     arm = adequacy_check(30, range(12), RobotSpec(str(arm_files / "arm.urdf"), "base", "tcp"))

@@ -254,7 +254,7 @@ def bench_adequacy(repeats: int = 1, seeds: int = 100, first_seed: int = 0) -> B
     from sim.serial.examples import example_robot
     from study.calibration.lack_of_fit import ALPHA
     from study.experiments.adequacy import adequacy_check
-    from study.experiments.serial_trials import RobotSpec
+    from study.experiments.worlds import RobotSpec
 
     result = BenchResult("adequacy")
     path, base, tool = example_robot("ur10")

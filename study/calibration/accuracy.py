@@ -41,6 +41,7 @@ from study.calibration.residuals import Rms, rms_of
 
 if TYPE_CHECKING:
     from sim.placement import Mechanism
+    from study.calibration.result import CalibrationResult
     from study.identification.serial_model import SerialModel
 
 #: Grid points per joint of the accuracy grid (6^4 = 1,296 poses).
@@ -141,6 +142,10 @@ class AccuracyGrid:
         predicted = forward_kinematics(self.readings, identified)
         return rms_of(pose_error(predicted, self.true_poses))      # model - truth
 
+    def score(self, result: CalibrationResult[Parameters]) -> Rms:
+        """The true accuracy of a calibration (mm, deg): :meth:`evaluate` of its parameters."""
+        return self.evaluate(result.parameters)
+
 
 #: Joint values, uniform inside the limits, over which a serial robot's true accuracy is
 #: scored, in every command (``calibrate``, Monte-Carlo trials, the envs). The platform's is
@@ -168,6 +173,7 @@ class SerialAccuracy:
                  compliance: np.ndarray | None = None) -> None:
         from sim.serial.compliance import gravity_torque, link_side
 
+        self._projections: dict[tuple[Any, ...], CalibrationResult[np.ndarray]] = {}
         self.seen = seen
         self.joints = seen.sample_joints(poses, rng)
         self.torque = None
@@ -175,7 +181,7 @@ class SerialAccuracy:
             self.torque = gravity_torque(seen.chain).of(self.joints)
         self.true_poses = seen.forward(link_side(self.joints, compliance, self.torque), truth)
 
-    def of(self, errors: np.ndarray, compliance: np.ndarray | None = None) -> Rms:
+    def evaluate(self, errors: np.ndarray, compliance: np.ndarray | None = None) -> Rms:
         """RMS error (mm, deg) of a model with frame ``errors`` against the true poses.
 
         ``compliance`` ``(J,)``: the model's joint compliances (rad/(N m)), if it has any.
@@ -189,16 +195,35 @@ class SerialAccuracy:
             link = link_side(self.joints, compliance, self.torque)
         return rms_of(pose_error(self.seen.forward(link, errors), self.true_poses), MM_PER_M)
 
-    def projection(self, model: SerialModel) -> np.ndarray:
+    def score(self, result: CalibrationResult[np.ndarray]) -> Rms:
+        """The true accuracy of a calibration (mm, deg; its compliances included)."""
+        return self.evaluate(result.parameters, result.compliance)
+
+    def projection(self, model: SerialModel, sigma: np.ndarray | None = None) -> np.ndarray:
         """The truth projected onto ``model``: its base parameters ``(rank,)`` (m, rad).
 
         A noise-free fit over these poses: the base-set values that reproduce the true
         robot, the reference of parameter recovery (:meth:`AccuracyGrid.projection`'s
-        counterpart; exact when the truth has no error outside the chain).
+        counterpart). ``sigma`` is not used: the base set reproduces a rigid truth exactly,
+        so the fit's row weights do not move it.
         """
+        return self._projected(model).x
+
+    def model_error(self, model: SerialModel, sigma: np.ndarray | None = None) -> Rms:
+        """RMS error of the projected model against the truth over these poses (mm, deg).
+
+        Zero to rounding unless the base set cannot reproduce the truth (a measured point
+        on the last joint's axis, or compliance the model leaves out).
+        """
+        return self.score(self._projected(model))
+
+    def _projected(self, model: SerialModel) -> CalibrationResult[np.ndarray]:
         from study.calibration.fit import calibrate
 
-        return calibrate(self.joints, self.true_poses, model).x
+        key = (tuple(model.kept.tolist()), tuple(model.compliant.tolist()), model.measure)
+        if key not in self._projections:
+            self._projections[key] = calibrate(self.joints, self.true_poses, model)
+        return self._projections[key]
 
 
 def grid_for_record(record: TruthRecord | dict[str, Any],
@@ -239,11 +264,21 @@ def parameter_recovery(identified: np.ndarray, std: np.ndarray, reference: np.nd
     return {"true": reference, "error": error, "z": z}
 
 
-def recovery_rms(error: np.ndarray, model: CalibrationModel) -> dict[str, float]:
-    """RMS parameter error split by kind: lengths (mm) and angles (deg)."""
-    lengths = np.array([s.kind == "length" for s in model.specs])
-    out = {"lengths_mm": float(np.sqrt(np.mean(error[lengths] ** 2))) if lengths.any()
-           else float("nan"),
-           "angles_deg": float(np.degrees(np.sqrt(np.mean(error[~lengths] ** 2))))
-           if (~lengths).any() else float("nan")}
+def recovery_rms(error: np.ndarray, model: CalibrationModel | SerialModel,
+                 ) -> dict[str, float]:
+    """RMS parameter error split by kind: lengths (mm) and angles (deg).
+
+    ``error`` ``(p,)`` is in the model's units: the platform's mm and rad, a serial base
+    set's m and rad (its compliances count as neither).
+    """
+    if isinstance(model, CalibrationModel):
+        lengths = np.array([s.kind == "length" for s in model.specs])
+        angles, mm_per_length = ~lengths, 1.0
+    else:
+        lengths, mm_per_length = model.is_length, MM_PER_M
+        angles = ~lengths & ~model.is_compliance
+    out = {"lengths_mm": float(np.sqrt(np.mean(error[lengths] ** 2))) * mm_per_length
+           if lengths.any() else float("nan"),
+           "angles_deg": float(np.degrees(np.sqrt(np.mean(error[angles] ** 2))))
+           if angles.any() else float("nan")}
     return out

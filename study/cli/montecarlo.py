@@ -74,7 +74,6 @@ def run(args: argparse.Namespace) -> int:
                          "(and no --k-sweep), got "
                          f"{args.replicate}")
     from study.cli.common import from_arguments
-    from study.experiments.serial_trials import ROBOT_DEFAULTS, RobotSpec
     from study.experiments.statistics import sweep_summary
     from study.experiments.trials import (
         CASES,
@@ -83,6 +82,7 @@ def run(args: argparse.Namespace) -> int:
         TrialSpec,
         default_sweep_ks,
     )
+    from study.experiments.worlds import ROBOT_DEFAULTS, RobotSpec
     from study.reporting.montecarlo_report import (
         sweep_plot,
         write_summary,

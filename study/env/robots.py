@@ -356,7 +356,7 @@ class SerialRobotSource:
         except RankDeficientError:
             return failed_outcome(failure_penalty)
         seen = self.seen
-        true = SerialAccuracy(seen, truth, rng).of(fit.parameters)
+        true = SerialAccuracy(seen, truth, rng).score(fit)
         out = {"calibrated": True, "true_translation_mm": true.translation_mm,
                "true_rotation_deg": true.rotation_deg, "verification_translation_mm": 0.0}
         if verification:

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from tqdm.auto import tqdm
 
-from study.experiments.serial_trials import RobotSpec
+from study.experiments.worlds import RobotSpec
 
 
 @dataclass(frozen=True)

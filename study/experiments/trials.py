@@ -23,8 +23,7 @@ from study.calibration import DEFAULT_OBJECTIVE
 from study.choices import ACCURACY_CRITERIA
 from study.choices import CASES as CASES
 from study.experiments.searched import searched
-from study.experiments.serial_trials import RobotSpec, SerialWorld
-from study.experiments.worlds import PlatformWorld, TrialWorld
+from study.experiments.worlds import PlatformWorld, RobotSpec, SerialWorld, TrialWorld
 from study.identification.conventions import Conventions, get_conventions
 from study.selection import check_search
 
@@ -69,7 +68,7 @@ class TrialSpec:
     robot : RobotSpec, optional
         A URDF/MJCF serial robot instead of the platform (its calibration is on its base
         set, so ``model`` and ``grid_points`` do not apply; defaults a serial study usually
-        takes are :data:`~study.experiments.serial_trials.ROBOT_DEFAULTS`).
+        takes are :data:`~study.experiments.worlds.ROBOT_DEFAULTS`).
     """
 
     scenario: str = "paper"

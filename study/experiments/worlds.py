@@ -1,19 +1,31 @@
 """The world of one Monte-Carlo trial: one drawn robot, its pools and the scoring of subsets.
 
 :class:`TrialWorld` is what the trials (:func:`study.experiments.trials.selection_rows`,
-:func:`~study.experiments.trials.sweep_rows`) need of a robot; :class:`PlatformWorld` is the
-platform's (a serial robot's is :class:`study.experiments.serial_trials.SerialWorld`).
+:func:`~study.experiments.trials.sweep_rows`) need of a robot. The two robot kinds are two
+adapters of :class:`CalibratingWorld`, which scores every subset the same way (one
+:func:`~study.calibration.outcome.calibration_outcome`, one row of scores): the platform's
+:class:`PlatformWorld` (pools from :func:`sim.simulate.simulate_pools`, its accuracy grid)
+and a serial robot's :class:`SerialWorld` (a :class:`RobotSpec`: a fresh true robot from
+its error budget, pools the tracker sees, true accuracy over ``accuracy_poses`` random
+poses, recovery against the base set's projection of the truth). Lengths in the rows are
+mm, angles deg.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterable
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
 
 from sim.errors import RankDeficientError
+from sim.serial.measure import ErrorBudget, TrackedArm
+from study.calibration.accuracy import SERIAL_ACCURACY_POSES
+from study.calibration.outcome import CalibrationOutcome
 from study.identification.conventions import Conventions
+from study.identification.serial_model import SerialModel, measured_setup
 
 
 class TrialWorld(Protocol):
@@ -37,7 +49,82 @@ class TrialWorld(Protocol):
         """IA's design (:mod:`study.selection.accuracy`) over the true accuracy's poses."""
 
 
-class PlatformWorld:
+#: The scores of one calibrated subset (besides ``identifiable`` and ``converged``).
+SCORES: tuple[str, ...] = (
+    "final_translation_mm", "final_rotation_deg", "verification_translation_mm",
+    "verification_rotation_deg", "true_translation_mm", "true_rotation_deg",
+    "recovery_lengths_mm", "recovery_angles_deg", "model_error_translation_mm")
+#: The scores of a k-sweep row (accuracy only).
+SWEEP_SCORES: tuple[str, ...] = (
+    "verification_translation_mm", "verification_rotation_deg", "true_translation_mm",
+    "true_rotation_deg")
+
+
+def outcome_scores(out: CalibrationOutcome) -> dict[str, Any]:
+    """Every score of a selection trial's row from one calibration outcome (mm, deg)."""
+    result, ver, acc, rec = out.result, out.verified(), out.accuracy(), out.recovered()
+    return {"identifiable": True, "converged": bool(result.converged),
+            "final_translation_mm": result.final.translation_mm,
+            "final_rotation_deg": result.final.rotation_deg,
+            "verification_translation_mm": ver.translation_mm,
+            "verification_rotation_deg": ver.rotation_deg,
+            "true_translation_mm": acc.translation_mm,
+            "true_rotation_deg": acc.rotation_deg,
+            "recovery_lengths_mm": rec["lengths_mm"],
+            "recovery_angles_deg": rec["angles_deg"],
+            "model_error_translation_mm": out.model_error.translation_mm
+            if out.model_error is not None else float("nan")}
+
+
+class CalibratingWorld:
+    """Scoring shared by every robot's world: one calibration outcome per subset, cached.
+
+    An adapter gives :meth:`outcome`: the calibration outcome of pool positions ``key``,
+    with the truth's recovery (``recover``) or accuracy only.
+    """
+
+    def __init__(self) -> None:
+        self._cache: dict[tuple[int, ...], dict[str, Any]] = {}
+        self._sweep_cache: dict[tuple[int, ...], dict[str, Any]] = {}
+
+    def outcome(self, key: tuple[int, ...], recover: bool) -> CalibrationOutcome:
+        """Calibrate on pool positions ``key`` and score it (the adapter's)."""
+        raise NotImplementedError
+
+    def _scored(self, ids: Iterable[int], cache: dict[tuple[int, ...], dict[str, Any]],
+                names: tuple[str, ...], sweep: bool) -> dict[str, Any]:
+        from study.calibration import accuracy_only
+
+        key = tuple(sorted(int(i) for i in ids))
+        if key in cache:
+            return cache[key]
+        try:
+            if sweep:
+                with accuracy_only():      # the sweep scores accuracy only
+                    out = self.outcome(key, recover=False)
+                row = {"identifiable": True, "converged": bool(out.result.converged),
+                       "verification_translation_mm": out.verified().translation_mm,
+                       "verification_rotation_deg": out.verified().rotation_deg,
+                       "true_translation_mm": out.accuracy().translation_mm,
+                       "true_rotation_deg": out.accuracy().rotation_deg}
+            else:
+                row = outcome_scores(self.outcome(key, recover=True))
+        except RankDeficientError:         # recorded, not hidden
+            row = {"identifiable": False, "converged": False,
+                   **dict.fromkeys(names, float("nan"))}
+        cache[key] = row
+        return row
+
+    def evaluate(self, ids: Iterable[int]) -> dict[str, Any]:
+        """Fit, verification, true accuracy, recovery and model error of one subset."""
+        return self._scored(ids, self._cache, SCORES, sweep=False)
+
+    def score_sweep(self, ids: Iterable[int]) -> dict[str, Any]:
+        """Verification and true accuracy of one subset (accuracy only; rank recorded)."""
+        return self._scored(ids, self._sweep_cache, SWEEP_SCORES, sweep=True)
+
+
+class PlatformWorld(CalibratingWorld):
     """One trial's simulated platform: pools from :func:`sim.simulate.simulate_pools`.
 
     Parameters
@@ -60,6 +147,7 @@ class PlatformWorld:
         from sim.simulate import simulate_pools
         from study.calibration.accuracy import grid_for_record
 
+        super().__init__()
         (self.pool, ver), self.record = simulate_pools(scenario, [pool, verification],
                                                        data_seed)
         self.grid = grid_for_record(self.record, grid_points)
@@ -67,8 +155,6 @@ class PlatformWorld:
         self.q_pool = encoder_angles(self.pool)
         self.model, self.objective = model, objective
         self._truth: Any = None
-        self._cache: dict[tuple[int, ...], dict[str, Any]] = {}
-        self._sweep_cache: dict[tuple[int, ...], dict[str, Any]] = {}
 
     def blocks(self, conventions: Conventions) -> np.ndarray:
         """The pool's blocks ``(pool, 6, p)`` of the calibration model."""
@@ -86,63 +172,141 @@ class PlatformWorld:
         region = REGION_CONVENTIONS.blocks(self.grid.readings, self.model).blocks
         return accuracy_design(pool, region)
 
-    def _chosen(self, key: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    def outcome(self, key: tuple[int, ...], recover: bool) -> CalibrationOutcome:
+        """The platform's calibration outcome of pool positions ``key`` (mm, rad)."""
         from sim.dataset import encoder_angles, measured_poses
-
-        chosen = self.pool.iloc[list(key)]
-        return encoder_angles(chosen), measured_poses(chosen)
-
-    def evaluate(self, ids: Iterable[int]) -> dict[str, Any]:
-        """Fit, verification, true accuracy, recovery and model error of one subset."""
         from study.calibration.accuracy import truth_from_record
         from study.calibration.outcome import calibration_outcome
 
-        key = tuple(sorted(int(i) for i in ids))
-        if key not in self._cache:
-            if self._truth is None:
-                self._truth = truth_from_record(self.record)
-            out = calibration_outcome(*self._chosen(key), self.model, self.objective,
-                                      self.verification, self._truth, self.grid)
-            result, ver, acc, rec = out.result, out.verified(), out.accuracy(), \
-                out.recovered()
-            self._cache[key] = {
-                "converged": bool(result.converged),
-                "final_translation_mm": result.final.translation_mm,
-                "final_rotation_deg": result.final.rotation_deg,
-                "verification_translation_mm": ver.translation_mm,
-                "verification_rotation_deg": ver.rotation_deg,
-                "true_translation_mm": acc.translation_mm,
-                "true_rotation_deg": acc.rotation_deg,
-                "recovery_lengths_mm": rec["lengths_mm"],
-                "recovery_angles_deg": rec["angles_deg"],
-                "model_error_translation_mm": out.model_error.translation_mm
-                if out.model_error is not None else float("nan")}
-        return self._cache[key]
+        chosen = self.pool.iloc[list(key)]
+        if recover and self._truth is None:
+            self._truth = truth_from_record(self.record)
+        return calibration_outcome(encoder_angles(chosen), measured_poses(chosen), self.model,
+                                   self.objective, self.verification,
+                                   self._truth if recover else None, self.grid)
 
-    def score_sweep(self, ids: Iterable[int]) -> dict[str, Any]:
-        """Verification and true accuracy of one subset (accuracy only; rank recorded)."""
-        from study.calibration import accuracy_only
+
+#: What a study of a serial robot uses where the user does not say (the platform's are
+#: :class:`~study.experiments.trials.TrialSpec`'s defaults).
+ROBOT_DEFAULTS: dict[str, Any] = {"scenario": "clean", "pool": 100, "k": 20,
+                                  "verification": 50, "searches": ("elimination", "random")}
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """A serial robot of a study: the file, how it is measured, its true robots.
+
+    Attributes
+    ----------
+    robot, base, tool : str
+        The URDF or MJCF file and the frames of the chain.
+    tool_offset : tuple of float, optional
+        The measured point in the tool frame (m).
+    measure : {"pose", "position"}
+    budget : ErrorBudget
+        The true robots' frame errors.
+    self_collision : bool
+        Leave out poses whose collision geometry touches (MuJoCo contacts; robot files
+        without collision geometry are not checked).
+    accuracy_poses : int
+        Random poses of the true-accuracy score.
+    """
+
+    robot: str
+    base: str
+    tool: str
+    tool_offset: tuple[float, float, float] | None = None
+    measure: str = "pose"
+    budget: ErrorBudget = field(default_factory=ErrorBudget)
+    self_collision: bool = True
+    accuracy_poses: int = SERIAL_ACCURACY_POSES
+
+    @property
+    def rows(self) -> int:
+        """Rows per measured pose: 6 (pose) or 3 (position)."""
+        return 6 if self.measure == "pose" else 3
+
+    def arm(self, measure: str | None = None) -> tuple[TrackedArm, SerialModel]:
+        """The robot as the tracker measures it, and its base set (loaded once per process).
+
+        The arm has this spec's error budget and self-collision setting.
+        """
+        arm, model = measured_setup(self.robot, self.base, self.tool, self.tool_offset,
+                                    measure or self.measure)
+        return dataclasses.replace(arm, collision=arm.collision if self.self_collision
+                                   else None, budget=self.budget), model
+
+    def rank(self) -> int:
+        """The number of base parameters (the robot is loaded once per process)."""
+        return int(self.arm()[1].rank)
+
+    def minimum_k(self) -> int:
+        """The fewest poses whose rows can identify the base set: ``ceil(rank / rows)``."""
+        return -(-self.rank() // self.rows)
+
+    def check_k(self, k: int) -> None:
+        """Raise a one-line error if ``k`` poses cannot identify the base set."""
+        if k < self.minimum_k():
+            raise ValueError(f"k={k} poses x {self.rows} rows cannot identify the "
+                             f"{self.rank()} base parameters; use k >= {self.minimum_k()}")
+
+
+class SerialWorld(CalibratingWorld):
+    """One trial's serial robot: a true robot, its pool, verification poses and accuracy.
+
+    Parameters
+    ----------
+    spec : RobotSpec
+        Robot, measurement, error budget, self-collision, accuracy poses.
+    scenario : str
+        Tracker and encoder models.
+    pool, verification : int
+        Pool and verification poses.
+    objective : {"weighted", "unweighted"}
+        The calibration objective.
+    rng : numpy.random.Generator
+        Draws the robot, the poses and the noise (in that order).
+    """
+
+    def __init__(self, spec: RobotSpec, scenario_name: str, pool: int, verification: int,
+                 objective: str, rng: np.random.Generator) -> None:
+        from sim.scenarios import get_scenario
+        from study.calibration.accuracy import SerialAccuracy
+
+        super().__init__()
+        arm, self.model = spec.arm()
+        self.seen = arm.seen
+        scenario = get_scenario(scenario_name)
+        self.truth = arm.sample_truth(rng)
+        self.pool = arm.collect(self.truth, pool, scenario, rng)
+        self.verification = arm.collect(self.truth, verification, scenario, rng)
+        self.accuracy = SerialAccuracy(self.seen, self.truth, rng, spec.accuracy_poses)
+        self.expected = spec.budget.std_of(self.seen.is_length[self.model.kept])
+        self.objective = objective
+
+    def blocks(self, conventions: Conventions) -> np.ndarray:
+        """The pool's blocks ``(pool, rows, rank)`` under index conventions."""
+        return self.model.convention_blocks(self.pool.readings, conventions, self.expected)
+
+    def accuracy_design(self) -> Any:
+        """IA's design: the pool against the true-accuracy poses (nominal blocks)."""
+        from study.selection.accuracy import (
+            POOL_CONVENTIONS,
+            REGION_CONVENTIONS,
+            accuracy_design,
+        )
+
+        pool = self.model.convention_blocks(self.pool.readings, POOL_CONVENTIONS)
+        region = self.model.convention_blocks(self.accuracy.joints,
+                                              REGION_CONVENTIONS)
+        return accuracy_design(pool, region)
+
+    def outcome(self, key: tuple[int, ...], recover: bool) -> CalibrationOutcome:
+        """The serial robot's calibration outcome of pool positions ``key`` (m, rad)."""
         from study.calibration.outcome import calibration_outcome
 
-        key = tuple(sorted(int(i) for i in ids))
-        if key in self._sweep_cache:
-            return self._sweep_cache[key]
-        row = {"identifiable": True, "converged": False,
-               "verification_translation_mm": float("nan"),
-               "verification_rotation_deg": float("nan"),
-               "true_translation_mm": float("nan"), "true_rotation_deg": float("nan")}
-        try:
-            with accuracy_only():      # the sweep scores accuracy only
-                out = calibration_outcome(*self._chosen(key), self.model, self.objective,
-                                          self.verification, grid=self.grid)
-        except RankDeficientError:     # recorded, not hidden
-            row["identifiable"] = False
-            self._sweep_cache[key] = row
-            return row
-        row.update({"converged": bool(out.result.converged),
-                    "verification_translation_mm": out.verified().translation_mm,
-                    "verification_rotation_deg": out.verified().rotation_deg,
-                    "true_translation_mm": out.accuracy().translation_mm,
-                    "true_rotation_deg": out.accuracy().rotation_deg})
-        self._sweep_cache[key] = row
-        return row
+        idx = list(key)
+        return calibration_outcome(self.pool.readings[idx], self.pool.measured[idx],
+                                   self.model, self.objective,
+                                   (self.verification.readings, self.verification.measured),
+                                   self.truth if recover else None, self.accuracy)

@@ -249,7 +249,7 @@ def serial_calibration_report(directory: Path | str, ids: list[int] | None = Non
         true_compliance = truth.joint_compliance(seen)
         scored = SerialAccuracy(seen, truth.errors, np.random.default_rng(0),
                                 compliance=true_compliance)
-        got = scored.of(fit.parameters, fit.compliance)
+        got = scored.score(fit)
         out["true_accuracy"] = {"translation_mm": got.translation_mm,
                                 "rotation_deg": got.rotation_deg if rows == 6 else None}
         out["accuracy_over"] = (f"{SERIAL_ACCURACY_POSES} random joint values inside the "
