@@ -14,7 +14,7 @@ from study.env.base import (
     LOG_SV_RANGE,
     N_PARAMETERS,
     CalibrationEnv,
-    episode_outcome,
+    episode_scores,
     normalise_angles,
 )
 from study.env.rewards import final_terms, reward_info
@@ -126,10 +126,12 @@ class ActivePoseEnv(CalibrationEnv):
         return self._observation(), reward, terminated, truncated, info
 
     def _calibrate(self) -> dict[str, Any]:
-        outcome, _ = episode_outcome(np.array(self.readings), np.array(self.poses),
-                                     self.truth, self.failure_penalty,
-                                     mechanism=self._mechanism)
-        return outcome
+        from sim.parameters import DEFAULT_MODEL
+        from study.calibration import AccuracyGrid
+
+        return episode_scores(np.array(self.readings), np.array(self.poses), DEFAULT_MODEL,
+                              lambda: AccuracyGrid(self.truth, 4, mechanism=self._mechanism),
+                              self.failure_penalty)
 
     def _observation(self) -> dict[str, np.ndarray]:
         measured = np.zeros((self.k, 4), dtype=np.float32)

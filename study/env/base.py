@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
@@ -14,6 +15,7 @@ from sim.scenarios import Scenario, get_scenario
 from sim.simulate import measure_rigid, spread_joint_angles
 from sim.threads import limit_blas_threads
 from sim.truth import TrueRobot
+from sim.units import MM_PER_M
 from study.env.drawing import PictureMixin
 from study.identification.conventions import DEFAULT_PRESET, Conventions, get_conventions
 from study.identification.identifiability import SVD_RANK_RTOL
@@ -27,7 +29,7 @@ from study.identification.indices import (
 from study.selection.core import Problem
 
 if TYPE_CHECKING:
-    from sim.placement import Mechanism
+    pass
 
 #: Range of the observed log10 singular values; zero singular values sit at the bottom.
 LOG_SV_RANGE = (-12.0, 12.0)
@@ -270,49 +272,62 @@ class PoolEnv(CalibrationEnv):
                 "open_candidates": self.action_masks(), "chosen": list(self.order)}
 
 
-def episode_outcome(readings: np.ndarray, poses: np.ndarray, truth: TrueRobot,
-                    failure_penalty: float, clearance: bool = True,
-                    mechanism: Mechanism | None = None,
-                    ) -> tuple[dict[str, Any], Parameters | None]:
-    """Calibrate on measured poses and score the result against the true robot.
+def failed_outcome(failure_penalty: float, verification: bool = True) -> dict[str, Any]:
+    """The scored outcome of poses that cannot be calibrated (``verification``: its key)."""
+    out = {"calibrated": False, "true_translation_mm": float(failure_penalty),
+           "true_rotation_deg": 0.0}
+    return {**out, "verification_translation_mm": 0.0} if verification else out
+
+
+def episode_scores(readings: np.ndarray, poses: np.ndarray, model: Any,
+                   grid_of: Callable[[], Any], failure_penalty: float,
+                   verify: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None,
+                   tol: float = SCORING_TOLERANCE) -> dict[str, Any]:
+    """Calibrate an episode's poses and score them against its true robot (every robot).
 
     Parameters
     ----------
-    readings : ndarray, shape (n, 4)
-        Encoder readings (rad).
+    readings : ndarray, shape (n, J)
+        Joint readings (the platform's encoder angles, rad).
     poses : ndarray, shape (n, 4, 4)
-        Tracker poses (mm).
-    truth : TrueRobot
-        The episode's robot.
+        Tracker poses (the robot's length unit).
+    model : str or SerialModel
+        What is calibrated (:func:`study.calibration.fit.calibrate`).
+    grid_of : callable
+        ``() -> AccuracyGrid | SerialAccuracy``: the true robot's accuracy grid, built once
+        the poses calibrate (a serial robot's draws its poses from the episode's stream).
     failure_penalty : float
         Reported as the true translation error (mm) when the poses cannot be calibrated.
-    clearance : bool
-        Whether the truth the accuracy is scored against has the robot's bearing clearance:
-        True for poses measured on the MuJoCo mechanism (``measure_poses``), False for the
-        rigid fast path (``measure_rigid``), which does not simulate it.
-    mechanism : Mechanism, optional
-        The episode's compiled robot (reused for the clearance's statics on the grid).
+    verify : callable, optional
+        ``() -> (readings (m, J), poses (m, 4, 4))``: fresh verification poses measured as
+        the episode's were (none: no verification score).
+    tol : float
+        The calibration's solver tolerance.
 
     Returns
     -------
-    outcome : dict
-        ``calibrated``, ``true_translation_mm``, ``true_rotation_deg``.
-    parameters : Parameters or None
-        The identified parameters (None if calibration was impossible).
+    dict
+        ``calibrated``, ``true_translation_mm``, ``true_rotation_deg`` and, with
+        ``verify``, ``verification_translation_mm`` (0 when no pose was measured).
     """
-    from study.calibration import AccuracyGrid, accuracy_only
-    from study.calibration.outcome import calibration_outcome
+    from study.calibration import accuracy_only, calibrate, rms_of
+    from study.calibration.outcome import prediction_errors
 
     try:
         with accuracy_only():            # the episode scores accuracy only
-            grid = AccuracyGrid(truth, 4, clearance, mechanism)
-            out = calibration_outcome(readings, poses, grid=grid, tol=SCORING_TOLERANCE)
+            result = calibrate(readings, poses, model, tol=tol)
     except RankDeficientError:                  # these poses cannot be calibrated
-        return {"calibrated": False, "true_translation_mm": float(failure_penalty),
-                "true_rotation_deg": 0.0}, None
-    acc = out.accuracy()
-    return {"calibrated": True, "true_translation_mm": acc.translation_mm,
-            "true_rotation_deg": acc.rotation_deg}, out.result.parameters
+        return failed_outcome(failure_penalty, verify is not None)
+    acc = grid_of().score(result)
+    out = {"calibrated": True, "true_translation_mm": acc.translation_mm,
+           "true_rotation_deg": acc.rotation_deg}
+    if verify is not None:
+        q, measured = verify()
+        mm_per_length = 1.0 if isinstance(result.parameters, Parameters) else MM_PER_M
+        out["verification_translation_mm"] = (
+            rms_of(prediction_errors(result, q, measured)[:, :3], mm_per_length).translation_mm
+            if len(q) else 0.0)
+    return out
 
 
 def rigid_verification(readings: np.ndarray, poses: np.ndarray, truth: TrueRobot,
@@ -320,39 +335,22 @@ def rigid_verification(readings: np.ndarray, poses: np.ndarray, truth: TrueRobot
                        rng: np.random.Generator) -> dict[str, Any]:
     """Score poses measured on the rigid fast path: calibration, true accuracy, verification.
 
-    Parameters
-    ----------
-    readings : ndarray, shape (n, 4)
-        Encoder readings (rad).
-    poses : ndarray, shape (n, 4, 4)
-        Tracker poses (mm).
-    truth : TrueRobot
-        The episode's robot (scored without its bearing clearance, as the rigid path).
-    failure_penalty : float
-        The true translation error (mm) reported when the poses cannot be calibrated.
-    verification : int
-        Fresh spread poses measured on the same path for the verification RMS (0: none).
-    scenario : Scenario
-        Tracker and encoders of the verification poses.
-    rng : numpy.random.Generator
-        The verification poses and their noise.
-
-    Returns
-    -------
-    dict
-        ``calibrated``, ``true_translation_mm``, ``true_rotation_deg``,
-        ``verification_translation_mm``.
+    :func:`episode_scores` of ``paper18`` on the truth's grid without its bearing
+    clearance (the rigid path does not simulate it); ``verification`` fresh spread poses
+    (drawn with their noise from ``rng``) measured on the same path (0: none, score 0).
     """
-    from study.calibration import model_errors, rms_of
+    from study.calibration import AccuracyGrid
 
-    out, params = episode_outcome(readings, poses, truth, failure_penalty, clearance=False)
-    out["verification_translation_mm"] = 0.0
-    if params is not None and verification:
+    def verify() -> tuple[np.ndarray, np.ndarray]:
+        if not verification:
+            return np.zeros((0, 4)), np.zeros((0, 4, 4))
         theta = spread_joint_angles(verification, rng)
         ver_readings, tracked, keep = measure_rigid(theta, truth, scenario, rng)
-        ver = rms_of(model_errors(ver_readings[keep], tracked.poses[keep], params))
-        out["verification_translation_mm"] = ver.translation_mm
-    return out
+        return ver_readings[keep], tracked.poses[keep]
+
+    return episode_scores(readings, poses, DEFAULT_MODEL,
+                          lambda: AccuracyGrid(truth, 4, clearance=False), failure_penalty,
+                          verify)
 
 
 def check_k_reaches_full_rank(k: int, blocks: np.ndarray) -> None:

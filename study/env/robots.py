@@ -23,18 +23,13 @@ from typing import Any, Protocol
 import numpy as np
 
 from sim.scenarios import Scenario
+from study.env.base import failed_outcome as failed_outcome
 from study.env.platform_pools import EpisodePool
 from study.identification.conventions import Conventions
 
 #: What a scored episode reports when its poses cannot be calibrated.
 FAILED_KEYS = ("calibrated", "true_translation_mm", "true_rotation_deg",
                "verification_translation_mm")
-
-
-def failed_outcome(failure_penalty: float) -> dict[str, Any]:
-    """The scored outcome of poses that cannot be calibrated."""
-    return {"calibrated": False, "true_translation_mm": float(failure_penalty),
-            "true_rotation_deg": 0.0, "verification_translation_mm": 0.0}
 
 
 class PoolSource(Protocol):
@@ -225,25 +220,26 @@ class PlatformRobot:
         On the mechanism the truth has its bearing clearance (as the measurements); on the
         rigid fast path it has none (as the pools).
         """
-        from study.calibration import model_errors, rms_of
-        from study.env.base import episode_outcome, rigid_verification
+        from sim.parameters import DEFAULT_MODEL
+        from sim.simulate import measure_poses, spread_joint_angles
+        from study.calibration import AccuracyGrid
+        from study.env.base import episode_scores, rigid_verification
 
         if not self.mechanism:
             return rigid_verification(readings, poses, truth, failure_penalty, verification,
                                       scenario, rng)
-        from sim.simulate import measure_poses, spread_joint_angles
-
         mechanism = self.mechanism_of(truth)
-        out, params = episode_outcome(readings, poses, truth, failure_penalty,
-                                      mechanism=mechanism)
-        out["verification_translation_mm"] = 0.0
-        if params is not None and verification:
-            theta = spread_joint_angles(verification, rng)
-            got = measure_poses(mechanism, scenario, theta, rng)
-            if got.readings.shape[0]:
-                ver = rms_of(model_errors(got.readings, got.poses, params))
-                out["verification_translation_mm"] = ver.translation_mm
-        return out
+
+        def verify() -> tuple[np.ndarray, np.ndarray]:
+            if not verification:
+                return np.zeros((0, 4)), np.zeros((0, 4, 4))
+            got = measure_poses(mechanism, scenario, spread_joint_angles(verification, rng),
+                                rng)
+            return got.readings, got.poses
+
+        return episode_scores(readings, poses, DEFAULT_MODEL,
+                              lambda: AccuracyGrid(truth, 4, mechanism=mechanism),
+                              failure_penalty, verify)
 
 
 class SerialRobotSource:
@@ -342,28 +338,19 @@ class SerialRobotSource:
               failure_penalty: float, scenario: Scenario, rng: np.random.Generator
               ) -> dict[str, Any]:
         """Calibrate the base set; true accuracy on random poses; verification RMS."""
-        from sim.errors import RankDeficientError
-        from sim.transforms import pose_error
-        from sim.units import MM_PER_M
         from study.calibration.accuracy import SerialAccuracy
-        from study.calibration.fit import calibrate
-        from study.calibration.residuals import rms_of
-        from study.calibration.uncertainty import accuracy_only
+        from study.calibration.fit import TOLERANCE
+        from study.env.base import episode_scores
 
-        try:
-            with accuracy_only():            # the episode scores accuracy only
-                fit = calibrate(readings, poses, self.model)
-        except RankDeficientError:
-            return failed_outcome(failure_penalty)
-        seen = self.seen
-        true = SerialAccuracy(seen, truth, rng).score(fit)
-        out = {"calibrated": True, "true_translation_mm": true.translation_mm,
-               "true_rotation_deg": true.rotation_deg, "verification_translation_mm": 0.0}
-        if verification:
-            ver = self.arm.collect(truth, verification, scenario, rng)
-            gap = pose_error(seen.forward(ver.readings, fit.parameters), ver.measured)
-            out["verification_translation_mm"] = rms_of(gap[:, :3], MM_PER_M).translation_mm
-        return out
+        def verify() -> tuple[np.ndarray, np.ndarray]:
+            if not verification:
+                return np.zeros((0, self.seen.chain.n_joints)), np.zeros((0, 4, 4))
+            got = self.arm.collect(truth, verification, scenario, rng)
+            return got.readings, got.measured
+
+        return episode_scores(readings, poses, self.model,
+                              lambda: SerialAccuracy(self.seen, truth, rng), failure_penalty,
+                              verify, TOLERANCE)
 
 
 class _SerialPools:
