@@ -20,7 +20,7 @@ import numpy as np
 
 from sim.serial.compliance import gravity_torque, link_side
 from sim.tracker import rigid_fit
-from sim.transforms import nearest_rotation, rotation_log
+from sim.transforms import nearest_rotation, pose_error, rotation_log
 from sim.units import MM_PER_M
 from study.calibration.residuals import inverse_left_jacobian
 from study.calibration.setup import FitSetup, checked_measurements
@@ -195,8 +195,8 @@ def serial_setup(model: SerialModel, q: Any, measured: Any, start: np.ndarray | 
 
     def start_residuals() -> np.ndarray:
         errors, compliance = split(x_start)
-        return chain_residuals(model, q, measured, errors, np.ones(rows), compliance,
-                               torque)[0].reshape(-1, rows)
+        link = q if compliance is None else link_side(q, compliance, torque)
+        return pose_error(model.robot.forward(link, errors), measured)[:, :rows]
 
     return FitSetup(
         model=model, n_poses=q.shape[0], sigma=sigma_rows,
