@@ -91,7 +91,8 @@ class CalibrationResult(Generic[P]):
     ill_conditioned : bool
         The condition number is above :data:`study.calibration.fit.ILL_CONDITIONED`.
     initial, final : Rms
-        The start and the identified model on the calibration poses (mm, deg; rotation NaN
+        The nominal model (or the ``start`` given; a serial robot's registered start is not
+        used here) and the identified model on the calibration poses (mm, deg; rotation NaN
         for position measurements; NaN inside ``accuracy_only()``).
     seconds : float
     scipy_result : OptimizeResult

@@ -193,10 +193,9 @@ def serial_setup(model: SerialModel, q: Any, measured: Any, start: np.ndarray | 
     def residuals(fit: TwoStageFit, _: np.ndarray) -> np.ndarray:
         return fit.result.fun.reshape(-1, rows) * fit.sigma * scale[:, None]
 
-    def start_residuals() -> np.ndarray:
-        errors, compliance = split(x_start)
-        link = q if compliance is None else link_side(q, compliance, torque)
-        return pose_error(model.robot.forward(link, errors), measured)[:, :rows]
+    def start_residuals() -> np.ndarray:       # the start given, else the nominal chain
+        errors = np.zeros(model.robot.n_errors) if start is None else base
+        return pose_error(model.robot.forward(q, errors), measured)[:, :rows]
 
     return FitSetup(
         model=model, n_poses=q.shape[0], sigma=sigma_rows,

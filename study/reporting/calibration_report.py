@@ -16,8 +16,10 @@ import pandas as pd
 
 from sim.dataset import encoder_angles, load_dataset, measured_poses
 from sim.parameters import Parameters
+from sim.units import MM_PER_M
 from study.calibration.accuracy import grid_for_record, truth_from_record
-from study.calibration.outcome import calibration_outcome
+from study.calibration.outcome import calibration_outcome, prediction_errors
+from study.calibration.residuals import Rms
 from study.identification.dataset_blocks import select_rows
 
 
@@ -79,37 +81,13 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
         encoder_angles(pool), measured_poses(pool), model, objective, verification,
         truth_from_record(truth) if truth is not None else None, grid)
     result, recovery = outcome.result, outcome.recovery
-    rms = {"initial": result.initial.to_dict(), "final": result.final.to_dict()}
-    if outcome.verification is not None:
-        rms["verification"] = outcome.verification.to_dict()
     nominal = Parameters.nominal()
-    parameters = []
-    interval = result.interval(0.95)
-    for i, spec in enumerate(result.model.specs):
-        f = spec.display_factor
-        row = {"name": spec.name, "unit": spec.unit, "nominal": nominal[spec.name] * f,
-               "identified": float(result.x[i] * f), "std": float(result.std[i] * f),
-               "ci95_low": float(interval[i, 0] * f), "ci95_high": float(interval[i, 1] * f),
-               "dof": float(result.dof[i])}
-        if recovery is not None:
-            row.update({"true": float(recovery["true"][i] * f),
-                        "error": float(recovery["error"][i] * f),
-                        "z": float(recovery["z"][i])})
-        parameters.append(row)
-    out: dict[str, Any] = {
-        "dataset": str(directory), "robot": "platform", "model": result.model.name,
-        "n_parameters": result.model.n_parameters, "n_poses": len(pool),
-        "objective": result.objective,
-        "converged": result.converged, "stop_reason": result.reason.name,
-        "message": result.message, "iterations": result.iterations,
-        "condition_number": result.condition_number,
-        "ill_conditioned": result.ill_conditioned,
-        "row_sigma": {"translation_mm": result.sigma[:3].tolist(),
-                      "rotation_deg": np.degrees(result.sigma[3:]).tolist()},
-        "noise_estimate": {"translation_mm": result.noise[:3].tolist(),
-                           "rotation_deg": np.degrees(result.noise[3:]).tolist()},
-        "rms": rms, "parameters": parameters,
-    }
+    specs = result.model.specs
+    out = _fit_report(directory, "platform", result.model.name, result, outcome.verification,
+                      [spec.name for spec in specs], [spec.unit for spec in specs],
+                      np.array([spec.display_factor for spec in specs]),
+                      np.array([nominal[spec.name] for spec in specs]),
+                      None if recovery is None else recovery["true"])
     out["lack_of_fit"] = _lack_of_fit(result, pool, model)
     if truth is not None:
         out["true_accuracy"] = outcome.accuracy().to_dict()
@@ -122,6 +100,59 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
         out["scenario"] = truth.scenario
     out["seconds"] = time.perf_counter() - t0
     return out
+
+
+def _fit_report(directory: Path | str, robot: str, model_name: str, result: Any,
+                verification: Rms | None, names: list[str], units: list[str],
+                factors: np.ndarray, nominal: np.ndarray, true: np.ndarray | None,
+                measure: str | None = None) -> dict[str, Any]:
+    """The report's keys every robot shares: the fit, its RMS and the parameter table.
+
+    ``factors`` ``(p,)`` turn the model's units into the shown ``units``; ``nominal`` and
+    ``true`` ``(p,)`` are in the model's units (``true``: the recovery's reference, None
+    without a truth). ``measure``: a serial robot's measurement kind (rotations are None
+    for position measurements).
+    """
+    mm_per_length = 1.0 if isinstance(result.parameters, Parameters) else MM_PER_M
+    rotation = measure != "position"
+
+    def shown(sigma: np.ndarray) -> dict[str, list[float]]:
+        return {"translation_mm": (sigma[:3] * mm_per_length).tolist(),
+                "rotation_deg": np.degrees(sigma[3:]).tolist()}
+
+    def rms(value: Rms) -> dict[str, Any]:
+        return {"translation_mm": float(value.translation_mm),
+                "rotation_deg": float(value.rotation_deg) if rotation else None}
+
+    report_rms = {"initial": rms(result.initial), "final": rms(result.final)}
+    if verification is not None:
+        report_rms["verification"] = rms(verification)
+    interval = result.interval(0.95)
+    parameters = []
+    for i, name in enumerate(names):
+        f = factors[i]
+        row = {"name": name, "unit": units[i], "nominal": float(nominal[i] * f),
+               "identified": float(result.x[i] * f), "std": float(result.std[i] * f),
+               "ci95_low": float(interval[i, 0] * f), "ci95_high": float(interval[i, 1] * f),
+               "dof": float(result.dof[i])}
+        if true is not None:
+            error = result.x[i] - true[i]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                z = error / result.std[i]
+            row.update({"true": float(true[i] * f), "error": float(error * f),
+                        "z": float(z)})
+        parameters.append(row)
+    head: dict[str, Any] = {"dataset": str(directory), "robot": robot}
+    if measure is not None:
+        head["measure"] = measure
+    return {**head, "model": model_name, "n_parameters": len(names),
+            "n_poses": int(result.residuals.shape[0]), "objective": result.objective,
+            "converged": result.converged, "stop_reason": result.reason.name,
+            "message": result.message, "iterations": result.iterations,
+            "condition_number": result.condition_number,
+            "ill_conditioned": result.ill_conditioned, "row_sigma": shown(result.sigma),
+            "noise_estimate": shown(result.noise), "rms": report_rms,
+            "parameters": parameters}
 
 
 def serial_fit(directory: Path | str, ids: list[int] | None = None,
@@ -182,67 +213,33 @@ def serial_calibration_report(directory: Path | str, ids: list[int] | None = Non
     the limits (seed 0). Rotations are None for position measurements. A compliance is in
     urad/(N m); a truth with compliance scores the model at its link side.
     """
-    from sim.serial.compliance import gravity_torque, link_side
     from sim.serial.dataset import pose_arrays
-    from sim.transforms import pose_error
-    from sim.units import MM_PER_M
     from study.calibration.accuracy import SERIAL_ACCURACY_POSES, SerialAccuracy
-    from study.calibration.fit import ILL_CONDITIONED
     from study.calibration.residuals import rms_of
 
     t0 = time.perf_counter()
     data, seen, model, table, q, measured, fit = serial_fit(directory, ids, objective,
                                                             reject_outliers, compliance)
     rows = 6 if model.measure == "pose" else 3
-
-    def rms(q_: np.ndarray, measured_: np.ndarray, errors: np.ndarray,
-            joint_compliance: np.ndarray | None = None) -> dict[str, Any]:
-        if joint_compliance is not None and np.any(joint_compliance):
-            q_ = link_side(q_, joint_compliance, gravity_torque(seen.chain).of(q_))
-        got = rms_of(pose_error(seen.forward(q_, errors), measured_)[:, :rows], MM_PER_M)
-        return {"translation_mm": got.translation_mm,
-                "rotation_deg": got.rotation_deg if rows == 6 else None}
-
-    def shown(sigma: np.ndarray) -> dict[str, list[float]]:
-        return {"translation_mm": (sigma[:3] * MM_PER_M).tolist(),
-                "rotation_deg": np.degrees(sigma[3:]).tolist()}
-
-    errors0 = np.zeros(seen.n_errors)
-    report_rms = {"initial": rms(q, measured, errors0),
-                  "final": rms(q, measured, fit.parameters, fit.compliance)}
+    verification = None
     if data.verification is not None and len(data.verification):
-        report_rms["verification"] = rms(*pose_arrays(seen, data.verification), fit.parameters,
-                                         fit.compliance)
+        verification = rms_of(prediction_errors(fit, *pose_arrays(seen, data.verification)),
+                              MM_PER_M)
     truth = data.truth
     geometric = model.kept.size
     if truth is not None and truth.base_parameters != model.names[:geometric]:
         raise ValueError(f"{directory}/truth.json: its base parameters are not the robot's "
                          "base set; the truth belongs to another model")
-    interval = fit.interval(0.95)
-    parameters = []
     true_values = None if truth is None else np.concatenate(
         [truth.base_values, truth.joint_compliance(seen)[model.compliant]])
-    for i, (name, length) in enumerate(zip(model.names, model.is_length, strict=True)):
-        f, unit = ((MM_PER_M, "mm") if length else (1e6, "urad/Nm") if i >= geometric
-                   else (float(np.degrees(1.0)), "deg"))
-        row = {"name": name, "unit": unit, "nominal": 0.0, "identified": float(fit.x[i] * f),
-               "std": float(fit.std[i] * f), "ci95_low": float(interval[i, 0] * f),
-               "ci95_high": float(interval[i, 1] * f), "dof": float(fit.dof[i])}
-        if true_values is not None:
-            true = true_values[i]
-            row.update({"true": float(true * f), "error": float((fit.x[i] - true) * f),
-                        "z": float((fit.x[i] - true) / fit.std[i])})
-        parameters.append(row)
-    out: dict[str, Any] = {
-        "dataset": str(directory), "robot": seen.chain.name, "measure": model.measure,
-        "model": f"{seen.chain.name} base set", "n_parameters": model.rank,
-        "n_poses": int(q.shape[0]), "objective": fit.objective, "converged": fit.converged,
-        "stop_reason": fit.reason.name, "message": fit.message,
-        "iterations": fit.iterations, "condition_number": fit.condition_number,
-        "ill_conditioned": fit.condition_number > ILL_CONDITIONED,
-        "row_sigma": shown(fit.sigma), "noise_estimate": shown(fit.noise),
-        "rms": report_rms, "parameters": parameters,
-        "lack_of_fit": _serial_lack_of_fit(fit, model, table, q, measured)}
+    factors = np.where(model.is_length, MM_PER_M,
+                       np.where(model.is_compliance, 1e6, float(np.degrees(1.0))))
+    units = ["mm" if length else "urad/Nm" if c else "deg"
+             for length, c in zip(model.is_length, model.is_compliance, strict=True)]
+    out = _fit_report(directory, seen.chain.name, f"{seen.chain.name} base set", fit,
+                      verification, model.names, units, factors, np.zeros(model.rank),
+                      true_values, model.measure)
+    out["lack_of_fit"] = _serial_lack_of_fit(fit, model, table, q, measured)
     if reject_outliers:
         out["outliers"] = [{"id": i, "statistic": d} for i, d in table.attrs["outliers"]]
     if truth is not None and true_values is not None:
