@@ -133,3 +133,22 @@ def test_a_serial_trial_runs_under_every_convention_preset(tmp_path, objective):
     chosen = {r["conventions"]: r["true_translation_mm"] for r in rows
               if r["method"] == "elimination" and r["criterion"] == "O1"}
     assert len(set(chosen.values())) > 1            # the conventions choose differently
+
+
+def test_lack_of_fit_takes_any_robots_calibration(arm):
+    from sim.units import MM_PER_M
+    from study.calibration.lack_of_fit import calibration_lack_of_fit, lack_of_fit
+
+    robot, model, q, measured, _ = arm
+    fit = calibrate(q, measured, model)
+    fit_error = np.full(len(q), 0.05)
+    got = calibration_lack_of_fit(fit, measured, fit_error)
+    to_mm = np.array([MM_PER_M] * 3 + [1.0] * 3)
+    in_mm = measured.copy()
+    in_mm[:, :3, 3] *= MM_PER_M
+    by_hand = lack_of_fit(fit.residuals * to_mm, fit.jacobian, fit.sigma * to_mm, in_mm,
+                          fit_error)
+    assert got.statistic == by_hand.statistic and got.p_value == by_hand.p_value
+    points = calibrate(q, measured, base_parameters(robot, "position"))
+    with pytest.raises(ValueError, match="pose measurements"):
+        calibration_lack_of_fit(points, measured, fit_error)

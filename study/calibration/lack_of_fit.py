@@ -25,12 +25,16 @@ deviations and intervals, which assume independent errors, then describe the noi
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy import stats
 
 from sim.tracker import TrackerModel
 from sim.truth import TOOL_DEFINITION
+
+if TYPE_CHECKING:
+    from study.calibration.result import CalibrationResult
 
 #: Significance level of the test.
 ALPHA = 0.01
@@ -175,3 +179,31 @@ def lack_of_fit(residuals: np.ndarray, weighted_jacobian: np.ndarray, row_sigma:
     F = T / (nu * s2)
     p = float(stats.f.sf(F, nu, dof_noise))
     return LackOfFit(F, p, p >= ALPHA, nu, dof_noise, float(np.sqrt(s2)))
+
+
+def calibration_lack_of_fit(result: CalibrationResult[Any], measured: np.ndarray,
+                            fit_error: np.ndarray) -> LackOfFit:
+    """:func:`lack_of_fit` of any robot's noise-weighted calibration of pose measurements.
+
+    The test works in mm and rad; a serial robot's residuals, row sigmas and poses are in
+    m, so their translations are converted (the weighted Jacobian is the same in either
+    unit).
+
+    Parameters
+    ----------
+    result : CalibrationResult
+        The calibration (6 rows per pose).
+    measured : ndarray, shape (n, 4, 4)
+        The tracker poses it was calibrated on (the robot's length unit).
+    fit_error : ndarray, shape (n,)
+        The tracker's fit error of each pose (mm).
+    """
+    if result.residuals.shape[1] != 6:
+        raise ValueError("lack of fit is tested on pose measurements (6 rows per pose); "
+                         "these are positions")
+    mm = result.mm_per_length
+    to_mm = np.array([mm] * 3 + [1.0] * 3)
+    measured_mm = np.array(measured, dtype=float)
+    measured_mm[:, :3, 3] *= mm
+    return lack_of_fit(result.residuals * to_mm, result.jacobian, result.sigma * to_mm,
+                       measured_mm, fit_error)

@@ -19,7 +19,6 @@ import numpy as np
 from sim.parameters import Parameters
 from sim.transforms import pose_error
 from sim.truth import TrueRobot
-from sim.units import MM_PER_M
 from study.calibration.accuracy import (
     AccuracyGrid,
     SerialAccuracy,
@@ -155,9 +154,9 @@ def calibration_outcome(q: np.ndarray, measured: np.ndarray,
     result = (calibrate(q, measured, model, objective=objective) if tol is None else
               calibrate(q, measured, model, objective=objective, tol=tol))
     outcome = CalibrationOutcome(result)
-    mm_per_length = 1.0 if isinstance(result.parameters, Parameters) else MM_PER_M
     if verification is not None:
-        outcome.verification = rms_of(prediction_errors(result, *verification), mm_per_length)
+        outcome.verification = rms_of(prediction_errors(result, *verification),
+                                      result.mm_per_length)
     if truth is not None:
         reference: AccuracyGrid | SerialAccuracy
         if grid is not None:

@@ -124,6 +124,14 @@ class CalibrationResult(Generic[P]):
     scipy_result: OptimizeResult = field(kw_only=True, repr=False)
 
     @property
+    def mm_per_length(self) -> float:
+        """Millimetres per unit of the robot's length: 1 (platform, mm), 1000 (serial, m)."""
+        from sim.parameters import Parameters
+        from sim.units import MM_PER_M
+
+        return 1.0 if isinstance(self.parameters, Parameters) else MM_PER_M
+
+    @property
     def jacobian(self) -> np.ndarray:
         """The Jacobian ``(n rows, p)`` of the weighted residuals at the solution."""
         return np.asarray(self.scipy_result.jac)

@@ -10,12 +10,11 @@ import numpy as np
 
 from sim.errors import RankDeficientError
 from sim.kinematics import JOINT_RANGES
-from sim.parameters import DEFAULT_MODEL, Parameters, get_model
+from sim.parameters import DEFAULT_MODEL, get_model
 from sim.scenarios import Scenario, get_scenario
 from sim.simulate import measure_rigid, spread_joint_angles
 from sim.threads import limit_blas_threads
 from sim.truth import TrueRobot
-from sim.units import MM_PER_M
 from study.env.drawing import PictureMixin
 from study.identification.conventions import DEFAULT_PRESET, Conventions, get_conventions
 from study.identification.identifiability import SVD_RANK_RTOL
@@ -323,9 +322,9 @@ def episode_scores(readings: np.ndarray, poses: np.ndarray, model: Any,
            "true_rotation_deg": acc.rotation_deg}
     if verify is not None:
         q, measured = verify()
-        mm_per_length = 1.0 if isinstance(result.parameters, Parameters) else MM_PER_M
         out["verification_translation_mm"] = (
-            rms_of(prediction_errors(result, q, measured)[:, :3], mm_per_length).translation_mm
+            rms_of(prediction_errors(result, q, measured)[:, :3],
+                   result.mm_per_length).translation_mm
             if len(q) else 0.0)
     return out
 

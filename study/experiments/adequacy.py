@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -65,7 +66,7 @@ def adequacy_check(n_poses: int, seeds: range, robot: RobotSpec | None = None,
     """
     from sim.scenarios import get_scenario
     from study.calibration import calibrate
-    from study.calibration.lack_of_fit import lack_of_fit
+    from study.calibration.lack_of_fit import calibration_lack_of_fit
 
     sc = get_scenario(scenario)
     if cutoff_mm is not None:
@@ -74,6 +75,7 @@ def adequacy_check(n_poses: int, seeds: range, robot: RobotSpec | None = None,
     statistics, adequate = [], []
     label = "platform" if robot is None else robot.robot.rsplit("/", 1)[-1]
     for seed in tqdm(seeds, desc=f"lack of fit {label}", disable=not progress, leave=False):
+        result: Any
         if robot is None:
             from sim.dataset import encoder_angles, measured_poses
             from sim.simulate import simulate
@@ -81,20 +83,14 @@ def adequacy_check(n_poses: int, seeds: range, robot: RobotSpec | None = None,
             data = simulate(sc, n_poses, 0, seed=seed)
             poses = measured_poses(data.poses)
             result = calibrate(encoder_angles(data.poses), poses)
-            test = lack_of_fit(result.residuals, result.scipy_result.jac, result.sigma, poses,
-                               data.poses["error_mm"].to_numpy(float))
+            fit_error = data.poses["error_mm"].to_numpy(float)
         else:
-            from sim.units import MM_PER_M
-
             arm, model = robot.arm("pose")
             rng = np.random.default_rng(seed)
             got = arm.collect(arm.sample_truth(rng), n_poses, sc, rng)
-            fit = calibrate(got.readings, got.measured, model)
-            to_mm = np.array([MM_PER_M] * 3 + [1.0] * 3)
-            poses = got.measured.copy()
-            poses[:, :3, 3] *= MM_PER_M
-            test = lack_of_fit(fit.residuals * to_mm, fit.jacobian, fit.sigma * to_mm, poses,
-                               got.fit_error_mm)
+            poses, fit_error = got.measured, got.fit_error_mm
+            result = calibrate(got.readings, poses, model)
+        test = calibration_lack_of_fit(result, poses, fit_error)
         statistics.append(test.statistic)
         adequate.append(test.adequate)
     f = np.array(statistics)

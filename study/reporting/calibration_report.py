@@ -88,7 +88,7 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
                       np.array([spec.display_factor for spec in specs]),
                       np.array([nominal[spec.name] for spec in specs]),
                       None if recovery is None else recovery["true"])
-    out["lack_of_fit"] = _lack_of_fit(result, pool, model)
+    out["lack_of_fit"] = _lack_of_fit(result, encoder_angles(pool), measured_poses(pool), pool)
     if truth is not None:
         out["true_accuracy"] = outcome.accuracy().to_dict()
         assert grid is not None
@@ -113,7 +113,7 @@ def _fit_report(directory: Path | str, robot: str, model_name: str, result: Any,
     without a truth). ``measure``: a serial robot's measurement kind (rotations are None
     for position measurements).
     """
-    mm_per_length = 1.0 if isinstance(result.parameters, Parameters) else MM_PER_M
+    mm_per_length = result.mm_per_length
     rotation = measure != "position"
 
     def shown(sigma: np.ndarray) -> dict[str, list[float]]:
@@ -239,7 +239,7 @@ def serial_calibration_report(directory: Path | str, ids: list[int] | None = Non
     out = _fit_report(directory, seen.chain.name, f"{seen.chain.name} base set", fit,
                       verification, model.names, units, factors, np.zeros(model.rank),
                       true_values, model.measure)
-    out["lack_of_fit"] = _serial_lack_of_fit(fit, model, table, q, measured)
+    out["lack_of_fit"] = _lack_of_fit(fit, q, measured, table)
     if reject_outliers:
         out["outliers"] = [{"id": i, "statistic": d} for i, d in table.attrs["outliers"]]
     if truth is not None and true_values is not None:
@@ -277,45 +277,21 @@ def serial_calibration_report(directory: Path | str, ids: list[int] | None = Non
     return out
 
 
-def _serial_lack_of_fit(fit: Any, model: Any, table: pd.DataFrame, q: np.ndarray,
-                        measured: np.ndarray) -> dict[str, Any] | None:
-    """The platform's lack-of-fit test on a serial robot's noise-weighted fit (pose data).
+def _lack_of_fit(result: Any, q: np.ndarray, measured: np.ndarray, table: pd.DataFrame,
+                 ) -> dict[str, Any] | None:
+    """The lack-of-fit test on the noise-weighted fit (refitted if the objective was not).
 
-    The test works in mm and rad (:func:`study.calibration.lack_of_fit.lack_of_fit`); the
-    serial fit's residuals, row sigmas and poses are in m, so their translations are
-    converted; the weighted Jacobian is the same in either unit.
+    None without tracker fit errors in ``table`` or with position measurements.
     """
-    from sim.units import MM_PER_M
-    from study.calibration.fit import calibrate
-    from study.calibration.lack_of_fit import lack_of_fit
-
-    if model.measure != "pose" or "error_mm" not in table:
-        return None
-    fit_error = table["error_mm"].to_numpy(float)
-    if not np.any(fit_error > 0):
-        return None
-    weighted = fit if fit.objective == "weighted" else calibrate(
-        q, measured, model, objective="weighted")
-    to_mm = np.array([MM_PER_M] * 3 + [1.0] * 3)
-    measured_mm = measured.copy()
-    measured_mm[:, :3, 3] *= MM_PER_M
-    return lack_of_fit(weighted.residuals * to_mm, weighted.jacobian, weighted.sigma * to_mm,
-                       measured_mm, fit_error).to_dict()
-
-
-def _lack_of_fit(result: Any, pool: pd.DataFrame, model: str) -> dict[str, Any] | None:
-    """The lack-of-fit test on the noise-weighted fit (refitted if the objective was not)."""
     from study.calibration import calibrate
-    from study.calibration.lack_of_fit import lack_of_fit
+    from study.calibration.lack_of_fit import calibration_lack_of_fit
 
-    fit_error = pool["error_mm"].to_numpy(float) if "error_mm" in pool else None
-    if fit_error is None or not np.any(fit_error > 0):
+    fit_error = table["error_mm"].to_numpy(float) if "error_mm" in table else None
+    if fit_error is None or not np.any(fit_error > 0) or result.residuals.shape[1] != 6:
         return None
-    measured = measured_poses(pool)
     weighted = result if result.objective == "weighted" else calibrate(
-        encoder_angles(pool), measured, model, objective="weighted")
-    return lack_of_fit(weighted.residuals, weighted.scipy_result.jac, weighted.sigma,
-                       measured, fit_error).to_dict()
+        q, measured, result.model, objective="weighted")
+    return calibration_lack_of_fit(weighted, measured, fit_error).to_dict()
 
 
 def format_report(report: dict[str, Any]) -> str:
