@@ -13,25 +13,11 @@ from sim.serial import load_robot
 from study.calibration import CalibrationResult, Rms, accuracy_only, calibrate
 from study.identification.serial_model import base_parameters
 
-ARM = """<robot name="arm">
-  <link name="base"/><link name="l1"/><link name="l2"/><link name="tcp"/>
-  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
-    <origin xyz="0 0 0.3"/><axis xyz="0 0 1"/><limit lower="-3" upper="3"/></joint>
-  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
-    <origin xyz="0 0.1 0.2" rpy="0.1 0 0"/><axis xyz="0 1 0"/>
-    <limit lower="-2" upper="2"/></joint>
-  <joint name="j3" type="revolute"><parent link="l2"/><child link="tcp"/>
-    <origin xyz="0.4 0 0"/><axis xyz="1 0 0"/><limit lower="-3" upper="3"/></joint>
-</robot>
-"""
-
 
 @pytest.fixture()
-def arm(tmp_path):
-    """A 3R arm, its pose base set, and noisy measurements of a perturbed copy (m)."""
-    path = tmp_path / "arm.urdf"
-    path.write_text(ARM)
-    robot = load_robot(path, "base", "tcp")
+def arm(arm_files):
+    """The small URDF arm, its pose base set, noisy measurements of a perturbed copy (m)."""
+    robot = load_robot(arm_files / "arm.urdf", "base", "tcp")
     model = base_parameters(robot, "pose")
     rng = np.random.default_rng(7)
     truth = rng.normal(0, 1, robot.n_errors) * np.where(robot.is_length, 1e-3, 2e-3)
@@ -45,7 +31,8 @@ def test_a_serial_robot_gets_the_platforms_result_type(arm):
     robot, model, q, measured, _ = arm
     fit = calibrate(q, measured, model)
     assert isinstance(fit, CalibrationResult) and fit.model is model
-    assert fit.parameters.shape == (robot.n_errors,) and fit.compliance.shape == (3,)
+    assert fit.parameters.shape == (robot.n_errors,)
+    assert fit.compliance.shape == (robot.chain.n_joints,) and not fit.compliance.any()
     assert fit.residuals.shape == (len(q), 6) and fit.jacobian.shape == (6 * len(q), model.rank)
     # final is the residuals' RMS in mm and deg (the serial robot's m converted)
     t = np.sqrt(np.mean(np.sum(fit.residuals[:, :3] ** 2, axis=1))) * 1000
@@ -114,13 +101,12 @@ def test_bad_input_is_refused_the_same_way_for_a_serial_robot(arm):
 
 
 @pytest.mark.parametrize("objective", ["weighted", "unweighted"])
-def test_a_serial_trial_runs_under_every_convention_preset(tmp_path, objective):
+def test_a_serial_trial_runs_under_every_convention_preset(arm_files, objective):
     from study.experiments.trials import TrialSpec, run_trial
     from study.experiments.worlds import RobotSpec
     from study.identification.conventions import get_conventions
 
-    path = tmp_path / "arm.urdf"
-    path.write_text(ARM)
+    path = arm_files / "arm.urdf"
     spec = TrialSpec(scenario="clean", pool=16, k=8, verification=10, criteria=("O1", "O3"),
                      searches=("elimination",), objective=objective,
                      conventions=tuple(get_conventions(c) for c in ("paper", "raw",
@@ -130,9 +116,9 @@ def test_a_serial_trial_runs_under_every_convention_preset(tmp_path, objective):
     # "-": the random baseline, the same under every convention
     assert {r["conventions"] for r in rows} == {"-", "paper", "raw", "weighted"}
     assert all(r["converged"] and r["true_translation_mm"] > 0 for r in rows)
-    chosen = {r["conventions"]: r["true_translation_mm"] for r in rows
-              if r["method"] == "elimination" and r["criterion"] == "O1"}
-    assert len(set(chosen.values())) > 1            # the conventions choose differently
+    # the weighted preset's blocks carry the error budget's deviations: they differ
+    assert len({r["criterion_value"] for r in rows
+                if r["method"] == "elimination" and r["criterion"] == "O1"}) == 3
 
 
 def test_lack_of_fit_takes_any_robots_calibration(arm):

@@ -14,44 +14,6 @@ from study.calibration.fit import calibrate
 from study.cli import main
 from study.identification.serial_model import base_parameters, expected_count
 
-# a small arm: tilted axes, an anchor off the body origin, a slide joint, a site as tool
-ARM_XML = """<mujoco><worldbody><body name="base" pos="0.1 0 0.2" quat="0.9 0.1 0 0.2">
-<body name="l1" pos="0 0 0.3"><joint name="j1" axis="0 0 1" range="-2 2" pos="0.01 0 0"/>
-<geom size="0.02"/>
-<body name="l2" pos="0.4 0 0" euler="0.3 0 0.1"><joint name="j2" axis="0 1 1" range="-1 1"/>
-<geom size="0.02"/>
-<body name="l3" pos="0.3 0.1 0"><joint name="j3" type="slide" axis="1 0 0" range="-0.1 0.1"/>
-<geom size="0.02"/>
-<body name="l4" pos="0.1 0 0.05"><joint name="j4" axis="1 0.2 0" range="-3 3"/>
-<geom size="0.02"/><site name="tcp" pos="0.05 0.01 0.02" euler="0.1 0.2 0.3"/>
-</body></body></body></body></body></worldbody></mujoco>"""
-
-# a URDF with fixed joints, rpy origins, a continuous and a prismatic joint
-ARM_URDF = """<robot name="arm">
-<link name="base"/><link name="a"/><link name="b"/><link name="c"/><link name="d"/>
-<link name="flange"/><link name="tcp"/>
-<joint name="j1" type="revolute"><parent link="base"/><child link="a"/>
- <origin xyz="0 0 0.2" rpy="0 0 0.3"/><axis xyz="0 0 1"/><limit lower="-3" upper="3"/></joint>
-<joint name="j2" type="continuous"><parent link="a"/><child link="b"/>
- <origin xyz="0.05 0.1 0" rpy="1.5707963 0 0"/><axis xyz="0 1 0"/></joint>
-<joint name="fix" type="fixed"><parent link="b"/><child link="c"/>
- <origin xyz="0.4 0 0" rpy="0 0.2 0"/></joint>
-<joint name="j3" type="prismatic"><parent link="c"/><child link="d"/>
- <origin xyz="0 0 0.1"/><axis xyz="1 0 0"/><limit lower="-0.2" upper="0.2"/></joint>
-<joint name="j4" type="revolute"><parent link="d"/><child link="flange"/>
- <origin xyz="0.1 0 0" rpy="0.1 0.2 0.3"/><axis xyz="0.6 0 0.8"/>
- <limit lower="-2" upper="2"/></joint>
-<joint name="tool" type="fixed"><parent link="flange"/><child link="tcp"/>
- <origin xyz="0.03 0.02 0.08" rpy="0 0 1.0"/></joint>
-</robot>"""
-
-
-@pytest.fixture()
-def arm_files(tmp_path):
-    (tmp_path / "arm.xml").write_text(ARM_XML)
-    (tmp_path / "arm.urdf").write_text(ARM_URDF)
-    return tmp_path
-
 
 def _mujoco_pose(model, data, q, base, site):
     data.qpos[:] = q
@@ -83,8 +45,9 @@ def test_urdf_chain_matches_mujoco_compiling_the_same_file(arm_files):
     assert [j.kind for j in robot.chain.joints] == ["revolute", "revolute", "prismatic",
                                                     "revolute"]
     assert robot.chain.limits[1].tolist() == pytest.approx([-np.pi, np.pi])
-    text = ARM_URDF.replace('<robot name="arm">', '<robot name="arm"><mujoco><compiler '
-                            'fusestatic="false" discardvisual="true"/></mujoco>')
+    text = (arm_files / "arm.urdf").read_text().replace(
+        '<robot name="arm">', '<robot name="arm"><mujoco><compiler '
+                              'fusestatic="false" discardvisual="true"/></mujoco>')
     for link in ("a", "b", "c", "d", "flange", "tcp"):      # MuJoCo wants mass on bodies
         text = text.replace(f'<link name="{link}"/>', f'<link name="{link}"><inertial><mass '
                             'value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" '
@@ -601,7 +564,7 @@ def test_mujoco_model_of_the_true_robot_equals_the_error_model(arm_files, name):
     from sim.serial.mujoco_truth import mujoco_tool_poses, true_mujoco_model
 
     if name == "arm.urdf":              # MuJoCo wants inertia on moving URDF links
-        text = ARM_URDF
+        text = (arm_files / "arm.urdf").read_text()
         for link in ("a", "b", "c", "d", "flange", "tcp"):
             text = text.replace(f'<link name="{link}"/>', f'<link name="{link}"><inertial>'
                                 '<mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" '
@@ -653,7 +616,8 @@ def test_mujoco_truth_falls_back_to_kinematics_when_mujoco_refuses_the_geometry(
     from sim.serial.collision import self_collision
     from sim.serial.mujoco_truth import mujoco_tool_poses, true_mujoco_model
 
-    text = ARM_URDF.replace('<link name="b"/>', '<link name="b"><collision><geometry><mesh '
+    text = (arm_files / "arm.urdf").read_text().replace(
+        '<link name="b"/>', '<link name="b"><collision><geometry><mesh '
                             'filename="package://nowhere/b.dae"/></geometry></collision>'
                             '</link>')
     path = arm_files / "meshy.urdf"
