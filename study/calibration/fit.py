@@ -190,7 +190,7 @@ def platform_setup(q: Any, measured: Any, model: str | CalibrationModel,
         floor=1e-12 * np.maximum(sigma, 1.0),
         reestimate=objective == "weighted" and fixed_sigma is None, design=design,
         what=f"parameters of {m.name!r}", advice=", or use a smaller model", problem=problem,
-        start=begin, identified=lambda x: Parameters.from_vector(x, m, base=begin),
+        identified=lambda x: Parameters.from_vector(x, m, base=begin),
         residuals=lambda _, identified: model_errors(q, measured, identified),
         start_residuals=lambda: model_errors(q, measured, begin),
         compliance=lambda _: np.zeros(0), mm_per_length=1.0)

@@ -203,7 +203,7 @@ def serial_setup(model: SerialModel, q: Any, measured: Any, start: np.ndarray | 
         # typical errors: a millimetre, a milliradian; compliances a few micro-radians/(N m)
         x_scale=np.where(model.is_compliance, TYPICAL_COMPLIANCE, 1e-3),
         floor=1e-12 * sigma_rows, reestimate=weighted and fixed_sigma is None,
-        design=design, what="base parameters", advice="", problem=problem, start=base,
+        design=design, what="base parameters", advice="", problem=problem,
         identified=lambda x: split(x)[0], residuals=residuals,
         start_residuals=start_residuals, compliance=model.compliance_of,
         mm_per_length=MM_PER_M)

@@ -46,15 +46,13 @@ class FitSetup(Generic[P]):
         The parameters and the remedy, for the rank-deficiency message.
     problem : Problem
         The weighted residuals (:data:`study.calibration.two_stage.Problem`).
-    start : P
-        The start model (for :attr:`CalibrationResult.initial`).
     identified : callable
         ``x -> P``: the model at the solution vector.
     residuals : callable
         ``(fit, P) -> (n, rows)``: ``model - measured`` at the solution, from the two-stage
         fit and the identified model, in the robot's units.
     start_residuals : callable
-        ``() -> (n, rows)``: ``model - measured`` at the start.
+        ``() -> (n, rows)``: ``model - measured`` of the start given, else the nominal model.
     compliance : callable
         ``x -> (J,)``: the joint compliances at ``x`` (empty for the platform).
     mm_per_length : float
@@ -73,7 +71,6 @@ class FitSetup(Generic[P]):
     what: str
     advice: str
     problem: Problem
-    start: P
     identified: Callable[[np.ndarray], P]
     residuals: Callable[[TwoStageFit, P], np.ndarray]
     start_residuals: Callable[[], np.ndarray]
