@@ -138,3 +138,24 @@ def test_lack_of_fit_takes_any_robots_calibration(arm):
     points = calibrate(q, measured, base_parameters(robot, "position"))
     with pytest.raises(ValueError, match="pose measurements"):
         calibration_lack_of_fit(points, measured, fit_error)
+
+
+def test_one_pool_opener_for_every_data_set(arm_files, tmp_path):
+    from study.cli import main
+    from study.identification.dataset_blocks import dataset_blocks, open_pool
+    from study.selection.accuracy import dataset_design
+
+    out = tmp_path / "ds"
+    assert main(["simulate", "--robot", str(arm_files / "arm.urdf"), "--base", "base",
+                 "--tool", "tcp", "--poses", "12", "--verification", "0",
+                 "--out", str(out)]) == 0
+    pool = open_pool(out)
+    assert pool.robot == "arm" and pool.readings.shape == (12, 4) and pool.seen is not None
+    blocks = dataset_blocks(out)
+    np.testing.assert_array_equal(blocks.blocks, pool.model.blocks(pool.readings))  # paper: SI
+    with pytest.raises(ValueError, match="model of the platform"):
+        dataset_design(str(out), model="full")             # refused, not ignored
+    platform = tmp_path / "platform"
+    assert main(["simulate", "--poses", "10", "--verification", "0", "--out",
+                 str(platform)]) == 0
+    assert open_pool(platform).robot == "platform" and open_pool(platform).model == "paper18"

@@ -83,9 +83,31 @@ class CalibratingWorld:
     with the truth's recovery (``recover``) or accuracy only.
     """
 
+    #: The calibrated model, the pool's readings ``(pool, J)``, the true accuracy's readings
+    #: ``(m, J)`` and a serial robot's expected deviations (set by the adapter).
+    model: Any
+    pool_readings: np.ndarray
+    region_readings: np.ndarray
+    expected: np.ndarray | None = None
+
     def __init__(self) -> None:
         self._cache: dict[tuple[int, ...], dict[str, Any]] = {}
         self._sweep_cache: dict[tuple[int, ...], dict[str, Any]] = {}
+
+    def blocks(self, conventions: Conventions) -> np.ndarray:
+        """The pool's blocks ``(pool, rows, p)`` of the calibrated model."""
+        return conventions.blocks_of(self.pool_readings, self.model, self.expected)
+
+    def accuracy_design(self) -> Any:
+        """IA's design: the pool against the true accuracy's poses (nominal blocks)."""
+        from study.selection.accuracy import (
+            POOL_CONVENTIONS,
+            REGION_CONVENTIONS,
+            accuracy_design,
+        )
+
+        return accuracy_design(POOL_CONVENTIONS.blocks_of(self.pool_readings, self.model),
+                               REGION_CONVENTIONS.blocks_of(self.region_readings, self.model))
 
     def outcome(self, key: tuple[int, ...], recover: bool) -> CalibrationOutcome:
         """Calibrate on pool positions ``key`` and score it (the adapter's)."""
@@ -152,25 +174,10 @@ class PlatformWorld(CalibratingWorld):
                                                        data_seed)
         self.grid = grid_for_record(self.record, grid_points)
         self.verification = (encoder_angles(ver), measured_poses(ver))
-        self.q_pool = encoder_angles(self.pool)
+        self.pool_readings = encoder_angles(self.pool)
+        self.region_readings = self.grid.readings
         self.model, self.objective = model, objective
         self._truth: Any = None
-
-    def blocks(self, conventions: Conventions) -> np.ndarray:
-        """The pool's blocks ``(pool, 6, p)`` of the calibration model."""
-        return conventions.blocks(self.q_pool, self.model).blocks
-
-    def accuracy_design(self) -> Any:
-        """IA's design: the pool against the accuracy grid's readings (nominal blocks)."""
-        from study.selection.accuracy import (
-            POOL_CONVENTIONS,
-            REGION_CONVENTIONS,
-            accuracy_design,
-        )
-
-        pool = POOL_CONVENTIONS.blocks(self.q_pool, self.model).blocks
-        region = REGION_CONVENTIONS.blocks(self.grid.readings, self.model).blocks
-        return accuracy_design(pool, region)
 
     def outcome(self, key: tuple[int, ...], recover: bool) -> CalibrationOutcome:
         """The platform's calibration outcome of pool positions ``key`` (mm, rad)."""
@@ -282,24 +289,8 @@ class SerialWorld(CalibratingWorld):
         self.verification = arm.collect(self.truth, verification, scenario, rng)
         self.accuracy = SerialAccuracy(self.seen, self.truth, rng, spec.accuracy_poses)
         self.expected = spec.budget.std_of(self.seen.is_length[self.model.kept])
+        self.pool_readings, self.region_readings = self.pool.readings, self.accuracy.joints
         self.objective = objective
-
-    def blocks(self, conventions: Conventions) -> np.ndarray:
-        """The pool's blocks ``(pool, rows, rank)`` under index conventions."""
-        return self.model.convention_blocks(self.pool.readings, conventions, self.expected)
-
-    def accuracy_design(self) -> Any:
-        """IA's design: the pool against the true-accuracy poses (nominal blocks)."""
-        from study.selection.accuracy import (
-            POOL_CONVENTIONS,
-            REGION_CONVENTIONS,
-            accuracy_design,
-        )
-
-        pool = self.model.convention_blocks(self.pool.readings, POOL_CONVENTIONS)
-        region = self.model.convention_blocks(self.accuracy.joints,
-                                              REGION_CONVENTIONS)
-        return accuracy_design(pool, region)
 
     def outcome(self, key: tuple[int, ...], recover: bool) -> CalibrationOutcome:
         """The serial robot's calibration outcome of pool positions ``key`` (m, rad)."""

@@ -29,6 +29,7 @@ Presets (``--conventions NAME``):
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -114,6 +115,25 @@ class Conventions:
         """Identification Jacobian blocks ``(n_poses, 6, n_params)`` at encoder angles (rad)."""
         return identification_jacobian(q, params, model, self.row_weighting,
                                        self.column_scaling, noise_std, self.length_unit)
+
+    def blocks_of(self, q: np.ndarray, model: Any, expected: np.ndarray | None = None,
+                  ) -> np.ndarray:
+        """Blocks ``(n, rows, p)`` of any robot's model at nominal under these conventions.
+
+        Parameters
+        ----------
+        q : ndarray, shape (n, J)
+            Joint readings (the platform's encoder angles, rad).
+        model : str, CalibrationModel or SerialModel
+            The platform's calibration model, or a serial robot's base set (its
+            ``convention_blocks``: the same arithmetic on SI blocks).
+        expected : ndarray, shape (p,), optional
+            A serial robot's expected deviations for ``column_scaling="expected"`` (the
+            platform's are its model's).
+        """
+        if isinstance(model, str | CalibrationModel):
+            return self.blocks(q, model).blocks
+        return np.asarray(model.convention_blocks(q, self, expected))
 
 
 PRESETS: dict[str, Conventions] = {

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -64,6 +64,73 @@ def open_serial_dataset(directory: Path | str
     return load_serial_dataset(directory, arm.seen), arm.seen, model
 
 
+@dataclass(frozen=True)
+class DataSetPool:
+    """A data set's pool as the identification sees it, for any robot.
+
+    Attributes
+    ----------
+    robot : str
+        ``"platform"`` or the serial robot's name.
+    model : str or SerialModel
+        The platform's calibration model, or a serial robot's base set.
+    readings : ndarray, shape (n_poses, J)
+        The pool's joint readings (``poses.csv``'s rows, in order).
+    ids : ndarray of int, shape (n_poses,)
+    seen : SerialRobot or None
+        A serial robot's measured chain.
+    expected : ndarray or None
+        A serial robot's expected deviations per base parameter (its default error budget).
+    """
+
+    robot: str
+    model: Any
+    readings: np.ndarray
+    ids: np.ndarray
+    seen: SerialRobot | None = None
+    expected: np.ndarray | None = None
+
+    @property
+    def names(self) -> list[str]:
+        """The parameters of the columns."""
+        if isinstance(self.model, str):
+            from sim.parameters import get_model
+
+            return list(get_model(self.model).parameter_names)
+        return list(self.model.names)
+
+    def blocks(self, q: np.ndarray, conventions: Conventions) -> np.ndarray:
+        """Blocks ``(n, rows, p)`` at readings ``q`` under ``conventions``."""
+        return conventions.blocks_of(q, self.model, self.expected)
+
+
+def open_pool(directory: Path | str, model: str | None = None) -> DataSetPool:
+    """The pool of any data set: a platform's, or a serial robot's (``robot.json``).
+
+    Raises
+    ------
+    ValueError
+        ``model`` (a platform model) given for a serial data set.
+    DataSetError
+        A malformed file.
+    """
+    from sim.serial.dataset import is_serial_dataset, pose_arrays
+    from sim.serial.measure import ErrorBudget
+
+    if not is_serial_dataset(directory):
+        poses = load_dataset(directory).poses
+        return DataSetPool("platform", model or "paper18", encoder_angles(poses),
+                           poses["id"].to_numpy())
+    if model is not None:
+        raise ValueError(f"model {model!r} is a model of the platform; {directory} is a "
+                         "serial robot's data set, whose columns are its base set: drop "
+                         "the model")
+    data, seen, base = open_serial_dataset(directory)
+    readings, _ = pose_arrays(seen, data.poses)
+    return DataSetPool(seen.chain.name, base, readings, data.poses["id"].to_numpy(), seen,
+                       ErrorBudget().std_of(seen.is_length[base.kept]))
+
+
 def dataset_blocks(directory: Path | str, model: str | None = None,
                    conventions: Conventions | None = None) -> PoolBlocks:
     """Identification blocks of any data set's pool at nominal parameters.
@@ -86,24 +153,9 @@ def dataset_blocks(directory: Path | str, model: str | None = None,
     DataSetError
         A malformed file.
     """
-    from sim.serial.dataset import is_serial_dataset, pose_arrays
-    from sim.serial.measure import ErrorBudget
-
-    conventions = conventions or get_conventions()
-    if is_serial_dataset(directory):
-        if model is not None:
-            raise ValueError(f"model {model!r} is a model of the platform; {directory} is a "
-                             "serial robot's data set, whose columns are its base set: drop "
-                             "the model")
-        data, seen, base = open_serial_dataset(directory)
-        readings, _ = pose_arrays(seen, data.poses)
-        expected = ErrorBudget().std_of(seen.is_length[base.kept])
-        return PoolBlocks(base.convention_blocks(readings, conventions, expected),
-                          base.names, data.poses["id"].to_numpy(), seen.chain.name)
-    platform = load_dataset(directory)
-    ij = conventions.blocks(encoder_angles(platform.poses), model or "paper18")
-    return PoolBlocks(ij.blocks, list(ij.model.parameter_names),
-                      platform.poses["id"].to_numpy(), "platform")
+    pool = open_pool(directory, model)
+    return PoolBlocks(pool.blocks(pool.readings, conventions or get_conventions()),
+                      pool.names, pool.ids, pool.robot)
 
 
 #: Most pose ids one ``--poses`` list may name.

@@ -168,36 +168,30 @@ def dataset_design(directory: str, model: str | None = None, region_file: str | 
     ValueError
         A region file for the platform; a malformed data set or region file.
     """
-    from sim.dataset import encoder_angles, load_dataset
-    from sim.serial.dataset import is_serial_dataset, pose_arrays
-    from study.identification.dataset_blocks import open_serial_dataset
+    from study.identification.dataset_blocks import open_pool
 
-    pool_conv, region_conv = POOL_CONVENTIONS, REGION_CONVENTIONS
-    if is_serial_dataset(directory):
+    pool = open_pool(directory, model)
+    if pool.seen is not None:
         from study.calibration.accuracy import SERIAL_ACCURACY_POSES
 
-        data, seen, base = open_serial_dataset(directory)
         if region_file is not None:
             from sim.serial.import_logs import read_candidates
 
-            region_q = read_candidates(region_file, seen)
+            region_q = read_candidates(region_file, pool.seen)
             where = f"the {region_q.shape[0]} joint values of {region_file}"
         else:
-            region_q = seen.sample_joints(SERIAL_ACCURACY_POSES, np.random.default_rng(0))
+            region_q = pool.seen.sample_joints(SERIAL_ACCURACY_POSES,
+                                               np.random.default_rng(0))
             where = (f"{SERIAL_ACCURACY_POSES} random joint values inside the limits (seed 0, "
                      "as calibrate's true accuracy)")
-        readings, _ = pose_arrays(seen, data.poses)
-        pool = base.convention_blocks(readings, pool_conv)
-        region = base.convention_blocks(region_q, region_conv)
     else:
         if region_file is not None:
             raise ValueError("--region is for serial robots' data sets; the platform's region "
                              "is its workspace grid")
         from study.calibration.accuracy import GRID_POINTS, workspace_grid
 
-        platform = load_dataset(directory)
-        grid = workspace_grid(GRID_POINTS)
-        pool = pool_conv.blocks(encoder_angles(platform.poses), model or "paper18").blocks
-        region = region_conv.blocks(grid, model or "paper18").blocks
-        where = f"the workspace grid ({grid.shape[0]} poses over the joint ranges, nominal)"
-    return accuracy_design(pool, region, "mm", rotation_weight), where
+        region_q = workspace_grid(GRID_POINTS)
+        where = f"the workspace grid ({region_q.shape[0]} poses over the joint ranges, nominal)"
+    design = accuracy_design(pool.blocks(pool.readings, POOL_CONVENTIONS),
+                             pool.blocks(region_q, REGION_CONVENTIONS), "mm", rotation_weight)
+    return design, where
