@@ -159,3 +159,20 @@ def test_one_pool_opener_for_every_data_set(arm_files, tmp_path):
     assert main(["simulate", "--poses", "10", "--verification", "0", "--out",
                  str(platform)]) == 0
     assert open_pool(platform).robot == "platform" and open_pool(platform).model == "paper18"
+
+
+def test_one_outcome_scores_a_serial_calibration_against_its_truth(arm):
+    from study.calibration import calibration_outcome
+    from study.calibration.accuracy import SerialAccuracy
+
+    robot, model, q, measured, truth = arm
+    grid = SerialAccuracy(robot, truth, np.random.default_rng(1), poses=64)
+    out = calibration_outcome(q, measured, model, verification=(q[:5], measured[:5]),
+                              truth=truth, grid=grid)
+    assert out.model_error.translation_mm < 1e-9                 # the base set is exact
+    assert 0 < out.accuracy().translation_mm < 0.2                # 0.05 mm noise, 25 poses
+    z = out.recovery["z"]
+    assert np.all(np.isfinite(z)) and np.mean(z ** 2) < 10
+    assert out.recovered()["lengths_mm"] > 0 and out.verified().translation_mm > 0
+    with pytest.raises(ValueError, match="pass grid="):
+        calibration_outcome(q, measured, model, truth=truth)
