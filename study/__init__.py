@@ -25,6 +25,8 @@ _EXPORTS = {
     "CalibrationOutcome": "study.calibration", "calibration_outcome": "study.calibration",
     "AccuracyGrid": "study.calibration", "Rms": "study.calibration",
     "model_errors": "study.calibration", "rms_of": "study.calibration",
+    "SerialAccuracy": "study.calibration", "prediction_errors": "study.calibration",
+    "base_parameters": "study.identification.serial_model",
     "SEARCHES": "study.selection", "Problem": "study.selection",
     "SelectionResult": "study.selection", "select": "study.selection",
     "ProtocolConfig": "study.experiments.protocol", "StudyResult": "study.experiments.protocol",
@@ -44,9 +46,11 @@ if TYPE_CHECKING:
         CalibrationOutcome,
         CalibrationResult,
         Rms,
+        SerialAccuracy,
         calibrate,
         calibration_outcome,
         model_errors,
+        prediction_errors,
         rms_of,
     )
     from study.experiments.montecarlo import RunReport, run_study
@@ -58,5 +62,6 @@ if TYPE_CHECKING:
     from study.identification.identifiability import analyse
     from study.identification.indices import CRITERIA, all_criteria, criterion_value
     from study.identification.jacobian import IdentificationJacobian, identification_jacobian
+    from study.identification.serial_model import base_parameters
     from study.reporting.report import write_report
     from study.selection import SEARCHES, Problem, SelectionResult, select
