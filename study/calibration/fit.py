@@ -304,4 +304,5 @@ def calibrate(q: np.ndarray, measured: np.ndarray, model: Any = "paper18",
         residuals, model=setup.model, parameters=identified,
         compliance=setup.compliance(result.x), residual_variance=s2,
         ill_conditioned=condition > ILL_CONDITIONED, initial=initial, final=final,
-        seconds=time.perf_counter() - t0, scipy_result=result)
+        seconds=time.perf_counter() - t0, scipy_result=result,
+        mm_per_length=setup.mm_per_length)

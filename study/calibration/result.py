@@ -97,6 +97,8 @@ class CalibrationResult(Generic[P]):
     seconds : float
     scipy_result : OptimizeResult
         The last solve.
+    mm_per_length : float
+        Millimetres per unit of the robot's length: 1 (platform, mm), 1000 (serial, m).
     """
 
     x: np.ndarray
@@ -122,14 +124,7 @@ class CalibrationResult(Generic[P]):
     final: Rms = field(kw_only=True)
     seconds: float = field(kw_only=True)
     scipy_result: OptimizeResult = field(kw_only=True, repr=False)
-
-    @property
-    def mm_per_length(self) -> float:
-        """Millimetres per unit of the robot's length: 1 (platform, mm), 1000 (serial, m)."""
-        from sim.parameters import Parameters
-        from sim.units import MM_PER_M
-
-        return 1.0 if isinstance(self.parameters, Parameters) else MM_PER_M
+    mm_per_length: float = field(kw_only=True)
 
     @property
     def jacobian(self) -> np.ndarray:

@@ -280,8 +280,8 @@ def failed_outcome(failure_penalty: float, verification: bool = True) -> dict[st
 
 def episode_scores(readings: np.ndarray, poses: np.ndarray, model: Any,
                    grid_of: Callable[[], Any], failure_penalty: float,
-                   verify: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None,
-                   tol: float = SCORING_TOLERANCE) -> dict[str, Any]:
+                   verify: Callable[[int], tuple[np.ndarray, np.ndarray]] | None = None,
+                   verification: int = 0, tol: float = SCORING_TOLERANCE) -> dict[str, Any]:
     """Calibrate an episode's poses and score them against its true robot (every robot).
 
     Parameters
@@ -298,8 +298,10 @@ def episode_scores(readings: np.ndarray, poses: np.ndarray, model: Any,
     failure_penalty : float
         Reported as the true translation error (mm) when the poses cannot be calibrated.
     verify : callable, optional
-        ``() -> (readings (m, J), poses (m, 4, 4))``: fresh verification poses measured as
-        the episode's were (none: no verification score).
+        ``m -> (readings (m', J), poses (m', 4, 4))``: ``m`` fresh verification poses
+        measured as the episode's were (``m' <= m`` seen); none: no verification score.
+    verification : int
+        Verification poses to ask ``verify`` for (0: none drawn, the score is 0).
     tol : float
         The calibration's solver tolerance.
 
@@ -321,11 +323,13 @@ def episode_scores(readings: np.ndarray, poses: np.ndarray, model: Any,
     out = {"calibrated": True, "true_translation_mm": acc.translation_mm,
            "true_rotation_deg": acc.rotation_deg}
     if verify is not None:
-        q, measured = verify()
-        out["verification_translation_mm"] = (
-            rms_of(prediction_errors(result, q, measured)[:, :3],
-                   result.mm_per_length).translation_mm
-            if len(q) else 0.0)
+        out["verification_translation_mm"] = 0.0
+        if verification:
+            q, measured = verify(verification)
+            if len(q):
+                out["verification_translation_mm"] = rms_of(
+                    prediction_errors(result, q, measured)[:, :3],
+                    result.mm_per_length).translation_mm
     return out
 
 
@@ -340,16 +344,14 @@ def rigid_verification(readings: np.ndarray, poses: np.ndarray, truth: TrueRobot
     """
     from study.calibration import AccuracyGrid
 
-    def verify() -> tuple[np.ndarray, np.ndarray]:
-        if not verification:
-            return np.zeros((0, 4)), np.zeros((0, 4, 4))
-        theta = spread_joint_angles(verification, rng)
-        ver_readings, tracked, keep = measure_rigid(theta, truth, scenario, rng)
+    def verify(n: int) -> tuple[np.ndarray, np.ndarray]:
+        ver_readings, tracked, keep = measure_rigid(spread_joint_angles(n, rng), truth,
+                                                    scenario, rng)
         return ver_readings[keep], tracked.poses[keep]
 
     return episode_scores(readings, poses, DEFAULT_MODEL,
                           lambda: AccuracyGrid(truth, 4, clearance=False), failure_penalty,
-                          verify)
+                          verify, verification)
 
 
 def check_k_reaches_full_rank(k: int, blocks: np.ndarray) -> None:

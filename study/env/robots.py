@@ -230,16 +230,13 @@ class PlatformRobot:
                                       scenario, rng)
         mechanism = self.mechanism_of(truth)
 
-        def verify() -> tuple[np.ndarray, np.ndarray]:
-            if not verification:
-                return np.zeros((0, 4)), np.zeros((0, 4, 4))
-            got = measure_poses(mechanism, scenario, spread_joint_angles(verification, rng),
-                                rng)
+        def verify(n: int) -> tuple[np.ndarray, np.ndarray]:
+            got = measure_poses(mechanism, scenario, spread_joint_angles(n, rng), rng)
             return got.readings, got.poses
 
         return episode_scores(readings, poses, DEFAULT_MODEL,
                               lambda: AccuracyGrid(truth, 4, mechanism=mechanism),
-                              failure_penalty, verify)
+                              failure_penalty, verify, verification)
 
 
 class SerialRobotSource:
@@ -342,15 +339,13 @@ class SerialRobotSource:
         from study.calibration.fit import TOLERANCE
         from study.env.base import episode_scores
 
-        def verify() -> tuple[np.ndarray, np.ndarray]:
-            if not verification:
-                return np.zeros((0, self.seen.chain.n_joints)), np.zeros((0, 4, 4))
-            got = self.arm.collect(truth, verification, scenario, rng)
+        def verify(n: int) -> tuple[np.ndarray, np.ndarray]:
+            got = self.arm.collect(truth, n, scenario, rng)
             return got.readings, got.measured
 
         return episode_scores(readings, poses, self.model,
                               lambda: SerialAccuracy(self.seen, truth, rng), failure_penalty,
-                              verify, TOLERANCE)
+                              verify, verification, TOLERANCE)
 
 
 class _SerialPools:

@@ -77,8 +77,9 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
     verification = (None if data.verification is None else
                     (encoder_angles(data.verification), measured_poses(data.verification)))
     grid = grid_for_record(truth) if truth is not None else None
+    q, measured = encoder_angles(pool), measured_poses(pool)
     outcome = calibration_outcome(
-        encoder_angles(pool), measured_poses(pool), model, objective, verification,
+        q, measured, model, objective, verification,
         truth_from_record(truth) if truth is not None else None, grid)
     result, recovery = outcome.result, outcome.recovery
     nominal = Parameters.nominal()
@@ -88,7 +89,7 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
                       np.array([spec.display_factor for spec in specs]),
                       np.array([nominal[spec.name] for spec in specs]),
                       None if recovery is None else recovery["true"])
-    out["lack_of_fit"] = _lack_of_fit(result, encoder_angles(pool), measured_poses(pool), pool)
+    out["lack_of_fit"] = _lack_of_fit(result, q, measured, pool)
     if truth is not None:
         out["true_accuracy"] = outcome.accuracy().to_dict()
         assert grid is not None
