@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from sim.errors import InputError
+from sim.errors import DataSetError, InputError
 
 #: Size limits by kind of input (bytes), documented in the README's bad-input section.
 MAX_TABLE_BYTES = 500 * 2**20          # a CSV table: a million poses is about 150 MB
@@ -62,3 +62,18 @@ def farther_than(vector: Any, limit: float) -> bool:
     """
     values = np.abs(np.asarray(vector, dtype=float))
     return bool(values.max(initial=0.0) > limit or np.sqrt(np.sum(values ** 2)) > limit)
+
+
+def read_json(path: Path, what: str) -> Any:
+    """The object of a JSON file, or a one-line :class:`~sim.errors.DataSetError` naming it.
+
+    At most :data:`MAX_JSON_BYTES`; ``what`` names the file in errors ("truth file").
+    """
+    import json
+
+    try:
+        return json.loads(input_file(path, what, MAX_JSON_BYTES).read_text())
+    except OSError as exc:
+        raise DataSetError(f"{path}: cannot be read ({exc.strerror})") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise DataSetError(f"{path}: not valid JSON ({exc})") from None

@@ -23,17 +23,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from sim.dataset import (
-    ENCODER_COLUMNS,
+from sim.dataset import ENCODER_COLUMNS, DataSet
+from sim.errors import DataSetError
+from sim.inputs import MAX_TABLE_BYTES, input_file
+from sim.pose_table import (
     MAX_ID,
     MAX_READING_DEG,
-    DataSet,
-    DataSetError,
     numeric_column,
     read_csv_checked,
     validate_poses,
 )
-from sim.inputs import MAX_TABLE_BYTES, input_file
 
 BLOCK = ("Q0", "Qx", "Qy", "Qz", "Tx", "Ty", "Tz", "Error")
 FRAME_NAMES = ("frame", "frame#", "frame number", "frame no")
@@ -223,4 +222,4 @@ def import_ndi(tracker_csv: Path | str, encoder_csv: Path | str, tool: int = 1,
     if table.empty:
         raise DataSetError(f"{tracker_csv}: no usable frames (skipped: {report.skipped})")
     report.kept = len(table)
-    return DataSet(validate_poses(table, str(tracker_csv))), report
+    return DataSet(validate_poses(table, str(tracker_csv), ENCODER_COLUMNS)), report

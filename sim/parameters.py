@@ -127,6 +127,26 @@ PREFERENCE_ORDER: tuple[str, ...] = (
 
 
 @dataclass(frozen=True)
+class ShownParameters:
+    """How a report shows a model's parameters, for any robot.
+
+    Attributes
+    ----------
+    names, units : list of str
+        Per parameter, in model order.
+    factors : ndarray, shape (p,)
+        Multiply a value in the model's units by these to get the shown ``units``.
+    nominal : ndarray, shape (p,)
+        Nominal values in the model's units.
+    """
+
+    names: list[str]
+    units: list[str]
+    factors: np.ndarray
+    nominal: np.ndarray
+
+
+@dataclass(frozen=True)
 class CalibrationModel:
     """A subset of the chain parameters that calibration identifies.
 
@@ -167,6 +187,13 @@ class CalibrationModel:
     def specs(self) -> tuple[ParameterSpec, ...]:
         """The model's parameter specifications, in model order."""
         return tuple(CHAIN[i] for i in self.indices)
+
+    def shown(self) -> ShownParameters:
+        """Names, display units (mm, deg) and nominal values (mm, rad) of the parameters."""
+        specs = self.specs
+        return ShownParameters([s.name for s in specs], [s.unit for s in specs],
+                               np.array([s.display_factor for s in specs]),
+                               np.array([s.nominal for s in specs]))
 
 
 def _in_chain_order(names: Iterable[str]) -> tuple[str, ...]:

@@ -107,12 +107,11 @@ def test_select_by_ia_on_a_platform_and_a_serial_data_set(datasets, capsys, tmp_
         assert 0 < out["predicted_rms_mm"] <= out["predicted_max_mm"]
         assert out["predicted_rms_bound_mm"] <= out["predicted_rms_mm"] * (1 + 1e-9)
     # a region of the user's: the UR10's first five poses' joint values
-    from sim.serial.dataset import reading_columns
-    from study.identification.dataset_blocks import open_serial_dataset
+    from sim.dataset import load_dataset
 
-    _, seen, _ = open_serial_dataset(datasets / "ur10")
+    columns = list(load_dataset(datasets / "ur10").robot.reading_columns)
     poses = pd.read_csv(datasets / "ur10" / "poses.csv")
-    poses[reading_columns(seen)].head(5).to_csv(tmp_path / "task.csv", index=False)
+    poses[columns].head(5).to_csv(tmp_path / "task.csv", index=False)
     assert main(["select", str(datasets / "ur10"), "-k", "15", "--criterion", "IA",
                  "--region", str(tmp_path / "task.csv"), "--rotation-weight", "0"]) == 0
     text = capsys.readouterr().out

@@ -131,7 +131,7 @@ def test_cli_calibrate_real_data_without_truth_or_verification(paper_dir, tmp_pa
     assert "true_accuracy" not in out and "verification" not in out["rms"]
     assert "true" not in out["parameters"][0]
     assert main(["calibrate", str(tmp_path)]) == 0
-    assert "no verification.csv" in capsys.readouterr().out
+    assert "no verification poses in the data set" in capsys.readouterr().out
     assert main(["calibrate", str(tmp_path), "--poses", "0,1"]) == 2
     assert "too few poses" in capsys.readouterr().err
     assert main(["calibrate", str(tmp_path), "--poses", "0-5,99"]) == 2

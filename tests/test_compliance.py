@@ -123,14 +123,18 @@ def test_calibrating_the_compliance_recovers_it_and_the_accuracy(compliant_ur10,
     rows = {p["name"]: p for p in soft["parameters"] if p["name"].endswith(".compliance")}
     # the vertical first joint carries no torque, the wrist joints too little
     assert sorted(rows) == ["elbow_joint.compliance", "shoulder_lift_joint.compliance"]
+    # the reference is the truth projected onto the model: 5, moved by the wrist joints'
+    # compliance the model leaves out (a model error of ~0.3 um)
     for row in rows.values():
-        assert row["unit"] == "urad/Nm" and row["true"] == pytest.approx(5.0)
+        assert row["unit"] == "urad/Nm" and row["true"] == pytest.approx(5.0, rel=1e-3)
         assert abs(row["z"]) < 4 and row["std"] < 2.5
     assert soft["true_accuracy"]["translation_mm"] < 0.4 * rigid["true_accuracy"][
         "translation_mm"]
     assert rigid["lack_of_fit"]["adequate"] is False and soft["lack_of_fit"]["adequate"]
-    assert soft["recovery_reference"] == "exact"
-    assert "leaves out joint compliance" in rigid["recovery_reference"]
+    # against the projection: the soft model reproduces the truth, the rigid one misses by
+    # what the sag does to the best rigid fit
+    assert soft["model_error"]["translation_mm"] < 1e-3
+    assert rigid["model_error"]["translation_mm"] > 0.2
 
 
 def test_export_lists_the_compliances_in_yaml_and_says_the_urdf_has_none(compliant_ur10,

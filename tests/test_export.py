@@ -38,10 +38,11 @@ def exported(request, tmp_path_factory):
 
 
 def _calibrated(root: Path):
-    from study.reporting.calibration_report import serial_fit
+    from sim.serial.dataset import serial_robot_of
+    from study.calibration.dataset_fit import dataset_fit
 
-    _, seen, _, _, _, _, fit = serial_fit(root / "ds")
-    return seen, fit
+    calibration = dataset_fit(root / "ds")
+    return serial_robot_of(calibration.data), calibration.result
 
 
 def test_the_exported_urdf_reproduces_the_calibrated_poses(exported):

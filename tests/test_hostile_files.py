@@ -244,8 +244,8 @@ def _cases() -> list[tuple[str, Edit, list[str]]]:
     add("poses.csv", table[:52], PDS_COMMANDS[:1])
     add("poses.csv", table[52:], PDS_COMMANDS)
     add("verification.csv", [e for e in _platform_table_edits("pds/verification.csv")
-                             if e[0] in ("tx_mm='nan'", "no q0", "header only",
-                                         "non-rigid markers", "partial markers")],
+                             if e[0] in ("tx_mm='nan'", "no q0", "non-rigid markers",
+                                         "partial markers")],
         PDS_COMMANDS[:1])
     truth = "pds/truth.json"
     add("truth.json", [

@@ -150,7 +150,8 @@ def test_one_pool_opener_for_every_data_set(arm_files, tmp_path):
                  "--tool", "tcp", "--poses", "12", "--verification", "0",
                  "--out", str(out)]) == 0
     pool = open_pool(out)
-    assert pool.robot == "arm" and pool.readings.shape == (12, 4) and pool.seen is not None
+    assert pool.robot == "arm" and pool.readings.shape == (12, 4)
+    assert pool.data.robot.settings.measure == "pose"
     blocks = dataset_blocks(out)
     np.testing.assert_array_equal(blocks.blocks, pool.model.blocks(pool.readings))  # paper: SI
     with pytest.raises(ValueError, match="model of the platform"):

@@ -725,14 +725,17 @@ def test_a_tracker_anywhere_is_registered_before_the_solve(tmp_path):
 
     from scipy.spatial.transform import Rotation
 
+    from sim.serial.dataset import serial_robot_of
+    from study.calibration.dataset_fit import dataset_fit
     from study.calibration.fit import calibrate
     from study.calibration.serial_residuals import registration_start
     from study.cli import main
-    from study.reporting.calibration_report import serial_fit
 
     assert main(["simulate", "--robot", "ur10", "--poses", "30", "--verification", "0",
                  "--out", str(tmp_path / "ds")]) == 0
-    _, seen, model, _, q, measured, fit = serial_fit(tmp_path / "ds")
+    calibration = dataset_fit(tmp_path / "ds")
+    seen, model, q, measured, fit = (serial_robot_of(calibration.data), calibration.model,
+                                     calibration.q, calibration.measured, calibration.result)
     assert not registration_start(seen, q, measured, "pose").any()     # near: untouched
     noise = fit.final                                    # mm, deg
     rng = np.random.default_rng(0)
@@ -829,11 +832,12 @@ def test_a_base_set_that_cannot_reproduce_the_truth_is_reported_as_a_model_error
     capsys.readouterr()
     assert main(["calibrate", str(tmp_path / "on_axis"), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
-    assert "a model error" in report["recovery_reference"]
+    assert report["recovery_reference"] == "projected"
     assert report["model_error"]["translation_mm"] > 1e-3
     assert main(["calibrate", str(tmp_path / "offset"), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
-    assert report["recovery_reference"] == "exact" and report["model_error"] is None
+    assert report["recovery_reference"] == "projected"
+    assert report["model_error"]["translation_mm"] < 1e-9
     bad = json.loads((tmp_path / "offset" / "truth.json").read_text())
     bad["base_fit_residual"] = {"translation_mm": -1}
     (tmp_path / "offset" / "truth.json").write_text(json.dumps(bad))

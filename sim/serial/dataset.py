@@ -1,19 +1,18 @@
-"""Data sets of a serial robot on disk: ``poses.csv``, ``verification.csv``, ``robot.json``.
+"""A serial robot's side of the one data-set format (:mod:`sim.dataset`).
 
-One row per pose: ``id``, one reading per joint (``<joint>_deg`` for revolute joints,
-``<joint>_mm`` for prismatic ones), the tracker's ``tx_mm ty_mm tz_mm`` and unit quaternion
-``q0 qx qy qz`` (scalar first; identity for position measurements) in the tracker frame,
-and (pose measurements) the tracker's fit error ``error_mm``, which the lack-of-fit test
-reads. The tables are validated by the platform's
-validator (:func:`sim.dataset.validate_poses`, the same messages and row numbers) with the
-robot's reading columns. ``robot.json`` names the robot file, frames, tool offset and
-measurement kind; ``truth.json`` (simulated only) holds the true frame errors (m, rad) and
-the true base parameters (:class:`SerialTruth`). Every file is validated whole on load.
+Its tables have one reading column per actuated joint (``<joint>_deg`` for revolute
+joints, ``<joint>_mm`` for prismatic ones; mimic joints have none) and no required
+``error_mm`` (position measurements have no fit error); its measured poses are in metres.
+``robot.json`` names the robot file, frames, tool offset and measurement kind
+(:class:`RobotSettings`); ``truth.json`` (simulated only) holds the true frame errors (m,
+rad) and the true base parameters (:class:`SerialTruth`). :class:`SerialDataRobot` is the
+:class:`~sim.dataset.DataSetRobot` that :func:`sim.dataset.load_dataset` finds for a folder
+with ``robot.json``.
 """
 
 from __future__ import annotations
 
-import json
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,14 +20,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from sim.dataset import DataSetError, read_csv_checked, validate_poses
-from sim.inputs import MAX_JSON_BYTES, input_file
+from sim.errors import DataSetError
+from sim.inputs import read_json
 from sim.serial.robot import SerialRobot
 from sim.serial.spec import REVOLUTE
 from sim.transforms import homogeneous, matrix_to_quaternion, quaternion_to_matrix
 from sim.truth_check import check_run_fields
 
-POSE_COLUMNS = ("tx_mm", "ty_mm", "tz_mm", "q0", "qx", "qy", "qz")
 #: What a tracker can measure of the tool: its pose or its position.
 MEASURE_KINDS = ("pose", "position")
 #: Largest true frame error or base parameter in ``truth.json`` (m or rad): 10 m is beyond
@@ -41,58 +39,6 @@ MAX_COMPLIANCE = 1e-2
 def reading_columns(robot: SerialRobot) -> list[str]:
     """``<joint>_deg`` or ``<joint>_mm`` per actuated joint (mimic joints have no reading)."""
     return [f"{j.name}_{'deg' if j.kind == REVOLUTE else 'mm'}" for j in robot.chain.actuated]
-
-
-def poses_frame(robot: SerialRobot, readings: np.ndarray, measured: np.ndarray,
-                fit_error_mm: np.ndarray | None = None) -> pd.DataFrame:
-    """The table of readings ``(n, J)`` (rad, m) and tracker poses ``(n, 4, 4)`` (m).
-
-    ``fit_error_mm`` ``(n,)``: the tracker's fit errors, written as ``error_mm`` when they
-    are numbers (pose measurements).
-    """
-    revolute = np.array([j.kind == REVOLUTE for j in robot.chain.actuated])
-    shown = np.where(revolute, np.degrees(readings), readings * 1000.0)
-    frame = pd.DataFrame(shown, columns=reading_columns(robot))
-    frame.insert(0, "id", np.arange(readings.shape[0]))
-    for i, axis in enumerate("xyz"):
-        frame[f"t{axis}_mm"] = measured[:, i, 3] * 1000.0
-    quat = matrix_to_quaternion(measured[:, :3, :3])
-    for i, name in enumerate(("q0", "qx", "qy", "qz")):
-        frame[name] = quat[:, i]
-    if fit_error_mm is not None and np.all(np.isfinite(fit_error_mm)):
-        frame["error_mm"] = fit_error_mm
-    return frame
-
-
-def read_pose_table(robot: SerialRobot, path: Path | str,
-                    allow_empty: bool = False) -> pd.DataFrame:
-    """One validated CSV table of ``robot`` (a one-line :class:`DataSetError` otherwise)."""
-    return validate_poses(read_csv_checked(path), str(path), tuple(reading_columns(robot)),
-                          require_fit_error=False, allow_empty=allow_empty)
-
-
-def pose_arrays(robot: SerialRobot, frame: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
-    """Readings ``(n, J)`` (rad, m) and tracker poses ``(n, 4, 4)`` (m) of a validated table."""
-    revolute = np.array([j.kind == REVOLUTE for j in robot.chain.actuated])
-    shown = frame[reading_columns(robot)].to_numpy(dtype=float)
-    readings = np.where(revolute, np.radians(shown), shown / 1000.0)
-    quat = frame[["q0", "qx", "qy", "qz"]].to_numpy(dtype=float)
-    quat = quat / np.linalg.norm(quat, axis=1, keepdims=True)   # validated within 1e-6 of 1
-    poses = homogeneous(quaternion_to_matrix(quat),
-                        frame[["tx_mm", "ty_mm", "tz_mm"]].to_numpy(dtype=float) / 1000.0)
-    return readings, poses
-
-
-def read_poses(robot: SerialRobot, path: Path | str) -> tuple[np.ndarray, np.ndarray]:
-    """Readings ``(n, J)`` (rad, m) and poses ``(n, 4, 4)`` (m) from one CSV file.
-
-    Raises
-    ------
-    DataSetError
-        A missing column, a non-numeric or non-finite value, a repeated id or a quaternion
-        that is not of unit norm (the message names file, row and column).
-    """
-    return pose_arrays(robot, read_pose_table(robot, path))
 
 
 @dataclass(frozen=True)
@@ -224,6 +170,12 @@ class RobotSettings:
     measure: str
     extra: dict[str, Any] = field(default_factory=dict)
 
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON object of ``robot.json``."""
+        return {"robot": self.robot, "base": self.base, "tool": self.tool,
+                "tool_offset_m": None if self.tool_offset_m is None
+                else list(self.tool_offset_m), "measure": self.measure, **self.extra}
+
     @classmethod
     def from_dict(cls, doc: Any, source: str) -> RobotSettings:
         """Validate a ``robot.json`` object whole (one-line :class:`DataSetError`)."""
@@ -245,97 +197,116 @@ class RobotSettings:
         return cls(doc["robot"], doc["base"], doc["tool"], offset, doc["measure"], extra)
 
 
-@dataclass(frozen=True)
-class SerialDataSet:
-    """A serial robot's data set: its settings, tables and (simulated) truth.
-
-    Attributes
-    ----------
-    settings : RobotSettings
-    poses : pandas.DataFrame
-        The calibration pool, validated (columns as in the module docstring).
-    verification : pandas.DataFrame or None
-        Independent poses (None without ``verification.csv``; may have no rows).
-    truth : SerialTruth or None
-    """
-
-    settings: RobotSettings
-    poses: pd.DataFrame
-    verification: pd.DataFrame | None
-    truth: SerialTruth | None
-
-
-def is_serial_dataset(folder: Path | str) -> bool:
-    """Whether a data set folder holds a serial robot's data (``robot.json``)."""
-    return (Path(folder) / "robot.json").is_file()
-
-
 def read_settings(folder: Path | str) -> RobotSettings:
-    """The validated ``robot.json`` of a serial data set folder."""
+    """The validated ``robot.json`` of a serial data set folder (robot file made absolute)."""
     path = Path(folder) / "robot.json"
-    try:
-        doc = json.loads(input_file(path, "robot settings", MAX_JSON_BYTES).read_text())
-    except OSError as exc:
-        raise DataSetError(f"{path}: cannot be read ({exc.strerror})") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise DataSetError(f"{path}: not valid JSON ({exc})") from None
-    settings = RobotSettings.from_dict(doc, str(path))
+    settings = RobotSettings.from_dict(read_json(path, "robot settings"), str(path))
     robot = Path(settings.robot)
     if not robot.is_absolute():                 # a moved data set keeps a relative file
         robot = Path(folder) / robot
     if not robot.is_file():
         raise DataSetError(f"{path}: robot file {settings.robot!r} not found; point 'robot' "
                            "at the URDF or MJCF file the data set was measured with")
-    return RobotSettings(str(robot.resolve()), settings.base, settings.tool,
-                         settings.tool_offset_m, settings.measure, settings.extra)
+    return dataclasses.replace(settings, robot=str(robot.resolve()))
 
 
-def load_serial_dataset(folder: Path | str, robot: SerialRobot) -> SerialDataSet:
-    """Load and validate every file of a serial data set measured with ``robot``.
+@dataclass(frozen=True)
+class SerialDataRobot:
+    """A serial robot's :class:`~sim.dataset.DataSetRobot`: its measured chain and settings.
 
-    Parameters
+    Attributes
     ----------
-    folder : path
-        The data set folder (``robot.json``, ``poses.csv``, optional ``verification.csv``
-        and ``truth.json``).
-    robot : SerialRobot
-        The measured chain :func:`read_settings` names (from
-        :func:`sim.serial.measure.measured_robot`).
+    seen : SerialRobot
+        The chain from the tracker frame to the marker body or point.
+    settings : RobotSettings
+        Its ``robot.json``.
     """
-    folder = Path(folder)
+
+    seen: SerialRobot
+    settings: RobotSettings
+    mm_per_length: float = 1000.0
+    requires_fit_error: bool = False
+
+    @property
+    def name(self) -> str:
+        """The robot's name (its chain's)."""
+        return self.seen.chain.name
+
+    @property
+    def reading_columns(self) -> tuple[str, ...]:
+        """``<joint>_deg`` or ``<joint>_mm`` per actuated joint."""
+        return tuple(reading_columns(self.seen))
+
+    def readings(self, frame: pd.DataFrame) -> np.ndarray:
+        """Joint readings ``(n, J)`` (rad, m) of a validated table."""
+        shown = frame[list(self.reading_columns)].to_numpy(dtype=float)
+        return np.where(self._revolute, np.radians(shown), shown / 1000.0)
+
+    def measured(self, frame: pd.DataFrame) -> np.ndarray:
+        """Tracker poses ``(n, 4, 4)`` (m) of a validated table."""
+        quat = frame[["q0", "qx", "qy", "qz"]].to_numpy(dtype=float)
+        quat = quat / np.linalg.norm(quat, axis=1, keepdims=True)   # validated within 1e-6
+        return homogeneous(quaternion_to_matrix(quat),
+                           frame[["tx_mm", "ty_mm", "tz_mm"]].to_numpy(dtype=float) / 1000.0)
+
+    def truth_from(self, doc: Any, source: str) -> SerialTruth:
+        """The :class:`SerialTruth` of this robot (its error names checked)."""
+        return SerialTruth.from_dict(doc, source, self.seen)
+
+    def table(self, readings: np.ndarray, measured: np.ndarray,
+              fit_error_mm: np.ndarray | None = None) -> pd.DataFrame:
+        """The table of readings ``(n, J)`` (rad, m) and tracker poses ``(n, 4, 4)`` (m).
+
+        Ids 0..n-1. ``fit_error_mm`` ``(n,)``: the tracker's fit errors, written as
+        ``error_mm`` when they are numbers (pose measurements).
+        """
+        shown = np.where(self._revolute, np.degrees(readings), readings * 1000.0)
+        frame = pd.DataFrame(shown, columns=list(self.reading_columns))
+        frame.insert(0, "id", np.arange(readings.shape[0]))
+        for i, axis in enumerate("xyz"):
+            frame[f"t{axis}_mm"] = measured[:, i, 3] * 1000.0
+        quat = matrix_to_quaternion(measured[:, :3, :3])
+        for i, name in enumerate(("q0", "qx", "qy", "qz")):
+            frame[name] = quat[:, i]
+        if fit_error_mm is not None and np.all(np.isfinite(fit_error_mm)):
+            frame["error_mm"] = fit_error_mm
+        return frame
+
+    @property
+    def _revolute(self) -> np.ndarray:
+        return np.array([j.kind == REVOLUTE for j in self.seen.chain.actuated])
+
+
+def serial_data_robot(folder: Path | str) -> SerialDataRobot:
+    """The robot a serial data set folder's ``robot.json`` names, as the tracker sees it.
+
+    Raises
+    ------
+    DataSetError
+        A malformed ``robot.json``, or a robot file that cannot be loaded (the message
+        names ``robot.json``).
+    """
+    from sim.serial.measure import measured_robot
+
     settings = read_settings(folder)
-    poses = read_pose_table(robot, folder / "poses.csv")
-    ver_path = folder / "verification.csv"
-    verification = read_pose_table(robot, ver_path, allow_empty=True) if ver_path.exists() \
-        else None
-    truth_path = folder / "truth.json"
-    truth = None
-    if truth_path.exists():
-        try:
-            doc = json.loads(input_file(truth_path, "truth file", MAX_JSON_BYTES).read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise DataSetError(f"{truth_path}: not valid JSON ({exc})") from None
-        truth = SerialTruth.from_dict(doc, str(truth_path), robot)
-    return SerialDataSet(settings, poses, verification, truth)
+    try:
+        seen, _ = measured_robot(settings.robot, settings.base, settings.tool,
+                                 settings.tool_offset_m, settings.measure)
+    except (OSError, ValueError, KeyError) as exc:
+        raise DataSetError(f"{Path(folder) / 'robot.json'}: cannot load the robot "
+                           f"({exc})") from None
+    return SerialDataRobot(seen, settings)
 
 
-def write_serial_dataset(folder: Path, robot: SerialRobot, settings: dict[str, Any],
-                         pool: tuple[np.ndarray, ...], verification: tuple[np.ndarray, ...],
-                         truth: SerialTruth | None = None) -> list[Path]:
-    """Write the tables, ``robot.json`` and (simulated) ``truth.json``; return the paths.
+def serial_robot_of(data: Any) -> SerialRobot:
+    """The measured chain of a serial robot's :class:`~sim.dataset.DataSet`.
 
-    ``pool`` and ``verification`` are ``(readings, measured)`` or ``(readings, measured,
-    fit_error_mm)`` (see :func:`poses_frame`).
+    Raises
+    ------
+    DataSetError
+        ``data`` is the platform's data set.
     """
-    written = []
-    for name, table in (("poses.csv", pool), ("verification.csv", verification)):
-        path = folder / name
-        poses_frame(robot, *table).to_csv(path, index=False, float_format="%.10g")
-        written.append(path)
-    for name, content in (("robot.json", settings),
-                          ("truth.json", truth.to_dict() if truth is not None else None)):
-        if content is not None:
-            path = folder / name
-            path.write_text(json.dumps(content, indent=2) + "\n")
-            written.append(path)
-    return written
+    if not isinstance(data.robot, SerialDataRobot):
+        raise DataSetError("this is the platform's data set; a serial robot's (with "
+                           "robot.json) is needed here")
+    return data.robot.seen

@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from sim.dataset import MAX_ID, DataSetError, numeric_column, read_csv_checked
+from sim.errors import DataSetError
+from sim.pose_table import MAX_ID, numeric_column, read_csv_checked
 from sim.serial.robot import SerialRobot
 from sim.serial.spec import REVOLUTE
 from sim.transforms import homogeneous, nearest_rotation, quaternion_to_matrix

@@ -40,6 +40,7 @@ from sim.units import MM_PER_M
 from study.calibration.residuals import Rms, rms_of
 
 if TYPE_CHECKING:
+    from sim.dataset import DataSet
     from sim.placement import Mechanism
     from study.calibration.result import CalibrationResult
     from study.identification.serial_model import SerialModel
@@ -87,6 +88,12 @@ class AccuracyGrid:
             anchors, tilts = mechanism.clearance_tilts(closed_loop_angles(physical, truth))
             self.true_poses = tilt_poses(self.true_poses, anchors, tilts)
         self._projections: dict[tuple[str, bytes], tuple[np.ndarray, Rms]] = {}
+
+    @property
+    def description(self) -> str:
+        """What the true accuracy is computed over (for reports)."""
+        return (f"the workspace grid ({self.readings.shape[0]} poses over the joint "
+                "ranges)")
 
     def projection(self, model: str | CalibrationModel,
                    sigma: np.ndarray | None = None) -> np.ndarray:
@@ -181,6 +188,11 @@ class SerialAccuracy:
             self.torque = gravity_torque(seen.chain).of(self.joints)
         self.true_poses = seen.forward(link_side(self.joints, compliance, self.torque), truth)
 
+    @property
+    def description(self) -> str:
+        """What the true accuracy is computed over (for reports)."""
+        return f"{self.joints.shape[0]} random joint values inside the limits"
+
     def evaluate(self, errors: np.ndarray, compliance: np.ndarray | None = None) -> Rms:
         """RMS error (mm, deg) of a model with frame ``errors`` against the true poses.
 
@@ -230,6 +242,30 @@ def grid_for_record(record: TruthRecord | dict[str, Any],
                     points: int = GRID_POINTS) -> AccuracyGrid:
     """The accuracy grid of a truth record (or its ``truth.json`` dict)."""
     return AccuracyGrid(truth_from_record(record), points)
+
+
+def truth_reference(data: DataSet,
+                    ) -> tuple[TrueRobot | np.ndarray, AccuracyGrid | SerialAccuracy]:
+    """A simulated data set's truth and the grid that scores against it, for any robot.
+
+    The platform's :class:`TrueRobot` and its :class:`AccuracyGrid`; a serial robot's true
+    frame errors ``(6 (J + 1),)`` (m, rad) and its :class:`SerialAccuracy` (seed 0, the true
+    compliance included). The arguments :func:`study.calibration.outcome.score_calibration`
+    takes.
+
+    Raises
+    ------
+    DataSetError
+        The data set has no ``truth.json``.
+    """
+    truth = data.require_truth()
+    if isinstance(truth, TruthRecord):
+        return truth_from_record(truth), grid_for_record(truth)
+    from sim.serial.dataset import serial_robot_of
+
+    seen = serial_robot_of(data)
+    return truth.errors, SerialAccuracy(seen, truth.errors, np.random.default_rng(0),
+                                        compliance=truth.joint_compliance(seen))
 
 
 def truth_from_record(record: TruthRecord | dict[str, Any]) -> TrueRobot:

@@ -153,6 +153,19 @@ def calibration_outcome(q: np.ndarray, measured: np.ndarray,
     """
     result = (calibrate(q, measured, model, objective=objective) if tol is None else
               calibrate(q, measured, model, objective=objective, tol=tol))
+    return score_calibration(result, verification, truth, grid)
+
+
+def score_calibration(result: CalibrationResult[Any],
+                      verification: tuple[np.ndarray, np.ndarray] | None = None,
+                      truth: TrueRobot | np.ndarray | None = None,
+                      grid: AccuracyGrid | SerialAccuracy | None = None) -> CalibrationOutcome:
+    """Score a calibration already made: :func:`calibration_outcome` after its fit.
+
+    The arguments are :func:`calibration_outcome`'s (``verification`` as readings and
+    tracker poses, the truth and its grid); for a fit the caller made itself, e.g. after
+    dropping outliers.
+    """
     outcome = CalibrationOutcome(result)
     if verification is not None:
         outcome.verification = rms_of(prediction_errors(result, *verification),

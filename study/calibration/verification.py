@@ -75,20 +75,27 @@ def verify_model(directory: Path | str, model_file: Path | str) -> dict[str, Any
     DataSetError
         No verification poses, or the description's joints are not the data set's.
     """
+    from sim.dataset import load_dataset
     from sim.inputs import MAX_ROBOT_BYTES, input_file
-    from sim.serial.dataset import pose_arrays, read_pose_table
+    from sim.serial.dataset import serial_robot_of
     from sim.serial.measure import measured_chain
     from sim.serial.robot import load_robot
     from study.calibration.fit import calibrate
-    from study.identification.dataset_blocks import open_serial_dataset
+    from study.identification.dataset_blocks import calibration_model
 
     directory = Path(directory)
     model_file = input_file(model_file, "robot file", MAX_ROBOT_BYTES)
-    data, seen, model = open_serial_dataset(directory)
-    if data.verification is None or len(data.verification) == 0:
+    data = load_dataset(directory)
+    settings = data.robot.settings
+    if settings is None:
+        raise DataSetError(f"{directory} is the platform's data set: verify scores a URDF or "
+                           "MJCF robot's description; `calibrate` reports the platform's "
+                           "verification RMS")
+    held = data.verification_arrays()
+    if held is None:
         raise DataSetError(f"{directory}: no verification poses (verification.csv) to score "
                            "a model on; simulate or measure some")
-    settings = data.settings
+    seen, model = serial_robot_of(data), calibration_model(data)
     frames = _measuring_frames(model_file, settings.base, settings.tool)
     from sim.serial.export import MEASURED_SUFFIX
 
@@ -103,8 +110,8 @@ def verify_model(directory: Path | str, model_file: Path | str) -> dict[str, Any
     if names != [j.name for j in seen.chain.joints]:
         raise DataSetError(f"{model_file}: its joints {names} are not the data set's "
                            f"{[j.name for j in seen.chain.joints]}")
-    table = read_pose_table(seen, directory / "verification.csv")
-    q, measured = pose_arrays(seen, table)
+    table = data.require_verification()
+    q, measured = held
     if frames is not None:
         predicted = np.linalg.inv(frames) @ candidate.forward(q)
         mode = "as written (its tracker and measured-point frames)"
@@ -113,7 +120,7 @@ def verify_model(directory: Path | str, model_file: Path | str) -> dict[str, Any
         ends = np.r_[0:6, (6 * candidate.chain.n_frames + np.arange(6 if settings.measure ==
                                                                     "pose" else 3))]
         register = dataclasses.replace(model, robot=viewed, kept=ends)
-        pool_q, pool_measured = pose_arrays(seen, data.poses)
+        pool_q, pool_measured = data.arrays()
         fit = calibrate(pool_q, pool_measured, register)
         predicted = viewed.forward(q, fit.parameters)
         mode = (f"registered on {len(data.poses)} pool poses (tracker-to-base and tool "

@@ -45,11 +45,9 @@ def add_parser(sub: Subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Calibrate on a data set; verify and compare with the truth when available."""
-    from study.cli.robot_data import refuse_platform_model
     from study.identification.dataset_blocks import parse_ids
     from study.reporting.calibration_report import calibration_report, format_report
 
-    refuse_platform_model(args)                   # a serial data set: one line, exit 2
     ids = parse_ids(args.poses) if args.poses is not None else None
     report = calibration_report(args.dataset, ids, args.model, args.objective,
                                 args.reject_outliers, args.compliance)

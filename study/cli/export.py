@@ -45,8 +45,8 @@ def add_parser(sub: Subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Calibrate the data set and write the chosen format."""
+    from sim.dataset import dataset_robot
     from sim.outputs import check_output_file, output_file
-    from sim.serial.dataset import is_serial_dataset, read_settings
     from study.identification.dataset_blocks import parse_ids
 
     suffix = {"urdf": ".urdf", "mjcf": ".xml", "yaml": ".yaml"}[args.format]
@@ -54,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--out {args.out!r} must end in {suffix} for --format {args.format}")
     if not Path(args.dataset).is_dir():
         raise UsageError(f"data set folder {args.dataset} not found")
-    serial = is_serial_dataset(args.dataset)
+    settings = dataset_robot(args.dataset).settings
+    serial = settings is not None
     if args.format == "urdf" and not serial:
         raise UsageError(f"{args.dataset} is the platform's data set: --format urdf writes a "
                          "URDF robot's calibration (the platform's MJCF export is not built); "
@@ -70,16 +71,18 @@ def run(args: argparse.Namespace) -> int:
     if args.format == "mjcf":
         return _export_platform_mjcf(args, ids)
     if args.format == "urdf":
+        from sim.serial.dataset import serial_robot_of
         from sim.serial.export import calibrated_urdf, write_urdf
         from sim.serial.robot import load_robot
-        from study.reporting.calibration_report import serial_fit
+        from study.calibration.dataset_fit import dataset_fit
 
-        settings = read_settings(args.dataset)
         if Path(settings.robot).suffix.lower() != ".urdf":
             raise UsageError(f"{args.dataset}'s robot is {Path(settings.robot).name}, not a "
                              "URDF: --format urdf needs a URDF robot; use --format yaml")
-        _, seen, _, table, _, _, fit = serial_fit(args.dataset, ids, args.objective,
-                                                  compliance=args.compliance)
+        calibration = dataset_fit(args.dataset, ids, objective=args.objective,
+                                  compliance=args.compliance)
+        seen, table, fit = (serial_robot_of(calibration.data), calibration.table,
+                            calibration.result)
         nominal = load_robot(settings.robot, settings.base, settings.tool)
         tree, tracker, tool = calibrated_urdf(nominal, seen, fit.parameters)
         with output_file(args.out, args.force) as staging:
@@ -104,18 +107,13 @@ def run(args: argparse.Namespace) -> int:
 
 def _export_platform_mjcf(args: argparse.Namespace, ids: list[int] | None) -> int:
     """The platform's MJCF with the calibrated chain parameters (sim/mjcf.py writes it)."""
-    from sim.dataset import encoder_angles, load_dataset, measured_poses
     from sim.mjcf import platform_xml
     from sim.outputs import output_file
     from sim.truth import TrueRobot
-    from study.calibration import calibrate
-    from study.identification.dataset_blocks import select_rows
+    from study.calibration.dataset_fit import dataset_fit
 
-    data = load_dataset(args.dataset)
-    table = data.poses if ids is None else select_rows(data.poses, ids,
-                                                       f"{args.dataset}/poses.csv")
-    result = calibrate(encoder_angles(table), measured_poses(table),
-                       objective=args.objective)
+    calibration = dataset_fit(args.dataset, ids, objective=args.objective)
+    table, result = calibration.table, calibration.result
     params = result.parameters
     offsets = ", ".join(f"{j} {math.degrees(params[f'offset{j[1]}']):+.6g} deg"
                         for j in ("J1", "J2", "J4", "J5"))

@@ -78,8 +78,9 @@ def check_plan(plan: str, robot_file: Path, base: str, tool: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Match the logs and write the data set folder."""
+    from sim.dataset import DataSet, write_dataset
     from sim.outputs import output_folder
-    from sim.serial.dataset import write_serial_dataset
+    from sim.serial.dataset import RobotSettings, SerialDataRobot
     from sim.serial.import_logs import import_logs
     from study.identification.serial_model import measured_setup
 
@@ -133,13 +134,14 @@ def run(args: argparse.Namespace) -> int:
               "match": args.match, "tolerance": args.tolerance, "cutoff": args.cutoff,
               "verification": args.verification, "static_speed": args.static_speed,
               "dwell": args.dwell}
+    data_robot = SerialDataRobot(arm.seen, RobotSettings.from_dict(settings, "the settings"))
     error = logs.fit_error_mm if np.all(np.isfinite(logs.fit_error_mm)) else None
-    pool = (logs.readings[:cut], logs.measured[:cut],
-            *(() if error is None else (error[:cut],)))
-    held = (logs.readings[cut:], logs.measured[cut:],
-            *(() if error is None else (error[cut:],)))
+    data = DataSet(data_robot.table(logs.readings[:cut], logs.measured[:cut],
+                               None if error is None else error[:cut]),
+                   data_robot.table(logs.readings[cut:], logs.measured[cut:],
+                               None if error is None else error[cut:]), robot=data_robot)
     with output_folder(args.out, "import-logs", inputs, args.force) as staging:
-        written = write_serial_dataset(staging, arm.seen, settings, pool, held)
+        written = write_dataset(data, staging)
     print(f"imported {n} poses ({cut} calibration, {args.verification} verification) from "
           f"{args.joints} + {args.tracker}; skipped {logs.skipped or 'none'}")
     for path in written:

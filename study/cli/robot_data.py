@@ -1,4 +1,4 @@
-"""``simulate --robot``: a serial robot's data set (``robot.json``); ``--model`` refused."""
+"""``simulate --robot``: a serial robot's simulated data set (with ``robot.json``)."""
 
 from __future__ import annotations
 
@@ -14,9 +14,10 @@ from study.cli.robot_args import robot_from_args
 
 def simulate_serial(args: argparse.Namespace) -> int:
     """Simulate a true serial robot measured by the tracker; write its data set."""
+    from sim.dataset import DataSet, write_dataset
     from sim.outputs import output_folder
     from sim.scenarios import get_scenario
-    from sim.serial.dataset import SerialTruth, write_serial_dataset
+    from sim.serial.dataset import RobotSettings, SerialDataRobot, SerialTruth
     from sim.units import MM_PER_M
     from study.calibration.fit import calibrate
     from study.calibration.residuals import rms_of
@@ -53,13 +54,12 @@ def simulate_serial(args: argparse.Namespace) -> int:
     truth_doc = SerialTruth(seen.error_names, truth, model.names, true_base,
                             vars(arm.budget), compliance, residual)
     inputs = {k: v for k, v in settings.items() if k != "units"}
-    empty = (np.zeros((0, seen.chain.n_joints)), np.zeros((0, 4, 4)), np.zeros(0))
+    robot_doc = SerialDataRobot(seen, RobotSettings.from_dict(settings, "the settings"))
+    data = DataSet(robot_doc.table(pool.readings, pool.measured, pool.fit_error_mm),
+                   robot_doc.table(ver.readings, ver.measured, ver.fit_error_mm)
+                   if ver else None, truth_doc, robot_doc)
     with output_folder(args.out, "simulate", inputs, args.force) as staging:
-        written = write_serial_dataset(staging, seen, settings,
-                                       (pool.readings, pool.measured, pool.fit_error_mm),
-                                       (ver.readings, ver.measured, ver.fit_error_mm)
-                                       if ver else empty,
-                                       truth_doc)
+        written = write_dataset(data, staging)
     print(f"{seen.chain.name} ({args.measure} measurements, {scenario.name} scenario, seed "
           f"{args.seed}): {pool.q.shape[0]} calibration + {args.verification} verification "
           f"poses; {model.rank} base parameters")
@@ -95,13 +95,3 @@ def true_compliance(values: list[float] | None, seen: Any) -> np.ndarray | None:
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     return out
-
-
-def refuse_platform_model(args: argparse.Namespace) -> None:
-    """One line if ``--model`` (the platform's models) is given with a serial data set."""
-    from sim.serial.dataset import is_serial_dataset
-
-    if getattr(args, "model", None) is not None and is_serial_dataset(args.dataset):
-        raise UsageError(f"--model {args.model} names a model of the platform; {args.dataset} "
-                         "is a serial robot's data set, calibrated on its base set: drop "
-                         "--model")

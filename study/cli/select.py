@@ -129,10 +129,8 @@ def run(args: argparse.Namespace) -> int:
                        "spectrum": conv.spectrum, "row_weighting": "as given",
                        "column_scaling": "as given"}
     elif args.dataset:
-        from study.cli.robot_data import refuse_platform_model
         from study.identification.dataset_blocks import dataset_blocks
 
-        refuse_platform_model(args)
         pool = dataset_blocks(args.dataset, model=args.model, conventions=conv)
         blocks, source, conventions = pool.blocks, args.dataset, conv.to_dict()
     else:

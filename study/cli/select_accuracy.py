@@ -30,10 +30,8 @@ def run_accuracy(args: argparse.Namespace) -> int:
                          "its region: drop it")
     if args.search == "exact" and args.starts > 1:
         raise UsageError("--starts applies to greedy and exchange")
-    from study.cli.robot_data import refuse_platform_model
     from study.cli.search_options import search_options
 
-    refuse_platform_model(args)
     weight = ROTATION_WEIGHT if args.rotation_weight is None else args.rotation_weight
     design, where = dataset_design(args.dataset, args.model, args.region, weight)
     options = search_options(args)

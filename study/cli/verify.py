@@ -27,16 +27,11 @@ def run(args: argparse.Namespace) -> int:
     """Score the description and print the report."""
     from pathlib import Path
 
-    from sim.serial.dataset import is_serial_dataset
     from study.calibration.verification import verify_model
     from study.cli.common import UsageError
 
     if not Path(args.dataset).is_dir():
         raise UsageError(f"data set folder {args.dataset} not found")
-    if not is_serial_dataset(args.dataset):
-        raise UsageError(f"{args.dataset} is the platform's data set: verify scores a URDF or "
-                         "MJCF robot's description; `calibrate` reports the platform's "
-                         "verification RMS")
     report = verify_model(args.dataset, args.model)
     if args.json:
         print_json(report)

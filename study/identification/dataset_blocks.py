@@ -4,18 +4,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from sim.dataset import DataSetError, encoder_angles, load_dataset
+from sim.dataset import DataSet, load_dataset
 from study.identification.conventions import Conventions, get_conventions
-
-if TYPE_CHECKING:
-    from sim.serial import SerialRobot
-    from sim.serial.dataset import SerialDataSet
-    from study.identification.serial_model import SerialModel
 
 
 @dataclass(frozen=True)
@@ -41,27 +36,34 @@ class PoolBlocks:
     robot: str
 
 
-def open_serial_dataset(directory: Path | str
-                        ) -> tuple[SerialDataSet, SerialRobot, SerialModel]:
-    """A serial data set validated whole, its measured chain and its base set.
+def calibration_model(data: DataSet, model: str | None = None,
+                      compliance: bool = False) -> Any:
+    """The model a data set is calibrated on, for any robot.
+
+    The platform's calibration model ``model`` (default ``paper18``), or a serial robot's
+    base set (with its identifiable joint compliances when ``compliance``).
 
     Raises
     ------
-    DataSetError
-        A file of the data set is malformed, or the robot it names cannot be loaded (the
-        message names ``robot.json``).
+    ValueError
+        ``model`` named for a serial robot's data set (its columns are its base set), or
+        ``compliance`` asked of the platform's.
     """
-    from sim.serial.dataset import load_serial_dataset, read_settings
-    from study.identification.serial_model import measured_setup
+    settings = data.robot.settings
+    if settings is None:
+        if compliance:
+            raise ValueError("joint compliance is built for serial robots' data sets; the "
+                             "platform's joints are read by encoders on the joint side")
+        return model or "paper18"
+    if model is not None:
+        raise ValueError(f"model {model!r} names a model of the platform; this is "
+                         f"{data.robot.name}'s data set, calibrated on its base set: drop "
+                         "--model (model=)")
+    from study.identification.serial_model import measured_setup, with_compliance
 
-    settings = read_settings(directory)
-    try:
-        arm, model = measured_setup(settings.robot, settings.base, settings.tool,
-                                    settings.tool_offset_m, settings.measure)
-    except (OSError, ValueError, KeyError) as exc:
-        raise DataSetError(f"{Path(directory) / 'robot.json'}: cannot load the robot "
-                           f"({exc})") from None
-    return load_serial_dataset(directory, arm.seen), arm.seen, model
+    _, base = measured_setup(settings.robot, settings.base, settings.tool,
+                             settings.tool_offset_m, settings.measure)
+    return with_compliance(base) if compliance else base
 
 
 @dataclass(frozen=True)
@@ -70,25 +72,27 @@ class DataSetPool:
 
     Attributes
     ----------
-    robot : str
-        ``"platform"`` or the serial robot's name.
+    data : DataSet
+        The data set, validated whole.
     model : str or SerialModel
         The platform's calibration model, or a serial robot's base set.
     readings : ndarray, shape (n_poses, J)
         The pool's joint readings (``poses.csv``'s rows, in order).
     ids : ndarray of int, shape (n_poses,)
-    seen : SerialRobot or None
-        A serial robot's measured chain.
     expected : ndarray or None
         A serial robot's expected deviations per base parameter (its default error budget).
     """
 
-    robot: str
+    data: DataSet
     model: Any
     readings: np.ndarray
     ids: np.ndarray
-    seen: SerialRobot | None = None
     expected: np.ndarray | None = None
+
+    @property
+    def robot(self) -> str:
+        """``"platform"`` or the serial robot's name."""
+        return self.data.robot.name
 
     @property
     def names(self) -> list[str]:
@@ -114,21 +118,15 @@ def open_pool(directory: Path | str, model: str | None = None) -> DataSetPool:
     DataSetError
         A malformed file.
     """
-    from sim.serial.dataset import is_serial_dataset, pose_arrays
-    from sim.serial.measure import ErrorBudget
+    data = load_dataset(directory)
+    chosen = calibration_model(data, model)
+    expected = None
+    if not isinstance(chosen, str):
+        from sim.serial.measure import ErrorBudget
 
-    if not is_serial_dataset(directory):
-        poses = load_dataset(directory).poses
-        return DataSetPool("platform", model or "paper18", encoder_angles(poses),
-                           poses["id"].to_numpy())
-    if model is not None:
-        raise ValueError(f"model {model!r} is a model of the platform; {directory} is a "
-                         "serial robot's data set, whose columns are its base set: drop "
-                         "the model")
-    data, seen, base = open_serial_dataset(directory)
-    readings, _ = pose_arrays(seen, data.poses)
-    return DataSetPool(seen.chain.name, base, readings, data.poses["id"].to_numpy(), seen,
-                       ErrorBudget().std_of(seen.is_length[base.kept]))
+        expected = ErrorBudget().std_of(chosen.is_length)
+    return DataSetPool(data, chosen, data.robot.readings(data.poses),
+                       data.poses["id"].to_numpy(), expected)
 
 
 def dataset_blocks(directory: Path | str, model: str | None = None,

@@ -21,8 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.parameters import ShownParameters
 from sim.serial import SerialRobot
 from sim.serial.measure import TrackedArm
+from sim.units import MM_PER_M
 from study.identification.conventions import Conventions
 from study.identification.identifiability import (
     SVD_RANK_RTOL,
@@ -101,6 +103,14 @@ class SerialModel:
         """Which parameters are lengths (m); frame angles and compliances are not."""
         return np.concatenate([self.robot.is_length[self.kept],
                                np.zeros(self.compliant.size, dtype=bool)])
+
+    def shown(self) -> ShownParameters:
+        """Names, display units (mm, deg, urad/Nm) and nominal values (0) of the parameters."""
+        factors = np.where(self.is_length, MM_PER_M,
+                           np.where(self.is_compliance, 1e6, float(np.degrees(1.0))))
+        units = ["mm" if length else "urad/Nm" if c else "deg"
+                 for length, c in zip(self.is_length, self.is_compliance, strict=True)]
+        return ShownParameters(self.names, units, factors, np.zeros(self.rank))
 
     @property
     def is_compliance(self) -> np.ndarray:

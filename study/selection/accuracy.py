@@ -171,16 +171,17 @@ def dataset_design(directory: str, model: str | None = None, region_file: str | 
     from study.identification.dataset_blocks import open_pool
 
     pool = open_pool(directory, model)
-    if pool.seen is not None:
+    seen = getattr(pool.data.robot, "seen", None)      # a serial robot's measured chain
+    if seen is not None:
         from study.calibration.accuracy import SERIAL_ACCURACY_POSES
 
         if region_file is not None:
             from sim.serial.import_logs import read_candidates
 
-            region_q = read_candidates(region_file, pool.seen)
+            region_q = read_candidates(region_file, seen)
             where = f"the {region_q.shape[0]} joint values of {region_file}"
         else:
-            region_q = pool.seen.sample_joints(SERIAL_ACCURACY_POSES,
+            region_q = seen.sample_joints(SERIAL_ACCURACY_POSES,
                                                np.random.default_rng(0))
             where = (f"{SERIAL_ACCURACY_POSES} random joint values inside the limits (seed 0, "
                      "as calibrate's true accuracy)")
