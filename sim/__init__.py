@@ -32,6 +32,8 @@ _EXPORTS = {
     "measure_poses": "sim.simulate",
     "DataSet": "sim.dataset", "load_dataset": "sim.dataset", "write_dataset": "sim.dataset",
     "encoder_angles": "sim.dataset", "measured_poses": "sim.dataset",
+    "DataSetRobot": "sim.dataset", "PLATFORM": "sim.dataset",
+    "SerialDataRobot": "sim.serial.dataset", "simulate_serial": "sim.serial.simulate",
     "TruthRecord": "sim.truth_record",
     "render_image": "sim.render",
     "PosecalError": "sim.errors", "InputError": "sim.errors",
@@ -41,13 +43,23 @@ __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
 if TYPE_CHECKING:
-    from sim.dataset import DataSet, encoder_angles, load_dataset, measured_poses, write_dataset
+    from sim.dataset import (
+        PLATFORM,
+        DataSet,
+        DataSetRobot,
+        encoder_angles,
+        load_dataset,
+        measured_poses,
+        write_dataset,
+    )
     from sim.errors import InputError, PosecalError, RankDeficientError
     from sim.kinematics import JOINT_RANGES, forward_kinematics, pose_and_jacobian
     from sim.parameters import CalibrationModel, Parameters, get_model
     from sim.placement import Mechanism
     from sim.render import render_image
     from sim.scenarios import Scenario, get_scenario
+    from sim.serial.dataset import SerialDataRobot
+    from sim.serial.simulate import simulate_serial
     from sim.simulate import measure_poses, simulate_pools
     from sim.truth import TrueRobot
     from sim.truth_record import TruthRecord

@@ -156,3 +156,28 @@ def test_a_robot_json_naming_a_missing_robot_is_refused_on_load(serial_set):
     path.write_text(json.dumps(doc))
     with pytest.raises(DataSetError, match=r"robot file '/nowhere/arm\.urdf' not found"):
         load_dataset(serial_set)
+
+
+def test_the_library_simulates_a_serial_data_set_as_simulate_writes_it(arm_files, tmp_path):
+    """sim.serial.simulate: the same tables and truth as the CLI, without the base values."""
+    from sim.scenarios import get_scenario
+    from sim.serial.simulate import run_settings, simulate_serial
+    from study.identification.serial_model import measured_setup
+
+    out = tmp_path / "cli"
+    assert main(["simulate", "--robot", str(arm_files / "arm.urdf"), "--base", "base",
+                 "--tool", "tcp", "--poses", "15", "--verification", "4", "--seed", "5",
+                 "--out", str(out)]) == 0
+    written = load_dataset(out)
+    source = str((arm_files / "arm.urdf").resolve())
+    arm, _ = measured_setup(source, "base", "tcp", None, "pose")
+    settings = run_settings(source, "base", "tcp", None, "pose", "clean", 5, 1.0)
+    data = simulate_serial(arm, settings, get_scenario("clean"), 15, 4,
+                           np.random.default_rng(5))
+    pd.testing.assert_frame_equal(data.poses, written.poses, rtol=1e-9)
+    pd.testing.assert_frame_equal(data.verification, written.verification, rtol=1e-9)
+    np.testing.assert_array_equal(data.truth.errors, written.truth.errors)
+    assert data.truth.base_values is None and written.truth.base_values is not None
+    write_dataset(data, tmp_path / "lib")                   # loads back without base values
+    again = load_dataset(tmp_path / "lib")
+    assert again.truth.base_values is None and again.robot.settings == settings

@@ -492,7 +492,9 @@ def test_a_malformed_robot_json_is_one_line(arm_files, tmp_path, capsys, damage,
      "base_values holds NaN or inf"),
     (lambda t: {**t, "error_names": [f"x{i}" for i in range(len(t["errors"]))]},
      "not those of the robot in robot.json"),
-    (lambda t: {k: v for k, v in t.items() if k != "base_values"}, "missing key 'base_values'"),
+    (lambda t: {k: v for k, v in t.items() if k != "base_values"},
+     "'base_parameters' and 'base_values' go together"),
+    (lambda t: {k: v for k, v in t.items() if k != "errors"}, "missing key 'errors'"),
     (lambda t: [1, 2], "must hold a JSON object"),
 ])
 def test_a_malformed_serial_truth_is_one_line(arm_files, tmp_path, capsys, damage, message):

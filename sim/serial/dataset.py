@@ -51,15 +51,16 @@ class SerialTruth:
         The measured chain's frame error parameters, in its order.
     errors : ndarray, shape (6 (J + 1),)
         Their true values (m, rad).
-    base_parameters : list of str
-        Names of the base parameters the data set was simulated for.
-    base_values : ndarray, shape (rank,)
-        Their true values (m, rad): the exact fit of the truth on a pose grid.
     budget : dict
         The error budget the truth was drawn from (mm, deg).
     compliance : ndarray, shape (J,), optional
         The true joints' compliance (rad/(N m), per actuated joint; :mod:`sim.serial.compliance`);
         None for a rigid robot.
+    base_parameters : list of str, optional
+        Names of the base parameters the data set was simulated for (``simulate`` writes
+        them; the study scores against its own projection of ``errors``).
+    base_values : ndarray, shape (rank,), optional
+        Their true values (m, rad): the exact fit of the truth on a pose grid.
     base_fit_residual : dict, optional
         What the base set cannot reproduce of the truth: the RMS ``translation_mm`` and
         ``rotation_deg`` (None for position data) of the noise-free fit that gave
@@ -68,10 +69,10 @@ class SerialTruth:
 
     error_names: list[str]
     errors: np.ndarray
-    base_parameters: list[str]
-    base_values: np.ndarray
     budget: dict[str, float] = field(default_factory=dict)
     compliance: np.ndarray | None = None
+    base_parameters: list[str] | None = None
+    base_values: np.ndarray | None = None
     base_fit_residual: dict[str, float | None] | None = None
 
     def joint_compliance(self, robot: SerialRobot) -> np.ndarray:
@@ -82,9 +83,12 @@ class SerialTruth:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON object of ``truth.json``."""
-        out = {"error_names": list(self.error_names), "errors": self.errors.tolist(),
-               "errors_units": "m, rad", "base_parameters": list(self.base_parameters),
-               "base_values": self.base_values.tolist(), "budget": dict(self.budget)}
+        out: dict[str, Any] = {"error_names": list(self.error_names),
+                               "errors": self.errors.tolist(), "errors_units": "m, rad",
+                               "budget": dict(self.budget)}
+        if self.base_parameters is not None and self.base_values is not None:
+            out["base_parameters"] = list(self.base_parameters)
+            out["base_values"] = self.base_values.tolist()
         if self.base_fit_residual is not None:
             out["base_fit_residual"] = dict(self.base_fit_residual)
         if self.compliance is not None:
@@ -97,17 +101,21 @@ class SerialTruth:
         """Validate a ``truth.json`` object whole; ``robot`` checks the error names too."""
         if not isinstance(doc, dict):
             raise DataSetError(f"{source}: must hold a JSON object, got {type(doc).__name__}")
-        for key in ("error_names", "errors", "base_parameters", "base_values"):
+        for key in ("error_names", "errors"):
             if key not in doc:
                 raise DataSetError(f"{source}: missing key {key!r}")
-        names, base_names = doc["error_names"], doc["base_parameters"]
+        if ("base_parameters" in doc) != ("base_values" in doc):
+            raise DataSetError(f"{source}: 'base_parameters' and 'base_values' go together; "
+                               "give both or neither")
+        names, base_names = doc["error_names"], doc.get("base_parameters", [])
         for key, value in (("error_names", names), ("base_parameters", base_names)):
             if not isinstance(value, list) or not all(isinstance(n, str) for n in value):
                 raise DataSetError(f"{source}: {key!r} must be a list of names")
         errors = _finite_vector(doc["errors"], len(names), f"{source}: errors",
                                 MAX_TRUE_ERROR, "m or rad")
-        base = _finite_vector(doc["base_values"], len(base_names), f"{source}: base_values",
-                              MAX_TRUE_ERROR, "m or rad")
+        base = (None if "base_values" not in doc else
+                _finite_vector(doc["base_values"], len(base_names), f"{source}: base_values",
+                               MAX_TRUE_ERROR, "m or rad"))
         if robot is not None and names != robot.error_names:
             raise DataSetError(f"{source}: its {len(names)} error parameters are not those of "
                                f"the robot in robot.json ({robot.n_errors}); the truth belongs "
@@ -139,8 +147,8 @@ class SerialTruth:
                 or residual["translation_mm"] < 0):
             raise DataSetError(f"{source}: 'base_fit_residual' must be an object with a "
                                "translation_mm >= 0")
-        return cls(list(names), errors, list(base_names), base, dict(budget), compliance,
-                   residual)
+        return cls(list(names), errors, dict(budget), compliance,
+                   None if base is None else list(base_names), base, residual)
 
 
 def _finite_vector(value: Any, n: int, where: str, limit: float | None = None,

@@ -13,11 +13,19 @@ from study.cli.robot_args import robot_from_args
 
 
 def simulate_serial(args: argparse.Namespace) -> int:
-    """Simulate a true serial robot measured by the tracker; write its data set."""
-    from sim.dataset import DataSet, write_dataset
+    """Simulate a true serial robot measured by the tracker; write its data set.
+
+    :func:`sim.serial.simulate.simulate_serial`, plus the truth's base values for the
+    robot's base set (a noise-free fit over ``4 rank`` random poses drawn after the
+    verification poses) in ``truth.json``.
+    """
+    import dataclasses
+
+    from sim.dataset import write_dataset
     from sim.outputs import output_folder
     from sim.scenarios import get_scenario
-    from sim.serial.dataset import RobotSettings, SerialDataRobot, SerialTruth
+    from sim.serial.simulate import run_settings
+    from sim.serial.simulate import simulate_serial as simulate
     from sim.units import MM_PER_M
     from study.calibration.fit import calibrate
     from study.calibration.residuals import rms_of
@@ -34,34 +42,26 @@ def simulate_serial(args: argparse.Namespace) -> int:
     arm, model = measured_setup(source, args.base, args.tool, offset, args.measure)
     seen = arm.seen
     compliance = true_compliance(args.compliance, seen)
+    extra = ({} if compliance is None else
+             {"compliance_urad_per_nm": (compliance * 1e6).tolist()})
+    settings = run_settings(source, args.base, args.tool, offset, args.measure, scenario.name,
+                            args.seed, args.noise_scale, **extra)
     rng = np.random.default_rng(args.seed)
-    truth = arm.sample_truth(rng)
-    pool = arm.collect(truth, args.poses, scenario, rng, args.noise_scale, compliance)
-    ver = (arm.collect(truth, args.verification, scenario, rng, args.noise_scale, compliance)
-           if args.verification else None)
+    data = simulate(arm, settings, scenario, args.poses, args.verification, rng,
+                    args.noise_scale, compliance)
     grid = seen.sample_joints(4 * model.rank, rng)
-    exact_fit = calibrate(grid, seen.forward(grid, truth), model)
-    true_base = exact_fit.x
+    exact_fit = calibrate(grid, seen.forward(grid, data.truth.errors), model)
     left = rms_of(exact_fit.residuals, MM_PER_M)
-    residual = {"translation_mm": left.translation_mm,
-                "rotation_deg": None if args.measure == "position" else left.rotation_deg}
-    settings = {"robot": source, "base": args.base, "tool": args.tool,
-                "tool_offset_m": list(offset) if offset else None, "measure": args.measure,
-                "scenario": scenario.name, "seed": args.seed, "noise_scale": args.noise_scale,
-                "units": "readings in deg (revolute) or mm (prismatic); tracker in mm"}
-    if compliance is not None:
-        settings["compliance_urad_per_nm"] = (compliance * 1e6).tolist()
-    truth_doc = SerialTruth(seen.error_names, truth, model.names, true_base,
-                            vars(arm.budget), compliance, residual)
-    inputs = {k: v for k, v in settings.items() if k != "units"}
-    robot_doc = SerialDataRobot(seen, RobotSettings.from_dict(settings, "the settings"))
-    data = DataSet(robot_doc.table(pool.readings, pool.measured, pool.fit_error_mm),
-                   robot_doc.table(ver.readings, ver.measured, ver.fit_error_mm)
-                   if ver else None, truth_doc, robot_doc)
+    data.truth = dataclasses.replace(
+        data.truth, base_parameters=model.names, base_values=exact_fit.x,
+        base_fit_residual={"translation_mm": left.translation_mm,
+                           "rotation_deg": None if args.measure == "position"
+                           else left.rotation_deg})
+    inputs = {k: v for k, v in settings.to_dict().items() if k != "units"}
     with output_folder(args.out, "simulate", inputs, args.force) as staging:
         written = write_dataset(data, staging)
     print(f"{seen.chain.name} ({args.measure} measurements, {scenario.name} scenario, seed "
-          f"{args.seed}): {pool.q.shape[0]} calibration + {args.verification} verification "
+          f"{args.seed}): {len(data.poses)} calibration + {args.verification} verification "
           f"poses; {model.rank} base parameters")
     for path in written:
         print(f"  wrote {args.out}/{path.name}")

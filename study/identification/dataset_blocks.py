@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 
 from sim.dataset import DataSet, load_dataset
+from sim.parameters import DEFAULT_MODEL
 from study.identification.conventions import Conventions, get_conventions
 
 
@@ -54,7 +55,7 @@ def calibration_model(data: DataSet, model: str | None = None,
         if compliance:
             raise ValueError("joint compliance is built for serial robots' data sets; the "
                              "platform's joints are read by encoders on the joint side")
-        return model or "paper18"
+        return model or DEFAULT_MODEL
     if model is not None:
         raise ValueError(f"model {model!r} names a model of the platform; this is "
                          f"{data.robot.name}'s data set, calibrated on its base set: drop "
