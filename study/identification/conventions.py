@@ -42,7 +42,6 @@ from study.identification.jacobian import (
     LENGTH_UNITS,
     ROW_WEIGHTINGS,
     IdentificationJacobian,
-    apply_conventions,
     identification_jacobian,
 )
 
@@ -102,12 +101,6 @@ class Conventions:
         return (f"conventions {self.name}: lengths in {self.length_unit}, angles in rad, "
                 f"spectrum {self.spectrum} ({spectrum}), row weighting {self.row_weighting}, "
                 f"column scaling {self.column_scaling}")
-
-    def apply(self, raw: np.ndarray, model: CalibrationModel,
-              noise_std: tuple[float, float] = DEFAULT_NOISE_STD) -> IdentificationJacobian:
-        """Blocks ``(n, 6, p)`` in these conventions from raw blocks in mm|rad."""
-        return apply_conventions(raw, model, self.row_weighting, self.column_scaling,
-                                 noise_std, self.length_unit)
 
     def blocks(self, q: np.ndarray, model: str | CalibrationModel = "paper18",
                params: Parameters | None = None,
