@@ -238,6 +238,21 @@ class SerialAccuracy:
         return self._projections[key]
 
 
+def exact_base_fit(model: SerialModel, truth: np.ndarray,
+                   rng: np.random.Generator) -> CalibrationResult[np.ndarray]:
+    """The truth's base values: the base set's noise-free fit to a rigid true robot.
+
+    Over ``4 rank`` joint values drawn from ``rng`` (the draw ``simulate`` and the z-score
+    check make after the measured poses); ``x`` is the base values (m, rad) and the fit's
+    residuals what the base set cannot reproduce (about 1e-13 m when it is exact).
+    """
+    from study.calibration.fit import calibrate
+
+    robot = model.robot
+    grid = robot.sample_joints(4 * model.kept.size, rng)
+    return calibrate(grid, robot.forward(grid, truth), model)
+
+
 def grid_for_record(record: TruthRecord | dict[str, Any],
                     points: int = GRID_POINTS) -> AccuracyGrid:
     """The accuracy grid of a truth record (or its ``truth.json`` dict)."""

@@ -97,7 +97,7 @@ def _serial(args: argparse.Namespace) -> Plan:
     from sim.scenarios import get_scenario
     from sim.serial.simulate import run_settings, simulate_serial
     from sim.units import MM_PER_M
-    from study.calibration.fit import calibrate
+    from study.calibration.accuracy import exact_base_fit
     from study.calibration.residuals import rms_of
     from study.identification.serial_model import measured_setup
 
@@ -117,8 +117,7 @@ def _serial(args: argparse.Namespace) -> Plan:
         rng = np.random.default_rng(args.seed)
         data = simulate_serial(arm, settings, scenario, args.poses, args.verification, rng,
                                args.noise_scale, compliance)
-        grid = seen.sample_joints(4 * model.rank, rng)
-        exact_fit = calibrate(grid, seen.forward(grid, data.truth.errors), model)
+        exact_fit = exact_base_fit(model, data.truth.errors, rng)
         left = rms_of(exact_fit.residuals, MM_PER_M)
         data.truth = dataclasses.replace(
             data.truth, base_parameters=model.names, base_values=exact_fit.x,

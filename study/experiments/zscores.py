@@ -146,6 +146,7 @@ def serial_zscore_check(robot: str, base: str, tool: str, n_poses: int, seeds: r
 
     from sim.scenarios import get_scenario
     from sim.serial.compliance import revolute_compliance
+    from study.calibration.accuracy import exact_base_fit
     from study.calibration.fit import calibrate
     from study.identification.serial_model import measured_setup, with_compliance
 
@@ -163,10 +164,9 @@ def serial_zscore_check(robot: str, base: str, tool: str, n_poses: int, seeds: r
             truth = arm.sample_truth(rng)
             data = arm.collect(truth, n_poses, sc, rng, compliance=true_compliance)
             fit = calibrate(data.readings, data.measured, model)
-            grid = seen.sample_joints(4 * geometric.rank, rng)
             # the frame errors' base values: exact on the rigid truth (the compliances are
             # separate columns, so they leave these values as they are)
-            true = calibrate(grid, seen.forward(grid, truth), geometric).x
+            true = exact_base_fit(geometric, truth, rng).x
             if true_compliance is not None:
                 true = np.concatenate([true, true_compliance[model.compliant]])
             yield fit.x, fit.std, fit.interval(0.95), true
