@@ -94,13 +94,25 @@ def test_killed_process_then_resumed_equals_uninterrupted(tmp_path):
     assert digest(out) == digest(tmp_path / "fresh")
 
 
-def test_dask_cluster_gives_the_same_bytes(reference, tmp_path):
+def test_dask_cluster_gives_the_same_bytes(reference, tmp_path, monkeypatch):
     distributed = pytest.importorskip("distributed")
+    from study.experiments import runner
+
     out, _ = reference
+    clients = []
+
+    def counted(*args, **kwargs):
+        clients.append(real(*args, **kwargs))
+        return clients[-1]
+
+    real = runner.dask_client
+    monkeypatch.setattr(runner, "dask_client", counted)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   host="127.0.0.1", dashboard_address=None) as cluster:
         run_study(SPEC, 4, seed=5, out=tmp_path / "dask", dask=cluster.scheduler_address)
     assert digest(tmp_path / "dask") == digest(out)
+    # the probe's client runs the trials: one connection, closed at the end
+    assert len(clients) == 1 and clients[0].status == "closed"
 
 
 def test_bad_input(reference, tmp_path, capsys):

@@ -86,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     if args.dask:
         from study.experiments.runner import probe_scheduler
 
-        probe_scheduler(args.dask)
+        probe_scheduler(args.dask).close()     # the spread connects again when it runs
     t0 = time.perf_counter()
     config = ProtocolConfig(scenario=args.scenario, seed=args.seed, conventions=conv,
                             model=args.model, objective=args.objective)

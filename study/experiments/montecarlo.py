@@ -188,8 +188,19 @@ def run_study(spec: StudySpec, trials: int, seed: int, out: Path | str, workers:
     if not isinstance(trials, int | np.integer) or trials <= 0:
         raise ValueError(f"trials must be a positive integer, got {trials!r}")
     spec.check()
-    if dask:
-        probe_scheduler(dask)                   # before anything is written
+    client = probe_scheduler(dask) if dask else None    # before anything is written
+    try:
+        return _run_trials(spec, out, trials, seed, workers, dask, client, progress,
+                           stop_after)
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _run_trials(spec: StudySpec, out: str | Path, trials: int, seed: int,
+                workers: int | None, dask: str | None, client: Any, progress: bool,
+                stop_after: int | None) -> RunReport:
+    """The body of :func:`run_study` (``client``: the connected Dask client, if any)."""
     out = Path(out)
     out.absolute().parent.mkdir(parents=True, exist_ok=True)
     with folder_lock(out):                  # one run writes a study folder at a time
@@ -208,7 +219,7 @@ def run_study(spec: StudySpec, trials: int, seed: int, out: Path | str, workers:
 
         try:
             if dask:
-                run_on_dask(spec, todo, seed, dask, finish)
+                run_on_dask(spec, todo, seed, dask, finish, client)
             elif (workers or os.cpu_count() or 1) <= 1 or len(todo) <= 1:
                 for t in todo:
                     finish(t, spec.run(t, seed))

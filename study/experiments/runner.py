@@ -105,15 +105,16 @@ def dask_client(address: str, connect_seconds: float | None = None,
     return client
 
 
-def probe_scheduler(address: str, timeout: float = DASK_PROBE_SECONDS) -> None:
-    """Fail fast unless a Dask scheduler with a worker answers at a ``tcp://`` address.
+def probe_scheduler(address: str, timeout: float = DASK_PROBE_SECONDS) -> Any:
+    """A client of the Dask scheduler at a ``tcp://`` address; fail fast if none answers.
 
     A scheduler greets every new connection with a framed message: an 8-byte little-endian
     length, then that many bytes. A silent server, an HTTP server or any other service
     either sends nothing within ``timeout`` seconds, a first word that is no plausible
     length, or less than it announced, so it is refused before ``Client`` waits on it (or
     allocates what its bytes claim). Then a client connects (bounded by
-    :data:`DASK_CONNECT_SECONDS`) and waits for a worker.
+    :data:`DASK_CONNECT_SECONDS`) and waits for a worker; it is returned for
+    :func:`run_on_dask` (the caller closes it), so a run connects once.
     """
     import socket
     import struct
@@ -143,21 +144,28 @@ def probe_scheduler(address: str, timeout: float = DASK_PROBE_SECONDS) -> None:
     except OSError as exc:
         raise ValueError(f"cannot reach the Dask scheduler at {address!r} ({exc}); start one "
                          "with `dask scheduler` and point --dask at its address") from None
-    dask_client(address).close()
+    return dask_client(address)
 
 
 def run_on_dask(spec: StudySpec, todo: list[int], seed: int, address: str,
-                 finish: Callable[[int, list[dict[str, Any]]], None]) -> None:
-    """Trials on a Dask cluster; ``finish`` saves each as it arrives."""
+                 finish: Callable[[int, list[dict[str, Any]]], None],
+                 client: Any = None) -> None:
+    """Trials on a Dask cluster; ``finish`` saves each as it arrives.
+
+    ``client``: a connected client (from :func:`probe_scheduler`; the caller closes it);
+    without one, a client of ``address`` is opened and closed here.
+    """
     from distributed import as_completed
 
-    client = dask_client(address)
+    own = client is None
+    client = dask_client(address) if own else client
     try:
         futures = {client.submit(spec.run, t, seed, pure=False): t for t in todo}
         for future in as_completed(futures):
             finish(futures[future], future.result())
     finally:
-        client.close()
+        if own:
+            client.close()
 
 
 def run_in_processes(spec: StudySpec, todo: list[int], seed: int, workers: int,
