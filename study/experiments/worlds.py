@@ -79,14 +79,21 @@ def outcome_scores(out: CalibrationOutcome) -> dict[str, Any]:
 class CalibratingWorld:
     """Scoring shared by every robot's world: one calibration outcome per subset, cached.
 
-    An adapter gives :meth:`outcome`: the calibration outcome of pool positions ``key``,
-    with the truth's recovery (``recover``) or accuracy only.
+    An adapter draws the robot and sets the attributes below; :meth:`outcome` calibrates
+    any subset of the pool the same way for every robot.
     """
 
-    #: The calibrated model, the pool's readings ``(pool, J)``, the true accuracy's readings
-    #: ``(m, J)`` and a serial robot's expected deviations (set by the adapter).
+    #: The calibrated model and objective; the pool's readings ``(pool, J)`` and measured
+    #: poses ``(pool, 4, 4)`` (the robot's length unit); the verification poses (readings,
+    #: measured); the truth and its accuracy grid (``AccuracyGrid`` or ``SerialAccuracy``);
+    #: the true accuracy's readings ``(m, J)``; a serial robot's expected deviations.
     model: Any
+    objective: str
     pool_readings: np.ndarray
+    pool_measured: np.ndarray
+    verification: tuple[np.ndarray, np.ndarray]
+    truth: Any
+    grid: Any
     region_readings: np.ndarray
     expected: np.ndarray | None = None
 
@@ -110,8 +117,13 @@ class CalibratingWorld:
                                REGION_CONVENTIONS.blocks_of(self.region_readings, self.model))
 
     def outcome(self, key: tuple[int, ...], recover: bool) -> CalibrationOutcome:
-        """Calibrate on pool positions ``key`` and score it (the adapter's)."""
-        raise NotImplementedError
+        """Calibrate on pool positions ``key`` and score it (recovery when ``recover``)."""
+        from study.calibration.outcome import calibration_outcome
+
+        idx = list(key)
+        return calibration_outcome(self.pool_readings[idx], self.pool_measured[idx],
+                                   self.model, self.objective, self.verification,
+                                   self.truth if recover else None, self.grid)
 
     def _scored(self, ids: Iterable[int], cache: dict[tuple[int, ...], dict[str, Any]],
                 names: tuple[str, ...], sweep: bool) -> dict[str, Any]:
@@ -170,27 +182,14 @@ class PlatformWorld(CalibratingWorld):
         from study.calibration.accuracy import grid_for_record
 
         super().__init__()
-        (self.pool, ver), self.record = simulate_pools(scenario, [pool, verification],
-                                                       data_seed)
-        self.grid = grid_for_record(self.record, grid_points)
+        (pool_table, ver), record = simulate_pools(scenario, [pool, verification], data_seed)
+        self.grid = grid_for_record(record, grid_points)
+        self.truth = self.grid.truth            # the grid's true robot (recovery's flag)
         self.verification = (encoder_angles(ver), measured_poses(ver))
-        self.pool_readings = encoder_angles(self.pool)
+        self.pool_readings = encoder_angles(pool_table)
+        self.pool_measured = measured_poses(pool_table)
         self.region_readings = self.grid.readings
         self.model, self.objective = model, objective
-        self._truth: Any = None
-
-    def outcome(self, key: tuple[int, ...], recover: bool) -> CalibrationOutcome:
-        """The platform's calibration outcome of pool positions ``key`` (mm, rad)."""
-        from sim.dataset import encoder_angles, measured_poses
-        from study.calibration.accuracy import truth_from_record
-        from study.calibration.outcome import calibration_outcome
-
-        chosen = self.pool.iloc[list(key)]
-        if recover and self._truth is None:
-            self._truth = truth_from_record(self.record)
-        return calibration_outcome(encoder_angles(chosen), measured_poses(chosen), self.model,
-                                   self.objective, self.verification,
-                                   self._truth if recover else None, self.grid)
 
 
 #: What a study of a serial robot uses where the user does not say (the platform's are
@@ -285,19 +284,11 @@ class SerialWorld(CalibratingWorld):
         self.seen = arm.seen
         scenario = get_scenario(scenario_name)
         self.truth = arm.sample_truth(rng)
-        self.pool = arm.collect(self.truth, pool, scenario, rng)
-        self.verification = arm.collect(self.truth, verification, scenario, rng)
-        self.accuracy = SerialAccuracy(self.seen, self.truth, rng, spec.accuracy_poses)
+        measured = arm.collect(self.truth, pool, scenario, rng)
+        held = arm.collect(self.truth, verification, scenario, rng)
+        self.grid = SerialAccuracy(self.seen, self.truth, rng, spec.accuracy_poses)
         self.expected = spec.budget.std_of(self.seen.is_length[self.model.kept])
-        self.pool_readings, self.region_readings = self.pool.readings, self.accuracy.joints
+        self.pool_readings, self.pool_measured = measured.readings, measured.measured
+        self.verification = (held.readings, held.measured)
+        self.region_readings = self.grid.joints
         self.objective = objective
-
-    def outcome(self, key: tuple[int, ...], recover: bool) -> CalibrationOutcome:
-        """The serial robot's calibration outcome of pool positions ``key`` (m, rad)."""
-        from study.calibration.outcome import calibration_outcome
-
-        idx = list(key)
-        return calibration_outcome(self.pool.readings[idx], self.pool.measured[idx],
-                                   self.model, self.objective,
-                                   (self.verification.readings, self.verification.measured),
-                                   self.truth if recover else None, self.accuracy)
