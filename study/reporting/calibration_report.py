@@ -36,20 +36,10 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
 
     Parameters
     ----------
-    directory : path
-        A platform data set, or a serial robot's (``robot.json``).
-    ids : list of int, optional
-        Pose ids of ``poses.csv`` to calibrate on (default: all).
-    model : str, optional
-        The platform's calibration model (default ``paper18``); a serial robot is
-        calibrated on its base set, and naming a model for it is an error.
-    objective : {"weighted", "unweighted"}
-        The calibration objective.
-    reject_outliers : bool
-        Drop and report outlier poses first (:mod:`study.calibration.outliers`).
-    compliance : bool
-        Identify the joints' compliance too (serial robots' data sets;
-        :func:`study.identification.serial_model.with_compliance`).
+    directory, ids, model, objective, reject_outliers, compliance
+        As :func:`~study.calibration.dataset_fit.dataset_fit` takes them (the data set
+        folder, pose ids, the platform's model, the objective, outlier rejection, joint
+        compliance); outliers dropped are listed in the report.
 
     Raises
     ------
