@@ -278,6 +278,8 @@ def _api_cases():
     import gymnasium as gym
 
     import study.env  # noqa: F401
+    from sim.scenarios import get_scenario
+    from sim.serial.simulate import simulate_serial
     from sim.simulate import simulate, simulate_pools
     from study.calibration import calibrate
     from study.experiments.trials import TrialSpec
@@ -286,6 +288,7 @@ def _api_cases():
     from study.selection import select
 
     rng = np.random.default_rng(0)
+    clean = get_scenario("clean")
     blocks = rng.standard_normal((12, 6, 18))
     q = rng.uniform(-0.3, 0.3, (6, 4))
     eye = np.tile(np.eye(4), (6, 1, 1))
@@ -332,6 +335,14 @@ def _api_cases():
         ("simulate verification", lambda: simulate("clean", 5, -1)),
         ("simulate noise", lambda: simulate("clean", 5, noise_scale=float("nan"))),
         ("simulate pools", lambda: simulate_pools("clean", [])),
+        ("simulate_serial poses", lambda: simulate_serial(None, None, clean, 0, 0, rng)),
+        ("simulate_serial poses float", lambda: simulate_serial(None, None, clean, 2.5, 0,
+                                                                rng)),
+        ("simulate_serial verification", lambda: simulate_serial(None, None, clean, 5, -1,
+                                                                 rng)),
+        ("simulate_serial noise", lambda: simulate_serial(None, None, clean, 5, 0, rng,
+                                                          float("nan"))),
+        ("simulate_serial seed", lambda: simulate_serial(None, None, clean, 5, 0, 7)),
         ("trialspec k", lambda: TrialSpec(k=30).check()),
         ("trialspec search", lambda: TrialSpec(searches=("tabu",)).check()),
         ("trialspec criterion", lambda: TrialSpec(criteria=("O8",)).check()),

@@ -55,8 +55,17 @@ def simulate_serial(arm: TrackedArm, settings: RobotSettings, scenario: Scenario
     Raises
     ------
     ValueError
-        Fewer visible, collision-free poses than asked for.
+        Pose counts that are not integers (``n_poses`` >= 1, ``n_verification`` >= 0), a
+        negative or non-finite noise scale, no Generator, or fewer visible, collision-free
+        poses than asked for.
     """
+    for name, count, least in (("n_poses", n_poses, 1), ("n_verification", n_verification, 0)):
+        if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < least:
+            raise ValueError(f"{name} must be an integer >= {least}, got {count!r}")
+    if not np.isfinite(noise_scale) or noise_scale < 0:
+        raise ValueError(f"noise_scale must be finite and >= 0, got {noise_scale!r}")
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError("rng must be a numpy.random.Generator (np.random.default_rng(seed))")
     robot = SerialDataRobot(arm.seen, settings)
     truth = arm.sample_truth(rng)
     pool = arm.collect(truth, n_poses, scenario, rng, noise_scale, compliance)
