@@ -86,6 +86,11 @@ class SerialModel:
         default_factory=lambda: np.zeros(0, dtype=int))
 
     @property
+    def name(self) -> str:
+        """What reports call it: ``"<robot> base set"``."""
+        return f"{self.robot.chain.name} base set"
+
+    @property
     def rank(self) -> int:
         """Number of identifiable parameters: base frame errors, then compliances."""
         return int(self.kept.size + self.compliant.size)

@@ -56,10 +56,9 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
     outcome = score_calibration(result, data.verification_arrays(), truth, grid)
     recovery = outcome.recovery
     measure = None if settings is None else settings.measure
-    name = result.model.name if settings is None else f"{data.robot.name} base set"
-    out = _fit_report(directory, data.robot.name, name, result, outcome.verification,
-                      result.model.shown(), None if recovery is None else recovery["true"],
-                      measure)
+    out = _fit_report(directory, data.robot.name, result.model.name, result,
+                      outcome.verification, result.model.shown(),
+                      None if recovery is None else recovery["true"], measure)
     out["lack_of_fit"] = _lack_of_fit(result, fit.q, fit.measured, fit.table)
     if reject_outliers:
         out["outliers"] = [{"id": i, "statistic": d} for i, d in fit.outliers]
