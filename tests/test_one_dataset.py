@@ -181,3 +181,13 @@ def test_the_library_simulates_a_serial_data_set_as_simulate_writes_it(arm_files
     write_dataset(data, tmp_path / "lib")                   # loads back without base values
     again = load_dataset(tmp_path / "lib")
     assert again.truth.base_values is None and again.robot.settings == settings
+
+
+def test_montecarlo_case_means_its_pool_and_k_for_a_serial_robot_too(arm_files, tmp_path):
+    """--case was silently replaced by the serial defaults (20 of 100) with --robot."""
+    out = tmp_path / "mc"
+    assert main(["montecarlo", "--robot", str(arm_files / "arm.urdf"), "--base", "base",
+                 "--tool", "tcp", "--case", "15of20", "--trials", "1", "--workers", "1",
+                 "--searches", "random", "--out", str(out)]) == 0
+    spec = json.loads((out / "study.json").read_text())["spec"]
+    assert (spec["pool"], spec["k"]) == (20, 15)

@@ -26,8 +26,9 @@ def add_parser(sub: Subparsers) -> None:
                                    "noise and random baseline from SeedSequence(S).spawn(N); "
                                    "resumable; writes OUT/trials.csv, trials.parquet and "
                                    "summary.md.")
-    p.add_argument("--case", default="15of20", choices=sorted(CASES),
-                   help="k of pool (default: %(default)s)")
+    p.add_argument("--case", default=None, choices=sorted(CASES),
+                   help="k of pool, for any robot (default: 15of20; with --robot: the "
+                        "serial default of --pool and -k)")
     p.add_argument("--scenario", default=None,
                    help="clean|paper (default: paper; clean with --robot)")
     p.add_argument("--trials", type=int, required=True, help="number of trials")
@@ -121,9 +122,12 @@ def run(args: argparse.Namespace) -> int:
                          conventions=conventions, objective=args.objective, robot=robot,
                          **defaults)
     else:
-        pool, k = CASES[args.case]
-        if robot is not None:
+        if args.case is not None:                   # the case means its pool and k
+            pool, k = CASES[args.case]
+        elif robot is not None:
             pool, k = ROBOT_DEFAULTS["pool"], ROBOT_DEFAULTS["k"]
+        else:
+            pool, k = CASES["15of20"]
         pool = pool if args.pool is None else args.pool
         k = k if args.k is None else args.k
         text = args.searches if args.searches is not None else (
