@@ -79,6 +79,11 @@ class DataSetRobot(Protocol):
         """What ``robot.json`` says (a serial robot's RobotSettings); None for the platform."""
         ...
 
+    @property
+    def measure(self) -> str:
+        """What the tracker measured of the tool: ``"pose"`` or ``"position"``."""
+        ...
+
     def readings(self, frame: pd.DataFrame) -> np.ndarray:
         """Joint readings ``(n, J)`` (rad; m for prismatic joints) of a validated table."""
         ...
@@ -101,6 +106,7 @@ class PlatformDataRobot:
     mm_per_length: float = 1.0
     requires_fit_error: bool = True
     settings: Any = None
+    measure: str = "pose"
 
     def readings(self, frame: pd.DataFrame) -> np.ndarray:
         """Encoder readings ``(n, 4)`` in rad."""

@@ -402,7 +402,8 @@ def test_simulate_and_calibrate_a_serial_data_set(arm_files, tmp_path, capsys):
     capsys.readouterr()
     assert main(["calibrate", str(platform), "--json"]) == 0
     platform_report = json.loads(capsys.readouterr().out)
-    assert set(report) == set(platform_report) | {"measure"}
+    assert set(report) == set(platform_report)              # one schema
+    assert (report["measure"], platform_report["measure"]) == ("pose", "pose")
     assert set(report["parameters"][0]) == set(platform_report["parameters"][0])
     truth = json.loads((out / "truth.json").read_text())
     z = [(p["identified"] - p["true"]) / p["std"] for p in report["parameters"]]

@@ -241,6 +241,11 @@ class SerialDataRobot:
         return self.seen.chain.name
 
     @property
+    def measure(self) -> str:
+        """What the tracker measured (``robot.json``'s ``measure``)."""
+        return self.settings.measure
+
+    @property
     def reading_columns(self) -> tuple[str, ...]:
         """``<joint>_deg`` or ``<joint>_mm`` per actuated joint."""
         return tuple(reading_columns(self.seen))

@@ -55,7 +55,7 @@ def calibration_report(directory: Path | str, ids: list[int] | None = None,
     truth, grid = truth_reference(data) if data.truth is not None else (None, None)
     outcome = score_calibration(result, data.verification_arrays(), truth, grid)
     recovery = outcome.recovery
-    measure = None if settings is None else settings.measure
+    measure = data.robot.measure
     out = _fit_report(directory, data.robot.name, result.model.name, result,
                       outcome.verification, result.model.shown(),
                       None if recovery is None else recovery["true"], measure)
@@ -84,13 +84,13 @@ def _shown_rms(value: Rms, rotation: bool) -> dict[str, Any]:
 
 def _fit_report(directory: Path | str, robot: str, model_name: str, result: Any,
                 verification: Rms | None, columns: ShownParameters, true: np.ndarray | None,
-                measure: str | None = None) -> dict[str, Any]:
+                measure: str) -> dict[str, Any]:
     """The report's keys: the fit, its RMS and the parameter table.
 
     ``columns``: the parameters' names, units, display factors and nominal values; ``true``
     ``(p,)`` in the model's units (the recovery's reference, None without a truth).
-    ``measure``: a serial robot's measurement kind (rotations are None for position
-    measurements).
+    ``measure``: what the tracker measured, ``"pose"`` or ``"position"`` (rotations are
+    None for position measurements).
     """
     names, units, factors, nominal = (columns.names, columns.units, columns.factors,
                                       columns.nominal)
@@ -120,10 +120,8 @@ def _fit_report(directory: Path | str, robot: str, model_name: str, result: Any,
             row.update({"true": float(true[i] * f), "error": float(error * f),
                         "z": float(z)})
         parameters.append(row)
-    head: dict[str, Any] = {"dataset": str(directory), "robot": robot}
-    if measure is not None:
-        head["measure"] = measure
-    return {**head, "model": model_name, "n_parameters": len(names),
+    return {"dataset": str(directory), "robot": robot, "measure": measure,
+            "model": model_name, "n_parameters": len(names),
             "n_poses": int(result.residuals.shape[0]), "objective": result.objective,
             "converged": result.converged, "stop_reason": result.reason.name,
             "message": result.message, "iterations": result.iterations,
