@@ -33,8 +33,8 @@ def add_parser(sub: Subparsers) -> None:
     from study.choices import OUTLIER_ALPHA
 
     p.add_argument("--reject-outliers", action="store_true",
-                   help="serial robots: drop and report outlier poses (a robust residual "
-                        f"test, Bonferroni at {OUTLIER_ALPHA:g}), refitting after each")
+                   help="drop and report outlier poses (a robust residual test, "
+                        f"Bonferroni at {OUTLIER_ALPHA:g}), refitting after each")
     p.add_argument("--compliance", action="store_true",
                    help="serial robots: identify the joints' compliance too (rad/(N m), the "
                         "link side deflected by each pose's gravity torque from the robot "
