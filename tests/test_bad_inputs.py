@@ -138,6 +138,8 @@ def _cases() -> list[tuple[str, list[str]]]:
               ("render pose huge", [*ren, "--pose", "1e9", "0", "0", "0"]),
               ("render camera unknown", [*ren, "--camera", "top"]),
               ("render robot pose count", [*ren, "--robot", "ur10", "--pose", "1", "2"]),
+              ("render robot overview camera", [*ren, "--robot", "ur10", "--camera",
+                                                "overview"]),
               ("render robot pose outside limits",
                [*ren, "--robot", "ur10", "--pose", "0", "0", "0", "0", "0", "999"]),
               ("render robot pose nan",

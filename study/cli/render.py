@@ -26,10 +26,10 @@ def add_parser(sub: Subparsers) -> None:
                    help="joint values: J1 J2 J4 J5 in degrees for the platform (default 20 15 "
                         "-25 10); one per actuated joint for --robot (deg, or mm for prismatic "
                         "joints; default: a pose the tracker sees)")
-    p.add_argument("--camera", choices=("overview", "framed"), default="overview",
-                   help="platform: the scene file's camera (whole frame of wires) or the "
-                        "camera that frames robot and tracker (default: %(default)s); a "
-                        "--robot is always framed")
+    p.add_argument("--camera", choices=("overview", "framed"), default=None,
+                   help="the scene file's camera (whole frame of wires; the platform's "
+                        "default: overview) or the camera that frames robot and tracker "
+                        "(framed; a --robot has no scene file, so only framed)")
     p.add_argument("--width", type=int, default=960)
     p.add_argument("--height", type=int, default=720)
     add_robot_arguments(p)
@@ -104,8 +104,13 @@ def run(args: argparse.Namespace) -> int:
     if args.robot is None:
         pose = _platform_pose(args.pose)
         with output_file(args.out, args.force) as staging:
-            render_png(staging, pose, width=args.width, height=args.height, camera=args.camera)
+            render_png(staging, pose, width=args.width, height=args.height,
+                       camera=args.camera or "overview")
     else:
+        if args.camera == "overview":
+            raise UsageError("--camera overview is the platform's scene camera; a --robot is "
+                             "drawn from its own file with the framed camera: drop --camera "
+                             "or give --camera framed")
         import matplotlib.pyplot as plt
 
         image = _serial_image(args)
