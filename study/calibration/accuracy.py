@@ -182,16 +182,16 @@ class SerialAccuracy:
 
         self._projections: dict[tuple[Any, ...], CalibrationResult[np.ndarray]] = {}
         self.seen = seen
-        self.joints = seen.sample_joints(poses, rng)
+        self.readings = seen.sample_joints(poses, rng)
         self.torque = None
         if compliance is not None and np.any(compliance):
-            self.torque = gravity_torque(seen.chain).of(self.joints)
-        self.true_poses = seen.forward(link_side(self.joints, compliance, self.torque), truth)
+            self.torque = gravity_torque(seen.chain).of(self.readings)
+        self.true_poses = seen.forward(link_side(self.readings, compliance, self.torque), truth)
 
     @property
     def description(self) -> str:
         """What the true accuracy is computed over (for reports)."""
-        return f"{self.joints.shape[0]} random joint values inside the limits"
+        return f"{self.readings.shape[0]} random joint values inside the limits"
 
     def evaluate(self, errors: np.ndarray, compliance: np.ndarray | None = None) -> Rms:
         """RMS error (mm, deg) of a model with frame ``errors`` against the true poses.
@@ -200,11 +200,11 @@ class SerialAccuracy:
         """
         from sim.serial.compliance import gravity_torque, link_side
 
-        link = self.joints
+        link = self.readings
         if compliance is not None and np.any(compliance):
             if self.torque is None:
-                self.torque = gravity_torque(self.seen.chain).of(self.joints)
-            link = link_side(self.joints, compliance, self.torque)
+                self.torque = gravity_torque(self.seen.chain).of(self.readings)
+            link = link_side(self.readings, compliance, self.torque)
         return rms_of(pose_error(self.seen.forward(link, errors), self.true_poses), MM_PER_M)
 
     def score(self, result: CalibrationResult[np.ndarray]) -> Rms:
@@ -234,7 +234,7 @@ class SerialAccuracy:
 
         key = (tuple(model.kept.tolist()), tuple(model.compliant.tolist()), model.measure)
         if key not in self._projections:
-            self._projections[key] = calibrate(self.joints, self.true_poses, model)
+            self._projections[key] = calibrate(self.readings, self.true_poses, model)
         return self._projections[key]
 
 

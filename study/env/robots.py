@@ -269,7 +269,7 @@ class SerialRobotSource:
         self.n_joints = self.seen.chain.n_joints
         limits = self.seen.chain.limits
         self.lower, self.upper = limits[:, 0].copy(), limits[:, 1].copy()
-        self.expected = self.arm.budget.std_of(self.seen.is_length[self.model.kept])
+        self.expected = self.arm.budget.std_of(self.model.is_length)
 
     def scene_view(self, width: int, height: int) -> Any:
         """The robot drawn from its own file, framed over 64 poses the tracker sees."""

@@ -86,7 +86,7 @@ class CalibratingWorld:
     #: The calibrated model and objective; the pool's readings ``(pool, J)`` and measured
     #: poses ``(pool, 4, 4)`` (the robot's length unit); the verification poses (readings,
     #: measured); the truth and its accuracy grid (``AccuracyGrid`` or ``SerialAccuracy``);
-    #: the true accuracy's readings ``(m, J)``; a serial robot's expected deviations.
+    #: a serial robot's expected deviations.
     model: Any
     objective: str
     pool_readings: np.ndarray
@@ -94,12 +94,16 @@ class CalibratingWorld:
     verification: tuple[np.ndarray, np.ndarray]
     truth: Any
     grid: Any
-    region_readings: np.ndarray
     expected: np.ndarray | None = None
 
     def __init__(self) -> None:
         self._cache: dict[tuple[int, ...], dict[str, Any]] = {}
         self._sweep_cache: dict[tuple[int, ...], dict[str, Any]] = {}
+
+    @property
+    def region_readings(self) -> np.ndarray:
+        """The true accuracy's readings ``(m, J)``: the grid's."""
+        return np.asarray(self.grid.readings)
 
     def blocks(self, conventions: Conventions) -> np.ndarray:
         """The pool's blocks ``(pool, rows, p)`` of the calibrated model."""
@@ -188,7 +192,6 @@ class PlatformWorld(CalibratingWorld):
         self.verification = (encoder_angles(ver), measured_poses(ver))
         self.pool_readings = encoder_angles(pool_table)
         self.pool_measured = measured_poses(pool_table)
-        self.region_readings = self.grid.readings
         self.model, self.objective = model, objective
 
 
@@ -287,8 +290,7 @@ class SerialWorld(CalibratingWorld):
         measured = arm.collect(self.truth, pool, scenario, rng)
         held = arm.collect(self.truth, verification, scenario, rng)
         self.grid = SerialAccuracy(self.seen, self.truth, rng, spec.accuracy_poses)
-        self.expected = spec.budget.std_of(self.seen.is_length[self.model.kept])
+        self.expected = spec.budget.std_of(self.model.is_length)
         self.pool_readings, self.pool_measured = measured.readings, measured.measured
         self.verification = (held.readings, held.measured)
-        self.region_readings = self.grid.joints
         self.objective = objective
