@@ -32,6 +32,7 @@ import pandas as pd
 from sim.clearance import tilt_points
 from sim.dataset import DataSet, poses_table
 from sim.kinematics import JOINT_RANGES
+from sim.measured import collect_rounds
 from sim.placement import Mechanism
 from sim.scenarios import Scenario, get_scenario
 from sim.tracker import TrackerMeasurement, measure, rigid_fit
@@ -45,7 +46,12 @@ VERSION = "0.1.0"
 
 @dataclass
 class Measurements:
-    """Kept poses of one batch, with the rejection counts."""
+    """Kept poses of one batch, with the rejection counts (a :class:`sim.robots.Measured`).
+
+    ``readings`` (rad) and ``theta`` (the settled joint angles, rad) are ``(n, 4)``,
+    ``poses`` the tracker's ``(n, 4, 4)`` (mm), ``fit_error`` ``(n,)`` (mm) and ``markers``
+    ``(n, 3, 3)`` (mm).
+    """
 
     readings: np.ndarray
     poses: np.ndarray
@@ -53,6 +59,21 @@ class Measurements:
     markers: np.ndarray
     theta: np.ndarray
     rejected: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def q(self) -> np.ndarray:
+        """The joint angles reached ``(n, 4)`` (rad)."""
+        return self.theta
+
+    @property
+    def measured(self) -> np.ndarray:
+        """The tracker's poses ``(n, 4, 4)`` (mm)."""
+        return self.poses
+
+    @property
+    def fit_error_mm(self) -> np.ndarray:
+        """The tracker's fit error ``(n,)`` (mm)."""
+        return self.fit_error
 
 
 @functools.lru_cache(maxsize=16)
@@ -193,32 +214,18 @@ def collect(mechanism: Mechanism, scenario: Scenario, count: int,
             workspace_rng: np.random.Generator, noise_rng: np.random.Generator,
             noise_scale: float = 1.0, batch: int | None = None,
             max_rounds: int = 50) -> Measurements:
-    """Measure candidates in rounds until ``count`` poses are kept.
+    """Measure spread candidates in batches until ``count`` poses are kept.
 
     Raises
     ------
     RuntimeError
         If ``max_rounds`` rounds do not give enough poses (the message gives the counts).
     """
-    parts: list[Measurements] = []
-    kept = 0
-    rejected: dict[str, int] = {}
     size = batch or max(16, int(1.3 * count))
-    for _ in range(max_rounds):
-        if kept >= count:
-            break
-        commanded = spread_joint_angles(size, workspace_rng)
-        part = measure_poses(mechanism, scenario, commanded, noise_rng, noise_scale)
-        parts.append(part)
-        kept += part.readings.shape[0]
-        for k, v in part.rejected.items():
-            rejected[k] = rejected.get(k, 0) + v
-    if kept < count:
-        raise RuntimeError(f"only {kept} of {count} poses kept after {max_rounds} rounds; "
-                           f"rejected: {rejected}")
-    cat = {name: np.concatenate([getattr(p, name) for p in parts])[:count]
-           for name in ("readings", "poses", "fit_error", "markers", "theta")}
-    return Measurements(**cat, rejected=rejected)
+    return collect_rounds(
+        lambda n: measure_poses(mechanism, scenario, spread_joint_angles(n, workspace_rng),
+                                noise_rng, noise_scale),
+        count, lambda kept: size, max_rounds)
 
 
 def truth_record(scenario: Scenario, seed: int, truth: TrueRobot, noise_scale: float,

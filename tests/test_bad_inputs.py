@@ -162,6 +162,13 @@ def _cases() -> list[tuple[str, list[str]]]:
     cases += [("blocks no robot", ["blocks", "--out", "{new}.npy"])]
     add("simulate", [*sim, *rob], "--poses", ["0", "abc"])
     add("simulate", [*sim, *rob], "--compliance", ["-1", "nan", "inf", "2e4", "abc"])
+    # a serial robot's options without --robot: refused, never ignored
+    cases += [(f"{cmd} platform {opt[0]}", [*head, *opt])
+              for cmd, head in (("simulate", sim), ("montecarlo", mc),
+                                ("env-eval", ["env-eval"]), ("model", ["model"]),
+                                ("render", ren))
+              for opt in (["--measure", "position"], ["--base", "b"], ["--tool", "t"],
+                          ["--tool-offset", "0", "0", "0.1"])]
     cases += [("simulate robot compliance count", [*sim, *rob, "--compliance", "1", "2"]),
               ("simulate platform compliance", [*sim, "--compliance", "5"]),
               ("calibrate platform compliance", ["calibrate", ds, "--compliance"]),

@@ -153,11 +153,13 @@ def test_compliance_standard_deviations_are_honest_over_ur10s():
     """60 compliant UR10s (5 urad/(N m)), 40 poses: every parameter's z-score, pooled."""
     pytest.importorskip("cmeel", reason="example-robot-data (the robots extra) is missing")
     from sim.serial.examples import example_robot
-    from study.experiments.zscores import serial_zscore_check
+    from study.experiments.worlds import RobotSpec
+    from study.experiments.zscores import zscore_check
 
     path, base, tool = example_robot("ur10")
-    check = serial_zscore_check(str(path), base, tool, 40, range(1000, 1060), "pose",
-                                compliance=5e-6)
+    check = zscore_check(40, range(1000, 1060), robot=RobotSpec(str(path), base, tool,
+                                                                self_collision=False),
+                         compliance=5e-6)
     assert check.z.shape[1] == 32
     assert 0.85 <= check.mean_z2 <= 1.15, check.mean_z2
     assert 0.93 <= check.coverage_95 <= 0.97, check.coverage_95

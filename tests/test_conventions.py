@@ -112,7 +112,7 @@ def test_paper_encoders_read_the_settled_joint_angles():
 def test_reported_std_is_honest_at_15_poses():
     """60 robots: the previous s^2 (J^T W J)^-1 with six estimated sigmas gave mean z^2 1.27
     here (coverage 92 %); the t-corrected group-wise sandwich is within the band."""
-    check = zscore_check(15, "paper18", range(1000, 1060))
+    check = zscore_check(15, range(1000, 1060), "paper18")
     assert 0.85 <= check.mean_z2 <= 1.15, check.mean_z2
     assert 0.92 <= check.coverage_95 <= 0.975, check.coverage_95
     assert check.ks_p > 0.001

@@ -35,7 +35,7 @@ def test_plan_measure_import_calibrate_export_verify(robot, tmp_path, capsys):
     rng = np.random.default_rng(11)
     held_out = arm.seen.sample_joints(60, rng)
     held_out = held_out[~arm.colliding(held_out)]
-    truth = arm.sample_truth(rng)
+    truth = arm.sample_truth(get_scenario("clean"), rng)
     shot = arm.measure(truth, np.vstack([targets, held_out]), get_scenario("clean"), rng)
     n = shot.q.shape[0]
     planned = int(np.sum([np.any(np.all(np.isclose(q, targets), axis=1)) for q in shot.q]))

@@ -303,11 +303,12 @@ def test_default_sweep_ks_start_at_the_robots_minimum_and_end_at_the_pool() -> N
 def test_ur10_base_parameter_zscores_are_standard_normal(measure, offset):
     """100 true UR10s, 20 tracked poses each: mean z^2 in [0.9, 1.1], 95 % intervals cover."""
     pytest.importorskip("cmeel", reason="example-robot-data (the robots extra) is missing")
-    from study.experiments.zscores import serial_zscore_check
+    from study.experiments.worlds import RobotSpec
+    from study.experiments.zscores import zscore_check
 
     path, base, tool = example_robot("ur10")
-    check = serial_zscore_check(str(path), base, tool, 20, range(1000, 1100), measure,
-                                tool_offset=offset)
+    spec = RobotSpec(str(path), base, tool, offset, measure, self_collision=False)
+    check = zscore_check(20, range(1000, 1100), robot=spec)
     assert 0.9 <= check.mean_z2 <= 1.1, check.mean_z2
     assert 0.93 <= check.coverage_95 <= 0.97, check.coverage_95
 
@@ -801,7 +802,7 @@ def test_position_rows_are_weighted_by_their_distance_from_the_tracker():
     arm, model = measured_setup(str(path), base, tool, (0.05, 0.03, 0.02), "position")
     seen = arm.seen
     rng = np.random.default_rng(11)
-    truth = arm.sample_truth(rng)
+    truth = arm.sample_truth(None, rng)
     q = seen.sample_joints(400, rng)
     exact = seen.forward(q, truth)
     distance = np.linalg.norm(exact[:, :3, 3], axis=1)

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.measured import Drawn, collect_rounds
 from sim.scenarios import Scenario
 from sim.serial.collision import SelfCollision
 from sim.serial.robot import SerialRobot
@@ -160,8 +161,10 @@ class SerialMeasurements:
         The tracker's fit error of each pose (RMS marker residual of its rigid fit, mm), as
         the platform's; NaN for position measurements (one reflector, nothing to fit).
     index : ndarray of int, shape (n,), optional
-        Each pose's row in the joint values :func:`measure_serial` was given (None for
+        Each pose's row in the joint values :meth:`TrackedArm.measure` was given (None for
         poses gathered over several batches).
+    rejected : dict of str to int
+        Poses left out, by reason (a :class:`sim.robots.Measured`).
     """
 
     q: np.ndarray
@@ -169,111 +172,25 @@ class SerialMeasurements:
     measured: np.ndarray
     fit_error_mm: np.ndarray
     index: np.ndarray | None = None
+    rejected: dict[str, int] = dataclasses.field(default_factory=dict)
 
-    def subset(self, keep: np.ndarray) -> SerialMeasurements:
-        """The measurements at ``keep`` (a mask or indices)."""
+    def subset(self, keep: np.ndarray, reason: str) -> SerialMeasurements:
+        """The measurements at the mask ``keep``; the others counted as rejected for ``reason``."""
+        dropped = int(np.size(keep) - np.count_nonzero(keep))
+        rejected = _counted(self.rejected, {reason: dropped})
         return SerialMeasurements(self.q[keep], self.readings[keep], self.measured[keep],
                                   self.fit_error_mm[keep],
-                                  None if self.index is None else self.index[keep])
+                                  None if self.index is None else self.index[keep], rejected)
 
 
-def measure_serial(seen: SerialRobot, truth: np.ndarray, q: np.ndarray, scenario: Scenario,
-                   measure_kind: str, rng: np.random.Generator,
-                   noise_scale: float = 1.0, compliance: np.ndarray | None = None,
-                   ) -> SerialMeasurements:
-    """Measure the true robot at joint values ``q``; keep what the tracker saw.
-
-    Parameters
-    ----------
-    seen : SerialRobot
-        The measured chain (:func:`measured_chain`).
-    truth : ndarray, shape (6 (J + 1),)
-        The true frame errors (m, rad).
-    q : ndarray, shape (n, J)
-        Commanded joint values.
-    scenario : Scenario
-        Tracker and encoder models.
-    measure_kind : {"pose", "position"}
-        A marker body's pose, or one reflector's position.
-    rng : numpy.random.Generator
-        Tracker noise, then encoder noise.
-    noise_scale : float
-        Scales every random error (0: exact measurements; the same draws either way).
-    compliance : ndarray, shape (J,), optional
-        The true joints' compliance (rad/(N m), m/N): the link sides deflect by the gravity
-        torque of each pose (:mod:`sim.serial.compliance`); the encoders read ``q``.
-    """
-    if compliance is not None and np.any(compliance):
-        from sim.serial.compliance import gravity_torque, link_side
-
-        poses = seen.forward(link_side(q, compliance, gravity_torque(seen.chain).of(q)), truth)
-    else:
-        poses = seen.forward(q, truth)
-    poses_mm = poses.copy()
-    poses_mm[:, :3, 3] *= MM_PER_M
-    if measure_kind == "pose":
-        markers = (np.einsum("nij,mj->nmi", poses_mm[:, :3, :3], TOOL_DEFINITION)
-                   + poses_mm[:, None, :3, 3])
-        tracked = measure(markers, poses_mm, rng, scenario.tracker, noise_scale)
-        keep = tracked.passes_filter(scenario.tracker.cutoff_mm)
-        measured = tracked.poses
-        fit_error = tracked.fit_error
-    else:
-        point = poses_mm[:, :3, 3]
-        model = scenario.tracker
-        distance = np.linalg.norm(point, axis=1)
-        sigma = np.array([model.sigma_lateral_mm, model.sigma_lateral_mm,
-                          model.sigma_depth_mm])
-        noise = rng.standard_normal((q.shape[0], 3)) * sigma * (distance / model.reference_mm
-                                                               )[:, None]
-        keep = in_volume(point, model)
-        fit_error = np.full(q.shape[0], np.nan)
-        measured = np.broadcast_to(np.eye(4), poses.shape).copy()
-        measured[:, :3, 3] = point + noise_scale * noise
-    measured = measured.copy()
-    measured[:, :3, 3] /= MM_PER_M
-    revolute = np.array([j.kind == REVOLUTE for j in seen.chain.actuated])
-    readings = q.copy()
-    readings[:, revolute] = scenario.encoder.read(q[:, revolute], np.zeros(revolute.sum()),
-                                                  rng, noise_scale)
-    return SerialMeasurements(q[keep], readings[keep], measured[keep], fit_error[keep],
-                              np.flatnonzero(keep))
-
-
-def collect_serial(seen: SerialRobot, truth: np.ndarray, count: int, scenario: Scenario,
-                   measure_kind: str, rng: np.random.Generator, max_rounds: int = 50,
-                   collision: SelfCollision | None = None,
-                   noise_scale: float = 1.0, compliance: np.ndarray | None = None,
-                   ) -> SerialMeasurements:
-    """Draw joint values inside the limits in rounds until ``count`` poses are measured.
-
-    Poses that self-collide (``collision``, at the commanded joint values) are dropped
-    (checked after the tracker, so only for the poses it saw).
-
-    Raises
-    ------
-    RuntimeError
-        Too few poses are visible (the message gives the rate).
-    """
-    parts: list[SerialMeasurements] = []
-    got = drawn = 0
-    for _ in range(max_rounds):
-        batch = max(2 * (count - got), 32)
-        part = measure_serial(seen, truth, seen.sample_joints(batch, rng), scenario,
-                              measure_kind, rng, noise_scale, compliance)
-        if collision is not None and part.q.shape[0]:
-            free = ~collision.colliding(part.q)
-            part = part.subset(free)
-        parts.append(part)
-        got += part.q.shape[0]
-        drawn += batch
-        if got >= count:
-            return SerialMeasurements(*(np.concatenate([getattr(p, f) for p in parts])[:count]
-                                        for f in ("q", "readings", "measured",
-                                                  "fit_error_mm")))
-    raise RuntimeError(f"only {got} of {drawn} random poses were free of self-collision and "
-                       f"visible to the tracker (needed {count}); the workspace may not face "
-                       "it")
+def _counted(*counts: dict[str, int]) -> dict[str, int]:
+    """Rejection counts added up by reason (reasons with none left out)."""
+    total: dict[str, int] = {}
+    for count in counts:
+        for reason, n in count.items():
+            if n:
+                total[reason] = total.get(reason, 0) + int(n)
+    return total
 
 
 @dataclass(frozen=True)
@@ -308,20 +225,101 @@ class TrackedArm:
         return cls(seen, collision if self_collision else None, measure_kind,
                    budget or ErrorBudget())
 
-    def sample_truth(self, rng: np.random.Generator) -> np.ndarray:
-        """True frame errors ``(6 (J + 1),)`` (m, rad) from the error budget."""
+    @property
+    def name(self) -> str:
+        """The robot's name (its file's)."""
+        return self.seen.chain.name
+
+    @property
+    def mm_per_length(self) -> float:
+        """Millimetres per metre: the chain and its tracker poses are in m."""
+        return MM_PER_M
+
+    @property
+    def limits(self) -> np.ndarray:
+        """Joint limits ``(J, 2)`` (rad; m for prismatic joints), reading order."""
+        return self.seen.chain.limits.copy()
+
+    def check_joints(self, q: np.ndarray) -> np.ndarray:
+        """Joint values ``(n, J)`` inside the limits, validated."""
+        return self.seen.check_joints(q)
+
+    def spread(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """``n`` uniform random joint values ``(n, J)`` inside the limits."""
+        return self.seen.sample_joints(n, rng)
+
+    def sample_truth(self, scenario: Scenario, rng: np.random.Generator) -> np.ndarray:
+        """True frame errors ``(6 (J + 1),)`` (m, rad) from the arm's error budget.
+
+        A serial robot's frame errors come from :attr:`budget` (the scenario's error budget
+        is the platform's): only ``rng`` is read.
+        """
         return self.budget.sample(self.seen, rng)
 
     def measure(self, truth: np.ndarray, q: np.ndarray, scenario: Scenario,
                 rng: np.random.Generator, noise_scale: float = 1.0,
                 compliance: np.ndarray | None = None) -> SerialMeasurements:
-        """Measure commanded joint values ``(n, J)``; keep what the tracker saw.
+        """Measure the true robot at commanded joint values ``(n, J)``; keep what it saw.
 
-        No self-collision check (see :meth:`colliding`); ``compliance`` as
-        :func:`measure_serial` takes it.
+        No self-collision check (see :meth:`colliding`).
+
+        Parameters
+        ----------
+        truth : ndarray, shape (6 (J + 1),)
+            The true frame errors (m, rad).
+        q : ndarray, shape (n, J)
+            Commanded joint values.
+        scenario : Scenario
+            Tracker and encoder models.
+        rng : numpy.random.Generator
+            Tracker noise, then encoder noise.
+        noise_scale : float
+            Scales every random error (0: exact measurements; the same draws either way).
+        compliance : ndarray, shape (J,), optional
+            The true joints' compliance (rad/(N m), m/N): the link sides deflect by the
+            gravity torque of each pose (:mod:`sim.serial.compliance`); the encoders read
+            ``q``.
         """
-        return measure_serial(self.seen, truth, q, scenario, self.measure_kind, rng,
-                              noise_scale, compliance)
+        seen, measure_kind = self.seen, self.measure_kind
+        if compliance is not None and np.any(compliance):
+            from sim.serial.compliance import gravity_torque, link_side
+
+            poses = seen.forward(link_side(q, compliance, gravity_torque(seen.chain).of(q)), truth)
+        else:
+            poses = seen.forward(q, truth)
+        poses_mm = poses.copy()
+        poses_mm[:, :3, 3] *= MM_PER_M
+        if measure_kind == "pose":
+            markers = (np.einsum("nij,mj->nmi", poses_mm[:, :3, :3], TOOL_DEFINITION)
+                       + poses_mm[:, None, :3, 3])
+            tracked = measure(markers, poses_mm, rng, scenario.tracker, noise_scale)
+            keep = tracked.passes_filter(scenario.tracker.cutoff_mm)
+            rejected = {"not visible to the tracker": int(np.count_nonzero(~tracked.visible)),
+                        "fit error above the cut-off": int(np.count_nonzero(tracked.visible
+                                                                            & ~keep))}
+            measured = tracked.poses
+            fit_error = tracked.fit_error
+        else:
+            point = poses_mm[:, :3, 3]
+            model = scenario.tracker
+            distance = np.linalg.norm(point, axis=1)
+            sigma = np.array([model.sigma_lateral_mm, model.sigma_lateral_mm,
+                              model.sigma_depth_mm])
+            noise = rng.standard_normal((q.shape[0], 3)) * sigma * (distance / model.reference_mm
+                                                                   )[:, None]
+            keep = in_volume(point, model)
+            rejected = {"not visible to the tracker": int(np.count_nonzero(~keep))}
+            fit_error = np.full(q.shape[0], np.nan)
+            measured = np.broadcast_to(np.eye(4), poses.shape).copy()
+            measured[:, :3, 3] = point + noise_scale * noise
+        measured = measured.copy()
+        measured[:, :3, 3] /= MM_PER_M
+        revolute = np.array([j.kind == REVOLUTE for j in seen.chain.actuated])
+        readings = q.copy()
+        readings[:, revolute] = scenario.encoder.read(q[:, revolute], np.zeros(revolute.sum()),
+                                                      rng, noise_scale)
+        return SerialMeasurements(q[keep], readings[keep], measured[keep], fit_error[keep],
+                                  np.flatnonzero(keep), _counted(rejected))
 
     def colliding(self, q: np.ndarray) -> np.ndarray:
         """Which joint values ``(n, J)`` self-collide (all False without a checker)."""
@@ -332,7 +330,42 @@ class TrackedArm:
     def collect(self, truth: np.ndarray, count: int, scenario: Scenario,
                 rng: np.random.Generator, noise_scale: float = 1.0,
                 compliance: np.ndarray | None = None) -> SerialMeasurements:
-        """``count`` random poses inside the limits, seen and free of self-collision."""
-        return collect_serial(self.seen, truth, count, scenario, self.measure_kind, rng,
-                              collision=self.collision, noise_scale=noise_scale,
-                              compliance=compliance)
+        """``count`` random poses inside the limits, seen and free of self-collision.
+
+        Drawn in batches (twice what is missing, at least 32); the self-collision check
+        runs after the tracker, so only for the poses it saw.
+
+        Raises
+        ------
+        RuntimeError
+            Too few poses are kept after 50 batches (the message gives the counts).
+        """
+        def batch(n: int) -> SerialMeasurements:
+            part = self.measure(truth, self.seen.sample_joints(n, rng), scenario, rng,
+                                noise_scale, compliance)
+            if self.collision is not None and part.q.shape[0]:
+                part = part.subset(~self.collision.colliding(part.q), "self-collision")
+            return part
+
+        got = collect_rounds(batch, count, lambda kept: max(2 * (count - kept), 32))
+        return dataclasses.replace(got, index=None)
+
+    def draw(self, scenario: Scenario | str, sizes: list[int],
+             seed: int | np.random.SeedSequence | np.random.Generator,
+             noise_scale: float = 1.0, compliance: np.ndarray | None = None) -> Drawn:
+        """A true robot, then one collected set per size, all from ``default_rng(seed)``.
+
+        A size of 0 draws nothing; a Generator ``seed`` is drawn from (and returned). The
+        returned stream goes on where the sets ended. ``compliance`` as :meth:`measure`
+        takes it.
+        """
+        from sim.measured import scenario_of
+
+        sc, rng = scenario_of(scenario), np.random.default_rng(seed)
+        truth = self.sample_truth(sc, rng)
+        joints = self.seen.chain.n_joints
+        none = SerialMeasurements(np.zeros((0, joints)), np.zeros((0, joints)),
+                                  np.zeros((0, 4, 4)), np.zeros(0))
+        sets = [self.collect(truth, n, sc, rng, noise_scale, compliance) if n else none
+                for n in sizes]
+        return Drawn(truth, sets, None, rng)

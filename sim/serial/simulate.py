@@ -67,12 +67,10 @@ def simulate_serial(arm: TrackedArm, settings: RobotSettings, scenario: Scenario
     if not isinstance(rng, np.random.Generator):
         raise ValueError("rng must be a numpy.random.Generator (np.random.default_rng(seed))")
     robot = SerialDataRobot(arm.seen, settings)
-    truth = arm.sample_truth(rng)
-    pool = arm.collect(truth, n_poses, scenario, rng, noise_scale, compliance)
-    verification = None
-    if n_verification:
-        held = arm.collect(truth, n_verification, scenario, rng, noise_scale, compliance)
-        verification = robot.table(held.readings, held.measured, held.fit_error_mm)
+    drawn = arm.draw(scenario, [n_poses, n_verification], rng, noise_scale, compliance)
+    truth, (pool, held) = drawn.truth, drawn.sets
+    verification = (robot.table(held.readings, held.measured, held.fit_error_mm)
+                    if n_verification else None)
     record = SerialTruth(arm.seen.error_names, truth, dict(vars(arm.budget)), compliance)
     return DataSet(robot.table(pool.readings, pool.measured, pool.fit_error_mm), verification,
                    record, robot)

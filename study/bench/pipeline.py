@@ -232,7 +232,7 @@ def bench_zscores(repeats: int = 1, seeds: int = 200, first_seed: int = 1000) ->
     result = BenchResult("zscores")
     for model in ("paper18", "full"):
         for n in (15, 20):
-            check = zscore_check(n, model, range(first_seed, first_seed + seeds), progress=True)
+            check = zscore_check(n, range(first_seed, first_seed + seeds), model, progress=True)
             result.rows.append({
                 "case": f"clean scenario, {model}, {n} poses, {seeds} robots: mean z^2 "
                         f"{check.mean_z2:.3f}, KS p {check.ks_p:.3f}, 95 % t-intervals cover "

@@ -94,6 +94,24 @@ def check_common(args: argparse.Namespace) -> None:
     out = getattr(args, "out", None)
     if isinstance(out, str) and not out.strip():
         raise UsageError("--out is empty; give a folder or file name")
+    if "robot" in vars(args) and "measure" in vars(args) and args.robot is None:
+        refuse_serial_options(args)
+
+
+def refuse_serial_options(args: argparse.Namespace) -> None:
+    """Without ``--robot`` (the platform) refuse the serial robots' options in one line.
+
+    The platform's tracker measures its marker body's pose, its frames are its own and
+    its tool point is its marker body's origin: the options would be ignored.
+    """
+    given = [f"--{name.replace('_', '-')}" for name in ("base", "tool", "tool_offset")
+             if getattr(args, name, None) is not None]
+    if getattr(args, "measure", "pose") != "pose":
+        given.append(f"--measure {args.measure}")
+    if given:
+        verb = "is" if len(given) == 1 else "are"
+        raise UsageError(f"{', '.join(given)} {verb} for a serial robot (--robot FILE or "
+                         "NAME); the platform's tracker measures its marker body's pose")
 
 
 def one_line(exc: BaseException) -> str:

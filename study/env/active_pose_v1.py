@@ -86,7 +86,7 @@ class ActivePoseV1Env(CalibrationEnv):
     ``candidates`` (None: probe joint angles, rad, ``(n, 4)``), ``score_episode`` (None),
     ``render_mode`` (None, "ansi", "rgb_array"), ``robot``, ``base``, ``tool`` (None: the
     platform; a URDF or MJCF serial robot: actions and probes are its ``J`` joints over
-    their limits, poses are measured by :func:`sim.serial.measure.measure_serial`, rejected
+    their limits, poses are measured by :meth:`sim.serial.measure.TrackedArm.measure`, rejected
     when they self-collide or the tracker does not see them), ``measure``, ``tool_offset``.
 
     ## Version History

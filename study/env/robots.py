@@ -120,23 +120,80 @@ def resolve_env_robot(robot: str | None, base: str | None, tool: str | None,
     return SerialRobotSource(robot, base, tool, measure, tool_offset)
 
 
-class PlatformRobot:
+class SimulatedEnvRobot:
+    """What both env robots share: a simulated robot, its model, its expected deviations.
+
+    Truths are drawn and poses measured through :class:`sim.robots.SimulatedRobot`.
+
+    Parameters
+    ----------
+    simulated : SimulatedRobot
+        Draws and measures the true robots.
+    model : str or SerialModel
+        The calibrated model (the platform's name, a serial robot's base set).
+    expected : ndarray, optional
+        A serial robot's expected deviations (``column_scaling="expected"``).
+    rows, n_params : int
+        Rows per measured pose; identified parameters.
+    """
+
+    name: str
+    given_pools: bool
+
+    def __init__(self, simulated: Any, model: Any, expected: np.ndarray | None, rows: int,
+                 n_params: int) -> None:
+        self.simulated, self.model, self.expected = simulated, model, expected
+        self.name = simulated.name
+        self.rows, self.n_params = rows, n_params
+        limits = simulated.limits
+        self.n_joints = limits.shape[0]
+        self.lower, self.upper = limits[:, 0].copy(), limits[:, 1].copy()
+
+    def rest_pose(self) -> np.ndarray:
+        """The middle of the joint limits."""
+        return 0.5 * (self.lower + self.upper)
+
+    def check_joints(self, q: Any) -> np.ndarray:
+        """Joint values ``(n, J)`` inside the limits, validated."""
+        return self.simulated.check_joints(q)
+
+    def blocks(self, q: np.ndarray, conventions: Conventions) -> np.ndarray:
+        """The model's blocks ``(n, rows, p)`` at readings ``(n, J)``."""
+        return conventions.blocks_of(q, self.model, self.expected)
+
+    def normalise(self, q: np.ndarray) -> np.ndarray:
+        """Joint values mapped to [-1, 1] over the limits (float32)."""
+        span = self.upper - self.lower
+        return np.clip(2.0 * (q - self.lower) / span - 1.0, -1.0, 1.0).astype(np.float32)
+
+    def new_robot(self, scenario: Scenario, rng: np.random.Generator) -> Any:
+        """An episode's true robot (the platform's mechanism is compiled when first measured)."""
+        return self.simulated.sample_truth(scenario, rng)
+
+    def measure_one(self, truth: Any, theta: np.ndarray, scenario: Scenario,
+                    conventions: Conventions, rng: np.random.Generator
+                    ) -> tuple[str, Any, Any, Any]:
+        """Refuse a self-colliding pose (no draw); else measure it, or say why it was not kept."""
+        if self.simulated.colliding(theta[None])[0]:
+            return "self-collision", None, None, None
+        got = self.simulated.measure(truth, theta[None], scenario, rng)
+        if got.readings.shape[0] == 0:
+            return next(iter(got.rejected), "not visible to the tracker"), None, None, None
+        return "", got.readings[0], got.measured[0], self.blocks(got.readings, conventions)[0]
+
+
+class PlatformRobot(SimulatedEnvRobot):
     """The 4-DOF platform (see the module docstring)."""
 
-    name = "platform"
-    rows = 6
     #: Pools of given joint angles (``candidates=``, ``fixed_pool``, ``pool_seed``) work.
     given_pools = True
 
     def __init__(self, mechanism: bool = False) -> None:
-        from sim.kinematics import JOINT_RANGES
+        from sim.robots import PlatformArm
         from study.env.base import N_PARAMETERS
 
+        super().__init__(PlatformArm(), "paper18", None, 6, N_PARAMETERS)
         self.mechanism = bool(mechanism)
-        self.n_params = N_PARAMETERS
-        self.n_joints = 4
-        self.lower, self.upper = JOINT_RANGES[:, 0].copy(), JOINT_RANGES[:, 1].copy()
-        self._episode: tuple[Any, Any] | None = None
 
     def scene_view(self, width: int, height: int) -> Any:
         """The platform's scene (the nominal robot; wires, tracker, floor)."""
@@ -144,37 +201,15 @@ class PlatformRobot:
 
         return platform_view(None, width, height)
 
-    def rest_pose(self) -> np.ndarray:
-        """The middle of the joint ranges (rad)."""
-        return 0.5 * (self.lower + self.upper)
-
-    def check_joints(self, q: Any) -> np.ndarray:
-        """Joint angles ``(n, 4)`` (rad), validated."""
-        from sim.kinematics import check_joint_angles
-
-        return check_joint_angles(q)
-
     def spread(self, n: int, seed: int, scenario: Scenario) -> np.ndarray:
         """``n`` spread joint angles ``(n, 4)`` (rad)."""
-        from sim.simulate import spread_joint_angles
-
-        return spread_joint_angles(n, np.random.default_rng(seed))
-
-    def blocks(self, q: np.ndarray, conventions: Conventions) -> np.ndarray:
-        """The platform's blocks ``(n, 6, 18)`` at encoder readings (rad)."""
-        return conventions.blocks(q).blocks
+        return self.simulated.spread(n, np.random.default_rng(seed))
 
     def accuracy_region(self) -> np.ndarray:
         """The workspace grid ``(1296, 4)`` (rad), where ``calibrate`` scores accuracy."""
         from study.calibration.accuracy import GRID_POINTS, workspace_grid
 
         return workspace_grid(GRID_POINTS)
-
-    def normalise(self, q: np.ndarray) -> np.ndarray:
-        """Joint angles over the joint ranges in [-1, 1] (float32)."""
-        from study.env.base import normalise_angles
-
-        return np.clip(normalise_angles(q), -1.0, 1.0)
 
     def pool_source(self, pool_size: int, least_visible: int, scenario: Scenario,
                     conventions: Conventions,
@@ -186,32 +221,6 @@ class PlatformRobot:
             raise ValueError("the platform's pools need their joint angles (pool_theta)")
         return PoolStream(scenario, conventions, pool_theta, least_visible)
 
-    def new_robot(self, scenario: Scenario, rng: np.random.Generator) -> Any:
-        """A true robot; its MuJoCo mechanism is kept for the episode's measurements."""
-        from sim.placement import Mechanism
-
-        truth = scenario.sample_truth(rng)
-        self._episode = (truth, Mechanism(truth, scenario.model_options))
-        return truth
-
-    def mechanism_of(self, truth: Any) -> Any:
-        """The compiled mechanism of the episode's robot ``truth`` (from :meth:`new_robot`)."""
-        if self._episode is None or self._episode[0] is not truth:
-            raise RuntimeError("no mechanism for this robot: call new_robot() first")
-        return self._episode[1]
-
-    def measure_one(self, truth: Any, theta: np.ndarray, scenario: Scenario,
-                    conventions: Conventions, rng: np.random.Generator
-                    ) -> tuple[str, Any, Any, Any]:
-        """Place the mechanism at ``theta`` and measure it (tracker mm, encoders rad)."""
-        from sim.simulate import measure_poses
-
-        got = measure_poses(self.mechanism_of(truth), scenario, theta[None], rng)
-        reason = next(iter(got.rejected), "")
-        if reason:
-            return reason, None, None, None
-        return "", got.readings[0], got.poses[0], self.blocks(got.readings, conventions)[0]
-
     def score(self, truth: Any, readings: np.ndarray, poses: np.ndarray, verification: int,
               failure_penalty: float, scenario: Scenario, rng: np.random.Generator
               ) -> dict[str, Any]:
@@ -220,26 +229,25 @@ class PlatformRobot:
         On the mechanism the truth has its bearing clearance (as the measurements); on the
         rigid fast path it has none (as the pools).
         """
-        from sim.parameters import DEFAULT_MODEL
-        from sim.simulate import measure_poses, spread_joint_angles
         from study.calibration import AccuracyGrid
         from study.env.base import episode_scores, rigid_verification
 
         if not self.mechanism:
             return rigid_verification(readings, poses, truth, failure_penalty, verification,
                                       scenario, rng)
-        mechanism = self.mechanism_of(truth)
+        simulated = self.simulated
 
         def verify(n: int) -> tuple[np.ndarray, np.ndarray]:
-            got = measure_poses(mechanism, scenario, spread_joint_angles(n, rng), rng)
-            return got.readings, got.poses
+            got = simulated.measure(truth, simulated.spread(n, rng), scenario, rng)
+            return got.readings, got.measured
 
-        return episode_scores(readings, poses, DEFAULT_MODEL,
+        mechanism = simulated.mechanism(truth, scenario)
+        return episode_scores(readings, poses, self.model,
                               lambda: AccuracyGrid(truth, 4, mechanism=mechanism),
                               failure_penalty, verify, verification)
 
 
-class SerialRobotSource:
+class SerialRobotSource(SimulatedEnvRobot):
     """A URDF/MJCF serial robot measured by the tracker (see the module docstring).
 
     Parameters
@@ -260,16 +268,10 @@ class SerialRobotSource:
 
         offset = None if tool_offset is None else tuple(float(v) for v in tool_offset)
         self.file, self.base, self.tool, self.tool_offset = robot, base, tool, offset
-        self.arm, self.model = measured_setup(robot, base, tool, offset, measure)
-        self.seen = self.arm.seen
-        self.name = self.seen.chain.name
-        self.measure = measure
-        self.rows = 6 if measure == "pose" else 3
-        self.n_params = self.model.rank
-        self.n_joints = self.seen.chain.n_joints
-        limits = self.seen.chain.limits
-        self.lower, self.upper = limits[:, 0].copy(), limits[:, 1].copy()
-        self.expected = self.arm.budget.std_of(self.model.is_length)
+        arm, model = measured_setup(robot, base, tool, offset, measure)
+        super().__init__(arm, model, arm.budget.std_of(model.is_length),
+                         6 if measure == "pose" else 3, model.rank)
+        self.arm, self.seen, self.measure = arm, arm.seen, measure
 
     def scene_view(self, width: int, height: int) -> Any:
         """The robot drawn from its own file, framed over 64 poses the tracker sees."""
@@ -282,22 +284,10 @@ class SerialRobotSource:
         workspace = self.spread(64, 0, get_scenario("clean"))
         return serial_view(robot, self.seen, width, height, workspace=workspace)
 
-    def rest_pose(self) -> np.ndarray:
-        """The middle of the joint limits."""
-        return 0.5 * (self.lower + self.upper)
-
-    def check_joints(self, q: Any) -> np.ndarray:
-        """Joint values ``(n, J)`` inside the limits, validated."""
-        return self.seen.check_joints(q)
-
     def spread(self, n: int, seed: int, scenario: Scenario) -> np.ndarray:
         """``n`` random joint values free of self-collision and seen on the nominal robot."""
         return self.arm.collect(np.zeros(self.seen.n_errors), n, scenario,
                                 np.random.default_rng(seed)).q
-
-    def blocks(self, q: np.ndarray, conventions: Conventions) -> np.ndarray:
-        """Blocks ``(n, rows, rank)`` of the base parameters at readings ``(n, J)``."""
-        return self.model.convention_blocks(q, conventions, self.expected)
 
     def accuracy_region(self) -> np.ndarray:
         """``calibrate``'s 256 random joint values inside the limits (seed 0)."""
@@ -305,31 +295,11 @@ class SerialRobotSource:
 
         return self.seen.sample_joints(SERIAL_ACCURACY_POSES, np.random.default_rng(0))
 
-    def normalise(self, q: np.ndarray) -> np.ndarray:
-        """Joint values mapped to [-1, 1] over the limits (float32)."""
-        span = self.upper - self.lower
-        return np.clip(2.0 * (q - self.lower) / span - 1.0, -1.0, 1.0).astype(np.float32)
-
     def pool_source(self, pool_size: int, least_visible: int, scenario: Scenario,
                     conventions: Conventions,
                     pool_theta: Callable[[], np.ndarray] | None) -> PoolSource:
         """A true robot and a pool of collision-free, visible poses per episode."""
         return _SerialPools(self, pool_size, scenario, conventions)
-
-    def new_robot(self, scenario: Scenario, rng: np.random.Generator) -> Any:
-        """True frame errors ``(6 (J + 1),)`` (m, rad) from the error budget."""
-        return self.arm.sample_truth(rng)
-
-    def measure_one(self, truth: Any, theta: np.ndarray, scenario: Scenario,
-                    conventions: Conventions, rng: np.random.Generator
-                    ) -> tuple[str, Any, Any, Any]:
-        """Refuse a self-colliding or unseen pose; else measure it (tracker m)."""
-        if self.arm.colliding(theta[None])[0]:
-            return "self-collision", None, None, None
-        got = self.arm.measure(truth, theta[None], scenario, rng)
-        if got.q.shape[0] == 0:
-            return "not visible to the tracker", None, None, None
-        return "", got.readings[0], got.measured[0], self.blocks(got.readings, conventions)[0]
 
     def score(self, truth: Any, readings: np.ndarray, poses: np.ndarray, verification: int,
               failure_penalty: float, scenario: Scenario, rng: np.random.Generator

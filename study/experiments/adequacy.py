@@ -5,7 +5,7 @@ On the ``clean`` scenario the calibration model explains the data (the platform'
 (:mod:`study.calibration.lack_of_fit`) should call about ``1 - ALPHA`` of the calibrations
 adequate and its statistic ``F`` should average about 1. One check for every robot: the
 platform's data from :func:`sim.simulate.simulate`, a serial robot's from
-:func:`sim.serial.measure.collect_serial` (pose measurements), each robot one seed.
+:meth:`sim.serial.measure.TrackedArm.collect` (pose measurements), each robot one seed.
 """
 
 from __future__ import annotations
@@ -87,7 +87,7 @@ def adequacy_check(n_poses: int, seeds: range, robot: RobotSpec | None = None,
         else:
             arm, model = robot.arm("pose")
             rng = np.random.default_rng(seed)
-            got = arm.collect(arm.sample_truth(rng), n_poses, sc, rng)
+            got = arm.collect(arm.sample_truth(sc, rng), n_poses, sc, rng)
             poses, fit_error = got.measured, got.fit_error_mm
             result = calibrate(got.readings, poses, model)
         test = calibration_lack_of_fit(result, poses, fit_error)

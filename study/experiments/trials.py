@@ -23,7 +23,12 @@ from study.calibration import DEFAULT_OBJECTIVE
 from study.choices import ACCURACY_CRITERIA
 from study.choices import CASES as CASES
 from study.experiments.searched import searched
-from study.experiments.worlds import PlatformWorld, RobotSpec, SerialWorld, TrialWorld
+from study.experiments.worlds import (
+    PlatformSpec,
+    RobotSpec,
+    SimulatedWorld,
+    TrialWorld,
+)
 from study.identification.conventions import Conventions, get_conventions
 from study.selection import check_search
 
@@ -185,12 +190,9 @@ def run_trial(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]
 
 def make_world(spec: TrialSpec | SweepSpec, data_seq: np.random.SeedSequence) -> TrialWorld:
     """The trial's world from its data stream: the platform's or ``spec.robot``'s."""
-    if spec.robot is not None:
-        return SerialWorld(spec.robot, spec.scenario, spec.pool, spec.verification,
-                           spec.objective, np.random.default_rng(data_seq))
-    return PlatformWorld(spec.scenario, spec.pool, spec.verification,
-                         int(data_seq.generate_state(1)[0]), spec.model, spec.objective,
-                         spec.grid_points)
+    robot = spec.robot or PlatformSpec(spec.model, spec.grid_points)
+    return SimulatedWorld(robot, spec.scenario, spec.pool, spec.verification, spec.objective,
+                          data_seq)
 
 
 def _trial_rows(trial: int, entropy: int, spec: TrialSpec) -> list[dict[str, Any]]:

@@ -1,14 +1,15 @@
 """The world of one Monte-Carlo trial: one drawn robot, its pools and the scoring of subsets.
 
 :class:`TrialWorld` is what the trials (:func:`study.experiments.trials.selection_rows`,
-:func:`~study.experiments.trials.sweep_rows`) need of a robot. The two robot kinds are two
-adapters of :class:`CalibratingWorld`, which scores every subset the same way (one
-:func:`~study.calibration.outcome.calibration_outcome`, one row of scores): the platform's
-:class:`PlatformWorld` (pools from :func:`sim.simulate.simulate_pools`, its accuracy grid)
-and a serial robot's :class:`SerialWorld` (a :class:`RobotSpec`: a fresh true robot from
-its error budget, pools the tracker sees, true accuracy over ``accuracy_poses`` random
-poses, recovery against the base set's projection of the truth). Lengths in the rows are
-mm, angles deg.
+:func:`~study.experiments.trials.sweep_rows`) need of a robot; :class:`SimulatedWorld` is
+the one world for every robot. It draws the robot and its sets through the simulation's
+robot interface (:meth:`sim.robots.SimulatedRobot.draw`) and scores every subset the same
+way (:class:`CalibratingWorld`: one :func:`~study.calibration.outcome.calibration_outcome`,
+one row of scores). What differs by robot is a :class:`StudyRobot`: the platform's
+:class:`PlatformSpec` (its calibration model, accuracy grid) or a serial robot's
+:class:`RobotSpec` (file, measurement, error budget, base set, true accuracy over
+``accuracy_poses`` random poses, recovery against the base set's projection of the truth).
+Lengths in the rows are mm, angles deg.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from sim.errors import RankDeficientError
+from sim.robots import Drawn, PlatformArm, SimulatedRobot
 from sim.serial.measure import ErrorBudget, TrackedArm
 from study.calibration.accuracy import SERIAL_ACCURACY_POSES
 from study.calibration.outcome import CalibrationOutcome
@@ -162,37 +164,35 @@ class CalibratingWorld:
         return self._scored(ids, self._sweep_cache, SWEEP_SCORES, sweep=True)
 
 
-class PlatformWorld(CalibratingWorld):
-    """One trial's simulated platform: pools from :func:`sim.simulate.simulate_pools`.
+@dataclass(frozen=True)
+class PlatformSpec:
+    """The platform in a study: its calibration model and accuracy grid (a :class:`StudyRobot`).
 
-    Parameters
+    Attributes
     ----------
-    scenario : str
-        Error budget, tracker and encoders.
-    pool, verification : int
-        Pool and verification poses.
-    data_seed : int
-        Seed of the robot, the poses and the noise.
-    model, objective : str
-        Calibration model and objective.
+    model : str
+        Calibration model (``paper18``, ``full``, ...).
     grid_points : int
         Accuracy grid points per joint.
     """
 
-    def __init__(self, scenario: str, pool: int, verification: int, data_seed: int,
-                 model: str, objective: str, grid_points: int) -> None:
-        from sim.dataset import encoder_angles, measured_poses
-        from sim.simulate import simulate_pools
-        from study.calibration.accuracy import grid_for_record
+    model: str = "paper18"
+    grid_points: int = 4
 
-        super().__init__()
-        (pool_table, ver), record = simulate_pools(scenario, [pool, verification], data_seed)
-        self.grid = grid_for_record(record, grid_points)
-        self.truth = self.grid.truth            # the grid's true robot (recovery's flag)
-        self.verification = (encoder_angles(ver), measured_poses(ver))
-        self.pool_readings = encoder_angles(pool_table)
-        self.pool_measured = measured_poses(pool_table)
-        self.model, self.objective = model, objective
+    def parts(self) -> tuple[SimulatedRobot, Any, np.ndarray | None]:
+        """The simulated platform, its calibration model, no expected deviations."""
+        return PlatformArm(), self.model, None
+
+    def accuracy(self, drawn: Drawn) -> Any:
+        """The true robot's accuracy grid (:class:`~study.calibration.AccuracyGrid`)."""
+        from study.calibration.accuracy import AccuracyGrid
+
+        return AccuracyGrid(drawn.truth, self.grid_points)
+
+    def true_values(self, drawn: Drawn, model: str,
+                    compliance: np.ndarray | None = None) -> np.ndarray:
+        """The drawn robot's true parameters of ``model`` ``(p,)`` (mm, rad)."""
+        return np.asarray(drawn.truth.params.to_vector(model))
 
 
 #: What a study of a serial robot uses where the user does not say (the platform's are
@@ -245,6 +245,34 @@ class RobotSpec:
         return dataclasses.replace(arm, collision=arm.collision if self.self_collision
                                    else None, budget=self.budget), model
 
+    def parts(self) -> tuple[SimulatedRobot, Any, np.ndarray | None]:
+        """The measured arm, its base set and the base set's expected deviations."""
+        arm, model = self.arm()
+        return arm, model, self.budget.std_of(model.is_length)
+
+    def accuracy(self, drawn: Drawn) -> Any:
+        """True accuracy at ``accuracy_poses`` random poses drawn after the sets."""
+        from study.calibration.accuracy import SerialAccuracy
+
+        arm, _ = self.arm()
+        return SerialAccuracy(arm.seen, drawn.truth, drawn.rng, self.accuracy_poses)
+
+    def true_values(self, drawn: Drawn, model: SerialModel,
+                    compliance: np.ndarray | None = None) -> np.ndarray:
+        """The drawn robot's true values of ``model`` ``(rank + compliances,)`` (m, rad).
+
+        The frame errors' base values are an exact noise-free fit of the rigid truth
+        (:func:`~study.calibration.accuracy.exact_base_fit`, drawing its poses from the
+        draw's stream); the identified compliances are those of the true ``compliance``
+        ``(J,)`` (rad/(N m)) the robot was drawn with.
+        """
+        from study.calibration.accuracy import exact_base_fit
+
+        true = exact_base_fit(self.arm()[1], drawn.truth, drawn.rng).x
+        if compliance is not None:
+            true = np.concatenate([true, compliance[model.compliant]])
+        return true
+
     def rank(self) -> int:
         """The number of base parameters (the robot is loaded once per process)."""
         return int(self.arm()[1].rank)
@@ -260,37 +288,48 @@ class RobotSpec:
                              f"{self.rank()} base parameters; use k >= {self.minimum_k()}")
 
 
-class SerialWorld(CalibratingWorld):
-    """One trial's serial robot: a true robot, its pool, verification poses and accuracy.
+class StudyRobot(Protocol):
+    """A robot in a study: the simulated robot, what is calibrated and how accuracy is scored.
+
+    :class:`PlatformSpec` and :class:`RobotSpec` are the two adapters.
+    """
+
+    def parts(self) -> tuple[SimulatedRobot, Any, np.ndarray | None]:
+        """The simulated robot, its calibration model and expected deviations (or None)."""
+
+    def accuracy(self, drawn: Drawn) -> Any:
+        """The true-accuracy score of a drawn robot (``AccuracyGrid`` or ``SerialAccuracy``)."""
+
+    def true_values(self, drawn: Drawn, model: Any,
+                    compliance: np.ndarray | None = None) -> np.ndarray:
+        """The drawn robot's true values of the calibrated ``model`` ``(p,)``."""
+
+
+class SimulatedWorld(CalibratingWorld):
+    """One trial's robot: a true robot, its pool, verification poses and accuracy.
 
     Parameters
     ----------
-    spec : RobotSpec
-        Robot, measurement, error budget, self-collision, accuracy poses.
+    robot : StudyRobot
+        The platform's :class:`PlatformSpec` or a serial robot's :class:`RobotSpec`.
     scenario : str
-        Tracker and encoder models.
+        Tracker and encoder models (and the platform's error budget).
     pool, verification : int
         Pool and verification poses.
     objective : {"weighted", "unweighted"}
         The calibration objective.
-    rng : numpy.random.Generator
-        Draws the robot, the poses and the noise (in that order).
+    seed : numpy.random.SeedSequence
+        The trial's data stream: the robot, the poses and the noise, each robot in its own
+        draw order (:meth:`sim.robots.SimulatedRobot.draw`).
     """
 
-    def __init__(self, spec: RobotSpec, scenario_name: str, pool: int, verification: int,
-                 objective: str, rng: np.random.Generator) -> None:
-        from sim.scenarios import get_scenario
-        from study.calibration.accuracy import SerialAccuracy
-
+    def __init__(self, robot: StudyRobot, scenario: str, pool: int, verification: int,
+                 objective: str, seed: np.random.SeedSequence) -> None:
         super().__init__()
-        arm, self.model = spec.arm()
-        self.seen = arm.seen
-        scenario = get_scenario(scenario_name)
-        self.truth = arm.sample_truth(rng)
-        measured = arm.collect(self.truth, pool, scenario, rng)
-        held = arm.collect(self.truth, verification, scenario, rng)
-        self.grid = SerialAccuracy(self.seen, self.truth, rng, spec.accuracy_poses)
-        self.expected = spec.budget.std_of(self.model.is_length)
+        simulated, self.model, self.expected = robot.parts()
+        drawn = simulated.draw(scenario, [pool, verification], seed)
+        measured, held = drawn.sets
+        self.truth, self.grid = drawn.truth, robot.accuracy(drawn)
         self.pool_readings, self.pool_measured = measured.readings, measured.measured
         self.verification = (held.readings, held.measured)
         self.objective = objective

@@ -5,23 +5,24 @@ should have mean ``E[z^2] = 1``, and the 95 % intervals of
 :meth:`study.calibration.fit.CalibrationResult.interval` should cover the truth 95 % of the time.
 Each seed is another robot and another pose set; z-scores are pooled over seeds and
 parameters (parameters of one seed are correlated, so the KS p-value is a screen, not an
-exact test). One pooling (:func:`pooled_zscores`) for every robot: the platform's models
-(:func:`zscore_check`) and a serial robot's base set (:func:`serial_zscore_check`).
+exact test). One check for every robot (:func:`zscore_check`: the platform's models, a
+serial robot's base set), one pooling (:func:`pooled_zscores`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy import stats
 from tqdm.auto import tqdm
 
-from sim.dataset import encoder_angles, measured_poses
-from sim.simulate import simulate
 from study.calibration import calibrate
-from study.calibration.accuracy import truth_from_record
+
+if TYPE_CHECKING:
+    from study.experiments.worlds import StudyRobot
 
 
 @dataclass(frozen=True)
@@ -80,95 +81,62 @@ def pooled_zscores(n_poses: int, label: str,
                        float(np.mean(inside)), zz)
 
 
-def zscore_check(n_poses: int, model: str, seeds: range, scenario: str = "clean",
-                 progress: bool = False) -> ZScoreCheck:
-    """Calibrate ``n_poses`` poses of each seed's platform; pool the z-scores.
+def zscore_check(n_poses: int, seeds: range, model: str = "paper18", scenario: str = "clean",
+                 progress: bool = False, robot: StudyRobot | None = None,
+                 compliance: float | None = None) -> ZScoreCheck:
+    """Calibrate ``n_poses`` poses of each seed's robot; pool the z-scores (any robot).
+
+    Each seed is a true robot drawn and measured through the simulation's robot interface
+    (:meth:`sim.robots.SimulatedRobot.draw`, each robot's own draw order). The true values
+    are the platform's true parameters of ``model``, or a serial robot's true base
+    parameters from a noise-free fit (exact: the base set reproduces the true robot;
+    :meth:`~study.experiments.worlds.RobotSpec.true_values`). On ``clean`` the model is
+    exact, so ``E[z^2] = 1`` when the std is honest.
 
     Parameters
     ----------
     n_poses : int
         Calibration poses per robot.
-    model : str
-        ``paper18`` or ``full`` (the clean truth perturbs only paper18's parameters; the
-        full model's extra parameters are then truly nominal).
     seeds : range
         Robot seeds.
+    model : str
+        The platform's ``paper18`` or ``full`` (the clean truth perturbs only paper18's
+        parameters; the full model's extra parameters are then truly nominal); a serial
+        robot's base set is its spec's (``model`` is not read).
     scenario : str
-        Error budget; must make the model exact for the check to mean anything.
+        Error budget, tracker and encoders; must make the model exact for the check to mean
+        anything.
     progress : bool
         Show a progress bar.
+    robot : RobotSpec, optional
+        A serial robot (None: the platform); as measured, so give it
+        ``self_collision=False`` unless colliding poses are meant to be left out.
+    compliance : float, optional
+        A serial robot's true compliance of every revolute joint (rad/(N m)); the model then
+        identifies the compliances it can
+        (:func:`~study.identification.serial_model.with_compliance`) and their z-scores are
+        pooled too.
     """
+    from study.experiments.worlds import PlatformSpec
+
+    spec: Any = robot if robot is not None else PlatformSpec(model)
+    simulated, fitted, _ = spec.parts()
+    extra: dict[str, Any] = {}
+    if compliance is not None:
+        from sim.serial.compliance import revolute_compliance
+        from study.identification.serial_model import with_compliance
+
+        fitted = with_compliance(fitted)
+        extra["compliance"] = revolute_compliance(spec.arm()[0].seen.chain, compliance)
+    label = fitted if isinstance(fitted, str) else f"{fitted.name} ({fitted.rank})"
+
     def fits() -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
-        for seed in tqdm(seeds, desc=f"z-scores {model}, {n_poses} poses",
+        for seed in tqdm(seeds, desc=f"z-scores {simulated.name}, {n_poses} poses",
                          disable=not progress, leave=False):
-            data = simulate(scenario, n_poses, 0, seed=seed)
-            result = calibrate(encoder_angles(data.poses), measured_poses(data.poses), model)
-            true = truth_from_record(data.require_truth()).params.to_vector(model)
+            drawn = simulated.draw(scenario, [n_poses], seed, **extra)
+            data = drawn.sets[0]
+            result = calibrate(data.readings, data.measured, fitted)
+            true = spec.true_values(drawn, fitted, extra.get("compliance"))
             yield result.x, result.std, result.interval(0.95), true
 
-    return pooled_zscores(n_poses, model, fits())
-
-
-def serial_zscore_check(robot: str, base: str, tool: str, n_poses: int, seeds: range,
-                        measure: str = "pose", scenario: str = "clean",
-                        tool_offset: tuple[float, float, float] | None = None,
-                        progress: bool = False, compliance: float | None = None,
-                        ) -> ZScoreCheck:
-    """Calibrate ``n_poses`` measured poses of each seed's serial robot; pool the z-scores.
-
-    Each seed is a true robot (:class:`sim.serial.measure.ErrorBudget`) measured at poses
-    the tracker sees; its true base parameters come from a noise-free fit (exact: the base
-    set reproduces the true robot). On ``clean`` the model is exact, so ``E[z^2] = 1``
-    when the std is honest.
-
-    Parameters
-    ----------
-    robot, base, tool : str
-        URDF or MJCF file and the chain's frames.
-    n_poses : int
-        Calibration poses per robot.
-    seeds : range
-        Robot seeds.
-    measure : {"pose", "position"}
-        What the tracker measures.
-    scenario : str
-        Tracker and encoder models.
-    tool_offset : tuple of float, optional
-        The measured point in the tool frame (m).
-    progress : bool
-        Show a progress bar.
-    compliance : float, optional
-        Every revolute joint's true compliance (rad/(N m)); the model then identifies the
-        compliances it can (:func:`~study.identification.serial_model.with_compliance`)
-        and their z-scores are pooled too.
-    """
-    import dataclasses
-
-    from sim.scenarios import get_scenario
-    from sim.serial.compliance import revolute_compliance
-    from study.calibration.accuracy import exact_base_fit
-    from study.calibration.fit import calibrate
-    from study.identification.serial_model import measured_setup, with_compliance
-
-    arm, geometric = measured_setup(robot, base, tool, tool_offset, measure)
-    arm = dataclasses.replace(arm, collision=None)      # as measured: no collision check
-    seen, sc = arm.seen, get_scenario(scenario)
-    model = geometric if compliance is None else with_compliance(geometric)
-    true_compliance = (None if compliance is None
-                       else revolute_compliance(seen.chain, compliance))
-
-    def fits() -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
-        for seed in tqdm(seeds, desc=f"z-scores {seen.chain.name}, {n_poses} poses",
-                         disable=not progress, leave=False):
-            rng = np.random.default_rng(seed)
-            truth = arm.sample_truth(rng)
-            data = arm.collect(truth, n_poses, sc, rng, compliance=true_compliance)
-            fit = calibrate(data.readings, data.measured, model)
-            # the frame errors' base values: exact on the rigid truth (the compliances are
-            # separate columns, so they leave these values as they are)
-            true = exact_base_fit(geometric, truth, rng).x
-            if true_compliance is not None:
-                true = np.concatenate([true, true_compliance[model.compliant]])
-            yield fit.x, fit.std, fit.interval(0.95), true
-
-    return pooled_zscores(n_poses, f"{seen.chain.name} base set ({model.rank})", fits())
+    return pooled_zscores(n_poses, label, fits())

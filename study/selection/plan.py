@@ -219,7 +219,7 @@ def plan_measurements(arm: Any, model: Any, k: int, pool: int, criterion: str, s
         seen = arm.measure(np.zeros(arm.seen.n_errors), candidates, scenario, rng,
                            noise_scale=0.0)
         free = ~arm.colliding(seen.q)
-        found_pool = seen.subset(free)
+        found_pool = seen.subset(free, "self-collision")
         assert found_pool.index is not None
         rows = found_pool.index
         left_out = {"not_seen": int(candidates.shape[0] - seen.q.shape[0]),
