@@ -75,6 +75,21 @@ class DataSetRobot(Protocol):
         ...
 
     @property
+    def joints(self) -> tuple[tuple[str, str], ...]:
+        """``(name, kind)`` of each joint with a reading, in reading order."""
+        ...
+
+    @property
+    def limits(self) -> np.ndarray:
+        """Joint limits ``(J, 2)`` (rad; m for prismatic joints), reading order."""
+        ...
+
+    @property
+    def seen(self) -> Any:
+        """A serial robot's measured chain; None for the platform (:mod:`sim.kinematics`)."""
+        ...
+
+    @property
     def settings(self) -> Any:
         """What ``robot.json`` says (a serial robot's RobotSettings); None for the platform."""
         ...
@@ -107,6 +122,16 @@ class PlatformDataRobot:
     requires_fit_error: bool = True
     settings: Any = None
     measure: str = "pose"
+    joints: tuple[tuple[str, str], ...] = tuple((c.split("_")[0], "revolute")
+                                                for c in ENCODER_COLUMNS)
+    seen: Any = None
+
+    @property
+    def limits(self) -> np.ndarray:
+        """The joint ranges ``(4, 2)`` of J1, J2, J4, J5 (rad)."""
+        from sim.kinematics import JOINT_RANGES
+
+        return JOINT_RANGES.copy()
 
     def readings(self, frame: pd.DataFrame) -> np.ndarray:
         """Encoder readings ``(n, 4)`` in rad."""

@@ -10,6 +10,7 @@ column. Nothing is altered silently.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +19,7 @@ import pandas as pd
 
 from sim.errors import DataSetError
 from sim.inputs import MAX_TABLE_BYTES, input_file
+from sim.serial.spec import REVOLUTE
 
 POSE_COLUMNS = ("tx_mm", "ty_mm", "tz_mm", "q0", "qx", "qy", "qz")
 MARKER_COLUMNS = tuple(f"m{i}{a}_mm" for i in (1, 2, 3) for a in "xyz")
@@ -182,3 +184,55 @@ def cell_text(value: Any) -> str:
     if isinstance(value, float | np.floating) and np.isnan(value):
         return "empty or NaN"
     return f"{value:g}" if isinstance(value, float | np.floating) else str(value)
+
+
+#: Each joint column's unit, to rad or m.
+JOINT_UNITS = {"deg": np.pi / 180.0, "rad": 1.0, "mm": 1e-3, "m": 1.0}
+
+
+def joint_columns(frame: pd.DataFrame, joints: Sequence[tuple[str, str]],
+                  path: Path | str) -> np.ndarray:
+    """Joint values ``(n, J)`` (rad, m) from one column per joint ``(name, kind)`` of a table.
+
+    Each joint's header says its unit: ``<joint>_deg`` or ``_rad`` (revolute), ``_mm`` or
+    ``_m`` (prismatic); a missing, doubled or non-numeric column is one line naming it.
+    """
+    readings = []
+    for name, kind in joints:
+        units = ("deg", "rad") if kind == REVOLUTE else ("mm", "m")
+        found = [u for u in units if f"{name}_{u}" in frame.columns]
+        if len(found) != 1:
+            raise DataSetError(f"{path}: joint {name!r} needs one column "
+                               f"{' or '.join(f'{name}_{u}' for u in units)}; found "
+                               f"{len(found)}")
+        column = f"{name}_{found[0]}"
+        readings.append(numeric_column(frame, column, str(path)).to_numpy() * JOINT_UNITS[found[0]])
+    return np.column_stack(readings)
+
+
+def read_candidates(path: Path | str, joints: Sequence[tuple[str, str]],
+                    limits: np.ndarray) -> np.ndarray:
+    """A user's joint values ``(n, J)`` (rad, m) of any robot: one row per pose.
+
+    The columns are :func:`joint_columns`' for the robot's ``joints`` ``(name, kind)`` in
+    reading order (a ``plan.csv`` qualifies; other columns are ignored). Every value must
+    lie inside its joint's ``limits`` ``(J, 2)``.
+
+    Raises
+    ------
+    DataSetError
+        A missing column, a non-numeric cell, an empty table or a value outside the limits
+        (the message names the row and the joint).
+    """
+    frame = read_csv_checked(path)
+    if frame.shape[0] == 0:
+        raise DataSetError(f"{path}: no candidate rows")
+    q = joint_columns(frame, joints, path)
+    outside = (q < limits[:, 0] - 1e-12) | (q > limits[:, 1] + 1e-12)
+    if np.any(outside):
+        row, joint = (int(v[0]) for v in np.nonzero(outside))
+        name = joints[joint][0]
+        raise DataSetError(f"{path}, row {row + 2} (the header is row 1): joint {name!r} "
+                           f"at {q[row, joint]:g} (rad or m) is outside its limits "
+                           f"[{limits[joint, 0]:g}, {limits[joint, 1]:g}]")
+    return q

@@ -121,15 +121,48 @@ def test_select_by_ia_on_a_platform_and_a_serial_data_set(datasets, capsys, tmp_
 @pytest.mark.parametrize(("extra", "message"), [
     (["--conventions", "raw"], "does not depend on the index conventions"),
     (["--length-unit", "m"], "drop --length-unit"),
-    (["--region", "x.csv"], "--region is for serial robots"),
+    (["--region", "{missing}.csv"], "missing.csv not found"),
     (["--rotation-weight", "-2"], "rotation-weight must be >= 0"),
 ])
-def test_ia_refuses_what_does_not_apply_in_one_line(datasets, capsys, extra, message):
+def test_ia_refuses_what_does_not_apply_in_one_line(datasets, capsys, tmp_path, extra,
+                                                    message):
     capsys.readouterr()
+    extra = [e.replace("{missing}", str(tmp_path / "missing")) for e in extra]
     assert main(["select", str(datasets / "platform"), "-k", "12", "--criterion", "IA",
                  *extra]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
+
+
+def test_a_platform_task_region_is_read_as_the_data_set_reads_joints(datasets, capsys,
+                                                                      tmp_path):
+    """The workspace grid written out as a region file gives the default region's choice."""
+    import pandas as pd
+
+    from study.calibration.accuracy import workspace_grid
+
+    grid = pd.DataFrame(np.degrees(workspace_grid()), columns=["j1_deg", "j2_deg", "j4_deg",
+                                                               "j5_deg"])
+    grid.to_csv(tmp_path / "grid.csv", index=False)
+    grid.head(40).to_csv(tmp_path / "corner.csv", index=False)
+    runs = {}
+    for name, extra in (("default", []), ("grid", ["--region", str(tmp_path / "grid.csv")]),
+                        ("corner", ["--region", str(tmp_path / "corner.csv")])):
+        capsys.readouterr()
+        assert main(["select", str(datasets / "platform"), "-k", "12", "--criterion", "IA",
+                     "--search", "exchange", "--json", *extra]) == 0
+        runs[name] = json.loads(capsys.readouterr().out)
+    assert runs["grid"]["selected"] == runs["default"]["selected"]
+    assert np.isclose(runs["grid"]["predicted_rms_mm"], runs["default"]["predicted_rms_mm"],
+                      rtol=1e-9)
+    assert runs["grid"]["region"].startswith("the 1296 joint values of")
+    assert runs["corner"]["predicted_rms_mm"] != runs["default"]["predicted_rms_mm"]
+    grid.iloc[[3], 1] = 50.0                                   # J2 beyond its 45 deg
+    grid.to_csv(tmp_path / "outside.csv", index=False)
+    assert main(["select", str(datasets / "platform"), "-k", "12", "--criterion", "IA",
+                 "--region", str(tmp_path / "outside.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "row 5 (the header is row 1): joint 'j2'" in err and err.count("\n") == 1
 
 
 def test_region_options_without_ia_are_refused(datasets, capsys):

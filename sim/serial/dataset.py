@@ -250,6 +250,16 @@ class SerialDataRobot:
         """``<joint>_deg`` or ``<joint>_mm`` per actuated joint."""
         return tuple(reading_columns(self.seen))
 
+    @property
+    def joints(self) -> tuple[tuple[str, str], ...]:
+        """``(name, kind)`` per actuated joint."""
+        return self.seen.joints
+
+    @property
+    def limits(self) -> np.ndarray:
+        """The actuated joints' limits ``(J, 2)`` (rad, m)."""
+        return self.seen.chain.limits.copy()
+
     def readings(self, frame: pd.DataFrame) -> np.ndarray:
         """Joint readings ``(n, J)`` (rad, m) of a validated table."""
         shown = frame[list(self.reading_columns)].to_numpy(dtype=float)

@@ -22,13 +22,11 @@ import numpy as np
 import pandas as pd
 
 from sim.errors import DataSetError
-from sim.pose_table import MAX_ID, numeric_column, read_csv_checked
+from sim.pose_table import MAX_ID, joint_columns, numeric_column, read_csv_checked
 from sim.serial.robot import SerialRobot
-from sim.serial.spec import REVOLUTE
 from sim.transforms import homogeneous, nearest_rotation, quaternion_to_matrix
 
 MATCHES = ("frame", "time")
-_UNITS = {"deg": np.pi / 180.0, "rad": 1.0, "mm": 1e-3, "m": 1.0}
 
 
 @dataclass
@@ -72,26 +70,7 @@ def read_joint_log(path: Path | str, robot: SerialRobot) -> tuple[str, np.ndarra
     """``(key kind, keys (n,), readings (n, J) in rad or m)`` of a joint log."""
     frame = read_csv_checked(path)
     kind, keys = _key(frame, path)
-    return kind, keys, joint_columns(frame, robot, path)
-
-
-def joint_columns(frame: pd.DataFrame, robot: SerialRobot, path: Path | str) -> np.ndarray:
-    """Joint values ``(n, J)`` (rad, m) from one column per actuated joint of a table.
-
-    Each joint's header says its unit: ``<joint>_deg`` or ``_rad`` (revolute), ``_mm`` or
-    ``_m`` (prismatic); a missing, doubled or non-numeric column is one line naming it.
-    """
-    readings = []
-    for joint in robot.chain.actuated:
-        units = ("deg", "rad") if joint.kind == REVOLUTE else ("mm", "m")
-        found = [u for u in units if f"{joint.name}_{u}" in frame.columns]
-        if len(found) != 1:
-            raise DataSetError(f"{path}: joint {joint.name!r} needs one column "
-                               f"{' or '.join(f'{joint.name}_{u}' for u in units)}; found "
-                               f"{len(found)}")
-        column = f"{joint.name}_{found[0]}"
-        readings.append(numeric_column(frame, column, str(path)).to_numpy() * _UNITS[found[0]])
-    return np.column_stack(readings)
+    return kind, keys, joint_columns(frame, robot.joints, path)
 
 
 def read_tracker_log(path: Path | str, measure: str, tool: int = 1,
@@ -280,30 +259,3 @@ def _static_import(out: LogImport, t: np.ndarray, readings: np.ndarray,
     out.fit_error_mm = np.array([r[2] for r in rows])
     out.keys = np.array([r[3] for r in rows])
     return out
-
-
-def read_candidates(path: Path | str, robot: SerialRobot) -> np.ndarray:
-    """A user's candidate joint values ``(n, J)`` (rad, m): one row per pose.
-
-    The columns are :func:`joint_columns`' (a ``plan.csv`` qualifies; other columns are
-    ignored). Every value must lie inside its joint's limits.
-
-    Raises
-    ------
-    DataSetError
-        A missing column, a non-numeric cell, an empty table or a value outside the limits
-        (the message names the row and the joint).
-    """
-    frame = read_csv_checked(path)
-    if frame.shape[0] == 0:
-        raise DataSetError(f"{path}: no candidate rows")
-    q = joint_columns(frame, robot, path)
-    limits = robot.chain.limits
-    outside = (q < limits[:, 0] - 1e-12) | (q > limits[:, 1] + 1e-12)
-    if np.any(outside):
-        row, joint = (int(v[0]) for v in np.nonzero(outside))
-        name = robot.chain.actuated[joint].name
-        raise DataSetError(f"{path}, row {row + 2} (the header is row 1): joint {name!r} "
-                           f"at {q[row, joint]:g} (rad or m) is outside its limits "
-                           f"[{limits[joint, 0]:g}, {limits[joint, 1]:g}]")
-    return q

@@ -125,6 +125,11 @@ class SerialRobot:
                 out[:, :, column] += multiplier * jac[:, :, 6 * frame + 5]
         return out
 
+    @property
+    def joints(self) -> tuple[tuple[str, str], ...]:
+        """``(name, kind)`` of each actuated joint, in reading order."""
+        return tuple((j.name, j.kind) for j in self.chain.actuated)
+
     def sample_joints(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """Uniform joint values ``(n, J)`` inside the joint limits."""
         lim = self.chain.limits

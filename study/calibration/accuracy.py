@@ -58,6 +58,23 @@ def workspace_grid(points: int = GRID_POINTS) -> np.ndarray:
     return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 4)
 
 
+def accuracy_region(seen: Any = None) -> tuple[np.ndarray, str]:
+    """The true-accuracy poses at nominal: joint readings ``(m, J)`` and a sentence naming them.
+
+    One rule for every command: the platform's :func:`workspace_grid` (``seen`` None;
+    :data:`GRID_POINTS` per joint), a serial robot's :data:`SERIAL_ACCURACY_POSES` uniform
+    random joint values inside the limits of its measured chain ``seen``, drawn from seed 0
+    (``calibrate``'s :class:`SerialAccuracy`, IA's default region, the envs' IA; a
+    Monte-Carlo trial draws its own from its stream).
+    """
+    if seen is None:
+        grid = workspace_grid(GRID_POINTS)
+        return grid, f"the workspace grid ({grid.shape[0]} poses over the joint ranges, nominal)"
+    q = seen.sample_joints(SERIAL_ACCURACY_POSES, np.random.default_rng(0))
+    return q, (f"{SERIAL_ACCURACY_POSES} random joint values inside the limits (seed 0, as "
+               "calibrate's true accuracy)")
+
+
 class AccuracyGrid:
     """True marker-body poses over the workspace grid, computed once per true robot.
 

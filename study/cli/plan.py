@@ -71,9 +71,9 @@ def run(args: argparse.Namespace) -> int:
     arm, model = measured_setup(str(source), args.base, args.tool, offset, args.measure)
     candidates = None
     if args.candidates is not None:
-        from sim.serial.import_logs import read_candidates
+        from sim.pose_table import read_candidates
 
-        candidates = read_candidates(args.candidates, arm.seen)
+        candidates = read_candidates(args.candidates, arm.seen.joints, arm.seen.chain.limits)
         args.pool = candidates.shape[0]
     if args.search == "exhaustive" and args.pool > 30:
         raise UsageError("--search exhaustive is not feasible beyond a pool of 30; use "

@@ -43,9 +43,9 @@ def add_parser(sub: Subparsers) -> None:
                         "index in one JSON object), or IA: the predicted mean pose error over "
                         "the workspace (or --region) to minimise (default: %(default)s)")
     p.add_argument("--region", metavar="FILE.csv",
-                   help="IA, serial robots: the joint values to predict the error at (a "
-                        "column per joint, <joint>_deg|_rad|_mm|_m; default: calibrate's "
-                        "256 random joint values)")
+                   help="IA: the joint values to predict the error at (a column per "
+                        "joint, <joint>_deg|_rad|_mm|_m: the platform's j1_deg ... j5_deg; "
+                        "default: where calibrate scores accuracy)")
     p.add_argument("--rotation-weight", type=float, default=None, metavar="MM_PER_DEG",
                    help="IA: mm of translation error that weigh as 1 deg of rotation "
                         "(default: 1; 0 = translation only)")

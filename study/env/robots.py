@@ -139,6 +139,8 @@ class SimulatedEnvRobot:
 
     name: str
     given_pools: bool
+    #: A serial robot's measured chain; None for the platform (its chain is sim.kinematics).
+    seen: Any = None
 
     def __init__(self, simulated: Any, model: Any, expected: np.ndarray | None, rows: int,
                  n_params: int) -> None:
@@ -165,6 +167,12 @@ class SimulatedEnvRobot:
         """Joint values mapped to [-1, 1] over the limits (float32)."""
         span = self.upper - self.lower
         return np.clip(2.0 * (q - self.lower) / span - 1.0, -1.0, 1.0).astype(np.float32)
+
+    def accuracy_region(self) -> np.ndarray:
+        """Where ``calibrate`` scores accuracy, readings ``(m, J)`` (``accuracy_region``)."""
+        from study.calibration.accuracy import accuracy_region
+
+        return accuracy_region(self.seen)[0]
 
     def new_robot(self, scenario: Scenario, rng: np.random.Generator) -> Any:
         """An episode's true robot (the platform's mechanism is compiled when first measured)."""
@@ -204,12 +212,6 @@ class PlatformRobot(SimulatedEnvRobot):
     def spread(self, n: int, seed: int, scenario: Scenario) -> np.ndarray:
         """``n`` spread joint angles ``(n, 4)`` (rad)."""
         return self.simulated.spread(n, np.random.default_rng(seed))
-
-    def accuracy_region(self) -> np.ndarray:
-        """The workspace grid ``(1296, 4)`` (rad), where ``calibrate`` scores accuracy."""
-        from study.calibration.accuracy import GRID_POINTS, workspace_grid
-
-        return workspace_grid(GRID_POINTS)
 
     def pool_source(self, pool_size: int, least_visible: int, scenario: Scenario,
                     conventions: Conventions,
@@ -288,12 +290,6 @@ class SerialRobotSource(SimulatedEnvRobot):
         """``n`` random joint values free of self-collision and seen on the nominal robot."""
         return self.arm.collect(np.zeros(self.seen.n_errors), n, scenario,
                                 np.random.default_rng(seed)).q
-
-    def accuracy_region(self) -> np.ndarray:
-        """``calibrate``'s 256 random joint values inside the limits (seed 0)."""
-        from study.calibration.accuracy import SERIAL_ACCURACY_POSES
-
-        return self.seen.sample_joints(SERIAL_ACCURACY_POSES, np.random.default_rng(0))
 
     def pool_source(self, pool_size: int, least_visible: int, scenario: Scenario,
                     conventions: Conventions,

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
-from study.experiments.worlds import RobotSpec
+from study.experiments.worlds import PlatformSpec, RobotSpec
 
 
 @dataclass(frozen=True)
@@ -74,22 +74,12 @@ def adequacy_check(n_poses: int, seeds: range, robot: RobotSpec | None = None,
                                                                  cutoff_mm=cutoff_mm))
     statistics, adequate = [], []
     label = "platform" if robot is None else robot.robot.rsplit("/", 1)[-1]
+    spec: Any = PlatformSpec() if robot is None else dataclasses.replace(robot, measure="pose")
+    simulated, model, _ = spec.parts()
     for seed in tqdm(seeds, desc=f"lack of fit {label}", disable=not progress, leave=False):
-        result: Any
-        if robot is None:
-            from sim.dataset import encoder_angles, measured_poses
-            from sim.simulate import simulate
-
-            data = simulate(sc, n_poses, 0, seed=seed)
-            poses = measured_poses(data.poses)
-            result = calibrate(encoder_angles(data.poses), poses)
-            fit_error = data.poses["error_mm"].to_numpy(float)
-        else:
-            arm, model = robot.arm("pose")
-            rng = np.random.default_rng(seed)
-            got = arm.collect(arm.sample_truth(sc, rng), n_poses, sc, rng)
-            poses, fit_error = got.measured, got.fit_error_mm
-            result = calibrate(got.readings, poses, model)
+        got = simulated.draw(sc, [n_poses], seed).sets[0]
+        poses, fit_error = got.measured, got.fit_error_mm
+        result = calibrate(got.readings, poses, model)
         test = calibration_lack_of_fit(result, poses, fit_error)
         statistics.append(test.statistic)
         adequate.append(test.adequate)

@@ -235,13 +235,13 @@ class RobotSpec:
         """Rows per measured pose: 6 (pose) or 3 (position)."""
         return 6 if self.measure == "pose" else 3
 
-    def arm(self, measure: str | None = None) -> tuple[TrackedArm, SerialModel]:
+    def arm(self) -> tuple[TrackedArm, SerialModel]:
         """The robot as the tracker measures it, and its base set (loaded once per process).
 
         The arm has this spec's error budget and self-collision setting.
         """
         arm, model = measured_setup(self.robot, self.base, self.tool, self.tool_offset,
-                                    measure or self.measure)
+                                    self.measure)
         return dataclasses.replace(arm, collision=arm.collision if self.self_collision
                                    else None, budget=self.budget), model
 

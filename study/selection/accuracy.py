@@ -157,42 +157,29 @@ def dataset_design(directory: str, model: str | None = None, region_file: str | 
                    rotation_weight: float = ROTATION_WEIGHT) -> tuple[AccuracyDesign, str]:
     """IA's design for a data set's pool, and a sentence naming the region.
 
-    The region is, by default, where ``calibrate`` scores true accuracy: the platform's
-    workspace grid (:func:`study.calibration.accuracy.workspace_grid`, at nominal) or a
-    serial robot's :data:`~study.calibration.accuracy.SERIAL_ACCURACY_POSES` random joint
-    values (seed 0); ``region_file`` (serial robots) gives the user's own joint values
-    (:func:`sim.serial.import_logs.read_candidates`' columns).
+    The region is, by default, where ``calibrate`` scores true accuracy
+    (:func:`study.calibration.accuracy.accuracy_region`: the platform's workspace grid, a
+    serial robot's random joint values); ``region_file`` gives the user's own joint values,
+    one row per pose, one column per joint with its unit (the platform's ``j1_deg`` ...
+    ``j5_deg``; a serial robot's ``<joint>_deg``/``_rad``/``_mm``/``_m``: a ``plan.csv``
+    qualifies; :func:`sim.pose_table.read_candidates`).
 
     Raises
     ------
     ValueError
-        A region file for the platform; a malformed data set or region file.
+        A malformed data set or region file (one line naming the row and column).
     """
+    from sim.pose_table import read_candidates
+    from study.calibration.accuracy import accuracy_region
     from study.identification.dataset_blocks import open_pool
 
     pool = open_pool(directory, model)
-    seen = getattr(pool.data.robot, "seen", None)      # a serial robot's measured chain
-    if seen is not None:
-        from study.calibration.accuracy import SERIAL_ACCURACY_POSES
-
-        if region_file is not None:
-            from sim.serial.import_logs import read_candidates
-
-            region_q = read_candidates(region_file, seen)
-            where = f"the {region_q.shape[0]} joint values of {region_file}"
-        else:
-            region_q = seen.sample_joints(SERIAL_ACCURACY_POSES,
-                                               np.random.default_rng(0))
-            where = (f"{SERIAL_ACCURACY_POSES} random joint values inside the limits (seed 0, "
-                     "as calibrate's true accuracy)")
+    robot = pool.data.robot
+    if region_file is not None:
+        region_q = read_candidates(region_file, robot.joints, robot.limits)
+        where = f"the {region_q.shape[0]} joint values of {region_file}"
     else:
-        if region_file is not None:
-            raise ValueError("--region is for serial robots' data sets; the platform's region "
-                             "is its workspace grid")
-        from study.calibration.accuracy import GRID_POINTS, workspace_grid
-
-        region_q = workspace_grid(GRID_POINTS)
-        where = f"the workspace grid ({region_q.shape[0]} poses over the joint ranges, nominal)"
+        region_q, where = accuracy_region(robot.seen)
     design = accuracy_design(pool.blocks(pool.readings, POOL_CONVENTIONS),
                              pool.blocks(region_q, REGION_CONVENTIONS), "mm", rotation_weight)
     return design, where
