@@ -146,3 +146,41 @@ def test_a_search_stopped_at_once_still_reports_the_root_bound():
     assert np.isfinite(found.bound) and found.bound >= found.value
     assert found.gap == pytest.approx(found.info["gap"], rel=1e-12)   # one definition
     assert found.gap == pytest.approx(found.bound / found.value - 1, rel=1e-9)
+
+
+def test_the_barrier_newton_solves_o5_gram_with_its_exact_derivatives():
+    """-tr(M^-1): gradient as phi_and_gradient's, -Hessian = Z Z^T by finite differences."""
+    from study.selection.concave import certificate, phi_and_gradient
+    from study.selection.newton import _surrogate, barrier_newton
+
+    rng = np.random.default_rng(5)
+    blocks = rng.normal(size=(14, 6, 9)) * np.exp(rng.uniform(-2, 2, 9))
+    info = np.einsum("nrp,nrq->npq", blocks, blocks)
+    w = rng.uniform(0.2, 0.8, 14)
+    M = np.tensordot(w, info, axes=1)
+    phi, g, Z = _surrogate("inverse_trace", M, blocks, hessian=True)
+    ref_phi, ref_g = phi_and_gradient("O5", "gram", np.zeros((9, 9)), info, w)
+    assert phi == pytest.approx(ref_phi, rel=1e-12) and np.allclose(g, ref_g, rtol=1e-10)
+    h = 1e-6
+    for j in range(3):
+        up = _surrogate("inverse_trace", M + h * info[j], blocks, hessian=False)[1]
+        down = _surrogate("inverse_trace", M - h * info[j], blocks, hessian=False)[1]
+        assert np.allclose((up - down) / (2 * h), -(Z @ Z.T)[:, j], rtol=1e-5)
+    phi, g, w, steps = barrier_newton("inverse_trace", np.zeros((9, 9)), info, blocks,
+                                      np.full(14, 5 / 14), 5)
+    assert 0 < steps and abs(w.sum() - 5) < 1e-9 and np.all((w > 0) & (w < 1))
+    assert certificate(phi, g, w, 5) - phi <= 1e-9 * abs(phi)     # solved to the end
+    with pytest.raises(ValueError, match="unknown surrogate"):
+        barrier_newton("trace", np.zeros((9, 9)), info, blocks, w, 5)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_o5_gram_root_bound_by_newton_holds_and_is_tight(seed):
+    from study.selection.relaxation import relaxation_bound
+
+    problem = Problem(_blocks(seed), "O5", "gram")
+    best = exhaustive(problem, 7).value
+    bound, weights, info = relaxation_bound(problem, 7)
+    assert info["certificate"].startswith("log-barrier Newton")
+    assert best <= bound * (1 + 1e-12)
+    assert info["relaxed_value"] == pytest.approx(bound, rel=1e-8)   # certified to the optimum

@@ -7,10 +7,11 @@ them are still to choose. Its bound, cheapest first:
    surrogate is monotone in the PSD order), and a rank-deficient sum closes the node;
 2. the convex relaxation restricted to the node, ``max phi(M_F + sum w_i M_i)`` over
    ``0 <= w <= 1``, ``sum w = r``, certified by its linearisation
-   (:func:`~study.selection.concave.certificate`). O1 is solved by a log-barrier Newton
-   method (the pose count is small, so the ``n x n`` Newton system is cheap and the
-   certificate closes to 1e-12); O3 and O5 by projected gradient ascent. The solver stops
-   as soon as the certificate falls below the incumbent.
+   (:func:`~study.selection.concave.certificate`). O1 and O5 on the gram spectrum (IA's)
+   are solved by a log-barrier Newton method (:mod:`study.selection.newton`: the pose count
+   is small, so the ``n x n`` Newton system is cheap and the certificate closes to 1e-12);
+   O3 and O5 on the singular spectrum by projected gradient ascent. The solver stops as
+   soon as the certificate falls below the incumbent.
 
 The linearisation also fixes poses whose forced inclusion (exclusion) cannot beat the
 incumbent (reduced costs); nodes with at most :data:`LEAF_SUBSETS` subsets are enumerated.
@@ -43,7 +44,7 @@ from study.selection.concave import (
     value_of_phi,
 )
 from study.selection.core import Problem, SelectionResult
-from study.selection.newton import log_det_newton
+from study.selection.newton import barrier_newton, newton_surrogate
 from study.selection.subsets import batched_eigenvalues
 
 #: Relative tolerance of the proof: no subset beats the result by more than this.
@@ -53,11 +54,15 @@ EXACT_RTOL = 1e-9
 LEAF_MIN_PER_THREAD = 256
 #: Subsets per batch of a leaf's enumeration (about 40 MB at 34 parameters).
 LEAF_CHUNK = 4096
+#: A node's relaxation that does not close is solved to this share of its surrogate, enough
+#: to branch on (its certificate is valid wherever the solver stops).
+BRANCH_PRECISION = 1e-7
 #: Nodes with at most this many subsets left are enumerated exactly instead of bounded.
 LEAF_SUBSETS = 2048
 _BOUND = "on the node's relaxation, certified by its linearisation (the r largest gradients)"
 #: How each criterion's node bounds are proved (reported in ``info["certificate"]``).
-CERTIFICATES = {"O1": f"log-barrier Newton {_BOUND}", "O5": f"projected gradient {_BOUND}",
+CERTIFICATES = {"O1": f"log-barrier Newton {_BOUND}",
+                "O5": f"log-barrier Newton (gram; singular: projected gradient) {_BOUND}",
                 "O3": f"projected gradient {_BOUND}; O3 through softmin, slack inside rtol"}
 
 
@@ -157,8 +162,9 @@ class BranchAndBound:
         w = np.full(free.size, r / free.size)
         if warm is not None:                            # the parent's, back in the interior
             w = 0.5 * project_capped_simplex(warm, r) + 0.5 * w
-        if pr.criterion == "O1":
-            return self._newton(base, info, pr.blocks[free], w, r, cheap)
+        kind = newton_surrogate(pr.criterion, pr.spectrum)
+        if kind is not None:
+            return self._newton(kind, base, info, pr.blocks[free], w, r, cheap)
         return self._gradient(base, info, w, r, cheap)
 
     def _finish(self, phi: float, g: np.ndarray, w: np.ndarray, r: int, cheap: float,
@@ -168,13 +174,17 @@ class BranchAndBound:
                                         cert, self._beta))
         return _Relaxation(bound, w, float(phi - g @ w), g, self._beta, steps)
 
-    def _newton(self, base: np.ndarray, info: np.ndarray, blocks: np.ndarray, w: np.ndarray,
-                r: int, cheap: float) -> _Relaxation:
-        """O1's node relaxation (:func:`study.selection.newton.log_det_newton`)."""
-        def closes(cert: float) -> bool:
-            return self.closes(value_of_phi("O1", self.problem.spectrum, self.p, cert))
+    def _newton(self, kind: str, base: np.ndarray, info: np.ndarray, blocks: np.ndarray,
+                w: np.ndarray, r: int, cheap: float) -> _Relaxation:
+        """O1's and O5's (gram) node relaxation (:func:`study.selection.newton.barrier_newton`)."""
+        pr = self.problem
 
-        phi, g, w, steps = log_det_newton(base, info, blocks, w, r, closes)
+        def closes(cert: float) -> bool:
+            return self.closes(value_of_phi(pr.criterion, pr.spectrum, self.p, cert))
+
+        # O1 to the barrier's end (its steps are cheap); O5 as its gradient ascent stops
+        precision = 0.0 if kind == "log_det" else BRANCH_PRECISION
+        phi, g, w, steps = barrier_newton(kind, base, info, blocks, w, r, closes, precision)
         return self._finish(phi, g, w, r, cheap, steps)
 
     def _gradient(self, base: np.ndarray, info: np.ndarray, w: np.ndarray, r: int,
@@ -196,7 +206,7 @@ class BranchAndBound:
                 best_phi_bound, best = cert, (phi, g, w)
             if self.closes(value_of_phi(pr.criterion, pr.spectrum, self.p, cert, self._beta)):
                 break
-            if cert - phi <= 1e-7 * max(abs(phi), 1e-300):     # solved enough to branch
+            if cert - phi <= BRANCH_PRECISION * max(abs(phi), 1e-300):   # enough to branch
                 break
             w_new, phi_new, g_new, step = ascent_step(evaluate, w, phi, g, step, r)
             if np.allclose(w_new, w, rtol=0, atol=1e-15):
