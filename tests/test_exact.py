@@ -168,19 +168,22 @@ def test_the_barrier_newton_solves_o5_gram_with_its_exact_derivatives():
         assert np.allclose((up - down) / (2 * h), -(Z @ Z.T)[:, j], rtol=1e-5)
     phi, g, w, steps = barrier_newton("inverse_trace", np.zeros((9, 9)), info, blocks,
                                       np.full(14, 5 / 14), 5)
-    assert 0 < steps and abs(w.sum() - 5) < 1e-9 and np.all((w > 0) & (w < 1))
+    assert steps > 0 and abs(w.sum() - 5) < 1e-9 and np.all((w > 0) & (w < 1))
     assert certificate(phi, g, w, 5) - phi <= 1e-9 * abs(phi)     # solved to the end
     with pytest.raises(ValueError, match="unknown surrogate"):
         barrier_newton("trace", np.zeros((9, 9)), info, blocks, w, 5)
 
 
 @pytest.mark.parametrize("seed", range(4))
-def test_the_o5_gram_root_bound_by_newton_holds_and_is_tight(seed):
+def test_an_o5_gram_node_bound_by_newton_holds_and_is_tighter_than_the_root_ascent(seed):
+    from study.selection.exact import BranchAndBound
     from study.selection.relaxation import relaxation_bound
 
     problem = Problem(_blocks(seed), "O5", "gram")
-    best = exhaustive(problem, 7).value
-    bound, weights, info = relaxation_bound(problem, 7)
-    assert info["certificate"].startswith("log-barrier Newton")
-    assert best <= bound * (1 + 1e-12)
-    assert info["relaxed_value"] == pytest.approx(bound, rel=1e-8)   # certified to the optimum
+    n, k = problem.n_poses, 7
+    best = exhaustive(problem, k).value
+    node = BranchAndBound(problem, k, 1e-9).relax(np.zeros(n, bool), np.ones(n, bool), k, None)
+    ascent, _, info = relaxation_bound(problem, k)
+    assert info["certificate"].startswith("projected gradient")
+    assert node.steps > 0 and best <= node.bound * (1 + 1e-12)
+    assert node.bound <= ascent * (1 + 1e-9)          # solved to 1e-7, the ascent to 1e-4

@@ -53,7 +53,7 @@ def _paper_problem(pool: int, seed: int, criterion: str = "O1") -> Problem:
                    conventions.spectrum)
 
 
-def _arm_problems(name: str, pool: int, seed: int) -> dict[str, Problem]:
+def arm_problems(name: str, pool: int, seed: int) -> dict[str, Problem]:
     """O1 (paper conventions) and IA problems on a pool of poses a serial robot's tracker sees."""
     from sim.scenarios import get_scenario
     from study.env.robots import resolve_env_robot
@@ -76,7 +76,7 @@ def _arm_rows(time_limit: float, seed: int) -> tuple[list[dict], list[str]]:
 
     rows: list[dict] = []
     try:
-        problems = {name: _arm_problems(name, 100, seed) for name in ("ur10", "panda")}
+        problems = {name: arm_problems(name, 100, seed) for name in ("ur10", "panda")}
     except FileNotFoundError:
         return rows, ["example-robot-data not installed: the UR10 and Panda rows are left out"]
     for name, by_criterion in problems.items():

@@ -7,11 +7,11 @@ them are still to choose. Its bound, cheapest first:
    surrogate is monotone in the PSD order), and a rank-deficient sum closes the node;
 2. the convex relaxation restricted to the node, ``max phi(M_F + sum w_i M_i)`` over
    ``0 <= w <= 1``, ``sum w = r``, certified by its linearisation
-   (:func:`~study.selection.concave.certificate`). O1 and O5 on the gram spectrum (IA's)
-   are solved by a log-barrier Newton method (:mod:`study.selection.newton`: the pose count
-   is small, so the ``n x n`` Newton system is cheap and the certificate closes to 1e-12);
-   O3 and O5 on the singular spectrum by projected gradient ascent. The solver stops as
-   soon as the certificate falls below the incumbent.
+   (:func:`~study.selection.concave.certificate`). O1, and O5 on the gram spectrum (IA's)
+   at nodes of up to :data:`NEWTON_NODE_POSES` free poses, are solved by a log-barrier
+   Newton method (:mod:`study.selection.newton`: the ``n x n`` Newton system is cheap and
+   the certificate closes to 1e-12); O3 and other O5 nodes by projected gradient ascent.
+   The solver stops as soon as the certificate falls below the incumbent.
 
 The linearisation also fixes poses whose forced inclusion (exclusion) cannot beat the
 incumbent (reduced costs); nodes with at most :data:`LEAF_SUBSETS` subsets are enumerated.
@@ -57,6 +57,10 @@ LEAF_CHUNK = 4096
 #: A node's relaxation that does not close is solved to this share of its surrogate, enough
 #: to branch on (its certificate is valid wherever the solver stops).
 BRANCH_PRECISION = 1e-7
+#: O5's (gram) node relaxations are solved by Newton up to this many free poses, by
+#: gradient ascent above (Newton's n x n steps cost more than they gain there: UR10 IA,
+#: 20 of 100, the same gap at 30 s from 268 nodes as from 625).
+NEWTON_NODE_POSES = 60
 #: Nodes with at most this many subsets left are enumerated exactly instead of bounded.
 LEAF_SUBSETS = 2048
 _BOUND = "on the node's relaxation, certified by its linearisation (the r largest gradients)"
@@ -163,7 +167,7 @@ class BranchAndBound:
         if warm is not None:                            # the parent's, back in the interior
             w = 0.5 * project_capped_simplex(warm, r) + 0.5 * w
         kind = newton_surrogate(pr.criterion, pr.spectrum)
-        if kind is not None:
+        if kind == "log_det" or (kind is not None and free.size <= NEWTON_NODE_POSES):
             return self._newton(kind, base, info, pr.blocks[free], w, r, cheap)
         return self._gradient(base, info, w, r, cheap)
 

@@ -39,7 +39,7 @@ from study.selection.concave import (
     value_of_phi,
 )
 from study.selection.core import Problem
-from study.selection.newton import barrier_newton, newton_surrogate
+from study.selection.newton import barrier_newton
 
 __all__ = ["BOUNDED_CRITERIA", "project_capped_simplex", "relaxation_bound"]
 
@@ -76,8 +76,7 @@ def _ascend(problem: Problem, w: np.ndarray, k: int, beta: float, iterations: in
     return w, phi, best_bound, used
 
 
-#: O1's and O5's (gram) relaxations are solved by Newton (an n x n system per step) up to
-#: this pool size.
+#: O1's relaxation is solved by Newton (an n x n system per step) up to this pool size.
 NEWTON_MAX_POSES = 1500
 
 
@@ -108,10 +107,9 @@ def relaxation_bound(problem: Problem, k: int, iterations: int = 300, rtol: floa
 
     Notes
     -----
-    O1 and O5 on the gram spectrum (IA's) on pools of up to :data:`NEWTON_MAX_POSES` poses
-    are solved by the log-barrier Newton method of :mod:`study.selection.newton` to about
-    1e-12 in the surrogate; O3, O5 on the singular spectrum and larger pools by projected
-    gradient ascent, stopped at ``rtol`` (relative, in the surrogate).
+    O1 on pools of up to :data:`NEWTON_MAX_POSES` poses is solved by the log-barrier Newton
+    method of :mod:`study.selection.newton` to about 1e-12 in log det; O3, O5 and larger
+    pools by projected gradient ascent, stopped at ``rtol`` (relative, in the surrogate).
     Either way the bound is the linearisation certificate at the final weights.
     """
     if problem.criterion not in BOUNDED_CRITERIA:
@@ -126,12 +124,13 @@ def relaxation_bound(problem: Problem, k: int, iterations: int = 300, rtol: floa
             "iterations": 0, "relaxed_value": value,
             "seconds": time.perf_counter() - start_time,
             "certificate": "k equals the pool: the whole pool is the only subset"}
-    kind = newton_surrogate(problem.criterion, problem.spectrum)
-    if kind is not None and n <= NEWTON_MAX_POSES:
+    # O5's root bound stays with gradient ascent: to its rtol it is as good a bound and, at
+    # a few hundred poses, 25x faster than Newton's 1e-12
+    if problem.criterion == "O1" and n <= NEWTON_MAX_POSES:
         p, crit, spectrum = problem.n_params, problem.criterion, problem.spectrum
         phi_all, _ = phi_and_gradient(crit, spectrum, problem.info.sum(axis=0),
                                       np.zeros((0, p, p)), np.zeros(0), 1.0)
-        phi, g, w, steps = barrier_newton(kind, np.zeros((p, p)), problem.info,
+        phi, g, w, steps = barrier_newton("log_det", np.zeros((p, p)), problem.info,
                                           problem.blocks, np.full(n, k / n), k)
         bound = min(value_of_phi(crit, spectrum, p, phi_all),
                     value_of_phi(crit, spectrum, p, certificate(phi, g, w, k)))
