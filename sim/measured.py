@@ -16,6 +16,9 @@ from sim.scenarios import Scenario, get_scenario
 
 M = TypeVar("M")
 
+#: What a tracker can measure of the tool: its pose or its position.
+MEASURE_KINDS = ("pose", "position")
+
 
 class Measured(Protocol):
     """The kept poses of one measurement: ``(n, J)`` readings and ``(n, 4, 4)`` poses.

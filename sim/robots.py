@@ -216,8 +216,8 @@ def simulated_robot(robot: str | None = None, base: str | None = None,
     """
     if robot is None or robot == "platform":
         if measure != "pose":
-            raise ValueError("the platform's tracker measures its marker body's pose; "
-                             "measure='position' is for serial robots")
+            raise ValueError(f"the platform's tracker measures its marker body's pose; "
+                             f"measure={measure!r} is for serial robots (pose or position)")
         return PlatformArm()
     from sim.serial.examples import resolve_robot
     from sim.serial.measure import TrackedArm

@@ -29,6 +29,9 @@ def test_names_resolve_in_the_library(arm_files):
         simulated_robot(str(arm_files / "arm.urdf"))
     with pytest.raises(ValueError, match="measure='position' is for serial robots"):
         simulated_robot(None, measure="position")
+    with pytest.raises(ValueError, match="unknown measurement 'orientation'; the tracker "
+                                         "measures the tool's pose or position"):
+        simulated_robot(str(arm_files / "arm.urdf"), "base", "tcp", measure="orientation")
 
 
 def test_an_example_name_wins_over_a_folder_of_that_name(tmp_path, monkeypatch):
@@ -138,3 +141,16 @@ def test_a_serial_option_without_a_serial_robot_is_refused_not_ignored(tmp_path,
     err = capsys.readouterr().err
     assert named + " for a serial robot (--robot" in err and err.count("\n") == 1
     assert not out.exists()
+
+
+def test_too_few_kept_poses_is_one_error_with_the_counts_and_reasons():
+    from sim.measured import collect_rounds
+    from sim.serial.measure import SerialMeasurements
+
+    def nothing_seen(n):
+        return SerialMeasurements(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros((0, 4, 4)),
+                                  np.zeros(0), rejected={"not visible to the tracker": n})
+
+    with pytest.raises(RuntimeError, match=r"only 0 of 96 poses commanded in 3 rounds were "
+                                           r"kept \(needed 5\); rejected: \{'not visible"):
+        collect_rounds(nothing_seen, 5, lambda kept: 32, max_rounds=3)

@@ -22,13 +22,12 @@ import pandas as pd
 
 from sim.errors import DataSetError
 from sim.inputs import read_json
+from sim.measured import MEASURE_KINDS
 from sim.serial.robot import SerialRobot
 from sim.serial.spec import REVOLUTE
 from sim.transforms import homogeneous, matrix_to_quaternion, quaternion_to_matrix
 from sim.truth_check import check_run_fields
 
-#: What a tracker can measure of the tool: its pose or its position.
-MEASURE_KINDS = ("pose", "position")
 #: Largest true frame error or base parameter in ``truth.json`` (m or rad): 10 m is beyond
 #: any arm's size, 10 rad beyond any angle's meaning.
 MAX_TRUE_ERROR = 10.0

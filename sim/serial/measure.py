@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.measured import Drawn, collect_rounds
+from sim.measured import MEASURE_KINDS, Drawn, collect_rounds
 from sim.scenarios import Scenario
 from sim.serial.collision import SelfCollision
 from sim.serial.robot import SerialRobot
@@ -220,7 +220,16 @@ class TrackedArm:
     def load(cls, robot: str, base: str, tool: str,
              tool_offset: tuple[float, float, float] | None = None, measure_kind: str = "pose",
              budget: ErrorBudget | None = None, self_collision: bool = True) -> TrackedArm:
-        """The robot file as the tracker sees it (:func:`measured_robot`, cached)."""
+        """The robot file as the tracker sees it (:func:`measured_robot`, cached).
+
+        Raises
+        ------
+        ValueError
+            A measurement kind other than :data:`sim.measured.MEASURE_KINDS` (one line).
+        """
+        if measure_kind not in MEASURE_KINDS:
+            raise ValueError(f"unknown measurement {measure_kind!r}; the tracker measures the "
+                             f"tool's {' or '.join(MEASURE_KINDS)}")
         seen, collision = measured_robot(robot, base, tool, tool_offset, measure_kind)
         return cls(seen, collision if self_collision else None, measure_kind,
                    budget or ErrorBudget())

@@ -4,11 +4,13 @@ The envs (``PoseSelection-v1``, ``ActivePose-v1``) see a robot only through
 :class:`EnvRobot`: its joints and limits, the identification blocks of commanded poses under
 the env's conventions, a stream of episode pools (a true robot, its candidates as measured,
 their blocks), one commanded pose measured at a time, and the calibration of the measured
-poses scored against the episode's truth. :class:`PlatformRobot` draws the platform's true
-robots from the scenario (pools on the rigid fast path, or one pose at a time on the MuJoCo
-mechanism with its bearing clearance); :class:`SerialRobotSource` draws a serial robot's from
-its error budget (:class:`sim.serial.measure.ErrorBudget`), with self-collision and tracker
-visibility, and scores true accuracy as every command does
+poses scored against the episode's truth. Both adapters draw and measure their true robots
+through the simulation's robot interface (:class:`sim.robots.SimulatedRobot`; the shared
+part is :class:`SimulatedEnvRobot`): :class:`PlatformRobot` the platform's from the scenario
+(pools on the rigid fast path, or one pose at a time on the MuJoCo mechanism with its
+bearing clearance); :class:`SerialRobotSource` a serial robot's from its error budget
+(:class:`sim.serial.measure.ErrorBudget`), with self-collision and tracker visibility, and
+scores true accuracy as every command does
 (:class:`study.calibration.accuracy.SerialAccuracy`).
 
 Units: joint values rad (m for prismatic joints), tracker poses in the robot's native unit
