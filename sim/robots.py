@@ -162,9 +162,12 @@ class PlatformArm:
         root = (int(seed.generate_state(1)[0]) if isinstance(seed, np.random.SeedSequence)
                 else int(seed))
         tables, record = simulate_pools(scenario, sizes, root, noise_scale)
-        sets = [TableSet(encoder_angles(t), measured_poses(t),
-                         t["error_mm"].to_numpy(dtype=float))
-                if t is not None else TableSet.empty(4) for t in tables]
+        counts = list(record.rejected.values())          # the record's, one per drawn set
+        sets = []
+        for t in tables:
+            sets.append(TableSet(encoder_angles(t), measured_poses(t),
+                                 t["error_mm"].to_numpy(dtype=float), dict(counts.pop(0)))
+                        if t is not None else TableSet.empty(4))
         after = np.random.SeedSequence(root).spawn(4)[3]      # beside the draw's three streams
         return Drawn(record.robot(), sets, record, np.random.default_rng(after))
 

@@ -67,6 +67,7 @@ def test_the_platform_draws_what_simulate_writes():
     assert drawn.record == data.truth and drawn.truth == data.truth.robot()
     assert np.array_equal(drawn.sets[0].readings, encoder_angles(data.poses))
     assert np.array_equal(drawn.sets[1].measured, measured_poses(data.verification))
+    assert drawn.sets[1].rejected == data.truth.rejected["verification"]
 
 
 def test_a_serial_draw_is_what_simulate_serial_writes(arm, arm_files):
