@@ -1,7 +1,8 @@
 """The simulated robot and its measurement.
 
-Its parameters, the true robot, MuJoCo placement, encoders, tracker and data sets. ``sim``
-never imports ``study``.
+Its parameters, the true robot, MuJoCo placement, encoders, tracker and data sets, and the
+robot interface every robot is simulated through (:mod:`sim.robots`). ``sim`` never imports
+``study``.
 
 The names below are the public API (imported on first use). ``simulate`` is not among
 them: it would clash with the module :mod:`sim.simulate` (use
@@ -34,6 +35,8 @@ _EXPORTS = {
     "encoder_angles": "sim.dataset", "measured_poses": "sim.dataset",
     "DataSetRobot": "sim.dataset", "PLATFORM": "sim.dataset",
     "SerialDataRobot": "sim.serial.dataset", "simulate_serial": "sim.serial.simulate",
+    "SimulatedRobot": "sim.robots", "PlatformArm": "sim.robots",
+    "simulated_robot": "sim.robots", "TrackedArm": "sim.serial.measure",
     "TruthRecord": "sim.truth_record",
     "render_image": "sim.render",
     "PosecalError": "sim.errors", "InputError": "sim.errors",
@@ -57,8 +60,10 @@ if TYPE_CHECKING:
     from sim.parameters import CalibrationModel, Parameters, get_model
     from sim.placement import Mechanism
     from sim.render import render_image
+    from sim.robots import PlatformArm, SimulatedRobot, simulated_robot
     from sim.scenarios import Scenario, get_scenario
     from sim.serial.dataset import SerialDataRobot
+    from sim.serial.measure import TrackedArm
     from sim.serial.simulate import simulate_serial
     from sim.simulate import measure_poses, simulate_pools
     from sim.truth import TrueRobot

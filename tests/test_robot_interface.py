@@ -155,3 +155,26 @@ def test_too_few_kept_poses_is_one_error_with_the_counts_and_reasons():
     with pytest.raises(RuntimeError, match=r"only 0 of 96 poses commanded in 3 rounds were "
                                            r"kept \(needed 5\); rejected: \{'not visible"):
         collect_rounds(nothing_seen, 5, lambda kept: 32, max_rounds=3)
+
+
+def test_the_platform_collects_kept_poses_from_one_stream():
+    robot, scenario = PlatformArm(), get_scenario("paper")
+    rng = np.random.default_rng(4)
+    truth = robot.sample_truth(scenario, rng)
+    state = rng.bit_generator.state
+    got = robot.collect(truth, 12, scenario, rng)
+    assert got.readings.shape == (12, 4) and got.measured.shape == (12, 4, 4)
+    assert np.all(got.fit_error_mm <= scenario.tracker.cutoff_mm)
+    same = np.random.default_rng()
+    same.bit_generator.state = state
+    again = PlatformArm().collect(truth, 12, scenario, same)      # a new mechanism, same draws
+    assert again.readings.tobytes() == got.readings.tobytes()
+    other = robot.collect(truth, 12, scenario, np.random.default_rng(5))
+    assert not np.array_equal(got.readings, other.readings)
+
+
+def test_the_interface_is_exported_from_sim():
+    import sim
+
+    assert sim.simulated_robot is simulated_robot and sim.PlatformArm is PlatformArm
+    assert {"SimulatedRobot", "TrackedArm", "simulated_robot"} <= set(sim.__all__)
