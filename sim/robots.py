@@ -97,7 +97,7 @@ class PlatformArm:
     name: str = "platform"
     measure_kind: str = "pose"
     mm_per_length: float = 1.0
-    _kept: tuple[Any, Any] | None = field(default=None, repr=False, compare=False)
+    _kept: tuple[Any, Any, Any] | None = field(default=None, repr=False, compare=False)
 
     @property
     def limits(self) -> np.ndarray:
@@ -127,12 +127,13 @@ class PlatformArm:
         return np.zeros(np.shape(q)[0], dtype=bool)
 
     def mechanism(self, truth: Any, scenario: Scenario) -> Any:
-        """The compiled mechanism of ``truth`` (kept for the last true robot asked for)."""
+        """The compiled mechanism of ``truth`` under the scenario's options (the last kept)."""
         from sim.placement import Mechanism
 
-        if self._kept is None or self._kept[0] is not truth:
-            self._kept = (truth, Mechanism(truth, scenario.model_options))
-        return self._kept[1]
+        options = scenario.model_options
+        if self._kept is None or self._kept[0] is not truth or self._kept[1] != options:
+            self._kept = (truth, options, Mechanism(truth, options))
+        return self._kept[2]
 
     def measure(self, truth: Any, q: np.ndarray, scenario: Scenario,
                 rng: np.random.Generator, noise_scale: float = 1.0) -> Any:

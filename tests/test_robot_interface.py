@@ -127,6 +127,11 @@ def test_one_mechanism_per_true_robot_on_the_platform():
     compiled = robot.mechanism(first, scenario)
     assert robot.mechanism(first, scenario) is compiled
     assert robot.mechanism(second, scenario).truth is second
+    import dataclasses
+
+    stiffer = dataclasses.replace(scenario, model_options=dataclasses.replace(
+        scenario.model_options, servo_kp=2 * scenario.model_options.servo_kp))
+    assert robot.mechanism(second, stiffer) is not robot.mechanism(second, scenario)
 
 
 @pytest.mark.parametrize(("options", "named"), [
