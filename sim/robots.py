@@ -157,40 +157,33 @@ class PlatformArm:
         Monte-Carlo trials always have). The sets' readings are those of the written
         tables (deg there, rad here).
         """
-        from sim.dataset import encoder_angles, measured_poses
         from sim.simulate import simulate_pools
 
         root = (int(seed.generate_state(1)[0]) if isinstance(seed, np.random.SeedSequence)
                 else int(seed))
         tables, record = simulate_pools(scenario, sizes, root, noise_scale)
-        counts = list(record.rejected.values())          # the record's, one per drawn set
-        sets = []
-        for t in tables:
-            sets.append(TableSet(encoder_angles(t), measured_poses(t),
-                                 t["error_mm"].to_numpy(dtype=float), dict(counts.pop(0)))
-                        if t is not None else TableSet.empty(4))
+        counts = iter(record.rejected.values())          # the record's, one per drawn set
+        sets = [_read_back(t, next(counts) if t is not None else {}) for t in tables]
         after = np.random.SeedSequence(root).spawn(4)[3]      # beside the draw's three streams
         return Drawn(record.robot(), sets, record, np.random.default_rng(after))
 
 
-@dataclass
-class TableSet:
-    """A measured set read back from its pose table (no true joint values: ``q`` is NaN)."""
+def _read_back(table: Any, rejected: dict[str, int]) -> Any:
+    """A written pose table (or None: no poses) as :class:`sim.simulate.Measurements`.
 
-    readings: np.ndarray
-    measured: np.ndarray
-    fit_error_mm: np.ndarray
-    rejected: dict[str, int] = field(default_factory=dict)
+    The true joint angles and the raw markers are not read back (NaN).
+    """
+    from sim.dataset import encoder_angles, measured_poses
+    from sim.simulate import Measurements
 
-    @property
-    def q(self) -> np.ndarray:
-        """Unknown true joint values ``(n, J)`` (NaN)."""
-        return np.full_like(self.readings, np.nan)
-
-    @classmethod
-    def empty(cls, joints: int) -> TableSet:
-        """A set of no poses."""
-        return cls(np.zeros((0, joints)), np.zeros((0, 4, 4)), np.zeros(0))
+    if table is None:
+        readings, poses, fit_error = np.zeros((0, 4)), np.zeros((0, 4, 4)), np.zeros(0)
+    else:
+        readings, poses = encoder_angles(table), measured_poses(table)
+        fit_error = table["error_mm"].to_numpy(dtype=float)
+    n = readings.shape[0]
+    return Measurements(readings, poses, fit_error, np.full((n, 3, 3), np.nan),
+                        np.full_like(readings, np.nan), dict(rejected))
 
 
 def simulated_robot(robot: str | None = None, base: str | None = None,
