@@ -12,6 +12,9 @@ CRITERIA: tuple[str, ...] = ("O1", "O2", "O3", "O4", "O5")
 #: Task-space criteria: IA, the predicted mean pose error over a region
 #: (:mod:`study.selection.accuracy`).
 ACCURACY_CRITERIA: tuple[str, ...] = ("IA",)
+#: GA, the predicted worst pose error over a region (:mod:`study.selection.worst_case`):
+#: ``select`` and ``montecarlo`` (its searches are its own; the envs and ``plan`` take IA).
+WORST_CASE_CRITERIA: tuple[str, ...] = ("GA",)
 #: Spectra the indices read: singular values of J, or eigenvalues of JᵀJ.
 SPECTRA: tuple[str, ...] = ("singular", "gram")
 #: Units of lengths in identification blocks.

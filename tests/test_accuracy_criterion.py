@@ -237,4 +237,4 @@ def test_montecarlo_with_ia_writes_the_comparison_with_each_index(tmp_path, caps
     assert "beat each index" in (out / "summary.md").read_text()
     both = pd.read_csv(out / "replication_versus_IA.csv")
     assert list(both["criterion"]) == ["O1"] and "replicated" in both
-    assert "IA against each index" in (out / "replication.md").read_text()
+    assert "IA against each criterion" in (out / "replication.md").read_text()

@@ -15,13 +15,24 @@ from sim.kinematics import chain_inputs, forward_kinematics
 from sim.parameters import DEG, CalibrationModel, Parameters
 from sim.transforms import pose_error, rotation_log
 
+#: mm of translation error that weigh as 1 deg of rotation in :attr:`Rms.worst_mm` (the
+#: default weighting of IA and GA, :data:`study.selection.accuracy.ROTATION_WEIGHT`).
+WORST_MM_PER_DEG = 1.0
+
 
 @dataclass
 class Rms:
-    """RMS pose error: translation (mm) and rotation (deg) over poses."""
+    """RMS pose error: translation (mm) and rotation (deg) over poses.
+
+    ``worst_mm`` is the largest pose error over the poses, ``sqrt(t^2 + (c r)^2)`` with
+    ``t`` in mm, ``r`` in deg and ``c`` = :data:`WORST_MM_PER_DEG` mm per deg (translation
+    only for position errors): the true counterpart of GA's predicted worst error. It is not
+    part of :meth:`to_dict`.
+    """
 
     translation_mm: float
     rotation_deg: float
+    worst_mm: float = float("nan")
 
     def to_dict(self) -> dict[str, float]:
         """``{"translation_mm": ..., "rotation_deg": ...}``."""
@@ -50,7 +61,9 @@ def rms_of(errors: np.ndarray, mm_per_length: float = 1.0) -> Rms:
     t = float(np.sqrt(np.mean(np.sum(errors[:, :3] ** 2, axis=1)))) * mm_per_length
     r = (float(np.sqrt(np.mean(np.sum(errors[:, 3:] ** 2, axis=1))) / DEG)
          if errors.shape[1] == 6 else float("nan"))
-    return Rms(t, r)
+    combined = (np.sum(errors[:, :3] ** 2, axis=1) * mm_per_length ** 2
+                + np.sum(errors[:, 3:] ** 2, axis=1) * (WORST_MM_PER_DEG / DEG) ** 2)
+    return Rms(t, r, float(np.sqrt(np.max(combined))))
 
 
 def model_errors(q: np.ndarray, measured: np.ndarray, params: Parameters) -> np.ndarray:

@@ -44,9 +44,10 @@ def add_parser(sub: Subparsers) -> None:
                    help="comma-separated searches (default elimination,random and, for "
                         "15of20, exhaustive)")
     p.add_argument("--criteria", default=None,
-                   help="comma-separated criteria of the selection trials: O1..O5 and IA "
-                        "(the predicted mean pose error over the poses true accuracy is "
-                        "scored on); default: O1,O2,O3,O4,O5")
+                   help="comma-separated criteria of the selection trials: O1..O5, IA and "
+                        "GA (the predicted mean and worst pose error over the poses true "
+                        "accuracy is scored on; GA by elimination, random, exchange); "
+                        "default: O1,O2,O3,O4,O5")
     add_convention_arguments(p, several=True)
     add_objective_argument(p, DEFAULT_OBJECTIVE)
     p.add_argument("--k-sweep", action="store_true",
@@ -176,7 +177,7 @@ def _replicate(args: argparse.Namespace, spec: Any, out: Path, label: str, comma
     from sim.outputs import replaced_atomically
     from study.experiments.montecarlo import run_study
     from study.experiments.statistics import replication_table, versus_table
-    from study.reporting.montecarlo_report import write_summary
+    from study.reporting.montecarlo_report import VERSUS, write_summary
 
     folder = out / f"replication-{args.replicate}"
     report = run_study(spec, args.trials, args.replicate, folder, args.workers, args.dask,
@@ -193,14 +194,18 @@ def _replicate(args: argparse.Namespace, spec: Any, out: Path, label: str, comma
             "significant verdict in both independent runs (`yes`); `null in both`: neither "
             "run finds a difference.\n\n"
             + both.to_markdown(index=False, floatfmt=".4g") + "\n")
-    versus = (versus_table(first_table), versus_table(report.table))
-    if not versus[0].empty:
+    for reference, metric in VERSUS:
+        versus = (versus_table(first_table, reference, metric),
+                  versus_table(report.table, reference, metric))
+        if versus[0].empty:
+            continue
         both_versus = replication_table(*versus)
-        with replaced_atomically(out / "replication_versus_IA.csv") as path:
+        name = f"replication_versus_{reference}.csv"
+        with replaced_atomically(out / name) as path:
             both_versus.to_csv(path, index=False, float_format="%.6g")
-        text += ("\n## IA against each index (`replication_versus_IA.csv`)\n\n"
-                 "`yes`: the same significant verdict (IA better or worse) in both runs.\n\n"
-                 + both_versus.to_markdown(index=False, floatfmt=".4g") + "\n")
+        text += (f"\n## {reference} against each criterion, {metric} (`{name}`)\n\n"
+                 f"`yes`: the same significant verdict ({reference} better or worse) in both "
+                 "runs.\n\n" + both_versus.to_markdown(index=False, floatfmt=".4g") + "\n")
     with replaced_atomically(out / "replication.md") as path:
         path.write_text(text)
     print()
@@ -211,12 +216,12 @@ def _replicate(args: argparse.Namespace, spec: Any, out: Path, label: str, comma
 
 def _criteria_of(text: str | None) -> tuple[str, ...]:
     """``--criteria`` as names (upper case), or the five indices; a one-line error."""
-    from study.choices import ACCURACY_CRITERIA, CRITERIA
+    from study.choices import ACCURACY_CRITERIA, CRITERIA, WORST_CASE_CRITERIA
 
     if text is None:
         return CRITERIA
     names = tuple(c.strip().upper() for c in text.split(","))
-    known = (*CRITERIA, *ACCURACY_CRITERIA)
+    known = (*CRITERIA, *ACCURACY_CRITERIA, *WORST_CASE_CRITERIA)
     bad = [c for c in names if c not in known]
     if bad or len(set(names)) != len(names):
         raise UsageError(f"--criteria {text!r}: give distinct names of {', '.join(known)}, "

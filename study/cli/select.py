@@ -26,7 +26,7 @@ if TYPE_CHECKING:
 
 def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
-    from study.choices import ACCURACY_CRITERIA, CRITERIA, SEARCHES
+    from study.choices import ACCURACY_CRITERIA, CRITERIA, SEARCHES, WORST_CASE_CRITERIA
     from study.cli.common import add_convention_arguments
 
     p = sub.add_parser(
@@ -38,16 +38,17 @@ def add_parser(sub: Subparsers) -> None:
                    help="float array (n_poses, rows_per_pose, n_params)")
     p.add_argument("-k", type=int, required=True, help="number of poses to select")
     p.add_argument("--criterion", default="O1", type=str.upper,
-                   choices=[*CRITERIA, *ACCURACY_CRITERIA, "ALL"],
+                   choices=[*CRITERIA, *ACCURACY_CRITERIA, *WORST_CASE_CRITERIA, "ALL"],
                    help="index to maximise, or 'all' (exhaustive, elimination, exact: every "
-                        "index in one JSON object), or IA: the predicted mean pose error over "
-                        "the workspace (or --region) to minimise (default: %(default)s)")
+                        "index in one JSON object), or IA / GA: the predicted mean / worst "
+                        "pose error over the workspace (or --region) to minimise (default: "
+                        "%(default)s)")
     p.add_argument("--region", metavar="FILE.csv",
-                   help="IA: the joint values to predict the error at (a column per "
+                   help="IA, GA: the joint values to predict the error at (a column per "
                         "joint, <joint>_deg|_rad|_mm|_m: the platform's j1_deg ... j5_deg; "
                         "default: where calibrate scores accuracy)")
     p.add_argument("--rotation-weight", type=float, default=None, metavar="MM_PER_DEG",
-                   help="IA: mm of translation error that weigh as 1 deg of rotation "
+                   help="IA, GA: mm of translation error that weigh as 1 deg of rotation "
                         "(default: 1; 0 = translation only)")
     p.add_argument("--search", default="elimination", choices=SEARCHES,
                    help="search (default: %(default)s)")
@@ -110,12 +111,12 @@ def run(args: argparse.Namespace) -> int:
     from study.selection import select
 
     criterion = args.criterion                   # checked by the parser (choices)
-    if criterion == "IA":
+    if criterion in ("IA", "GA"):
         from study.cli.select_accuracy import run_accuracy
 
         return run_accuracy(args)
     if args.region is not None or args.rotation_weight is not None:
-        raise UsageError("--region and --rotation-weight belong to --criterion IA")
+        raise UsageError("--region and --rotation-weight belong to --criterion IA or GA")
     conv = one_convention(from_arguments(args))
     if args.blocks and args.dataset:
         raise UsageError("give either --blocks FILE.npy or a data set folder, not both")

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from study.calibration import DEFAULT_OBJECTIVE
-from study.choices import ACCURACY_CRITERIA
+from study.choices import ACCURACY_CRITERIA, WORST_CASE_CRITERIA
 from study.choices import CASES as CASES
 from study.experiments.searched import searched
 from study.experiments.worlds import (
@@ -31,6 +31,9 @@ from study.experiments.worlds import (
 )
 from study.identification.conventions import Conventions, get_conventions
 from study.selection import check_search
+
+#: The task-space criteria a trial selects by besides the indices (mean and worst error).
+TASK_CRITERIA: tuple[str, ...] = (*ACCURACY_CRITERIA, *WORST_CASE_CRITERIA)
 
 #: A selection rule: ``rule(blocks (n, 6, p), k, rng) -> k pose positions``.
 SelectionRule = Callable[[np.ndarray, int, np.random.Generator], Iterable[int]]
@@ -102,10 +105,21 @@ class TrialSpec:
             raise ValueError(f"unknown objective {self.objective!r}; choose one of "
                              f"{list(OBJECTIVES)}")
         for c in self.criteria:
-            if c.upper() not in ACCURACY_CRITERIA:
+            if c.upper() not in TASK_CRITERIA:
                 check_criterion(c)
         for search in self.searches:
             check_search(search)
+        if "GA" in {c.upper() for c in self.criteria}:
+            from study.selection.worst_case import WORST_CASE_SEARCHES
+
+            other = [s for s in self.searches if s not in WORST_CASE_SEARCHES or
+                     s == "exhaustive"]
+            if other:
+                raise ValueError(f"GA is searched by exchange, elimination and random here "
+                                 f"(not {', '.join(other)}: no spectral search applies, and "
+                                 "its exhaustive search evaluates every subset over the "
+                                 "region); drop them from the searches or GA from the "
+                                 "criteria")
         if "exhaustive" in self.searches and self.pool > 30:
             raise ValueError(f"exhaustive search is not feasible for a pool of {self.pool}; "
                              "drop it from the searches")
@@ -233,7 +247,8 @@ def selection_rows(world: TrialWorld, trial: int, data_seed: int,
     """
     from study.selection import Problem, exhaustive_all
 
-    index_criteria = tuple(c for c in criteria if c.upper() not in ACCURACY_CRITERIA)
+    index_criteria = tuple(c for c in criteria if c.upper() not in TASK_CRITERIA)
+    task = {c.upper() for c in criteria} - {c.upper() for c in index_criteria}
     baseline_seq, search_seq = streams[0], streams[1]
     rows = []
     baseline = np.sort(np.random.default_rng(baseline_seq).choice(pool, k, replace=False))
@@ -254,9 +269,10 @@ def selection_rows(world: TrialWorld, trial: int, data_seed: int,
             for search, result in results.items():
                 rows.append(_row(trial, data_seed, conv.label, search, criterion.upper(),
                                  float(result.value), world.evaluate(result.selected)))
-    if len(index_criteria) < len(criteria):
+    design = world.accuracy_design() if task else None
+    if "IA" in task:
         # IA does not depend on the conventions: searched once, its rows under each label
-        design = world.accuracy_design()
+        assert design is not None
         pc = Problem(design.blocks, "O5", "gram")
         found = searched(pc, k, searches, np.random.default_rng(search_seq),
                           random_iterations,
@@ -265,6 +281,18 @@ def selection_rows(world: TrialWorld, trial: int, data_seed: int,
         for conv in conventions:
             for search, result in found.items():
                 rows.append(_row(trial, data_seed, conv.label, search, "IA",
+                                 design.rms_of(result.value), world.evaluate(result.selected)))
+    if "GA" in task:
+        from study.selection.worst_case import select_worst_case
+
+        assert design is not None
+        worst = {search: select_worst_case(design, k, search,
+                                           rng=np.random.default_rng(search_seq),
+                                           iterations=random_iterations, with_bound=False)
+                 for search in searches}
+        for conv in conventions:         # GA, as IA, does not depend on the conventions
+            for search, result in worst.items():
+                rows.append(_row(trial, data_seed, conv.label, search, "GA",
                                  design.rms_of(result.value), world.evaluate(result.selected)))
     if not rules:
         return rows

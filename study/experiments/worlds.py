@@ -55,7 +55,8 @@ class TrialWorld(Protocol):
 SCORES: tuple[str, ...] = (
     "final_translation_mm", "final_rotation_deg", "verification_translation_mm",
     "verification_rotation_deg", "true_translation_mm", "true_rotation_deg",
-    "recovery_lengths_mm", "recovery_angles_deg", "model_error_translation_mm")
+    "recovery_lengths_mm", "recovery_angles_deg", "model_error_translation_mm",
+    "true_worst_mm")
 #: The scores of a k-sweep row (accuracy only).
 SWEEP_SCORES: tuple[str, ...] = (
     "verification_translation_mm", "verification_rotation_deg", "true_translation_mm",
@@ -75,7 +76,8 @@ def outcome_scores(out: CalibrationOutcome) -> dict[str, Any]:
             "recovery_lengths_mm": rec["lengths_mm"],
             "recovery_angles_deg": rec["angles_deg"],
             "model_error_translation_mm": out.model_error.translation_mm
-            if out.model_error is not None else float("nan")}
+            if out.model_error is not None else float("nan"),
+            "true_worst_mm": acc.worst_mm}
 
 
 class CalibratingWorld:

@@ -93,6 +93,18 @@ def sweep_plot(summary: pd.DataFrame, path: Path) -> Path:
     return path
 
 
+#: The task-space criteria compared with every other criterion, each on its own true metric:
+#: IA (predicted mean error) on the true RMS translation error, GA (predicted worst error)
+#: on the true worst pose error over the same poses (``Rms.worst_mm``).
+VERSUS: tuple[tuple[str, str], ...] = (("IA", "true_translation_mm"),
+                                       ("GA", "true_worst_mm"))
+VERSUS_TITLES = {
+    "IA": "Does choosing by predicted accuracy (IA) beat each index? (true accuracy, "
+          "translation)",
+    "GA": "Does choosing by the predicted worst error (GA) beat each criterion? (true worst "
+          "pose error over the accuracy poses, mm, 1 deg = 1 mm)"}
+
+
 def write_summary(out: Path, table: pd.DataFrame, scenario: str, command: str,
                   seed: int = 0, conventions: Sequence[Any] = (),
                   objective: str | None = None) -> pd.DataFrame:
@@ -104,11 +116,12 @@ def write_summary(out: Path, table: pd.DataFrame, scenario: str, command: str,
     answer = answer_table(table, scenario, seed)
     described = describe(table, seed)
     robust = robustness_table(answer)
-    versus = versus_table(table, "IA")
+    versus = {reference: versus_table(table, reference, metric)
+              for reference, metric in VERSUS}
     written = [("answer.csv", answer, "%.6g"), ("robustness.csv", robust, None),
                ("describe.csv", described, "%.6g")]
-    if not versus.empty:
-        written.append(("versus_IA.csv", versus, "%.6g"))
+    written += [(f"versus_{reference}.csv", frame, "%.6g")
+                for reference, frame in versus.items() if not frame.empty]
     for name, frame, fmt in written:
         with replaced_atomically(out / name) as path:
             frame.to_csv(path, index=False, float_format=fmt)
@@ -139,13 +152,14 @@ def write_summary(out: Path, table: pd.DataFrame, scenario: str, command: str,
              robust.to_markdown(index=False), "",
              "## Does the criterion beat random selection? (true accuracy, translation)", "",
              answer.to_markdown(index=False, floatfmt=".4g"), ""]
-    if not versus.empty:
-        lines += ["## Does choosing by predicted accuracy (IA) beat each index? (true "
-                  "accuracy, translation)", "",
-                  "Per trial, IA's selection against each other criterion's by the same "
-                  "search on the same pool (negative = IA better); Wilcoxon signed-rank, "
-                  "Holm-corrected over these rows (`versus_IA.csv`).", "",
-                  versus.to_markdown(index=False, floatfmt=".4g"), ""]
+    for reference, frame in versus.items():
+        if frame.empty:
+            continue
+        lines += [f"## {VERSUS_TITLES[reference]}", "",
+                  f"Per trial, {reference}'s selection against each other criterion's by the "
+                  f"same search on the same pool (negative = {reference} better); Wilcoxon "
+                  f"signed-rank, Holm-corrected over these rows (`versus_{reference}.csv`).",
+                  "", frame.to_markdown(index=False, floatfmt=".4g"), ""]
     lines += ["## Means and medians with 95 % bootstrap intervals", ""]
     view = described[described["metric"].isin(["true_translation_mm",
                                                 "verification_translation_mm"])]

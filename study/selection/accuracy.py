@@ -19,7 +19,8 @@ blocks share their columns. Directions of the parameters the region never sees (
 singular ``W``) get a ridge of ``1e-12 trace(W) / p``: they are nearly free.
 
 The predicted maximum over the region (G-optimal) is reported for a chosen set
-(:meth:`AccuracyDesign.predicted`), not searched for: it is not a spectral index.
+(:meth:`AccuracyDesign.predicted`); it is not a spectral index, and GA
+(:mod:`study.selection.worst_case`) searches for it.
 """
 
 from __future__ import annotations
@@ -50,12 +51,15 @@ class AccuracyDesign:
         The region's blocks, rows weighted by ``R`` (mm; mm per deg for rotation rows).
     rotation_weight : float
         ``R``'s mm per deg.
+    factor : ndarray, shape (p, p)
+        ``L``, the Cholesky factor of the region's weight matrix ``W = L L^T``.
     """
 
     blocks: np.ndarray
     information: np.ndarray
     region: np.ndarray
     rotation_weight: float
+    factor: np.ndarray
 
     @staticmethod
     def rms_of(value: float) -> float:
@@ -144,7 +148,7 @@ def accuracy_design(pool: np.ndarray, region: np.ndarray, length_unit: str = "mm
     weighted, factor = region_weights(region, length_unit, rotation_weight)
     information = np.einsum("nrp,nrq->npq", pool, pool)
     return AccuracyDesign(transformed_blocks(pool, factor), information, weighted,
-                          float(rotation_weight))
+                          float(rotation_weight), factor)
 
 
 #: The noise-weighted and the plain conventions IA's blocks are computed in (mm; the
