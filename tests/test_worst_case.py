@@ -1,4 +1,4 @@
-"""GA: poses chosen for the predicted worst pose error over a region (study.selection.worst_case)."""
+"""GA: poses chosen for the predicted worst pose error over a region (selection/worst_case)."""
 
 import itertools
 import json
@@ -9,7 +9,8 @@ import pytest
 from study.cli import main
 from study.selection import select
 from study.selection.accuracy import accuracy_design
-from study.selection.worst_case import WorstCase, select_worst_case
+from study.selection.worst_case import WorstCase
+from study.selection.worst_case_search import select_worst_case
 
 
 def _design(seed=0, n=12, rows=6, p=7, w=40, rotation_weight=1.0):

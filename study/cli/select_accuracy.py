@@ -49,7 +49,7 @@ def run_accuracy(args: argparse.Namespace) -> int:
     options = search_options(args)
     rng = np.random.default_rng(args.seed)
     if name == "GA":
-        from study.selection.worst_case import select_worst_case
+        from study.selection.worst_case_search import select_worst_case
 
         result = select_worst_case(design, args.k, args.search, rng=rng,
                                    iterations=args.iterations, with_bound=not args.no_bound,

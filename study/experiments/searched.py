@@ -29,3 +29,23 @@ def searched(pc: Any, k: int, searches: tuple[str, ...], rng: np.random.Generato
                                 else run_search(pc, k, "elimination")).selected
         results[search] = run_search(pc, k, search, rng=rng, iterations=iterations, **options)
     return results
+
+
+def task_searched(criterion: str, design: Any, k: int, searches: tuple[str, ...],
+                  seq: np.random.SeedSequence, iterations: int) -> dict[str, Any]:
+    """Each search's result by a task-space criterion (``"IA"`` or ``"GA"``) on IA's design.
+
+    Both start a fresh Generator of ``seq`` (the same random draws as the indices'); IA is
+    O5 (gram) of the design's blocks, GA
+    :func:`study.selection.worst_case_search.select_worst_case`.
+    """
+    from study.selection import Problem, exhaustive_all
+    from study.selection.worst_case_search import select_worst_case
+
+    if criterion == "GA":
+        return {search: select_worst_case(design, k, search, rng=np.random.default_rng(seq),
+                                          iterations=iterations, with_bound=False)
+                for search in searches}
+    pc = Problem(design.blocks, "O5", "gram")
+    return searched(pc, k, searches, np.random.default_rng(seq), iterations,
+                    exhaustive_all(pc, k, ("O5",))["O5"] if "exhaustive" in searches else None)

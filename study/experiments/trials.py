@@ -22,7 +22,7 @@ import numpy as np
 from study.calibration import DEFAULT_OBJECTIVE
 from study.choices import ACCURACY_CRITERIA, WORST_CASE_CRITERIA
 from study.choices import CASES as CASES
-from study.experiments.searched import searched
+from study.experiments.searched import searched, task_searched
 from study.experiments.worlds import (
     PlatformSpec,
     RobotSpec,
@@ -110,16 +110,9 @@ class TrialSpec:
         for search in self.searches:
             check_search(search)
         if "GA" in {c.upper() for c in self.criteria}:
-            from study.selection.worst_case import WORST_CASE_SEARCHES
+            from study.selection.worst_case import check_trial_searches
 
-            other = [s for s in self.searches if s not in WORST_CASE_SEARCHES or
-                     s == "exhaustive"]
-            if other:
-                raise ValueError(f"GA is searched by exchange, elimination and random here "
-                                 f"(not {', '.join(other)}: no spectral search applies, and "
-                                 "its exhaustive search evaluates every subset over the "
-                                 "region); drop them from the searches or GA from the "
-                                 "criteria")
+            check_trial_searches(self.searches)
         if "exhaustive" in self.searches and self.pool > 30:
             raise ValueError(f"exhaustive search is not feasible for a pool of {self.pool}; "
                              "drop it from the searches")
@@ -270,29 +263,12 @@ def selection_rows(world: TrialWorld, trial: int, data_seed: int,
                 rows.append(_row(trial, data_seed, conv.label, search, criterion.upper(),
                                  float(result.value), world.evaluate(result.selected)))
     design = world.accuracy_design() if task else None
-    if "IA" in task:
-        # IA does not depend on the conventions: searched once, its rows under each label
+    for name in (c for c in TASK_CRITERIA if c in task):
         assert design is not None
-        pc = Problem(design.blocks, "O5", "gram")
-        found = searched(pc, k, searches, np.random.default_rng(search_seq),
-                          random_iterations,
-                          exhaustive_all(pc, k, ("O5",))["O5"] if "exhaustive" in searches
-                          else None)
-        for conv in conventions:
+        found = task_searched(name, design, k, searches, search_seq, random_iterations)
+        for conv in conventions:          # IA and GA do not depend on the conventions
             for search, result in found.items():
-                rows.append(_row(trial, data_seed, conv.label, search, "IA",
-                                 design.rms_of(result.value), world.evaluate(result.selected)))
-    if "GA" in task:
-        from study.selection.worst_case import select_worst_case
-
-        assert design is not None
-        worst = {search: select_worst_case(design, k, search,
-                                           rng=np.random.default_rng(search_seq),
-                                           iterations=random_iterations, with_bound=False)
-                 for search in searches}
-        for conv in conventions:         # GA, as IA, does not depend on the conventions
-            for search, result in worst.items():
-                rows.append(_row(trial, data_seed, conv.label, search, "GA",
+                rows.append(_row(trial, data_seed, conv.label, search, name,
                                  design.rms_of(result.value), world.evaluate(result.selected)))
     if not rules:
         return rows
