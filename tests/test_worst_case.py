@@ -77,6 +77,20 @@ def test_exhaustive_is_the_brute_force_optimum_and_every_bound_holds(seed):
         assert result.bound >= found.value * (1 - 1e-9)        # IA's bound bounds GA's
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_the_weighted_bound_holds_and_is_tighter_than_ias(seed):
+    from study.selection.worst_case_bound import worst_case_bound
+
+    _, _, design = _design(seed, n=11, p=6, w=60)
+    problem = WorstCase(design)
+    optimum = select_worst_case(design, 5, "exhaustive").value
+    bound, info = worst_case_bound(problem, 5)
+    assert optimum * (1 - 1e-9) <= bound < info["uniform_bound"]
+    assert info["uniform_bound"] == pytest.approx(
+        select(design.blocks, 5, "O5", "exchange", spectrum="gram").bound, rel=1e-9)
+    assert 2 <= info["weightings"] <= 60
+
+
 def test_exchange_is_never_worse_than_ia_by_the_worst_error():
     for seed in range(5):
         _, _, design = _design(seed, n=16)

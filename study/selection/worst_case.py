@@ -26,10 +26,12 @@ Its searches (:mod:`study.selection.worst_case_search`, :func:`select_worst_case
 - ``random``: the best of ``iterations`` random subsets;
 - ``exhaustive``: every subset (small pools: it evaluates each ``M^-1`` over the region).
 
-Every answer carries a certified bound: ``max_w e_w >= mean_w e_w``, so ``1 / max <= 1 /
-mean``, and IA's certified relaxation bound on ``1 / mean`` bounds GA's value too. It is
-loose by the region's spread of errors (the gap says how far GA can be from optimal at
-most; exhaustive search closes it).
+Every answer carries a certified bound (:mod:`study.selection.worst_case_bound`): for any
+weighting ``lambda`` of the region's poses, ``max_w e_w >= sum_w lambda_w e_w``, IA's
+criterion for the weighted region, so IA's certified relaxation bound for it bounds GA's
+value; weightings are moved towards the tightest (the minimax relaxation's). Uniform
+weights give IA's own bound, loose by the region's spread of errors (0.33-0.69 of GA's
+value on the examples); the weighted one was 0.04-0.30 there. Exhaustive search closes it.
 """
 
 from __future__ import annotations

@@ -250,7 +250,8 @@ def select_worst_case(design: AccuracyDesign, k: int, search: str = "exchange", 
         twice, from IA's exchange answer and from GA's elimination answer (a maximum has
         many local optima: either start alone was up to 8 % worse on the UR10).
     with_bound : bool
-        Attach the certified bound (IA's relaxation bound, ``>=`` GA's value).
+        Attach the certified bound (:func:`study.selection.worst_case_bound
+        .worst_case_bound`, ``>=`` GA's value of every k-subset).
     max_subsets : float
         Exhaustive search's limit.
 
@@ -264,7 +265,7 @@ def select_worst_case(design: AccuracyDesign, k: int, search: str = "exchange", 
     ValueError
         An unknown or spectral-only search, a bad ``k``, ``starts`` or a missing ``rng``.
     """
-    from study.selection.relaxation import relaxation_bound
+    from study.selection.worst_case_bound import worst_case_bound
 
     if search not in WORST_CASE_SEARCHES:
         raise ValueError(f"GA (the predicted worst error, not a spectral index) is searched "
@@ -294,8 +295,8 @@ def select_worst_case(design: AccuracyDesign, k: int, search: str = "exchange", 
     else:
         result = worst_case_exhaustive(problem, k, max_subsets)
     if with_bound and result.bound is None:
-        bound, _, details = relaxation_bound(Problem(problem.blocks, "O5", "gram"), k)
-        result.bound = float(bound)
+        result.bound, details = worst_case_bound(problem, k)
         result.info["bound_seconds"] = details["seconds"]
-        result.info["bound_certificate"] = "IA's relaxation bound (1 / mean >= 1 / max)"
+        result.info["bound_certificate"] = details["certificate"]
+        result.info["bound_weightings"] = details["weightings"]
     return result
