@@ -154,3 +154,34 @@ def test_plan_by_ia_is_optimal_for_the_plans_own_prediction(tmp_path, capsys):
         if criterion == "IA":                 # its value is that prediction (1 deg = 1 mm)
             assert meta["value"] == pytest.approx(predicted["IA"], rel=1e-6)
     assert predicted["IA"] <= min(predicted["O1"], predicted["O5"]) * (1 + 1e-9)
+
+
+def test_plan_by_ga_has_the_smallest_predicted_worst_error(tmp_path, capsys):
+    """Exhaustive by GA: no other criterion's plan on the same candidates predicts a smaller
+    worst error (the plan's own noise model and region), and its value is that error."""
+    from sim.serial.dataset import reading_columns
+    from sim.serial.examples import example_robot
+    from study.identification.serial_model import measured_setup
+    from study.selection.accuracy import accuracy_design
+    from study.selection.plan import PREDICTION_SIGMA, planning_blocks, prediction_poses
+
+    path, base, tool = example_robot("ur10")
+    arm, model = measured_setup(str(path), base, tool, None, "pose")
+    sigma = np.array([PREDICTION_SIGMA[0]] * 3 + [PREDICTION_SIGMA[1]] * 3)
+    region = planning_blocks(model, prediction_poses(model))
+    worst = {}
+    for criterion in ("GA", "IA", "O1"):
+        assert main(["plan", "--robot", "ur10", "--poses", "8", "--pool", "12", "--search",
+                     "exhaustive", "--criterion", criterion,
+                     "--out", str(tmp_path / criterion)]) == 0
+        table = pd.read_csv(tmp_path / criterion / "plan.csv")
+        q = np.radians(table[list(reading_columns(arm.seen))].to_numpy())
+        design = accuracy_design(planning_blocks(model, q) / sigma[None, :, None], region, "m")
+        worst[criterion] = design.predicted(np.arange(8))[1]
+    value = json.loads((tmp_path / "GA" / "plan.json").read_text())["value"]
+    assert value == pytest.approx(worst["GA"], rel=1e-6)
+    assert worst["GA"] <= min(worst["IA"], worst["O1"]) * (1 + 1e-9)
+    capsys.readouterr()
+    assert main(["plan", "--robot", "ur10", "--poses", "8", "--pool", "12", "--criterion",
+                 "GA", "--search", "greedy", "--out", str(tmp_path / "no")]) == 2
+    assert "not greedy" in capsys.readouterr().err and not (tmp_path / "no").exists()

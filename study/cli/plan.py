@@ -16,7 +16,7 @@ from study.cli.robot_args import add_robot_arguments, robot_from_args
 
 def add_parser(sub: Subparsers) -> None:
     """Register the command's parser on the subparsers ``sub``."""
-    from study.choices import ACCURACY_CRITERIA, CRITERIA, SEARCHES
+    from study.choices import ACCURACY_CRITERIA, CRITERIA, SEARCHES, WORST_CASE_CRITERIA
 
     p = sub.add_parser("plan", help="which poses to measure on a serial robot, and in which "
                                     "order",
@@ -30,9 +30,10 @@ def add_parser(sub: Subparsers) -> None:
     p.add_argument("--poses", type=int, required=True, metavar="K", help="poses to measure")
     p.add_argument("--pool", type=int, default=200, help="candidates (default: %(default)s)")
     p.add_argument("--criterion", default="O1", type=str.upper,
-                   choices=[*CRITERIA, *ACCURACY_CRITERIA],
-                   help="index to maximise, or IA: the predicted mean pose error over random "
-                        "poses of the workspace to minimise (default: %(default)s)")
+                   choices=[*CRITERIA, *ACCURACY_CRITERIA, *WORST_CASE_CRITERIA],
+                   help="index to maximise, or IA / GA: the predicted mean / worst pose error "
+                        "over random poses of the workspace to minimise (default: "
+                        "%(default)s)")
     p.add_argument("--search", default="exchange", choices=SEARCHES)
     p.add_argument("--seed", type=int, default=0, help="seed of the candidates")
     p.add_argument("--scenario", default="clean", help="the tracker's model (clean|paper)")
@@ -75,6 +76,10 @@ def run(args: argparse.Namespace) -> int:
 
         candidates = read_candidates(args.candidates, arm.seen.joints, arm.seen.chain.limits)
         args.pool = candidates.shape[0]
+    if args.criterion == "GA" and args.search in ("greedy", "exact"):
+        raise UsageError(f"--criterion GA (the predicted worst error, not a spectral index) "
+                         f"is searched by exchange, elimination, random or exhaustive, not "
+                         f"{args.search}")
     if args.search == "exhaustive" and args.pool > 30:
         raise UsageError("--search exhaustive is not feasible beyond a pool of 30; use "
                          "exchange or exact")

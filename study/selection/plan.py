@@ -152,8 +152,8 @@ def planning_blocks(model: Any, q: np.ndarray) -> np.ndarray:
 
 
 def _select_for_accuracy(model: Any, q: np.ndarray, k: int, search: str,
-                         rng: np.random.Generator) -> Any:
-    """``k`` of the candidates ``q`` by IA; its ``value`` is the predicted RMS error (mm).
+                         rng: np.random.Generator, criterion: str = "IA") -> Any:
+    """``k`` of the candidates ``q`` by IA or GA; ``value``: the predicted RMS or worst (mm).
 
     The same noise model and region as :func:`predicted_accuracy`: rows divided by
     :data:`PREDICTION_SIGMA`, the error predicted over :data:`PREDICTION_POSES` random joint
@@ -168,7 +168,12 @@ def _select_for_accuracy(model: Any, q: np.ndarray, k: int, search: str,
     sigma = np.array([PREDICTION_SIGMA[0]] * 3 + [PREDICTION_SIGMA[1]] * 3)[:pool.shape[1]]
     design = accuracy_design(pool / sigma[None, :, None],
                              planning_blocks(model, prediction_poses(model)), "m")
-    found = select(design.blocks, k, "O5", search=search, rng=rng, spectrum="gram")
+    if criterion == "GA":
+        from study.selection.worst_case_search import select_worst_case
+
+        found = select_worst_case(design, k, search, rng=rng)
+    else:
+        found = select(design.blocks, k, "O5", search=search, rng=rng, spectrum="gram")
     return dataclasses.replace(found, value=design.rms_of(found.value))
 
 
@@ -231,8 +236,9 @@ def plan_measurements(arm: Any, model: Any, k: int, pool: int, criterion: str, s
                              f"{k} needs at least {k}")
     candidates_found = found_pool
     blocks = planning_blocks(model, candidates_found.q)
-    if criterion.upper() == "IA":
-        found = _select_for_accuracy(model, candidates_found.q, k, search, rng)
+    if criterion.upper() in ("IA", "GA"):
+        found = _select_for_accuracy(model, candidates_found.q, k, search, rng,
+                                     criterion.upper())
     else:
         found = select(blocks, k, criterion, search=search, rng=rng)
     chosen = np.asarray(found.selected, dtype=int)
