@@ -221,3 +221,15 @@ def test_montecarlo_with_ga_writes_the_comparison_on_the_true_worst_error(tmp_pa
     assert "predicted worst error (GA)" in (out / "summary.md").read_text()
     assert "true_worst_mm" in pd.read_csv(out / "trials.csv")
     assert not (out / "versus_IA.csv").exists()
+
+
+def test_a_region_that_misses_parameter_directions_is_named_not_the_pool():
+    """Two region poses (12 rows) for 14 parameters: the pool is full rank, the region
+    is what the rank test trips on, and the one-line error says so (IA's and GA's)."""
+    rng = np.random.default_rng(5)
+    pool, region = rng.normal(size=(12, 6, 14)), rng.normal(size=(2, 6, 14))
+    with pytest.raises(ValueError, match="region's 2 poses see only 12 of the 14") as info:
+        accuracy_design(pool, region)
+    assert "\n" not in str(info.value) and "covers the workspace" in str(info.value)
+    design = accuracy_design(pool, rng.normal(size=(3, 6, 14)))     # 18 rows: covered
+    assert select_worst_case(design, 5, "exchange").value > 0

@@ -147,8 +147,31 @@ def accuracy_design(pool: np.ndarray, region: np.ndarray, length_unit: str = "mm
         raise ValueError("the pool's blocks contain NaN or inf")
     weighted, factor = region_weights(region, length_unit, rotation_weight)
     information = np.einsum("nrp,nrq->npq", pool, pool)
-    return AccuracyDesign(transformed_blocks(pool, factor), information, weighted,
-                          float(rotation_weight), factor)
+    blocks = transformed_blocks(pool, factor)
+    _check_region_covers(information, blocks, weighted)
+    return AccuracyDesign(blocks, information, weighted, float(rotation_weight), factor)
+
+
+def _check_region_covers(information: np.ndarray, blocks: np.ndarray,
+                         region: np.ndarray) -> None:
+    """A one-line error when the region, not the pool, makes the design rank deficient.
+
+    Directions the region never sees get only :data:`REGION_RIDGE` of weight, so the
+    transformed blocks are scaled up by about ``REGION_RIDGE ** -0.5`` there; with a pool
+    that is itself ill-conditioned, the indices' rank test then reads the transformed pool
+    as rank deficient although the pool is not.
+    """
+    from study.identification.indices import ranks
+
+    p = information.shape[-1]
+    full = int(ranks(np.linalg.eigvalsh(information.sum(axis=0))))
+    seen = int(ranks(np.linalg.eigvalsh(np.einsum("wrp,wrq->pq", blocks, blocks))))
+    if full == p and seen < p:
+        covered = int(ranks(np.linalg.eigvalsh(np.einsum("wrp,wrq->pq", region, region))))
+        raise ValueError(f"the region's {region.shape[0]} poses see only {covered} of the "
+                         f"{p} parameter directions, and the pool weighted by it reads as "
+                         f"rank {seen}: give a region that covers the workspace (more or "
+                         "more varied poses)")
 
 
 #: The noise-weighted and the plain conventions IA's blocks are computed in (mm; the

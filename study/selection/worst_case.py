@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from sim.threads import limit_blas_threads
-from study.identification.indices import GRAM_RANK_RTOL
+from study.identification.indices import GRAM_RANK_RTOL, ranks
 from study.selection.accuracy import AccuracyDesign, transformed_blocks
 from study.selection.core import SelectionResult
 
@@ -67,8 +67,9 @@ class WorstCase:
     design : AccuracyDesign
         IA's design of the pool and region (:func:`study.selection.accuracy.accuracy_design`).
     rtol : float
-        A subset whose ``M`` has an eigenvalue below ``rtol`` times its largest is rank
-        deficient (value 0), as for the indices.
+        A subset whose ``M`` has a singular value (square root of an eigenvalue) below
+        ``rtol`` times its largest is rank deficient (value 0), as for the indices
+        (:func:`study.identification.indices.ranks`).
     """
 
     def __init__(self, design: AccuracyDesign, rtol: float = GRAM_RANK_RTOL) -> None:
@@ -107,7 +108,7 @@ class WorstCase:
         out = np.empty((info.shape[0], self.n_region))
         for lo in range(0, info.shape[0], per):
             lam, vec = np.linalg.eigh(info[lo:lo + per])
-            singular = lam[:, 0] <= self.rtol * np.maximum(lam[:, -1], 0.0)
+            singular = ranks(lam, self.rtol) < self.n_params
             lam = np.where(singular[:, None], 1.0, lam)
             projected = np.einsum("xp,cpq->cxq", self.region_rows, vec) ** 2 / lam[:, None, :]
             e = projected.sum(axis=2).reshape(-1, self.n_region, self.rows).sum(axis=2)
@@ -118,8 +119,7 @@ class WorstCase:
     def value_of(self, subset: Any) -> tuple[float, int]:
         """GA's value ``1 / max_w e_w`` (mm^-2; 0 if rank deficient) and the rank of ``M``."""
         info = self.info[np.asarray(subset, dtype=np.intp)].sum(axis=0)
-        lam = np.linalg.eigvalsh(info)
-        rank = int(np.sum(lam > self.rtol * max(lam[-1], 0.0)))
+        rank = int(ranks(np.linalg.eigvalsh(info), self.rtol))
         worst = float(np.max(self.errors_of(info[None])[0]))
         return (1.0 / worst if np.isfinite(worst) and worst > 0 else 0.0), rank
 
@@ -140,7 +140,7 @@ class WorstCase:
             g = np.einsum("xp,crp->crx", q, t)                           # (c, rows, w rows)
             k = eye + sign * np.einsum("crp,pq,csq->crs", t, inverse, t)
             lam_k = np.linalg.eigvalsh(k)
-            bad = lam_k[:, 0] <= self.rtol * np.maximum(lam_k[:, -1], 1.0)
+            bad = lam_k[:, 0] <= self.rtol**2 * np.maximum(lam_k[:, -1], 1.0)
             k[bad] = eye
             solved = np.linalg.solve(k, g)
             drop = np.sum(g * solved, axis=1).reshape(-1, self.n_region, self.rows).sum(axis=2)

@@ -11,8 +11,11 @@ weights are moved towards it by multiplicative updates towards the region poses 
 relaxed design predicts worst, and the smallest bound seen is kept. Every iterate is a
 valid bound, so how well the updates converge only decides how tight it is.
 
-Each weighting is mixed with :data:`UNIFORM_SHARE` of the uniform one, so ``W_lambda`` keeps
-the rank of IA's ``W`` (and gets IA's ridge, :data:`study.selection.accuracy.REGION_RIDGE`).
+It works in IA's transformed coordinates, where IA's uniform ``W`` (with its ridge,
+:data:`study.selection.accuracy.REGION_RIDGE`) is the identity; each weighting is mixed with
+:data:`UNIFORM_SHARE` of it, so ``W_lambda`` is positive definite. The bound is therefore
+certified as IA's is: up to that ridge's share (1e-12 of the region's weight, in directions
+the region does not see).
 """
 
 from __future__ import annotations
@@ -22,7 +25,6 @@ from typing import Any
 
 import numpy as np
 
-from study.selection.accuracy import REGION_RIDGE
 from study.selection.core import Problem
 from study.selection.relaxation import relaxation_bound
 from study.selection.worst_case import WorstCase
@@ -58,14 +60,12 @@ def worst_case_bound(problem: WorstCase, k: int) -> tuple[float, dict[str, Any]]
     """
     start = time.perf_counter()
     region = problem.region_rows.reshape(problem.n_region, problem.rows, problem.n_params)
-    uniform = np.full(problem.n_region, 1.0 / problem.n_region)
-    weights = uniform.copy()
+    weights = np.full(problem.n_region, 1.0 / problem.n_region)
+    identity = np.eye(problem.n_params)            # IA's uniform W, ridge included
     bounds: list[float] = []
     for _ in range(MAX_WEIGHTINGS):
-        mixed = (1.0 - UNIFORM_SHARE) * weights + UNIFORM_SHARE * uniform
-        w = np.einsum("w,wrp,wrq->pq", mixed, region, region)
-        w += REGION_RIDGE * float(np.trace(w)) / w.shape[0] * np.eye(w.shape[0])
-        factor = np.linalg.cholesky(w)
+        w = (1.0 - UNIFORM_SHARE) * np.einsum("w,wrp,wrq->pq", weights, region, region)
+        factor = np.linalg.cholesky(w + UNIFORM_SHARE * identity)
         blocks = np.linalg.solve(factor, problem.blocks.transpose(0, 2, 1)).transpose(0, 2, 1)
         bound, relaxed, _ = relaxation_bound(Problem(np.ascontiguousarray(blocks), "O5",
                                                      "gram"), k)

@@ -97,7 +97,7 @@ def _swap_candidates(problem: WorstCase, rest: np.ndarray, outside: np.ndarray) 
     """Worst ``e`` ``(c,)`` of ``rest`` plus each of ``outside``."""
     info_rest = problem.info[rest].sum(axis=0)
     lam = np.linalg.eigvalsh(info_rest)
-    if lam[0] > 1e3 * problem.rtol * max(lam[-1], 0.0):      # comfortably full rank
+    if lam[0] > 1e3 * problem.rtol**2 * max(lam[-1], 0.0):   # comfortably full rank
         inverse = np.linalg.inv(info_rest)
         rest_errors = problem.errors_of(info_rest[None])[0]
         return problem.updated_worst(inverse, rest_errors, outside, +1.0)
