@@ -47,5 +47,5 @@ ALGORITHMS: tuple[str, ...] = ("maskable-ppo", "ppo", "sac", "cem")
 #: Benchmarks of ``bench`` (registered in :mod:`study.bench`).
 BENCHMARK_NAMES: tuple[str, ...] = ("kinematics", "select", "calibrate", "sim", "montecarlo",
                                     "env", "zscores", "exact", "multistart", "threads",
-                                    "adequacy", "render")
+                                    "adequacy", "render", "ga")
 

@@ -21,13 +21,14 @@ from study.bench.pipeline import (
 from study.bench.render import bench_render
 from study.bench.search import bench_exact, bench_multistart, bench_threads
 from study.bench.timing import BenchResult, median_time
+from study.bench.worst_case import bench_worst_case
 
 #: Every benchmark by the name ``python -m study bench NAME`` takes.
 BENCHMARKS: dict[str, Callable[..., BenchResult]] = {
     "kinematics": bench_kinematics, "select": bench_select, "calibrate": bench_calibrate,
     "sim": bench_sim, "montecarlo": bench_montecarlo, "env": bench_env, "zscores": bench_zscores,
     "exact": bench_exact, "multistart": bench_multistart, "threads": bench_threads,
-    "adequacy": bench_adequacy, "render": bench_render,
+    "adequacy": bench_adequacy, "render": bench_render, "ga": bench_worst_case,
 }
 
 __all__ = ["BENCHMARKS", "BenchResult", "median_time"]

@@ -110,7 +110,7 @@ class WorstCase:
             lam, vec = np.linalg.eigh(info[lo:lo + per])
             singular = ranks(lam, self.rtol) < self.n_params
             lam = np.where(singular[:, None], 1.0, lam)
-            projected = np.einsum("xp,cpq->cxq", self.region_rows, vec) ** 2 / lam[:, None, :]
+            projected = (self.region_rows @ vec) ** 2 / lam[:, None, :]
             e = projected.sum(axis=2).reshape(-1, self.n_region, self.rows).sum(axis=2)
             e[singular] = np.inf
             out[lo:lo + per] = e
@@ -137,12 +137,13 @@ class WorstCase:
         eye = np.eye(self.rows)
         for lo in range(0, candidates.size, per):
             t = self.blocks[candidates[lo:lo + per]]                     # (c, rows, p)
-            g = np.einsum("xp,crp->crx", q, t)                           # (c, rows, w rows)
-            k = eye + sign * np.einsum("crp,pq,csq->crs", t, inverse, t)
+            c = t.shape[0]
+            g = (t.reshape(c * self.rows, -1) @ q.T).reshape(c, self.rows, -1)  # (c, rows, wr)
+            k = eye + sign * (t @ inverse @ t.transpose(0, 2, 1))
             lam_k = np.linalg.eigvalsh(k)
             bad = lam_k[:, 0] <= self.rtol**2 * np.maximum(lam_k[:, -1], 1.0)
             k[bad] = eye
-            solved = np.linalg.solve(k, g)
+            solved = np.linalg.inv(k) @ g          # rows x rows each: inverted, then one product
             drop = np.sum(g * solved, axis=1).reshape(-1, self.n_region, self.rows).sum(axis=2)
             worst = np.max(errors[None, :] - sign * drop, axis=1)
             worst[bad] = np.inf
