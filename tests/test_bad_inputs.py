@@ -53,6 +53,13 @@ def _cases() -> list[tuple[str, list[str]]]:
               ("select IA conventions", [*sel, "--criterion", "IA", "--conventions", "raw"]),
               ("select IA platform region", [*sel, "--criterion", "IA", "--region", txt]),
               ("select region without IA", [*sel, "--region", txt])]
+    add("select", [*sel, "--criterion", "GA"], "--search", ["greedy", "exact"])
+    add("select", [*sel, "--criterion", "GA"], "--rotation-weight", ["-1", "nan"])
+    cases += [("select GA blocks", ["select", "--blocks", blocks, "-k", "6", "--criterion",
+                                    "GA"]),
+              ("select GA conventions", [*sel, "--criterion", "GA", "--conventions", "raw"]),
+              ("select GA starts", [*sel, "--criterion", "GA", "--search", "random",
+                                    "--starts", "3"])]
     add("select", sel, "--export-blocks", [folder, ""])
     add("select", [*sel, "--search", "exhaustive"], "--max-subsets", ["abc", "10"])
     cases += [("select no input", ["select", "-k", "5"]),
@@ -97,7 +104,10 @@ def _cases() -> list[tuple[str, list[str]]]:
     add("montecarlo", mc, "--workers", NOT_INT + NOT_POSITIVE + HUGE)
     add("montecarlo", mc, "--searches", ["tabu", "elimination,,", ""])
     add("montecarlo", mc, "--criteria", ["O9", "", "O1,O1", "IA,,"])
-    cases += [("montecarlo sweep criteria", [*mc, "--k-sweep", "--criteria", "IA"])]
+    cases += [("montecarlo sweep criteria", [*mc, "--k-sweep", "--criteria", "IA"]),
+              ("montecarlo GA exhaustive", [*mc, "--criteria", "O1,GA", "--searches",
+                                            "elimination,exhaustive"]),
+              ("montecarlo GA greedy", [*mc, "--criteria", "GA", "--searches", "greedy"])]
     add("montecarlo", [*mc, "--case", "50of100"], "--searches", ["exhaustive"])
     add("montecarlo", mc, "--conventions", ["metric", "paper,paper"])
     add("montecarlo", mc, "--objective", ["l1"])
@@ -202,6 +212,7 @@ def _cases() -> list[tuple[str, list[str]]]:
     add("plan", pln, "--poses", ["0", "500", "abc"])
     add("plan", [*pln, "--poses", "8"], "--pool", ["4", "abc"])
     add("plan", [*pln, "--poses", "8"], "--search", ["tabu"])
+    add("plan", [*pln, "--poses", "8", "--criterion", "GA"], "--search", ["greedy", "exact"])
     add("plan", [*pln, "--poses", "8", "--pool", "60"], "--search", ["exhaustive"])
     add("plan", [*pln, "--poses", "8"], "--criterion", ["O9"])
     cases += [("verify platform", ["verify", ds, "--model", txt]),
