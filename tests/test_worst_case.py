@@ -233,3 +233,14 @@ def test_a_region_that_misses_parameter_directions_is_named_not_the_pool():
     assert "\n" not in str(info.value) and "covers the workspace" in str(info.value)
     design = accuracy_design(pool, rng.normal(size=(3, 6, 14)))     # 18 rows: covered
     assert select_worst_case(design, 5, "exchange").value > 0
+
+
+@pytest.mark.parametrize("env_id", ["posecal/PoseSelection-v1", "posecal/ActivePose-v1"])
+def test_the_envs_refuse_ga_in_one_line_naming_what_offers_it(env_id):
+    import gymnasium as gym
+
+    import study.env  # noqa: F401  (registers the envs)
+
+    with pytest.raises(ValueError, match="offered by select, plan and montecarlo") as info:
+        gym.make(env_id, criterion="ga")
+    assert "\n" not in str(info.value)

@@ -19,6 +19,7 @@ from study.env.robots import failed_outcome
 from study.env.task_accuracy import (
     TASK_NAME,
     accuracy_settings,
+    is_task,
     predicted_rms,
     region_factor,
     transform,
@@ -108,7 +109,7 @@ class ActivePoseV1Env(CalibrationEnv):
                  tool_offset: Any = None) -> None:
         from study.env.robots import resolve_env_robot
 
-        self.task = str(criterion).upper() == "IA"
+        self.task = is_task(criterion)
         if self.task:
             criterion, spectrum, conventions = accuracy_settings(conventions, spectrum)
         self.robot = resolve_env_robot(robot, base, tool, measure, tool_offset, mechanism=True)

@@ -20,6 +20,7 @@ from study.env.robots import failed_outcome
 from study.env.task_accuracy import (
     TASK_NAME,
     accuracy_settings,
+    is_task,
     predicted_rms,
     region_factor,
     transform,
@@ -116,7 +117,7 @@ class PoseSelectionV1Env(PoolEnv):
             raise ValueError("give candidates= (joint angles) or blocks=, not both")
         from study.env.robots import resolve_env_robot
 
-        self.task = str(criterion).upper() == "IA"
+        self.task = is_task(criterion)
         if self.task:
             criterion, spectrum, conventions = accuracy_settings(conventions, spectrum,
                                                                  blocks)

@@ -25,6 +25,16 @@ from study.selection.accuracy import (
 TASK_NAME = "IA (O5 of region-transformed blocks)"
 
 
+def is_task(criterion: Any) -> bool:
+    """Whether ``criterion`` is IA; GA (select's and montecarlo's) is refused in one line."""
+    name = str(criterion).upper()
+    if name == "GA":
+        raise ValueError("criterion='GA' (the predicted worst error) is offered by select, "
+                         "plan and montecarlo, not by the envs; use 'IA' (the predicted mean "
+                         "error) or one of O1..O5")
+    return name == "IA"
+
+
 def accuracy_settings(conventions: Any, spectrum: str | None, blocks: Any = None,
                       ) -> tuple[str, None, Conventions]:
     """``criterion="IA"``'s (criterion, spectrum, conventions); one line for what clashes."""
