@@ -215,12 +215,23 @@ def test_montecarlo_with_ga_writes_the_comparison_on_the_true_worst_error(tmp_pa
 
     out = tmp_path / "mc"
     assert main(["montecarlo", "--scenario", "clean", "--trials", "3", "--workers", "1",
-                 "--searches", "elimination", "--criteria", "O1,GA", "--out", str(out)]) == 0
+                 "--searches", "elimination", "--criteria", "O1,GA", "--replicate", "5",
+                 "--out", str(out)]) == 0
     versus = pd.read_csv(out / "versus_GA.csv")
     assert list(versus["criterion"]) == ["O1"] and "GA better (%)" in versus
-    assert "predicted worst error (GA)" in (out / "summary.md").read_text()
-    assert "true_worst_mm" in pd.read_csv(out / "trials.csv")
-    assert not (out / "versus_IA.csv").exists()
+    summary = (out / "summary.md").read_text()
+    assert "predicted worst error (GA)" in summary and "true worst pose error" in summary
+    trials = pd.read_csv(out / "trials.csv")
+    assert "true_worst_mm" in trials and not (out / "versus_IA.csv").exists()
+    # the answer on the worst error pairs each selection with random on true_worst_mm
+    worst = pd.read_csv(out / "answer_worst.csv")
+    assert sorted(worst["criterion"]) == ["GA", "O1"] and (worst["trials"] == 3).all()
+    base = trials[trials["method"] == "random selection"].set_index("trial")["true_worst_mm"]
+    ga = trials[trials["criterion"] == "GA"].set_index("trial")["true_worst_mm"]
+    assert float(worst.set_index("criterion").loc["GA", "median difference (mm)"]) == \
+        pytest.approx(float(np.median(ga - base)), rel=1e-5)
+    assert "replicated" in pd.read_csv(out / "replication_worst.csv")
+    assert "true worst pose error" in (out / "replication.md").read_text()
 
 
 def test_a_region_that_misses_parameter_directions_is_named_not_the_pool():

@@ -177,7 +177,7 @@ def _replicate(args: argparse.Namespace, spec: Any, out: Path, label: str, comma
     from sim.outputs import replaced_atomically
     from study.experiments.montecarlo import run_study
     from study.experiments.statistics import replication_table, versus_table
-    from study.reporting.montecarlo_report import VERSUS, write_summary
+    from study.reporting.montecarlo_report import VERSUS, worst_answer, write_summary
 
     folder = out / f"replication-{args.replicate}"
     report = run_study(spec, args.trials, args.replicate, folder, args.workers, args.dask,
@@ -194,6 +194,14 @@ def _replicate(args: argparse.Namespace, spec: Any, out: Path, label: str, comma
             "significant verdict in both independent runs (`yes`); `null in both`: neither "
             "run finds a difference.\n\n"
             + both.to_markdown(index=False, floatfmt=".4g") + "\n")
+    worst = (worst_answer(first_table, label, args.seed),
+             worst_answer(report.table, label, args.replicate))
+    if not worst[0].empty:
+        both_worst = replication_table(*worst)
+        with replaced_atomically(out / "replication_worst.csv") as path:
+            both_worst.to_csv(path, index=False, float_format="%.6g")
+        text += ("\n## Against random on the true worst pose error (`replication_worst.csv`)"
+                 "\n\n" + both_worst.to_markdown(index=False, floatfmt=".4g") + "\n")
     for reference, metric in VERSUS:
         versus = (versus_table(first_table, reference, metric),
                   versus_table(report.table, reference, metric))

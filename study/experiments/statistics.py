@@ -137,9 +137,14 @@ def paired_vs_random(table: pd.DataFrame, metric: str = "true_translation_mm",
     return out
 
 
-def answer_table(table: pd.DataFrame, scenario: str, seed: int = 0) -> pd.DataFrame:
-    """"Does criterion X beat random, in which scenario, by how much" (true accuracy)."""
-    paired = paired_vs_random(table, "true_translation_mm", seed)
+def answer_table(table: pd.DataFrame, scenario: str, seed: int = 0,
+                 metric: str = "true_translation_mm") -> pd.DataFrame:
+    """"Does criterion X beat random, in which scenario, by how much" (true accuracy).
+
+    ``metric``: the trials' column compared (mm): the true RMS translation error, or
+    ``true_worst_mm``, the true worst pose error (GA's target).
+    """
+    paired = paired_vs_random(table, metric, seed)
     if paired.empty:
         return paired
     return pd.DataFrame({

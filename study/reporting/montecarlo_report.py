@@ -105,6 +105,13 @@ VERSUS_TITLES = {
           "pose error over the accuracy poses, mm, 1 deg = 1 mm)"}
 
 
+def worst_answer(table: pd.DataFrame, scenario: str, seed: int = 0) -> pd.DataFrame:
+    """The answer table on ``true_worst_mm`` when GA is among the criteria (else empty)."""
+    if "GA" not in set(table["criterion"]) or "true_worst_mm" not in table:
+        return pd.DataFrame()
+    return answer_table(table, scenario, seed, "true_worst_mm")
+
+
 def write_summary(out: Path, table: pd.DataFrame, scenario: str, command: str,
                   seed: int = 0, conventions: Sequence[Any] = (),
                   objective: str | None = None) -> pd.DataFrame:
@@ -122,6 +129,9 @@ def write_summary(out: Path, table: pd.DataFrame, scenario: str, command: str,
                ("describe.csv", described, "%.6g")]
     written += [(f"versus_{reference}.csv", frame, "%.6g")
                 for reference, frame in versus.items() if not frame.empty]
+    worst = worst_answer(table, scenario, seed)
+    if not worst.empty:
+        written.append(("answer_worst.csv", worst, "%.6g"))
     for name, frame, fmt in written:
         with replaced_atomically(out / name) as path:
             frame.to_csv(path, index=False, float_format=fmt)
@@ -152,6 +162,10 @@ def write_summary(out: Path, table: pd.DataFrame, scenario: str, command: str,
              robust.to_markdown(index=False), "",
              "## Does the criterion beat random selection? (true accuracy, translation)", "",
              answer.to_markdown(index=False, floatfmt=".4g"), ""]
+    if not worst.empty:
+        lines += ["## Does the criterion beat random on the true worst pose error? (mm, 1 deg = "
+                  "1 mm; `answer_worst.csv`)", "",
+                  worst.to_markdown(index=False, floatfmt=".4g"), ""]
     for reference, frame in versus.items():
         if frame.empty:
             continue
