@@ -42,11 +42,18 @@ def threads_limited_to(count: int) -> Iterator[None]:
 
 def subset_information(problem: Problem, subsets: np.ndarray) -> np.ndarray:
     """Information matrices ``(c, p, p)`` of subsets given as positions ``(c, k)``."""
-    c = subsets.shape[0]
-    indicator = np.zeros((c, problem.n_poses))
+    return stacked_information(problem.info, subsets)
+
+
+def stacked_information(info: np.ndarray, subsets: np.ndarray) -> np.ndarray:
+    """Sums ``(c, p, p)`` of per-pose matrices ``info`` ``(n, p, p)`` over ``subsets`` ``(c, k)``.
+
+    One indicator-matrix product (the exhaustive search's and GA's batches).
+    """
+    n, p, _ = info.shape
+    indicator = np.zeros((subsets.shape[0], n))
     np.put_along_axis(indicator, subsets, 1.0, axis=1)
-    p = problem.n_params
-    return (indicator @ problem.info.reshape(problem.n_poses, p * p)).reshape(c, p, p)
+    return (indicator @ info.reshape(n, p * p)).reshape(-1, p, p)
 
 
 def batched_eigenvalues(info: np.ndarray, threads: int | None = None,

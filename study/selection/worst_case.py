@@ -103,25 +103,30 @@ class WorstCase:
 
     def errors_of(self, info: np.ndarray) -> np.ndarray:
         """``e`` ``(c, w)`` of information matrices ``(c, p, p)``; inf rows where singular."""
+        return self._errors_and_ranks(info)[0]
+
+    def _errors_and_ranks(self, info: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`errors_of` and each matrix's rank ``(c,)`` from one eigendecomposition."""
         self.evaluations += info.shape[0]
         per = max(1, _CHUNK_ELEMENTS // (self.region_rows.size))
         out = np.empty((info.shape[0], self.n_region))
+        rank = np.empty(info.shape[0], dtype=int)
         for lo in range(0, info.shape[0], per):
             lam, vec = np.linalg.eigh(info[lo:lo + per])
-            singular = ranks(lam, self.rtol) < self.n_params
+            rank[lo:lo + per] = ranks(lam, self.rtol)
+            singular = rank[lo:lo + per] < self.n_params
             lam = np.where(singular[:, None], 1.0, lam)
             projected = (self.region_rows @ vec) ** 2 / lam[:, None, :]
             e = projected.sum(axis=2).reshape(-1, self.n_region, self.rows).sum(axis=2)
             e[singular] = np.inf
             out[lo:lo + per] = e
-        return out
+        return out, rank
 
     def value_of(self, subset: Any) -> tuple[float, int]:
         """GA's value ``1 / max_w e_w`` (mm^-2; 0 if rank deficient) and the rank of ``M``."""
         info = self.info[np.asarray(subset, dtype=np.intp)].sum(axis=0)
-        rank = int(ranks(np.linalg.eigvalsh(info), self.rtol))
-        worst = float(np.max(self.errors_of(info[None])[0]))
-        return (1.0 / worst if np.isfinite(worst) and worst > 0 else 0.0), rank
+        errors, rank = self._errors_and_ranks(info[None])
+        return worst_value(float(np.max(errors[0]))), int(rank[0])
 
     def updated_worst(self, inverse: np.ndarray, errors: np.ndarray, candidates: np.ndarray,
                       sign: float) -> np.ndarray:

@@ -50,31 +50,27 @@ def worst_case_exchange(problem: WorstCase, k: int, start: Any = "ia",
     k = problem.check_k(k)
     members = _start_subset(problem, k, start, rng)
     start_members = members.tolist()
-    trace: list[float] = [problem.value_of(members)[0]]
+    current = float(np.max(problem.errors(members)))
+    trace: list[float] = [worst_value(current)]
     swaps: list[tuple[int, int]] = []
-    members = _exchange_pass(problem, members, max_swaps, swaps, trace)
+    members = _exchange_pass(problem, members, current, max_swaps, swaps, trace)
     info = {"start": start_members, "start_value": trace[0], "swaps": swaps}
     return problem.result("exchange", k, members,
                           sorted(set(range(problem.n_poses)) - set(members.tolist())),
                           trace, start_time, evaluations0, info)
 
 
-def _exchange_pass(problem: WorstCase, members: np.ndarray, max_swaps: int,
+def _exchange_pass(problem: WorstCase, members: np.ndarray, current: float, max_swaps: int,
                    swaps: list[tuple[int, int]], trace: list[float]) -> np.ndarray:
-    """Swaps that lower the worst error, until none does.
+    """Swaps that lower the worst error ``current`` of ``members``, until none does.
 
     Each swap is appended to ``swaps`` and GA's value after it to ``trace``.
     """
-    current = float(np.max(problem.errors(members)))
+    outside = np.setdiff1d(np.arange(problem.n_poses), members)
     improved = True
-    while improved and len(swaps) < max_swaps:
+    while improved and len(swaps) < max_swaps and outside.size:
         improved = False
         for position in range(members.size):
-            inside = np.zeros(problem.n_poses, dtype=bool)
-            inside[members] = True
-            outside = np.flatnonzero(~inside)
-            if outside.size == 0:
-                break
             rest = np.delete(members, position)
             candidates = _swap_candidates(problem, rest, outside)
             j = int(np.argmin(candidates))
@@ -87,6 +83,7 @@ def _exchange_pass(problem: WorstCase, members: np.ndarray, max_swaps: int,
             if not trial_value < threshold:          # the update's rounding: not taken
                 continue
             swaps.append((int(members[position]), int(outside[j])))
+            outside = np.sort(np.append(np.delete(outside, j), members[position]))
             members, current = trial, trial_value
             trace.append(worst_value(trial_value))
             improved = True
@@ -193,11 +190,9 @@ def worst_case_exhaustive(problem: WorstCase, k: int,
 
 
 def _worst_of_subsets(problem: WorstCase, subsets: np.ndarray) -> np.ndarray:
-    indicator = np.zeros((subsets.shape[0], problem.n_poses))
-    np.put_along_axis(indicator, subsets, 1.0, axis=1)
-    p = problem.n_params
-    info = (indicator @ problem.info.reshape(problem.n_poses, p * p)).reshape(-1, p, p)
-    return np.max(problem.errors_of(info), axis=1)
+    from study.selection.subsets import stacked_information
+
+    return np.max(problem.errors_of(stacked_information(problem.info, subsets)), axis=1)
 
 
 def _start_subset(problem: WorstCase, k: int, start: Any,
@@ -248,7 +243,7 @@ def select_worst_case(design: AccuracyDesign, k: int, search: str = "exchange", 
     start : str or array_like of int
         Exchange's start (:func:`worst_case_exchange`); ``"greedy"`` (the default) runs
         twice, from IA's exchange answer and from GA's elimination answer (a maximum has
-        many local optima: either start alone was up to 8 % worse on the UR10).
+        many local optima: either start alone was up to 9 % worse on a UR10 data set).
     with_bound : bool
         Attach the certified bound (:func:`study.selection.worst_case_bound
         .worst_case_bound`, ``>=`` GA's value of every k-subset).
